@@ -1,0 +1,371 @@
+"""Scenarios (one case: a map, a footprint, agents with start and goal) and suites of them.
+
+The TOML format (SPEC 10)::
+
+    name = "apron-crossing"          # optional, default: the file's stem
+    map = "airport"                  # a built-in map name, or a path relative to this file
+    connectivity = 8                 # 4 or 8, default 8
+    safety_distance = 1.0            # cells, default 1.0
+    footprint = "aircraft"           # a preset name, or a list of [x, y] vertices
+    [[agents]]
+    start = [12, 20]                 # [x, y]
+    goal = [150, 90]
+    heading = 0                      # optional start heading 0..7
+
+MovingAI ``.scen`` files are read too (:func:`load_movingai_scen`), with the agent count,
+footprint, safety distance and connectivity given by the caller; their map path is relative
+to the ``.scen`` file. A suite is a folder of ``*.toml`` files taken in name order, or a
+built-in suite name (:data:`BUILTIN_SUITES`).
+
+Every problem in a file is reported, one line each, ``file: field: what is wrong``, in one
+:class:`~mappohr.errors.InputError`.
+
+An agent's start heading, when not given, is the direction of the first step of its guide
+path, which is not known when a file is loaded. So the checks here are made at every
+heading at which the footprint fits: two starts (or two goals) are rejected when they
+collide at any pair of such headings.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Iterable
+
+from .errors import InputError, problem
+from .geometry import HEADING_NAMES, CollisionModel, Footprint, collision_model
+from .maps import BUILTIN_MAPS, GridMap, atomic_write_text, builtin_map_path, load_map
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+TOP_KEYS = {"name", "map", "connectivity", "safety_distance", "footprint", "agents"}
+AGENT_KEYS = {"start", "goal", "heading"}
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One agent's task: start and goal cells (x, y), and an optional start heading."""
+
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    heading: int | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One case: the map, the shared footprint and safety distance, and the agents' tasks."""
+
+    name: str
+    map: GridMap
+    agents: tuple[AgentSpec, ...]
+    footprint: Footprint = field(default_factory=lambda: Footprint.preset("aircraft"))
+    safety_distance: float = 1.0
+    connectivity: int = 8
+    source: Path | None = None
+
+    @property
+    def collision(self) -> CollisionModel:
+        """The collision model of this footprint and safety distance on this map (cached)."""
+        return collision_model(self.map, self.footprint, self.safety_distance)
+
+    def problems(self) -> list[str]:
+        """What is wrong with the agents' placements (empty when the scenario is valid)."""
+        return placement_problems(self)
+
+    def describe(self) -> list[str]:
+        """A few lines for people: map, footprint, where it fits, the agents."""
+        model, grid = self.collision, self.map
+        fits = ", ".join(f"{HEADING_NAMES[h]} {int((~model.cspace[h]).sum())}" for h in range(8))
+        lines = [
+            f"{self.name}: map {grid.name or grid.path} {grid.width} x {grid.height}, {grid.free_cells} free cells, "
+            f"{self.connectivity}-connected",
+            f"  footprint {self.footprint.describe()}: {len(self.footprint.occupied(0))} cells occupied at heading 0, "
+            f"raster {len(self.footprint.cells(0, self.safety_distance))} cells at safety distance {self.safety_distance:g}",
+            f"  the footprint fits at (cells per heading): {fits}",
+        ]
+        for i, agent in enumerate(self.agents):
+            heading = "" if agent.heading is None else f" heading {HEADING_NAMES[agent.heading]}"
+            lines.append(f"  agent {i}: start {agent.start}{heading} -> goal {agent.goal}")
+        return lines
+
+    def to_toml(self, path: Path | None = None) -> str:
+        """The scenario as TOML; the map as a built-in name or a path relative to ``path``'s folder."""
+        lines = [f"name = {_toml_string(self.name)}", f"map = {_toml_string(self._map_reference(path))}",
+                 f"connectivity = {self.connectivity}", f"safety_distance = {float(self.safety_distance)!r}"]
+        if self.footprint.name in ("aircraft", "point") or self.footprint.name.startswith("square-"):
+            lines.append(f"footprint = {_toml_string(self.footprint.name)}")
+        else:
+            lines.append("footprint = [" + ", ".join(f"[{x!r}, {y!r}]" for x, y in self.footprint.vertices) + "]")
+        for agent in self.agents:
+            lines += ["", "[[agents]]", f"start = [{agent.start[0]}, {agent.start[1]}]",
+                      f"goal = [{agent.goal[0]}, {agent.goal[1]}]"]
+            if agent.heading is not None:
+                lines.append(f"heading = {agent.heading}")
+        return "\n".join(lines) + "\n"
+
+    def _map_reference(self, path: Path | None) -> str:
+        if self.map.name in BUILTIN_MAPS and self.map.path == builtin_map_path(self.map.name).resolve():
+            return self.map.name
+        if self.map.path is None:
+            raise ValueError(f"scenario {self.name!r}: its map has no file; save the map first")
+        if path is None:
+            return str(self.map.path)
+        return os.path.relpath(self.map.path, Path(path).resolve().parent)
+
+
+def _toml_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def save_scenario(scenario: Scenario, path: str | os.PathLike) -> Path:
+    """Write a scenario as TOML, atomically."""
+    path = Path(path)
+    atomic_write_text(path, scenario.to_toml(path))
+    return path
+
+
+def load_scenario(path: str | os.PathLike) -> Scenario:
+    """Read and validate a TOML scenario; every problem is reported in one :class:`InputError`."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError.one(path, "", "no such file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise InputError.one(path, "TOML syntax", str(err)) from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError.one(path, "", f"cannot read: {err}") from None
+    return scenario_from_dict(data, path)
+
+
+def scenario_from_dict(data: dict, path: Path) -> Scenario:
+    """Build a scenario from parsed TOML (``path`` names the file in errors and anchors the map)."""
+    problems: list[str] = []
+
+    def bad(field_name: str, message: str) -> None:
+        problems.append(problem(path, field_name, message))
+
+    for key in sorted(set(data) - TOP_KEYS):
+        bad(key, f"unknown key (expected one of {', '.join(sorted(TOP_KEYS))})")
+
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        bad("name", f"expected a non-empty string, got {name!r}")
+
+    grid = None
+    map_ref = data.get("map")
+    if not isinstance(map_ref, str) or not map_ref:
+        bad("map", "missing: expected a built-in map name (airport) or a path relative to this file"
+            if map_ref is None else f"expected a string, got {map_ref!r}")
+    elif map_ref not in BUILTIN_MAPS and not (path.parent / map_ref).is_file():
+        bad("map", f"no map file {map_ref!r} (looked for {(path.parent / map_ref).resolve()}; "
+            f"built-in maps: {', '.join(BUILTIN_MAPS)})")
+    else:
+        try:
+            grid = load_map(map_ref if map_ref in BUILTIN_MAPS else path.parent / map_ref)
+        except InputError as err:  # the map file's own problems, naming that file
+            problems.extend(err.problems)
+
+    connectivity = data.get("connectivity", 8)
+    if connectivity not in (4, 8) or isinstance(connectivity, bool):
+        bad("connectivity", f"expected 4 or 8, got {connectivity!r}")
+
+    safety_distance = data.get("safety_distance", 1.0)
+    if not _is_number(safety_distance) or not math.isfinite(safety_distance) or safety_distance < 0:
+        bad("safety_distance", f"expected a finite number >= 0, got {safety_distance!r}")
+
+    footprint = None
+    spec = data.get("footprint", "aircraft")
+    try:
+        footprint = Footprint.preset(spec) if isinstance(spec, str) else Footprint(spec, turns=True)
+    except ValueError as err:
+        bad("footprint", str(err))
+
+    agents = _agents(data.get("agents"), bad)
+    if problems:
+        raise InputError(problems)
+    scenario = Scenario(name, grid, tuple(agents), footprint, float(safety_distance), connectivity, path)
+    problems = scenario.problems()
+    if problems:
+        raise InputError(problems)
+    return scenario
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_cell(value) -> bool:
+    return isinstance(value, list) and len(value) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+
+
+def _agents(entries, bad) -> list[AgentSpec]:
+    if entries is None:
+        bad("agents", "missing: expected at least one [[agents]] table")
+        return []
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        bad("agents", "expected [[agents]] tables")
+        return []
+    if not entries:
+        bad("agents", "expected at least one agent")
+    agents = []
+    for i, entry in enumerate(entries):
+        where = f"agents[{i}]"
+        for key in sorted(set(entry) - AGENT_KEYS):
+            bad(f"{where}.{key}", f"unknown key (expected one of {', '.join(sorted(AGENT_KEYS))})")
+        cells = {}
+        for key in ("start", "goal"):
+            value = entry.get(key)
+            if not _is_cell(value):
+                bad(f"{where}.{key}", "missing: expected [x, y]" if value is None else f"expected [x, y] whole numbers, got {value!r}")
+            else:
+                cells[key] = (value[0], value[1])
+        heading = entry.get("heading")
+        if heading is not None and (not isinstance(heading, int) or isinstance(heading, bool) or not 0 <= heading <= 7):
+            bad(f"{where}.heading", f"expected a whole number 0..7 (0 = east, 2 = north), got {heading!r}")
+            heading = None
+        if len(cells) == 2:
+            agents.append(AgentSpec(cells["start"], cells["goal"], heading))
+    return agents
+
+
+def placement_problems(scenario: Scenario) -> list[str]:
+    """Starts and goals on the map, where the footprint fits, and clear of each other."""
+    source = scenario.source or scenario.name
+    grid, model = scenario.map, scenario.collision
+    problems = []
+    fitting: dict[tuple[int, str], list[int]] = {}
+    for i, agent in enumerate(scenario.agents):
+        for key, cell in (("start", agent.start), ("goal", agent.goal)):
+            where = f"agents[{i}].{key}"
+            if not grid.in_bounds(*cell):
+                problems.append(problem(source, where, f"{list(cell)} is off the map ({grid.width} x {grid.height})"))
+                continue
+            given = agent.heading if key == "start" else None
+            headings = [h for h in (range(8) if given is None else [given]) if model.admissible(*cell, h)]
+            if not headings:
+                at = "at every heading" if given is None else f"at heading {given} ({HEADING_NAMES[given]})"
+                problems.append(problem(source, where, f"the footprint collides with the map at {list(cell)} {at}"))
+            fitting[i, key] = headings
+    for key in ("start", "goal"):
+        for i in range(len(scenario.agents)):
+            for j in range(i + 1, len(scenario.agents)):
+                if (i, key) in fitting and (j, key) in fitting:
+                    clash = _clash(model, getattr(scenario.agents[i], key), fitting[i, key],
+                                   getattr(scenario.agents[j], key), fitting[j, key])
+                    if clash:
+                        problems.append(problem(source, f"agents[{i}].{key}, agents[{j}].{key}",
+                                                f"the two {key}s collide (at headings {clash[0]} and {clash[1]}, "
+                                                f"safety distance {scenario.safety_distance:g})"))
+    if not scenario.agents:
+        problems.append(problem(source, "agents", "expected at least one agent"))
+    return problems
+
+
+def _clash(model: CollisionModel, a, headings_a, b, headings_b) -> tuple[int, int] | None:
+    for ha in headings_a:
+        for hb in headings_b:
+            if model.agents_collide(a, ha, b, hb):
+                return ha, hb
+    return None
+
+
+def load_movingai_scen(path: str | os.PathLike, agents: int, footprint: Footprint | str = "point",
+                       safety_distance: float = 0.0, connectivity: int = 8, name: str | None = None) -> Scenario:
+    """The first ``agents`` tasks of a MovingAI ``.scen`` file as one scenario.
+
+    The benchmark's own setting (point agents, no safety distance) is the default; the map
+    path in the file is taken relative to the ``.scen`` file.
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise InputError.one(path, "", "no such file") from None
+    rows = movingai_rows(path, lines)
+    if agents < 1 or agents > len(rows):
+        raise InputError.one(path, "agents", f"asked for {agents} agents; the file has {len(rows)} tasks")
+    maps = {row["map"] for row in rows[:agents]}
+    if len(maps) > 1:
+        raise InputError.one(path, "map", f"the first {agents} tasks use several maps: {sorted(maps)}")
+    grid = load_map(path.parent / maps.pop())
+    if isinstance(footprint, str):
+        footprint = Footprint.preset(footprint)
+    specs = tuple(AgentSpec(row["start"], row["goal"]) for row in rows[:agents])
+    scenario = Scenario(name or f"{path.stem}-{agents}", grid, specs, footprint, float(safety_distance), connectivity, path)
+    problems = scenario.problems()
+    if problems:
+        raise InputError(problems)
+    return scenario
+
+
+def movingai_rows(path: Path, lines: list[str]) -> list[dict]:
+    """The task rows of a ``.scen`` file: map, size, start, goal and optimal length."""
+    if not lines or not lines[0].startswith("version"):
+        raise InputError.one(path, "line 1", "expected 'version 1'")
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cols = line.split("\t")
+        try:
+            sx, sy, gx, gy = (int(c) for c in cols[4:8])
+            rows.append({"bucket": int(cols[0]), "map": cols[1], "start": (sx, sy), "goal": (gx, gy),
+                         "optimal": float(cols[8])})
+        except (ValueError, IndexError):
+            raise InputError.one(path, f"line {number}", "expected 9 tab-separated columns: "
+                                 "bucket, map, width, height, start x, start y, goal x, goal y, optimal length") from None
+    return rows
+
+
+# --- Suites -------------------------------------------------------------------------------
+
+def builtin_suites() -> dict[str, Path]:
+    """Built-in suite names and their folders (package data)."""
+    root = Path(str(resources.files("mappohr") / "data" / "suites"))
+    return {p.name: p for p in sorted(root.iterdir()) if p.is_dir()} if root.is_dir() else {}
+
+
+def suite_files(spec: str | os.PathLike) -> list[Path]:
+    """The scenario files named by ``spec``: a built-in suite, a folder of ``*.toml``, or a file."""
+    suites = builtin_suites()
+    if str(spec) in suites:
+        return sorted(suites[str(spec)].glob("*.toml"))
+    path = Path(spec)
+    if path.is_dir():
+        files = sorted(path.glob("*.toml"))
+        if not files:
+            raise InputError.one(path, "", "the folder holds no *.toml scenarios")
+        return files
+    if path.is_file():
+        return [path]
+    names = ", ".join(suites) or "none"
+    raise InputError.one(path, "", f"no such file, folder or built-in suite (built-in suites: {names})")
+
+
+def load_cases(specs: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Scenario]:
+    """Load every scenario named by one spec or several; all problems are reported together."""
+    if isinstance(specs, (str, os.PathLike)):
+        specs = [specs]
+    scenarios, problems = [], []
+    for spec in specs:
+        try:
+            files = suite_files(spec)
+        except InputError as err:
+            problems.extend(err.problems)
+            continue
+        for file in files:
+            try:
+                scenarios.append(load_scenario(file))
+            except InputError as err:
+                problems.extend(err.problems)
+    if problems:
+        raise InputError(problems)
+    return scenarios
