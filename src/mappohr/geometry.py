@@ -130,10 +130,10 @@ def _validated(vertices: Sequence[Sequence[float]]) -> tuple[tuple[float, float]
     if not np.isfinite(array).all():
         bad = int(np.flatnonzero(~np.isfinite(array).all(axis=1))[0])
         raise ValueError(f"footprint vertex {bad} is not finite: {array[bad].tolist()}")
-    polygon = shapely.Polygon(array)
-    if polygon.area <= TOLERANCE:
+    polygon, hull = shapely.Polygon(array), shapely.MultiPoint(array).convex_hull
+    if hull.area <= TOLERANCE:
         raise ValueError("the footprint polygon has zero area")
-    if not polygon.is_valid or polygon.convex_hull.area - polygon.area > TOLERANCE * max(1.0, polygon.area):
+    if not polygon.is_valid or hull.area - polygon.area > TOLERANCE * hull.area:
         raise ValueError("the footprint polygon is not convex (vertices must go around a convex outline in order)")
     return tuple((float(x), float(y)) for x, y in array)
 
