@@ -189,13 +189,14 @@ def scenario_from_dict(data: dict, path: Path) -> Scenario:
         bad("footprint", str(err))
 
     agents = _agents(data.get("agents"), bad)
+    geometry_known = grid is not None and footprint is not None and not any(
+        f": {key}: " in p for p in problems for key in ("safety_distance", "agents"))
+    if geometry_known:  # placements can be checked even when another field is wrong
+        placed = Scenario(name, grid, tuple(agents), footprint, float(safety_distance), 8, path)
+        problems += placed.problems()
     if problems:
         raise InputError(problems)
-    scenario = Scenario(name, grid, tuple(agents), footprint, float(safety_distance), connectivity, path)
-    problems = scenario.problems()
-    if problems:
-        raise InputError(problems)
-    return scenario
+    return Scenario(name, grid, tuple(agents), footprint, float(safety_distance), connectivity, path)
 
 
 def _is_number(value) -> bool:
