@@ -1,0 +1,146 @@
+"""The move graph of SPEC 3: which one-tick moves a footprint can make, with or without others.
+
+A move from cell u along heading h (step ``(dx, dy)``) is valid when the footprint, at heading
+h, is admissible at u and at v = u + (dx, dy); a diagonal move also needs u + (dx, 0) and
+u + (0, dy) (no corner cutting, for every shape). Validity depends on the heading, so the graph
+is directed: ``edges[h, y, x]`` says whether the move out of (x, y) along h is valid; the
+predecessors of v are the u = v - step with ``edges[h, u]``.
+
+Dynamic obstacles are other agents ``(x, y, heading)``: the footprint at heading h is blocked
+at every cell where the grid test (both ways, the pairwise offset masks) finds a collision with
+one of them, and the same move rule applies to static and dynamic blocking together.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from ..geometry import DIRECTIONS, CollisionModel
+
+SQRT2 = math.sqrt(2.0)
+STEP_COST = np.array([SQRT2 if dx and dy else 1.0 for dx, dy in DIRECTIONS])
+STEPS = np.array(DIRECTIONS, dtype=np.int64)
+
+Cell = tuple[int, int]
+Obstacle = tuple[int, int, int]  # another agent: x, y, heading
+
+
+def move_headings(connectivity: int) -> tuple[int, ...]:
+    """The headings of the moves: all 8, or the straight ones for 4-connectivity."""
+    if connectivity not in (4, 8):
+        raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
+    return tuple(range(8)) if connectivity == 8 else (0, 2, 4, 6)
+
+
+def _shifted(free: np.ndarray, dx: int, dy: int) -> np.ndarray:
+    """``out[y, x] = free[y + dy, x + dx]``, False off the map."""
+    height, width = free.shape
+    out = np.zeros_like(free)
+    out[max(0, -dy):height - max(0, dy), max(0, -dx):width - max(0, dx)] = \
+        free[max(0, dy):height - max(0, -dy), max(0, dx):width - max(0, -dx)]
+    return out
+
+
+def move_edges(free: np.ndarray, connectivity: int) -> np.ndarray:
+    """``edges[h, y, x]``: the move out of (x, y) along h is valid, given ``free[h]`` per heading."""
+    edges = np.zeros(free.shape, dtype=bool)
+    for h in move_headings(connectivity):
+        dx, dy = DIRECTIONS[h]
+        valid = free[h] & _shifted(free[h], dx, dy)
+        if dx and dy:
+            valid &= _shifted(free[h], dx, 0) & _shifted(free[h], 0, dy)
+        edges[h] = valid
+    return edges
+
+
+@dataclass(frozen=True, eq=False)
+class MoveGraph:
+    """The directed move graph of one collision model and connectivity (build with :func:`move_graph`)."""
+
+    model: CollisionModel
+    connectivity: int
+    static_edges: np.ndarray  # (8, H, W) bool, read-only
+    _flat_static: np.ndarray  # the same, node-major
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(height, width) of the map."""
+        return self.static_edges.shape[1:]
+
+    @property
+    def headings(self) -> tuple[int, ...]:
+        """The headings along which moves are made."""
+        return move_headings(self.connectivity)
+
+    def heuristic(self, a: Cell, b: Cell) -> float:
+        """Octile distance (8-connected) or Manhattan (4-connected): admissible and consistent."""
+        dx, dy = abs(a[0] - b[0]), abs(a[1] - b[1])
+        if self.connectivity == 4:
+            return float(dx + dy)
+        return SQRT2 * min(dx, dy) + abs(dx - dy)
+
+    def blocked_by(self, others: Iterable[Obstacle]) -> np.ndarray:
+        """(8, H, W): where my footprint at each heading collides with one of the other agents."""
+        height, width = self.shape
+        blocked = np.zeros((8, height, width), dtype=bool)
+        for ox, oy, oh in others:
+            for h in range(8):
+                offsets = self.model.offsets(h, oh)  # p_other - p_me at which we collide
+                xs, ys = ox - offsets[:, 0], oy - offsets[:, 1]
+                inside = (xs >= 0) & (xs < width) & (ys >= 0) & (ys < height)
+                blocked[h, ys[inside], xs[inside]] = True
+        return blocked
+
+    def edges(self, others: Sequence[Obstacle] = ()) -> np.ndarray:
+        """The valid moves with the other agents as obstacles (the static ones without)."""
+        if not others:
+            return self.static_edges
+        edges = move_edges(~self.model.cspace & ~self.blocked_by(others), self.connectivity)
+        edges.setflags(write=False)
+        return edges
+
+    def flat_edges(self, edges: np.ndarray) -> np.ndarray:
+        """``edges`` as (H * W, 8), node-major (node = y * W + x): what the compiled searches read."""
+        if edges is self.static_edges:
+            return self._flat_static
+        return _node_major(edges)
+
+    def successors(self, cell: Cell, edges: np.ndarray | None = None) -> list[tuple[Cell, int, float]]:
+        """The moves out of ``cell``: (next cell, heading, cost)."""
+        edges = self.static_edges if edges is None else edges
+        x, y = cell
+        return [((x + DIRECTIONS[h][0], y + DIRECTIONS[h][1]), h, float(STEP_COST[h]))
+                for h in self.headings if edges[h, y, x]]
+
+    def is_move(self, u: Cell, v: Cell, edges: np.ndarray | None = None) -> bool:
+        """Whether u -> v is one valid move."""
+        step = (v[0] - u[0], v[1] - u[1])
+        if step not in DIRECTIONS:
+            return False
+        h = DIRECTIONS.index(step)
+        edges = self.static_edges if edges is None else edges
+        return h in self.headings and 0 <= u[0] < self.shape[1] and 0 <= u[1] < self.shape[0] and bool(edges[h, u[1], u[0]])
+
+
+@functools.lru_cache(maxsize=32)
+def move_graph(model: CollisionModel, connectivity: int) -> MoveGraph:
+    """The (cached) move graph of a collision model."""
+    edges = move_edges(~model.cspace, connectivity)
+    edges.setflags(write=False)
+    return MoveGraph(model, connectivity, edges, _node_major(edges))
+
+
+def _node_major(edges: np.ndarray) -> np.ndarray:
+    flat = np.ascontiguousarray(edges.reshape(8, -1).T)
+    flat.setflags(write=False)  # one array type for numba, whatever the source
+    return flat
+
+
+def path_length(path: Sequence[Cell]) -> float:
+    """Euclidean length of a path of unit steps."""
+    return float(sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(path, path[1:])))
