@@ -18,7 +18,7 @@ from typing import Sequence
 import numba
 import numpy as np
 
-from .graph import STEP_COST, STEPS, MoveGraph, Obstacle
+from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array
 from .result import BUDGET, NO_PATH, OK, Cell, PlanResult
 
 UNLIMITED = np.iinfo(np.int64).max
@@ -76,9 +76,9 @@ def _pop(hf, hh, hn, size):
 
 
 @numba.njit(cache=True)
-def _astar(edges, width, headings, costs, steps, start, goal, octile, budget):
+def _astar(static, table, reach, headings, others, width, start, goal, octile, budget):
     """Returns (parent array, g of goal, expansions, status 0 ok / 1 no path / 2 budget)."""
-    n = edges.shape[0]
+    n = static.shape[0]
     g = np.full(n, np.inf)
     parent = np.full(n, -1, np.int64)
     closed = np.zeros(n, np.bool_)
@@ -101,10 +101,10 @@ def _astar(edges, width, headings, costs, steps, start, goal, octile, budget):
         expansions += 1
         ux, uy = u % width, u // width
         for k in headings:
-            if edges[u, k]:
-                vx, vy = ux + steps[k, 0], uy + steps[k, 1]
+            if edge_valid(static, table, reach, others, width, u, k):
+                vx, vy = ux + STEPS[k, 0], uy + STEPS[k, 1]
                 v = vy * width + vx
-                cost = g[u] + costs[k]
+                cost = g[u] + STEP_COST[k]
                 if cost < g[v]:
                     g[v], parent[v] = cost, u
                     hv = heuristic(vx, vy, gx, gy, octile)
@@ -113,21 +113,18 @@ def _astar(edges, width, headings, costs, steps, start, goal, octile, budget):
 
 
 def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] = (),
-          budget: int | None = None, edges: np.ndarray | None = None) -> PlanResult:
+          budget: int | None = None) -> PlanResult:
     """The shortest path from start to goal, with other agents ``(x, y, heading)`` as obstacles.
 
-    ``edges`` may be given instead of ``others`` (from ``graph.edges(others)``) to share them
-    between searches.
+    ``time_s`` is the search alone: the static graph is built once per map, footprint and
+    safety distance, and the other agents are looked up edge by edge during the search.
     """
-    if edges is None:
-        edges = graph.edges(others)
     height, width = graph.shape
-    flat = graph.flat_edges(edges)
     s, t = start[1] * width + start[0], goal[1] * width + goal[0]
+    others_array = obstacle_array(others)
     began = time.perf_counter()
-    parent, cost, expansions, status = _astar(
-        flat, width, np.array(graph.headings, dtype=np.int64), STEP_COST, STEPS, s, t,
-        graph.connectivity == 8, UNLIMITED if budget is None else int(budget))
+    parent, cost, expansions, status = _astar(*graph.compiled, others_array, width, s, t, graph.connectivity == 8,
+                                              UNLIMITED if budget is None else int(budget))
     elapsed = time.perf_counter() - began
     if status != 0:
         return PlanResult((), math.inf, int(expansions), elapsed, NO_PATH if status == 1 else BUDGET)

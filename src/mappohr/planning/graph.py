@@ -3,12 +3,17 @@
 A move from cell u along heading h (step ``(dx, dy)``) is valid when the footprint, at heading
 h, is admissible at u and at v = u + (dx, dy); a diagonal move also needs u + (dx, 0) and
 u + (0, dy) (no corner cutting, for every shape). Validity depends on the heading, so the graph
-is directed: ``edges[h, y, x]`` says whether the move out of (x, y) along h is valid; the
-predecessors of v are the u = v - step with ``edges[h, u]``.
+is directed: ``edges[y, x, h]`` says whether the move out of (x, y) along h is valid; the
+predecessors of v are the u = v - step with ``edges[u, h]``.
 
 Dynamic obstacles are other agents ``(x, y, heading)``: the footprint at heading h is blocked
 at every cell where the grid test (both ways, the pairwise offset masks) finds a collision with
 one of them, and the same move rule applies to static and dynamic blocking together.
+
+Two implementations of that rule, kept apart on purpose: :meth:`MoveGraph.edges` builds whole
+arrays with numpy (readable; the tests' oracle and the pictures use it), while the compiled
+searches call :func:`edge_valid`, which looks the other agents up lazily, edge by edge, in the
+offset table. The tests check that the two agree.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
+import numba
 import numpy as np
 
 from ..geometry import DIRECTIONS, CollisionModel
@@ -47,15 +53,41 @@ def _shifted(free: np.ndarray, dx: int, dy: int) -> np.ndarray:
 
 
 def move_edges(free: np.ndarray, connectivity: int) -> np.ndarray:
-    """``edges[h, y, x]``: the move out of (x, y) along h is valid, given ``free[h]`` per heading."""
-    edges = np.zeros(free.shape, dtype=bool)
+    """``edges[y, x, h]``: the move out of (x, y) along h is valid, given ``free[h]`` per heading."""
+    height, width = free.shape[1:]
+    edges = np.zeros((height, width, 8), dtype=bool)
     for h in move_headings(connectivity):
         dx, dy = DIRECTIONS[h]
         valid = free[h] & _shifted(free[h], dx, dy)
         if dx and dy:
             valid &= _shifted(free[h], dx, 0) & _shifted(free[h], 0, dy)
-        edges[h] = valid
+        edges[:, :, h] = valid
     return edges
+
+
+@numba.njit(cache=True, inline="always")
+def _clear_of(table, reach, others, h, x, y):
+    """Whether my footprint at heading h at (x, y) is clear of every other agent (x, y, heading)."""
+    for j in range(others.shape[0]):
+        dx, dy = others[j, 0] - x, others[j, 1] - y
+        if -reach <= dx <= reach and -reach <= dy <= reach and table[h, others[j, 2], dy + reach, dx + reach]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def edge_valid(static, table, reach, others, width, u, k):
+    """Whether the move out of node u (= y * width + x) along k is valid with ``others`` as obstacles."""
+    if not static[u, k]:
+        return False
+    if others.shape[0] == 0:
+        return True
+    x, y = u % width, u // width
+    dx, dy = STEPS[k, 0], STEPS[k, 1]
+    if not (_clear_of(table, reach, others, k, x, y) and _clear_of(table, reach, others, k, x + dx, y + dy)):
+        return False
+    return dx == 0 or dy == 0 or (_clear_of(table, reach, others, k, x + dx, y)
+                                  and _clear_of(table, reach, others, k, x, y + dy))
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,13 +96,12 @@ class MoveGraph:
 
     model: CollisionModel
     connectivity: int
-    static_edges: np.ndarray  # (8, H, W) bool, read-only
-    _flat_static: np.ndarray  # the same, node-major
+    static_edges: np.ndarray  # (H, W, 8) bool, read-only
 
     @property
     def shape(self) -> tuple[int, int]:
         """(height, width) of the map."""
-        return self.static_edges.shape[1:]
+        return self.static_edges.shape[:2]
 
     @property
     def headings(self) -> tuple[int, ...]:
@@ -97,25 +128,26 @@ class MoveGraph:
         return blocked
 
     def edges(self, others: Sequence[Obstacle] = ()) -> np.ndarray:
-        """The valid moves with the other agents as obstacles (the static ones without)."""
+        """(H, W, 8): the valid moves with the other agents as obstacles (the static ones without)."""
         if not others:
             return self.static_edges
         edges = move_edges(~self.model.cspace & ~self.blocked_by(others), self.connectivity)
         edges.setflags(write=False)
         return edges
 
-    def flat_edges(self, edges: np.ndarray) -> np.ndarray:
-        """``edges`` as (H * W, 8), node-major (node = y * W + x): what the compiled searches read."""
-        if edges is self.static_edges:
-            return self._flat_static
-        return _node_major(edges)
+    @functools.cached_property
+    def compiled(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+        """What the compiled searches read: the node-major static edges (node = y * W + x),
+        the offset table and its reach, and the move headings."""
+        return (self.static_edges.reshape(-1, 8), self.model.offset_table, self.model.reach,
+                np.array(self.headings, dtype=np.int64))
 
     def successors(self, cell: Cell, edges: np.ndarray | None = None) -> list[tuple[Cell, int, float]]:
         """The moves out of ``cell``: (next cell, heading, cost)."""
         edges = self.static_edges if edges is None else edges
         x, y = cell
         return [((x + DIRECTIONS[h][0], y + DIRECTIONS[h][1]), h, float(STEP_COST[h]))
-                for h in self.headings if edges[h, y, x]]
+                for h in self.headings if edges[y, x, h]]
 
     def is_move(self, u: Cell, v: Cell, edges: np.ndarray | None = None) -> bool:
         """Whether u -> v is one valid move."""
@@ -124,7 +156,7 @@ class MoveGraph:
             return False
         h = DIRECTIONS.index(step)
         edges = self.static_edges if edges is None else edges
-        return h in self.headings and 0 <= u[0] < self.shape[1] and 0 <= u[1] < self.shape[0] and bool(edges[h, u[1], u[0]])
+        return h in self.headings and 0 <= u[0] < self.shape[1] and 0 <= u[1] < self.shape[0] and bool(edges[u[1], u[0], h])
 
 
 @functools.lru_cache(maxsize=32)
@@ -132,13 +164,12 @@ def move_graph(model: CollisionModel, connectivity: int) -> MoveGraph:
     """The (cached) move graph of a collision model."""
     edges = move_edges(~model.cspace, connectivity)
     edges.setflags(write=False)
-    return MoveGraph(model, connectivity, edges, _node_major(edges))
+    return MoveGraph(model, connectivity, edges)
 
 
-def _node_major(edges: np.ndarray) -> np.ndarray:
-    flat = np.ascontiguousarray(edges.reshape(8, -1).T)
-    flat.setflags(write=False)  # one array type for numba, whatever the source
-    return flat
+def obstacle_array(others: Sequence[Obstacle]) -> np.ndarray:
+    """Other agents as the (k, 3) int array [x, y, heading] that the compiled searches read."""
+    return np.array(list(others), dtype=np.int64).reshape(-1, 3)
 
 
 def path_length(path: Sequence[Cell]) -> float:
