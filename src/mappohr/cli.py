@@ -7,10 +7,13 @@ problem on stderr and exits 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import sys
 
 from .errors import InputError
-from .scenario import builtin_suites, load_cases
+from .geometry import Footprint
+from .scenario import Scenario, builtin_suites, load_cases, load_movingai_scen
 
 DESCRIPTION = """\
 Plan the paths of several large robots (aircraft, AGVs) that move at the same time.
@@ -34,6 +37,42 @@ def build_parser() -> argparse.ArgumentParser:
                     "valid; otherwise one line per problem on stderr and exit 2.")
     check.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="a .toml file, a folder, or a suite name")
     check.set_defaults(run=run_check)
+
+    plan = commands.add_parser(
+        "plan", help="plan each agent's static guide path (A* or D* Lite)",
+        description="Plan each agent's global guide path on the static map, one agent at a time, ignoring "
+                    "the others: a table, or JSON with --json. Scenarios as for 'check', or a MovingAI "
+                    ".scen file with --scen and --agents (point agents with no safety distance unless "
+                    "--footprint and --safety-distance say otherwise).")
+    plan.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="a .toml file, a folder, or a suite name")
+    plan.add_argument("--scen", metavar="FILE", help="a MovingAI .scen file (its map path relative to it)")
+    plan.add_argument("--agents", type=int, default=1, metavar="N", help="with --scen: the first N tasks (default 1)")
+    plan.add_argument("--footprint", metavar="NAME", help="override: aircraft, point or square-K")
+    plan.add_argument("--safety-distance", type=float, metavar="D", help="override: cells")
+    plan.add_argument("--connectivity", type=int, choices=(4, 8), help="override: 4 or 8")
+    plan.add_argument("--planner", choices=("astar", "dstar"), default="astar", help="default: astar")
+    plan.add_argument("--budget", type=int, metavar="N", help="node-expansion budget per agent (default: none)")
+    plan.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    plan.set_defaults(run=run_plan)
+
+    cases = commands.add_parser("cases", help="make scenario suites").add_subparsers(
+        dest="cases_command", metavar="COMMAND", required=True)
+    generate = cases.add_parser(
+        "generate", help="write random cases with a chosen rate of conflicting guide paths",
+        description="Write COUNT scenario files to DIR in which a fraction RATE (as near as the count "
+                    "allows) has guide paths that conflict when every agent follows its own one cell per "
+                    "tick; starts and goals are clear of each other. The same seed gives the same files.")
+    generate.add_argument("--map", required=True, metavar="MAP", help="a built-in map name or a .map file")
+    generate.add_argument("--agents", type=int, default=2, metavar="N", help="agents per case (default 2)")
+    generate.add_argument("--count", type=int, required=True, metavar="C", help="number of cases")
+    generate.add_argument("--conflict-rate", type=float, default=0.9, metavar="R", help="default 0.9, the paper's")
+    generate.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    generate.add_argument("--out", required=True, metavar="DIR", help="folder to write case-NN.toml files to")
+    generate.add_argument("--footprint", default="aircraft", metavar="NAME", help="default: aircraft")
+    generate.add_argument("--safety-distance", type=float, default=1.0, metavar="D", help="default: 1.0")
+    generate.add_argument("--connectivity", type=int, choices=(4, 8), default=8, help="default: 8")
+    generate.add_argument("--min-length", type=int, default=30, metavar="L", help="shortest guide path, cells (default 30)")
+    generate.set_defaults(run=run_cases_generate)
     return parser
 
 
@@ -53,6 +92,71 @@ def run_check(args: argparse.Namespace) -> int:
     if problems:
         raise InputError(problems)
     print(f"{count} scenario{'s' if count != 1 else ''} valid")
+    return 0
+
+
+def _footprint(name: str | None, flag: str = "--footprint") -> Footprint | None:
+    try:
+        return None if name is None else Footprint.preset(name)
+    except ValueError as err:
+        raise InputError.one(flag, "", str(err)) from None
+
+
+def _overridden(scenario: Scenario, args: argparse.Namespace) -> Scenario:
+    changes = {key: value for key, value in (("footprint", _footprint(args.footprint)),
+                                             ("safety_distance", args.safety_distance),
+                                             ("connectivity", args.connectivity)) if value is not None}
+    if not changes:
+        return scenario
+    changed = dataclasses.replace(scenario, **changes)
+    if changed.problems():
+        raise InputError(changed.problems())
+    return changed
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    """``mappohr plan``: every agent's guide path, as a table or JSON."""
+    from .planning import guide_paths
+
+    if bool(args.scen) == bool(args.scenarios):
+        raise InputError.one("mappohr plan", "", "give scenarios, or --scen FILE --agents N, not both")
+    if args.scen:
+        if args.safety_distance is not None and args.safety_distance < 0:
+            raise InputError.one("--safety-distance", "", "expected a number >= 0")
+        scenarios = [load_movingai_scen(args.scen, args.agents, _footprint(args.footprint) or "point",
+                                        args.safety_distance or 0.0, args.connectivity or 8)]
+    else:
+        scenarios = [_overridden(s, args) for s in load_cases(args.scenarios)]
+    report = []
+    for scenario in scenarios:
+        results = guide_paths(scenario, args.planner, args.budget)
+        report.append({"name": scenario.name, "agents": [
+            {"id": i, "start": list(a.start), "goal": list(a.goal), "status": r.status,
+             "length": r.length if r.found else None, "path": [list(c) for c in r.path],
+             "expansions": r.expansions, "time_s": r.time_s}
+            for i, (a, r) in enumerate(zip(scenario.agents, results))]})
+    if args.json:
+        print(json.dumps(report[0] if len(report) == 1 else {"cases": report}, indent=1))
+        return 0
+    print(f"{'case':<16} {'agent':>5} {'start':>11} {'goal':>11} {'length':>9} {'cells':>6} {'expansions':>10} {'ms':>8}")
+    for case in report:
+        for agent in case["agents"]:
+            length = f"{agent['length']:.2f}" if agent["length"] is not None else agent["status"]
+            print(f"{case['name']:<16} {agent['id']:>5} {str(tuple(agent['start'])):>11} {str(tuple(agent['goal'])):>11} "
+                  f"{length:>9} {len(agent['path']):>6} {agent['expansions']:>10} {1e3 * agent['time_s']:>8.3f}")
+    return 0
+
+
+def run_cases_generate(args: argparse.Namespace) -> int:
+    """``mappohr cases generate``: write the cases and report the measured conflict rate."""
+    from .cases import conflict_rate, generate_cases, write_cases
+    from .maps import load_map
+
+    scenarios = generate_cases(load_map(args.map), args.agents, args.count, args.conflict_rate, args.seed,
+                               _footprint(args.footprint), args.safety_distance, args.connectivity, args.min_length)
+    files = write_cases(scenarios, args.out)
+    print(f"wrote {len(files)} cases to {args.out}; measured conflict rate {conflict_rate(scenarios):.2f} "
+          f"(asked {args.conflict_rate:.2f})")
     return 0
 
 

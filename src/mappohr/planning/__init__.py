@@ -3,6 +3,10 @@
 from .astar import astar
 from .dstar_lite import DStarLite
 from .graph import MoveGraph, move_graph, path_length
+from .guides import guide_paths, plan_guide, scenario_graph, start_heading
 from .result import PlanResult
 
-__all__ = ["DStarLite", "MoveGraph", "PlanResult", "astar", "move_graph", "path_length"]
+__all__ = [
+    "DStarLite", "MoveGraph", "PlanResult", "astar", "guide_paths", "move_graph", "path_length", "plan_guide",
+    "scenario_graph", "start_heading",
+]

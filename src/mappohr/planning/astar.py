@@ -11,6 +11,7 @@ bench_planners.py); a heapq A* in plain Python is about ten times slower.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Sequence
@@ -18,7 +19,7 @@ from typing import Sequence
 import numba
 import numpy as np
 
-from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array
+from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
 from .result import BUDGET, NO_PATH, OK, Cell, PlanResult
 
 UNLIMITED = np.iinfo(np.int64).max
@@ -119,6 +120,7 @@ def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] 
     ``time_s`` is the search alone: the static graph is built once per map, footprint and
     safety distance, and the other agents are looked up edge by edge during the search.
     """
+    _load_compiled_code()
     height, width = graph.shape
     s, t = start[1] * width + start[0], goal[1] * width + goal[0]
     others_array = obstacle_array(others)
@@ -129,6 +131,12 @@ def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] 
     if status != 0:
         return PlanResult((), math.inf, int(expansions), elapsed, NO_PATH if status == 1 else BUDGET)
     return PlanResult(_walk_back(parent, t, width), float(cost), int(expansions), elapsed, OK)
+
+
+@functools.cache
+def _load_compiled_code() -> None:
+    """Compile (or load from numba's cache) once per process, outside any timed search."""
+    _astar(*tiny_graph().compiled, obstacle_array([(0, 0, 0)]), 3, 0, 8, True, UNLIMITED)
 
 
 def _walk_back(parent: np.ndarray, goal: int, width: int) -> tuple[Cell, ...]:

@@ -16,6 +16,7 @@ Float costs are sums of 1 and sqrt(2); the equality tests of the algorithm
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Sequence
@@ -24,7 +25,7 @@ import numba
 import numpy as np
 
 from .astar import UNLIMITED, heuristic
-from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array
+from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
 from .result import BUDGET, NO_PATH, OK, Cell, PlanResult
 
 EPS = 1e-9
@@ -229,6 +230,8 @@ class DStarLite:
 
     def __init__(self, graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] = (),
                  budget: int | None = None):
+        if graph is not tiny_graph():
+            _load_compiled_code()
         height, width = graph.shape
         n = height * width
         self.graph, self.width, self.height = graph, width, height
@@ -243,6 +246,7 @@ class DStarLite:
         self._compiled = graph.compiled
         self._octile = graph.connectivity == 8
         self._seen = np.zeros(n, dtype=bool)
+        self.changed_edges = 0  # by the last repair
         self.rhs[self.goal] = 0.0
         _queue_set(self.queue, self.goal, self._h(self.start, self.goal), 0.0)
 
@@ -259,8 +263,9 @@ class DStarLite:
         self.start = start[1] * self.width + start[0]
         old, self.others = self.others, obstacle_array(others)
         km = self.km + self._h(self.last, self.start)  # accumulated, never reset
-        if _repair(self.queue, self.g, self.rhs, self._compiled, old, self.others, self._seen, self.width,
-                   self.height, self.start, self.goal, km, self._octile):
+        self.changed_edges = _repair(self.queue, self.g, self.rhs, self._compiled, old, self.others, self._seen,
+                                     self.width, self.height, self.start, self.goal, km, self._octile)
+        if self.changed_edges:
             self.km, self.last = km, self.start
         return self._search(began)
 
@@ -277,3 +282,11 @@ class DStarLite:
             return PlanResult((), math.inf, int(expansions), elapsed, NO_PATH)
         cells = tuple((int(v % self.width), int(v // self.width)) for v in path)
         return PlanResult(cells, float(cost), int(expansions), elapsed, OK)
+
+
+@functools.cache
+def _load_compiled_code() -> None:
+    """Compile (or load from numba's cache) once per process, outside any timed search."""
+    planner = DStarLite(tiny_graph(), (0, 0), (2, 2))
+    planner.plan()
+    planner.replan((1, 1), [(0, 2, 0)])

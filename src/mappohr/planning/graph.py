@@ -167,6 +167,14 @@ def move_graph(model: CollisionModel, connectivity: int) -> MoveGraph:
     return MoveGraph(model, connectivity, edges)
 
 
+@functools.cache
+def tiny_graph() -> MoveGraph:
+    """A 3x3 open map: the searches run on it once, untimed, to load their compiled code."""
+    from ..geometry import Footprint, collision_model
+    from ..maps import GridMap
+    return move_graph(collision_model(GridMap(np.zeros((3, 3), dtype=bool)), Footprint.preset("point"), 0.0), 8)
+
+
 def obstacle_array(others: Sequence[Obstacle]) -> np.ndarray:
     """Other agents as the (k, 3) int array [x, y, heading] that the compiled searches read."""
     return np.array(list(others), dtype=np.int64).reshape(-1, 3)

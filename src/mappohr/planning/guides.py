@@ -1,0 +1,41 @@
+"""Global guide paths: each agent's shortest path on the static map, ignoring the others (SPEC 4)."""
+
+from __future__ import annotations
+
+from ..geometry import heading_of
+from ..scenario import AgentSpec, Scenario
+from .astar import astar
+from .dstar_lite import DStarLite
+from .graph import MoveGraph, move_graph
+from .result import PlanResult
+
+PLANNERS = ("astar", "dstar")
+
+
+def scenario_graph(scenario: Scenario) -> MoveGraph:
+    """The (cached) move graph of a scenario's footprint, safety distance and connectivity."""
+    return move_graph(scenario.collision, scenario.connectivity)
+
+
+def plan_guide(graph: MoveGraph, agent: AgentSpec, planner: str = "astar", budget: int | None = None) -> PlanResult:
+    """One agent's guide path by A* or D* Lite (the same length; ties may differ)."""
+    if planner == "astar":
+        return astar(graph, agent.start, agent.goal, budget=budget)
+    if planner == "dstar":
+        return DStarLite(graph, agent.start, agent.goal, budget=budget).plan()
+    raise ValueError(f"unknown planner {planner!r}: expected one of {', '.join(PLANNERS)}")
+
+
+def guide_paths(scenario: Scenario, planner: str = "astar", budget: int | None = None) -> list[PlanResult]:
+    """Every agent's guide path, planned one agent at a time on the static map."""
+    graph = scenario_graph(scenario)
+    return [plan_guide(graph, agent, planner, budget) for agent in scenario.agents]
+
+
+def start_heading(agent: AgentSpec, path) -> int:
+    """The scenario's start heading, else the direction of the guide path's first step (else east)."""
+    if agent.heading is not None:
+        return agent.heading
+    if len(path) >= 2:
+        return heading_of(path[1][0] - path[0][0], path[1][1] - path[0][1])
+    return 0
