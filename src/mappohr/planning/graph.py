@@ -180,6 +180,30 @@ def obstacle_array(others: Sequence[Obstacle]) -> np.ndarray:
     return np.array(list(others), dtype=np.int64).reshape(-1, 3)
 
 
+@functools.lru_cache(maxsize=256)
+def cost_to_go(graph: MoveGraph, goal: Cell) -> np.ndarray:
+    """(H, W): the static shortest distance from every cell to ``goal`` (inf: none), by scipy's
+    Dijkstra on the reversed move graph. Cached per goal."""
+    from scipy.sparse.csgraph import dijkstra
+
+    height, width = graph.shape
+    dist = dijkstra(_reversed_csr(graph), directed=True, indices=goal[1] * width + goal[0])
+    dist = dist.reshape(height, width)
+    dist.setflags(write=False)
+    return dist
+
+
+@functools.lru_cache(maxsize=32)
+def _reversed_csr(graph: MoveGraph):
+    from scipy.sparse import csr_matrix
+
+    height, width = graph.shape
+    ys, xs, hs = np.nonzero(graph.static_edges)
+    u = ys * width + xs
+    v = (ys + STEPS[hs, 1]) * width + xs + STEPS[hs, 0]
+    return csr_matrix((STEP_COST[hs], (v, u)), shape=(height * width, height * width))
+
+
 def path_length(path: Sequence[Cell]) -> float:
     """Euclidean length of a path of unit steps."""
     return float(sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(path, path[1:])))

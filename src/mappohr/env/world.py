@@ -1,0 +1,399 @@
+"""The world: agents moving tick by tick on one case, and the one place that decides collisions.
+
+Each tick every agent executes one action (SPEC 4):
+
+- guided mode: ``Move`` to the next node of its guide path (heading := direction of motion),
+  ``Wait``, ``Back`` (pop the history stack and reverse into that cell, keeping the heading;
+  the cell left is put back at the front of the guide path), ``Replan`` (stay; D* Lite repairs
+  the guide path from the current cell with the other agents at their cells as obstacles; no
+  path found keeps the old one);
+- grid mode: one of the 8 (or 4) moves, heading := its direction, or ``Wait``.
+
+At the end of the tick two agents collide when the grid test fails or they swapped cells. With
+``collision = "freeze"`` the colliders keep only Wait and stay as obstacles; an arrival at the
+goal is final. The world records what metrics and trajectories need; rewards are computed here
+because they are a function of what happened in the tick.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry import DIRECTIONS, HEADING_NAMES
+from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
+from ..planning.graph import cost_to_go
+from ..planning.result import BUDGET
+from ..scenario import Scenario
+from .risk import probe_all
+from .settings import EnvSettings
+
+MOVE, WAIT, BACK, REPLAN = range(4)
+GUIDED_ACTIONS = ("Move", "Wait", "Back", "Replan")
+REPLAN_CHUNK = 100_000  # expansions between two looks at the wall clock
+
+Cell = tuple[int, int]
+
+
+def grid_actions(connectivity: int) -> tuple[str, ...]:
+    """Names of the grid-mode actions: the move directions, then Wait."""
+    headings = range(8) if connectivity == 8 else (0, 2, 4, 6)
+    return tuple(HEADING_NAMES[h] for h in headings) + ("Wait",)
+
+
+@dataclass(frozen=True, eq=False)
+class CaseData:
+    """What a case needs before its first tick, computed once and cached per scenario."""
+
+    scenario: Scenario
+    guides: tuple[tuple[Cell, ...], ...]   # global guide paths (A*)
+    guide_lengths: tuple[float, ...]
+    headings: tuple[int, ...]              # start headings
+    cost_to_go: tuple[np.ndarray, ...]     # (H, W) static distance to each agent's goal
+    tick_limit: int
+
+    @property
+    def agents(self) -> int:
+        """Number of agents."""
+        return len(self.scenario.agents)
+
+
+@functools.lru_cache(maxsize=256)
+def case_data(scenario: Scenario, tick_limit: int | None = None) -> CaseData:
+    """Guide paths, start headings, cost-to-go fields and the tick limit of a scenario."""
+    results = guide_paths(scenario)
+    missing = [i for i, r in enumerate(results) if not r.found]
+    if missing:
+        raise ValueError(f"{scenario.name}: agents {missing} cannot reach their goals on the static map")
+    graph = scenario_graph(scenario)
+    guides = tuple(r.path for r in results)
+    lengths = tuple(r.length for r in results)
+    limit = tick_limit if tick_limit is not None else int(math.ceil(3 * max(lengths) + 100))
+    return CaseData(
+        scenario, guides, lengths,
+        tuple(start_heading(a, p) for a, p in zip(scenario.agents, guides)),
+        tuple(cost_to_go(graph, a.goal) for a in scenario.agents), limit)
+
+
+class GuidePath:
+    """A guide path as arrays: cells, the heading of the step into each node, cumulative length."""
+
+    __slots__ = ("cells", "headings", "cumulative")
+
+    def __init__(self, cells):
+        self.cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        steps = np.diff(self.cells, axis=0)
+        self.headings = np.concatenate([[-1], _HEADING_OF_STEP[steps[:, 1] + 1, steps[:, 0] + 1]]).astype(np.int64)
+        self.cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def cell(self, k: int) -> Cell:
+        """Node k as an (x, y) tuple."""
+        return int(self.cells[k, 0]), int(self.cells[k, 1])
+
+
+_HEADING_OF_STEP = np.full((3, 3), -1, dtype=np.int64)  # [dy + 1, dx + 1] -> heading
+for _h, (_dx, _dy) in enumerate(DIRECTIONS):
+    _HEADING_OF_STEP[_dy + 1, _dx + 1] = _h
+
+
+@dataclass
+class AgentState:
+    """One agent during an episode; node ``k`` of ``path`` is its current cell on the guide path."""
+
+    cell: Cell
+    heading: int
+    goal: Cell
+    path: GuidePath
+    k: int = 0
+    history: list[Cell] = field(default_factory=list)
+    arrived: bool = False
+    collided: bool = False
+    capped: bool = False
+    decisions: int = 0
+    last_action: int = -1           # executed; -1 before the first tick
+    replanned_alone: bool = False   # rule 2 has made it replan
+    travelled: float = 0.0
+    waiting: int = 0
+    replan_time: float = 0.0
+    expansions: int = 0
+    replans: int = 0
+    budget_hits: int = 0
+    arrival_tick: int | None = None
+    planner: DStarLite | None = None
+    states: list[list[int]] = field(default_factory=list)
+    actions: list[str] = field(default_factory=list)
+
+    @property
+    def active(self) -> bool:
+        """Still able to move: not arrived, not collided, not capped."""
+        return not (self.arrived or self.collided or self.capped)
+
+    @property
+    def next_node(self) -> Cell | None:
+        """The next node of the guide path (None at its end)."""
+        return self.path.cell(self.k + 1) if self.k + 1 < len(self.path) else None
+
+    def remaining_length(self) -> float:
+        """Euclidean length of the guide path still ahead."""
+        return float(self.path.cumulative[-1] - self.path.cumulative[self.k])
+
+
+@dataclass
+class TickResult:
+    """What happened in one tick."""
+
+    rewards: np.ndarray        # (N,) the team reward, the same for every agent
+    executed: np.ndarray       # (N,) the actions executed
+    forbidden: np.ndarray      # (N,) the given action was masked and replaced by Wait
+    components: dict           # reward components summed over the agents, for logs
+
+
+class World:
+    """One case in play: ``reset()``, then ``step(actions)`` with actions already masked or not."""
+
+    def __init__(self, data: CaseData, settings: EnvSettings):
+        self.data, self.settings = data, settings
+        self.scenario = data.scenario
+        self.model = self.scenario.collision
+        self.graph = scenario_graph(self.scenario)
+        self.grid_moves = range(8) if self.scenario.connectivity == 8 else (0, 2, 4, 6)
+        self.n_actions = 4 if settings.mode == "guided" else len(self.grid_moves) + 1
+        self.reset()
+
+    # --- state -----------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Every agent at its start, on its global guide path."""
+        self.tick = 0
+        self.agents = [
+            AgentState(cell=a.start, heading=h, goal=a.goal, path=GuidePath(guide))
+            for a, guide, h in zip(self.scenario.agents, self.data.guides, self.data.headings)]
+        for agent in self.agents:
+            agent.states.append([0, agent.cell[0], agent.cell[1], agent.heading])
+            agent.arrived = agent.cell == agent.goal
+            if agent.arrived:
+                agent.arrival_tick = 0
+        self.ended = False
+        self.probe()
+
+    def probe(self) -> None:
+        """Recompute every risk probe for the current state (one compiled call)."""
+        n, count = self.settings.lookahead, len(self.agents)
+        pos = np.array([a.cell for a in self.agents], dtype=np.int64)
+        head = np.array([a.heading for a in self.agents], dtype=np.int64)
+        nxt = np.zeros((count, 3), dtype=np.int64)
+        has_next = np.zeros(count, dtype=bool)
+        probes = np.zeros((count, n, 3), dtype=np.int64)
+        counts = np.zeros(count, dtype=np.int64)
+        back = np.zeros((count, 3), dtype=np.int64)
+        has_back = np.zeros(count, dtype=bool)
+        for i, agent in enumerate(self.agents):
+            if self.settings.mode == "guided":
+                path, k = agent.path, agent.k
+                counts[i] = c = min(n, len(path) - 1 - k)
+                probes[i, :c, :2] = path.cells[k + 1:k + 1 + c]
+                probes[i, :c, 2] = path.headings[k + 1:k + 1 + c]
+                if agent.active and c:
+                    nxt[i], has_next[i] = probes[i, 0], True
+            else:
+                dx, dy = DIRECTIONS[agent.heading]
+                for k in range(n):
+                    probes[i, k] = (agent.cell[0] + (k + 1) * dx, agent.cell[1] + (k + 1) * dy, agent.heading)
+                counts[i] = n
+            if agent.history:
+                back[i], has_back[i] = (*agent.history[-1], agent.heading), True
+        self.guide_risk = np.zeros((count, n), dtype=bool)
+        self.pair_risk = np.zeros((count, count), dtype=bool)
+        self.updown = np.zeros((count, 2 * n), dtype=bool)
+        self.back_risk = np.zeros(count, dtype=bool)
+        probe_all(self.model.offset_table, self.model.reach, self.model.cspace, pos, head, nxt, has_next,
+                  probes, counts, self.settings.mode == "grid", back, has_back, n,
+                  self.guide_risk, self.pair_risk, self.updown, self.back_risk)
+        self.guide_counts = counts
+
+    def risk(self, i: int, k: int = 1) -> bool:
+        """SPEC 4's ``risk(i, k)`` for k = 1..n."""
+        return bool(self.guide_risk[i, k - 1])
+
+    def at_risk_of_each_other(self, i: int, j: int) -> bool:
+        """Agent i's next step risks agent j, or j's risks i."""
+        return bool(self.pair_risk[i, j] or self.pair_risk[j, i])
+
+    def back_valid(self, i: int) -> bool:
+        """Back is possible: history, the move exactly opposite the heading, valid as a move."""
+        agent = self.agents[i]
+        if not agent.history:
+            return False
+        target = agent.history[-1]
+        dx, dy = DIRECTIONS[agent.heading]
+        if (target[0] - agent.cell[0], target[1] - agent.cell[1]) != (-dx, -dy):
+            return False
+        # Reversing from v to u at heading h covers the cells of the forward move u -> v along h.
+        return bool(self.graph.static_edges[target[1], target[0], agent.heading])
+
+    def grid_move_valid(self, i: int, move: int) -> bool:
+        """Whether grid action ``move`` (an index into the move headings) is a valid move."""
+        x, y = self.agents[i].cell
+        return bool(self.graph.static_edges[y, x, self.grid_moves[move]])
+
+    # --- a tick ----------------------------------------------------------------------------
+
+    def step(self, actions: np.ndarray, masks: np.ndarray) -> TickResult:
+        """Execute one tick: forbidden actions become Wait, then moves, collisions, arrivals."""
+        count = len(self.agents)
+        actions = np.asarray(actions, dtype=np.int64)
+        wait = WAIT if self.settings.mode == "guided" else self.n_actions - 1
+        forbidden = ~masks[np.arange(count), np.clip(actions, 0, self.n_actions - 1)].astype(bool) | \
+            (actions < 0) | (actions >= self.n_actions)
+        executed = np.where(forbidden, wait, actions)
+        before = [(a.cell, a.heading, a.arrived, a.remaining_length()) for a in self.agents]
+        rule_terms = self._rule_rewards(executed, before) if self.settings.reward.rule_rewards else {}
+        for i, agent in enumerate(self.agents):
+            if masks[i].sum() >= 2:
+                agent.decisions += 1
+            self._execute(i, int(executed[i]))
+        self.tick += 1
+        collided_now = self._collisions([b[0] for b in before])
+        arrived_now = []
+        for i, agent in enumerate(self.agents):
+            if not agent.arrived and not agent.collided and agent.cell == agent.goal:
+                agent.arrived, agent.arrival_tick = True, self.tick
+                arrived_now.append(i)
+            if not before[i][2] and agent.cell == before[i][0]:
+                agent.waiting += 1
+            agent.last_action = int(executed[i])
+            agent.states.append([self.tick, agent.cell[0], agent.cell[1], agent.heading])
+            agent.actions.append(self._action_name(int(executed[i])))
+        base, components = self._base_rewards(before, collided_now, arrived_now)
+        components.update(rule_terms)
+        team = base.mean() + sum(rule_terms.values())
+        self.probe()
+        return TickResult(np.full(count, team, dtype=np.float32), executed, forbidden, components)
+
+    def _action_name(self, action: int) -> str:
+        if self.settings.mode == "guided":
+            return GUIDED_ACTIONS[action]
+        return "Wait" if action == self.n_actions - 1 else HEADING_NAMES[self.grid_moves[action]]
+
+    def _execute(self, i: int, action: int) -> None:
+        agent = self.agents[i]
+        if self.settings.mode == "grid":
+            if action < self.n_actions - 1:
+                h = self.grid_moves[action]
+                self._move_to(agent, (agent.cell[0] + DIRECTIONS[h][0], agent.cell[1] + DIRECTIONS[h][1]), h)
+            return
+        if action == MOVE:
+            self._move_to(agent, agent.path.cell(agent.k + 1), int(agent.path.headings[agent.k + 1]))
+            agent.k += 1
+        elif action == BACK:
+            target = agent.history.pop()
+            agent.travelled += math.dist(agent.cell, target)
+            agent.cell = target  # the heading stays: the vehicle reverses
+            if agent.k > 0 and agent.path.cell(agent.k - 1) == target:
+                agent.k -= 1
+            else:
+                agent.path, agent.k = GuidePath([target] + agent.path.cells[agent.k:].tolist()), 0
+        elif action == REPLAN:
+            self.replan(i)
+
+    @staticmethod
+    def _move_to(agent: AgentState, target: Cell, heading: int) -> None:
+        agent.history.append(agent.cell)
+        agent.travelled += math.dist(agent.cell, target)
+        agent.cell, agent.heading = target, heading
+
+    def replan(self, i: int) -> None:
+        """D* Lite from the current cell, the other agents at their cells as obstacles."""
+        agent = self.agents[i]
+        others = [(*a.cell, a.heading) for j, a in enumerate(self.agents) if j != i]
+        budget = self.settings.replan_budget
+        chunk = REPLAN_CHUNK if budget is None else min(budget, REPLAN_CHUNK)
+        if agent.planner is None:
+            agent.planner = DStarLite(self.graph, agent.cell, agent.goal, others, budget=chunk)
+            result = agent.planner.plan()
+        else:
+            agent.planner.budget = chunk
+            result = agent.planner.replan(agent.cell, others)
+        spent, took = result.expansions, result.time_s
+        while result.status == BUDGET and took < self.settings.replan_time_cap and (budget is None or spent < budget):
+            agent.planner.budget = chunk if budget is None else min(chunk, budget - spent)
+            result = agent.planner.plan()
+            spent, took = spent + result.expansions, took + result.time_s
+        agent.replans += 1
+        agent.expansions += spent
+        agent.replan_time += took
+        agent.budget_hits += result.status == BUDGET
+        if result.found:
+            agent.path, agent.k = GuidePath(result.path), 0
+
+    def _collisions(self, before: list[Cell]) -> list[int]:
+        """Flag the agents that collide at the end of this tick (grid test, or a swap)."""
+        hit = set()
+        for i, a in enumerate(self.agents):
+            for j in range(i + 1, len(self.agents)):
+                b = self.agents[j]
+                swap = a.cell == before[j] and b.cell == before[i] and a.cell != b.cell
+                if swap or self.model.agents_collide(a.cell, a.heading, b.cell, b.heading):
+                    hit.update((i, j))
+        new = [i for i in sorted(hit) if not self.agents[i].collided]
+        for i in new:
+            self.agents[i].collided = True
+        return new
+
+    def _base_rewards(self, before, collided_now, arrived_now) -> tuple[np.ndarray, dict]:
+        reward = self.settings.reward
+        base = np.zeros(len(self.agents))
+        step_term = 0.0
+        for i, agent in enumerate(self.agents):
+            if before[i][2]:
+                continue  # arrived before this tick: nothing more
+            if reward.preset == "paper":
+                term = -1.0 / max(before[i][3], 1.0)
+            else:  # "metric": -(step length) for a move, -1 for an idle tick
+                moved = math.dist(before[i][0], agent.cell)
+                term = -moved if moved else -1.0
+            base[i] += term
+            step_term += term
+        for i in collided_now:
+            base[i] += reward.collision
+        for i in arrived_now:
+            base[i] += reward.arrival
+        count = len(self.agents)
+        return base, {"step": step_term / count, "collision": reward.collision * len(collided_now) / count,
+                      "arrival": reward.arrival * len(arrived_now) / count}
+
+    def _rule_rewards(self, executed: np.ndarray, before) -> dict:
+        """SPEC 6's rule rewards, judged on the state the actions were chosen in."""
+        reward = self.settings.reward
+        if self.settings.mode != "guided":
+            return {}
+        unfinished = [i for i, a in enumerate(self.agents) if a.active]
+        terms = {"all_wait": 0.0, "all_replan": 0.0, "replan_against_move": 0.0}
+        if unfinished and all(executed[i] == WAIT for i in unfinished):
+            terms["all_wait"] = reward.all_wait
+        if unfinished and all(executed[i] == REPLAN for i in unfinished):
+            terms["all_replan"] = reward.all_replan
+        for i in unfinished:
+            for j in unfinished:
+                if i != j and executed[i] in (MOVE, BACK) and executed[j] == REPLAN and self.at_risk_of_each_other(i, j):
+                    terms["replan_against_move"] += reward.replan_against_move
+        return terms
+
+    # --- the end ---------------------------------------------------------------------------
+
+    def status(self) -> tuple[bool, bool]:
+        """(terminated, truncated) for the episode as a whole (SPEC 7)."""
+        if all(a.arrived and not a.collided for a in self.agents):
+            return True, False
+        if self.settings.collision == "end" and any(a.collided for a in self.agents):
+            return True, False
+        if self.tick >= self.data.tick_limit or not any(a.active for a in self.agents):
+            return False, True
+        return False, False
