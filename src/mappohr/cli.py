@@ -73,6 +73,28 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--connectivity", type=int, choices=(4, 8), default=8, help="default: 8")
     generate.add_argument("--min-length", type=int, default=30, metavar="L", help="shortest guide path, cells (default 30)")
     generate.set_defaults(run=run_cases_generate)
+
+    evaluate = commands.add_parser(
+        "evaluate", help="run a controller over a suite: the paper's table, results.csv, trajectories.json",
+        description="Run a controller on every case and print the paper's table (Case, Added, Planning, "
+                    "Waiting, Total, Success, Expansions, then Total and Mean rows); write results.csv and "
+                    "trajectories.json to --out. Exit 0 when it ran, whatever the successes.")
+    evaluate.add_argument("--controller", required=True, metavar="NAME",
+                          help="follow, dstar, rules or random")
+    evaluate.add_argument("--cases", required=True, metavar="CASES", help="a suite name, a folder or a file")
+    evaluate.add_argument("--checkpoint", metavar="FILE", help="the policy of a learned controller")
+    evaluate.add_argument("--out", metavar="DIR", help="where to write the files (default runs/evaluate-NAME)")
+    evaluate.add_argument("--seed", type=int, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
+    evaluate.set_defaults(run=run_evaluate)
+
+    validate = commands.add_parser(
+        "validate", help="re-check trajectories with exact polygon geometry",
+        description="Re-check every tick of a trajectories.json with exact polygon distances (shapely), "
+                    "independently of the grid code: legal moves, corners and headings, starts and goals, "
+                    "bounds, distance to blocked cells and between agents, swaps. Exit 1 when a claimed "
+                    "success is refuted.")
+    validate.add_argument("trajectories", metavar="TRAJECTORIES", help="a trajectories.json file")
+    validate.set_defaults(run=run_validate)
     return parser
 
 
@@ -158,6 +180,34 @@ def run_cases_generate(args: argparse.Namespace) -> int:
     print(f"wrote {len(files)} cases to {args.out}; measured conflict rate {conflict_rate(scenarios):.2f} "
           f"(asked {args.conflict_rate:.2f})")
     return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    """``mappohr evaluate``: the table on stdout, the files in --out."""
+    from .evaluate import evaluate
+
+    try:
+        result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True)
+    except ValueError as err:
+        if isinstance(err, InputError):
+            raise
+        raise InputError.one("--controller", "", str(err)) from None
+    print(result.table())
+    results, trajectories = result.write(args.out or f"runs/evaluate-{args.controller}")
+    print(f"{result.successes} of {len(result.rows)} cases solved; wrote {results} and {trajectories}")
+    return 0
+
+
+def run_validate(args: argparse.Namespace) -> int:
+    """``mappohr validate``: 1 when a claimed success is refuted."""
+    from .validate import report, validate_file
+
+    try:
+        return report(validate_file(args.trajectories))
+    except FileNotFoundError:
+        raise InputError.one(args.trajectories, "", "no such file") from None
+    except (ValueError, KeyError, TypeError) as err:
+        raise InputError.one(args.trajectories, "", f"not a trajectories file: {err}") from None
 
 
 def main(argv: list[str] | None = None) -> int:

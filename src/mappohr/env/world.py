@@ -125,6 +125,7 @@ class AgentState:
     expansions: int = 0
     replans: int = 0
     budget_hits: int = 0
+    replan_failed: bool = False     # its last Replan found no path, and it has not moved since
     arrival_tick: int | None = None
     planner: DStarLite | None = None
     states: list[list[int]] = field(default_factory=list)
@@ -294,6 +295,7 @@ class World:
             agent.k += 1
         elif action == BACK:
             target = agent.history.pop()
+            agent.replan_failed = False
             agent.travelled += math.dist(agent.cell, target)
             agent.cell = target  # the heading stays: the vehicle reverses
             if agent.k > 0 and agent.path.cell(agent.k - 1) == target:
@@ -305,6 +307,7 @@ class World:
 
     @staticmethod
     def _move_to(agent: AgentState, target: Cell, heading: int) -> None:
+        agent.replan_failed = False
         agent.history.append(agent.cell)
         agent.travelled += math.dist(agent.cell, target)
         agent.cell, agent.heading = target, heading
@@ -330,6 +333,7 @@ class World:
         agent.expansions += spent
         agent.replan_time += took
         agent.budget_hits += result.status == BUDGET
+        agent.replan_failed = not result.found
         if result.found:
             agent.path, agent.k = GuidePath(result.path), 0
 

@@ -1,0 +1,11 @@
+"""Controllers: what chooses each agent's action, behind one small interface.
+
+A controller has ``settings`` (the :class:`EnvSettings` fields it runs under, SPEC 6's table),
+``reset(env, seed)`` at the start of each episode, and ``act(env, observations, infos)``
+returning an action per agent. Classic controllers may read ``env.world``; learned ones use
+only the observations.
+"""
+
+from .base import CONTROLLERS, Controller, make_controller
+
+__all__ = ["CONTROLLERS", "Controller", "make_controller"]

@@ -1,0 +1,36 @@
+"""The controller interface and the registry of controllers by name."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+
+class Controller(Protocol):
+    """Chooses every agent's action, tick by tick."""
+
+    name: str
+    settings: dict  # EnvSettings fields this controller runs under
+
+    def reset(self, env, seed: int | None) -> None:
+        """Start of an episode."""
+
+    def act(self, env, observations: dict, infos: dict) -> dict[str, int]:
+        """One action per agent still in the episode."""
+
+
+def _registry() -> dict:
+    from .classic import DStarController, FollowController, RandomController, RulesController
+    return {c.name: c for c in (FollowController, DStarController, RulesController, RandomController)}
+
+
+CONTROLLERS = ("follow", "dstar", "rules", "random")
+
+
+def make_controller(name: str, checkpoint: str | None = None) -> Controller:
+    """A controller by name; learned controllers need a checkpoint (or the shipped one)."""
+    registry = _registry()
+    if name not in registry:
+        raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(registry)}")
+    if checkpoint is not None:
+        raise ValueError(f"controller {name!r} takes no --checkpoint")
+    return registry[name]()

@@ -1,0 +1,120 @@
+"""Run a controller over a suite: the paper's table, ``results.csv`` and ``trajectories.json``.
+
+Both files follow SPEC 10 and are written atomically. Every episode is seeded: case i runs
+with seed ``seed + i``, so the same seed gives the same results.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from tqdm import tqdm
+
+from .control import Controller, make_controller
+from .env import make_env
+from .env.world import World
+from .maps import atomic_write_text
+from .metrics import COLUMNS, CaseMetrics, case_metrics
+from .scenario import Scenario, load_cases
+
+
+@dataclass
+class Evaluation:
+    """Per-case metrics and trajectories of one controller on one suite."""
+
+    controller: str
+    rows: list[CaseMetrics]
+    cases: list[dict]
+
+    def table(self) -> str:
+        """The paper's table: each case, then Total and Mean rows."""
+        head = f"{'Case':<12} {'Added':>9} {'Planning':>9} {'Waiting':>9} {'Total':>9} {'Success':>8} {'Expansions':>11}"
+        lines = [head, "-" * len(head)]
+        for r in self.rows:
+            lines.append(f"{r.case:<12} {r.added:>9.2f} {r.planning:>9.2f} {r.waiting:>9.1f} {r.total:>9.2f} "
+                         f"{r.success:>8d} {r.expansions:>11d}")
+        n = max(len(self.rows), 1)
+        sums = {k: sum(getattr(r, k) for r in self.rows) for k in ("added", "planning", "waiting", "total", "success", "expansions")}
+        lines.append("-" * len(head))
+        lines.append(f"{'Total':<12} {sums['added']:>9.2f} {sums['planning']:>9.2f} {sums['waiting']:>9.1f} "
+                     f"{sums['total']:>9.2f} {sums['success'] / n:>8.2f} {sums['expansions']:>11d}")
+        lines.append(f"{'Mean':<12} {sums['added'] / n:>9.2f} {sums['planning'] / n:>9.2f} {sums['waiting'] / n:>9.1f} "
+                     f"{sums['total'] / n:>9.2f} {'-':>8} {sums['expansions'] / n:>11.0f}")
+        return "\n".join(lines)
+
+    @property
+    def successes(self) -> int:
+        """Number of successful cases."""
+        return sum(r.success for r in self.rows)
+
+    def write(self, out: str | os.PathLike) -> tuple[Path, Path]:
+        """Write ``results.csv`` and ``trajectories.json`` into ``out``."""
+        out = Path(out)
+        results, trajectories = out / "results.csv", out / "trajectories.json"
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        for r in self.rows:
+            writer.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in r.row().items()})
+        atomic_write_text(results, buffer.getvalue())
+        atomic_write_text(trajectories, json.dumps({"controller": self.controller, "cases": self.cases}))
+        return results, trajectories
+
+
+def run_episode(env, controller: Controller, case: int, seed: int) -> World:
+    """One episode of ``controller`` on case ``case``; returns the finished world."""
+    observations, infos = env.reset(seed=seed, options={"case": case})
+    controller.reset(env, seed)
+    while env.agents:
+        observations, _, _, _, infos = env.step(controller.act(env, observations, infos))
+    return env.world
+
+
+def trajectory(world: World, metrics: CaseMetrics) -> dict:
+    """One case of ``trajectories.json`` (SPEC 10)."""
+    scenario = world.scenario
+    footprint = scenario.footprint
+    return {
+        "name": scenario.name,
+        "map": str(scenario.map.path) if scenario.map.path else None,
+        "connectivity": scenario.connectivity,
+        "safety_distance": scenario.safety_distance,
+        "mode": world.settings.mode,
+        "tick_limit": world.data.tick_limit,
+        "success": bool(metrics.success),
+        "metrics": {k: v for k, v in metrics.row().items() if k not in ("case", "controller")},
+        "agents": [{
+            "id": i,
+            "polygon": [list(v) for v in footprint.vertices],
+            "turns": footprint.turns,
+            "start": list(spec.start),
+            "goal": list(spec.goal),
+            "guide_path": [list(c) for c in world.data.guides[i]],
+            "states": agent.states,
+            "actions": agent.actions,
+            "reached_goal": agent.arrived,
+            "collided": agent.collided,
+        } for i, (spec, agent) in enumerate(zip(scenario.agents, world.agents))],
+    }
+
+
+def evaluate(controller: str | Controller, cases: str | os.PathLike | Sequence[Scenario], seed: int = 0,
+             checkpoint: str | None = None, progress: bool = False) -> Evaluation:
+    """Run ``controller`` on every case; a fresh environment per case, under its settings."""
+    if isinstance(controller, str):
+        controller = make_controller(controller, checkpoint)
+    scenarios = load_cases(cases) if isinstance(cases, (str, os.PathLike)) else list(cases)
+    rows, records = [], []
+    for i, scenario in enumerate(tqdm(scenarios, desc=controller.name, disable=not progress, leave=False)):
+        env = make_env([scenario], **controller.settings)
+        world = run_episode(env, controller, 0, seed + i)
+        metrics = case_metrics(world, controller.name)
+        rows.append(metrics)
+        records.append(trajectory(world, metrics))
+    return Evaluation(controller.name, rows, records)

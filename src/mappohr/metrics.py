@@ -1,0 +1,66 @@
+"""The metrics of SPEC 9, per case and summed over its agents.
+
+- Added: travelled length minus the global guide length; for an agent that did not arrive,
+  travelled length plus the static shortest distance from where it stopped, minus the guide
+  length (never negative).
+- Planning: replanning seconds times the speed v (cells per second, default 1).
+- Waiting: ticks before the final arrival on which the agent did not change cell, whatever
+  the action; for an agent that did not arrive, every tick up to the tick limit that it did
+  not move on: a failure is never cheaper than a success.
+- Total = Added + Planning + Waiting; Success: every agent at its goal, no collision.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from .env.world import World
+
+COLUMNS = ("case", "controller", "added", "planning", "waiting", "total", "success", "expansions", "ticks", "decisions")
+
+
+@dataclass(frozen=True)
+class CaseMetrics:
+    """One row of results.csv."""
+
+    case: str
+    controller: str
+    added: float
+    planning: float
+    waiting: float
+    total: float
+    success: int
+    expansions: int
+    ticks: int
+    decisions: int
+
+    def row(self) -> dict:
+        """The row as a dict in column order."""
+        return asdict(self)
+
+
+def case_metrics(world: World, controller: str) -> CaseMetrics:
+    """The metrics of a finished episode."""
+    added = waiting = 0.0
+    for i, agent in enumerate(world.agents):
+        guide = world.data.guide_lengths[i]
+        if agent.arrived and not agent.collided:
+            added += agent.travelled - guide
+            waiting += agent.waiting
+        else:
+            added += max(0.0, agent.travelled + _distance_left(world, i) - guide)
+            waiting += agent.waiting + max(0, world.data.tick_limit - world.tick)
+    planning = sum(a.replan_time for a in world.agents) * world.settings.speed
+    success = all(a.arrived and not a.collided for a in world.agents)
+    total = added + planning + waiting
+    return CaseMetrics(world.scenario.name, controller, added, planning, waiting, total, int(success),
+                       sum(a.expansions for a in world.agents), world.tick, sum(a.decisions for a in world.agents))
+
+
+def _distance_left(world: World, i: int) -> float:
+    """The static shortest distance to the goal; the octile distance where the directed graph
+    offers no way back (a one-way move behind the agent), as a lower bound."""
+    agent = world.agents[i]
+    left = float(world.data.cost_to_go[i][agent.cell[1], agent.cell[0]])
+    return left if math.isfinite(left) else world.graph.heuristic(agent.cell, agent.goal)

@@ -1,0 +1,226 @@
+"""An independent re-check of ``trajectories.json`` with exact polygon geometry (shapely).
+
+It shares only the file formats with the rest of mappohr (it imports nothing of the package):
+the map is read from its ``.map`` file, the polygons are rotated here, and every tick is checked
+against SPEC 3's exact semantics, not the grid code:
+
+- states: one per tick from t = 0, inside the map, the first at the start; one action per tick;
+- moves: at most one cell in x and y per tick; a forward move (Move or a direction) sets the
+  heading to its direction; Back reverses exactly against the heading and keeps it; Wait and
+  Replan stay and keep the heading;
+- the map: at every state, and for a move at both ends and (diagonal) both corner cells at
+  the move's heading, the polygon is no closer than d to a blocked cell or the outside;
+- agents: at the end of every tick every two polygons are no closer than d (no overlap at
+  d = 0), and no two agents swap cells;
+- goals: an agent said to have reached its goal ends there; a claimed success needs all of
+  that, for every agent, with no collision.
+
+Distances within 1e-9 of d count as equal to d (no collision), as in SPEC 3.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+TOLERANCE = 1e-9
+STEPS = {(1, 0): 0, (1, -1): 1, (0, -1): 2, (-1, -1): 3, (-1, 0): 4, (-1, 1): 5, (0, 1): 6, (1, 1): 7}
+DIRECTION = {h: step for step, h in STEPS.items()}
+NAMES = ("E", "NE", "N", "NW", "W", "SW", "S", "SE")
+
+
+@dataclass
+class CaseReport:
+    """What the re-check found in one case."""
+
+    name: str
+    claimed_success: bool
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def refuted(self) -> bool:
+        """A success was claimed and something contradicts it."""
+        return self.claimed_success and bool(self.problems)
+
+
+def read_blocked(path: Path) -> np.ndarray:
+    """The blocked mask of a MovingAI .map file (read here, independently)."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    height, width = int(lines[1].split()[1]), int(lines[2].split()[1])
+    rows = lines[4:4 + height]
+    return np.array([[c in "@OTW" for c in row[:width]] for row in rows], dtype=bool)
+
+
+def rotated(polygon: np.ndarray, heading: int, turns: bool) -> np.ndarray:
+    """Vertices at ``heading``: counter-clockwise as drawn (y down), quarter turns exact."""
+    if not turns or heading % 8 == 0:
+        return polygon.copy()
+    x, y = polygon[:, 0], polygon[:, 1]
+    if heading % 2 == 0:
+        for _ in range(heading // 2):
+            x, y = y, -x  # a quarter turn counter-clockwise on screen
+        return np.stack([x, y], axis=1)
+    angle = math.radians(45 * heading)
+    c, s = math.cos(angle), math.sin(angle)
+    return np.stack([x * c + y * s, -x * s + y * c], axis=1)
+
+
+class Geometry:
+    """Exact placements and distances on one map, cached per (cell, heading)."""
+
+    def __init__(self, blocked: np.ndarray, polygon, turns: bool, d: float):
+        self.blocked, self.d = blocked, d
+        self.polygon, self.turns = np.array(polygon, dtype=float), turns
+        height, width = blocked.shape
+        self.inside = shapely.box(0, 0, width, height)
+        self.outside = shapely.box(-1e4, -1e4, width + 1e4, height + 1e4).difference(self.inside)
+        self._clear: dict = {}
+
+    def shape(self, cell, heading) -> shapely.Polygon:
+        """The polygon with its reference cell at ``cell``, in world coordinates."""
+        return shapely.Polygon(rotated(self.polygon, heading, self.turns) + (cell[0] + 0.5, cell[1] + 0.5))
+
+    def too_close(self, a: shapely.Geometry, b: shapely.Geometry) -> bool:
+        """Closer than d (overlapping with positive area at d = 0)."""
+        if self.d > 0:
+            return shapely.distance(a, b) < self.d - TOLERANCE
+        return shapely.area(shapely.intersection(a, b)) > TOLERANCE
+
+    def clear_of_map(self, cell, heading) -> bool:
+        """The placed polygon keeps d from every blocked cell and from the outside."""
+        key = (tuple(cell), heading)
+        if key not in self._clear:
+            shape = self.shape(cell, heading)
+            x0, y0, x1, y1 = shape.bounds
+            reach = self.d + 1
+            height, width = self.blocked.shape
+            ys, xs = np.nonzero(self.blocked[max(0, int(y0 - reach)):min(height, int(y1 + reach) + 1),
+                                             max(0, int(x0 - reach)):min(width, int(x1 + reach) + 1)])
+            xs, ys = xs + max(0, int(x0 - reach)), ys + max(0, int(y0 - reach))
+            near = shapely.union_all(shapely.box(xs, ys, xs + 1, ys + 1)) if len(xs) else None
+            self._clear[key] = not self.too_close(shape, self.outside) and (near is None or not self.too_close(shape, near))
+        return self._clear[key]
+
+
+def validate_case(case: dict, base: Path) -> CaseReport:
+    """Re-check one case of a trajectories file (``base``: the file's folder, for relative map paths)."""
+    report = CaseReport(case.get("name", "?"), bool(case.get("success")))
+    bad = report.problems.append
+    map_path = Path(case["map"])
+    if not map_path.is_absolute():
+        map_path = base / map_path
+    blocked = read_blocked(map_path)
+    height, width = blocked.shape
+    d = float(case["safety_distance"])
+    agents = case["agents"]
+    geometries = [Geometry(blocked, a["polygon"], bool(a["turns"]), d) for a in agents]
+    states = [np.array(a["states"], dtype=np.int64).reshape(-1, 4) for a in agents]
+    for a, g, s in zip(agents, geometries, states):
+        who = f"agent {a['id']}"
+        if len(s) == 0 or list(s[:, 0]) != list(range(len(s))):
+            bad(f"{who}: states are not one per tick from t = 0")
+            continue
+        if len(a["actions"]) != len(s) - 1:
+            bad(f"{who}: {len(a['actions'])} actions for {len(s)} states (expected one fewer)")
+        if tuple(s[0, 1:3]) != tuple(a["start"]):
+            bad(f"{who}: starts at {s[0, 1:3].tolist()}, not at its start {a['start']}")
+        for t, (_, x, y, h) in enumerate(s):
+            if not (0 <= x < width and 0 <= y < height and 0 <= h < 8):
+                bad(f"{who}: tick {t}: ({x}, {y}) heading {h} is off the map or not a heading")
+                break
+            if not g.clear_of_map((x, y), h):
+                bad(f"{who}: tick {t}: at ({x}, {y}) heading {NAMES[h]} it is closer than {d:g} to a blocked cell or the edge")
+        for t in range(1, len(s)):
+            problem = _move_problem(g, s[t - 1], s[t], a["actions"][t - 1] if t - 1 < len(a["actions"]) else None)
+            if problem:
+                bad(f"{who}: tick {t - 1} -> {t}: {problem}")
+        if a.get("reached_goal") and tuple(s[-1, 1:3]) != tuple(a["goal"]):
+            bad(f"{who}: said to have reached its goal {a['goal']} but ends at {s[-1, 1:3].tolist()}")
+        if report.claimed_success and not a.get("reached_goal"):
+            bad(f"{who}: the case claims success but the agent did not reach its goal")
+    _check_pairs(report, geometries, states, d)
+    return report
+
+
+def _move_problem(g: Geometry, before, after, action) -> str | None:
+    (_, x0, y0, h0), (_, x1, y1, h1) = before, after
+    dx, dy = int(x1 - x0), int(y1 - y0)
+    if (dx, dy) == (0, 0):
+        if h1 != h0:
+            return f"it turned from {NAMES[h0]} to {NAMES[h1]} without moving"
+        if action not in (None, "Wait", "Replan"):
+            return f"action {action} but it did not move"
+        return None
+    if (dx, dy) not in STEPS:
+        return f"jumped by ({dx}, {dy})"
+    direction = STEPS[dx, dy]
+    backing = action == "Back"
+    if backing:
+        if h1 != h0 or direction != (h0 + 4) % 8:
+            return f"Back must reverse against heading {NAMES[h0]} and keep it; it went {NAMES[direction]} facing {NAMES[h1]}"
+        heading = h0
+    else:
+        if h1 != direction:
+            return f"moved {NAMES[direction]} but faces {NAMES[h1]}"
+        if action not in (None, "Move", NAMES[direction]):
+            return f"action {action} does not match a move {NAMES[direction]}"
+        heading = direction
+    cells = [(x0, y0), (x1, y1)] + ([(x0 + dx, y0), (x0, y0 + dy)] if dx and dy else [])
+    for cell in cells:
+        if not g.clear_of_map(cell, heading):
+            return f"the move {NAMES[direction]} needs ({cell[0]}, {cell[1]}) at heading {NAMES[heading]}, which is too close to the map"
+    return None
+
+
+def _check_pairs(report: CaseReport, geometries, states, d: float) -> None:
+    count = len(states)
+    horizon = max((len(s) for s in states), default=0)
+    for t in range(horizon):
+        at = [s[min(t, len(s) - 1)] for s in states]
+        for i in range(count):
+            for j in range(i + 1, count):
+                a, b = at[i], at[j]
+                if geometries[i].too_close(geometries[i].shape(a[1:3], a[3]), geometries[j].shape(b[1:3], b[3])):
+                    report.problems.append(f"tick {t}: agents {i} and {j} are closer than {d:g}")
+                if t > 0:
+                    pa = states[i][min(t - 1, len(states[i]) - 1)]
+                    pb = states[j][min(t - 1, len(states[j]) - 1)]
+                    if tuple(a[1:3]) == tuple(pb[1:3]) and tuple(b[1:3]) == tuple(pa[1:3]) and tuple(a[1:3]) != tuple(b[1:3]):
+                        report.problems.append(f"tick {t - 1} -> {t}: agents {i} and {j} swap cells")
+
+
+def validate_file(path: str | Path) -> list[CaseReport]:
+    """Re-check every case of a trajectories file."""
+    path = Path(path)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    return [validate_case(case, path.parent) for case in data["cases"]]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m mappohr.validate TRAJECTORIES``; ``mappohr validate`` calls the same."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: mappohr validate TRAJECTORIES", file=sys.stderr)
+        return 2
+    return report(validate_file(args[0]))
+
+
+def report(cases: list[CaseReport]) -> int:
+    """Print the findings; exit status 1 when a claimed success is refuted."""
+    for case in cases:
+        for problem in case.problems:
+            print(f"{case.name}: {problem}")
+    claimed = sum(c.claimed_success for c in cases)
+    refuted = sum(c.refuted for c in cases)
+    print(f"{len(cases)} cases, {claimed} claimed successes, {claimed - refuted} confirmed, {refuted} refuted")
+    return 1 if refuted else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
