@@ -1,0 +1,254 @@
+"""The environment: PettingZoo API, spaces, masks and rules, rewards, episode rules."""
+
+import math
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+from mappohr import Footprint, GridMap, load_cases, load_map, make_env
+from mappohr.cases import generate_cases
+from mappohr.env import BACK, MOVE, REPLAN, WAIT
+from mappohr.scenario import AgentSpec, Scenario
+
+
+def corridor(agents, width=9, height=3, footprint="point", d=0.0, connectivity=8, blocked=()):
+    grid = np.zeros((height, width), dtype=bool)
+    for x, y in blocked:
+        grid[y, x] = True
+    return Scenario("corridor", GridMap(grid), tuple(agents), Footprint.preset(footprint), d, connectivity)
+
+
+@pytest.fixture(scope="module")
+def crowds():
+    grid = load_map("airport")
+    return {4: generate_cases(grid, 4, 2, 0.5, seed=21), 8: generate_cases(grid, 8, 1, 1.0, seed=21)}
+
+
+@pytest.mark.parametrize("mode", ["guided", "grid"])
+def test_passes_the_pettingzoo_parallel_api_test(mode):
+    env = make_env("airport-train", mode=mode, rule_mask=mode == "guided")
+    parallel_api_test(env, num_cycles=150)
+
+
+def rollout_observations(env, episodes=3, seed=0, max_ticks=150):
+    rng = np.random.default_rng(seed)
+    for episode in range(episodes):
+        observations, _ = env.reset(seed=seed + episode)
+        yield observations
+        for _ in range(max_ticks):
+            if not env.agents:
+                break
+            actions = {a: int(rng.choice(np.flatnonzero(observations[a]["action_mask"]))) for a in env.agents}
+            observations, *_ = env.step(actions)
+            yield observations
+
+
+@pytest.mark.parametrize("agents", [2, 4, 8])
+@pytest.mark.parametrize("settings", [{}, {"rule_mask": False}, {"mode": "grid", "rule_mask": False},
+                                      {"k_nearest": 3, "lookahead": 5}])
+def test_every_observation_lies_in_its_space(crowds, agents, settings):
+    cases = load_cases("airport-train")[:3] if agents == 2 else crowds[agents]
+    env = make_env(cases, **settings)
+    space = env.observation_space(env.possible_agents[0])
+    assert space is env.observation_space(env.possible_agents[0])
+    seen = 0
+    for observations in rollout_observations(env):
+        for observation in observations.values():
+            assert space.contains(observation), observation
+            seen += 1
+    assert seen > 50
+
+
+def test_the_papers_sizes():
+    guided = make_env("airport-train")
+    assert guided.observation_space("agent_0")["observation"].shape == (71,)
+    guided.reset(seed=0)
+    assert guided.critic_observation("agent_0").shape == (145,) and guided.critic_size == 145
+    assert guided.state().shape == (142,)
+    grid = make_env("airport-train", mode="grid")
+    assert grid.observation_space("agent_0")["observation"].shape == (76,)
+    grid.reset(seed=0)
+    assert grid.critic_observation("agent_1").shape == (155,)
+    assert grid.action_space("agent_0").n == 9
+
+
+def test_critic_input_layout():
+    env = make_env("airport-train")
+    env.reset(seed=0, options={"case": 2})
+    critic = env.critic_observation("agent_1")
+    vectors = env.vectors
+    assert np.array_equal(critic[:71], vectors[1]) and np.array_equal(critic[71:142], vectors[0])
+    assert critic[142:144].tolist() == [0.0, 1.0]
+    a, b = env.world.agents[0].cell, env.world.agents[1].cell
+    assert critic[144] == pytest.approx(math.dist(a, b) / math.hypot(171, 111), rel=1e-6)
+
+
+def test_reset_picks_cases_by_option_or_seed_and_ignores_unknown_options():
+    env = make_env("airport-train")
+    _, infos = env.reset(seed=3, options={"case": 7, "colour": "red"})
+    assert env.case_index == 7 and infos["agent_0"]["case"] == 7
+    env.reset(seed=11)
+    first = env.case_index
+    env.reset(seed=11)
+    assert env.case_index == first
+    with pytest.raises(ValueError, match="out of range"):
+        env.reset(options={"case": 99})
+
+
+def test_forbidden_actions_become_wait_and_are_flagged():
+    env = make_env([corridor([AgentSpec((0, 1), (8, 1))])], rule_mask=False)
+    observations, _ = env.reset(seed=0)
+    assert observations["agent_0"]["action_mask"][BACK] == 0, "no history yet"
+    _, _, _, _, infos = env.step({"agent_0": BACK})
+    assert infos["agent_0"]["forbidden"] and infos["agent_0"]["executed"] == WAIT
+    assert env.world.agents[0].cell == (0, 1)
+
+
+def scripted(scenario, actions, **settings):
+    env = make_env([scenario], **settings)
+    env.reset(seed=0)
+    rewards, masks = [], []
+    for action in actions:
+        masks.append(env.masks[0].copy())
+        _, reward, term, trunc, infos = env.step({"agent_0": action})
+        rewards.append(reward["agent_0"])
+        if not env.agents:
+            break
+    return env, rewards, masks
+
+
+def test_back_reverses_keeping_the_heading_and_returns_along_the_same_step():
+    env, _, _ = scripted(corridor([AgentSpec((0, 1), (8, 1))]), [MOVE, MOVE, BACK], rule_mask=False)
+    agent = env.world.agents[0]
+    assert agent.cell == (1, 1) and agent.heading == 0 and agent.history == [(0, 1)]
+    assert agent.next_node == (2, 1), "the cell left is back at the front of the guide path"
+    assert agent.actions == ["Move", "Move", "Back"]
+
+
+def test_metrics_and_rewards_by_hand():
+    from mappohr.metrics import case_metrics
+
+    actions = [MOVE, WAIT, MOVE, BACK, MOVE, MOVE, MOVE, MOVE, MOVE, MOVE, MOVE]
+    env, rewards, _ = scripted(corridor([AgentSpec((0, 1), (8, 1))]), actions, rule_mask=False)
+    metrics = case_metrics(env.world, "script")
+    assert metrics.success == 1 and metrics.ticks == 11
+    assert metrics.added == pytest.approx(2.0), "one step back and one again"
+    assert metrics.waiting == 1 and metrics.total == pytest.approx(3.0 + metrics.planning)
+    # -1/L per tick with L the guide length left at the tick's start, then +200 on arrival.
+    left = [8, 7, 7, 6, 7, 6, 5, 4, 3, 2, 1]
+    expected = [-1 / max(l, 1) for l in left]
+    expected[1] -= 1.0  # the rule reward: every unfinished agent (here, the only one) waited
+    expected[-1] += 200
+    assert rewards == pytest.approx(expected)
+
+
+def test_an_agent_that_does_not_arrive_pays_the_way_left_and_waits_to_the_limit():
+    from mappohr.metrics import case_metrics
+
+    env, _, _ = scripted(corridor([AgentSpec((0, 1), (8, 1))]), [MOVE, MOVE, WAIT, WAIT, WAIT],
+                         rule_mask=False, tick_limit=5)
+    metrics = case_metrics(env.world, "script")
+    assert metrics.success == 0 and env.world.tick == 5
+    assert metrics.added == pytest.approx(0.0), "2 travelled + 6 left - 8"
+    assert metrics.waiting == 3
+
+
+def test_metric_reward_preset_pays_minus_added_and_waiting():
+    env, rewards, _ = scripted(corridor([AgentSpec((0, 1), (2, 2))]), [MOVE, WAIT, MOVE], rule_mask=False,
+                               reward="metric")
+    assert rewards[0] == pytest.approx(-math.sqrt(2)) or rewards[0] == pytest.approx(-1.0)
+    assert rewards[1] == pytest.approx(-1.0)
+    assert rewards[2] > 190
+
+
+def test_collisions_freeze_the_colliders_and_fail_the_case():
+    # Two agents meet head-on in the upper corridor; a third one has the lower one to itself.
+    walls = [(x, 2) for x in range(9)]
+    scenario = corridor([AgentSpec((0, 0), (8, 0)), AgentSpec((8, 0), (0, 0)), AgentSpec((0, 4), (8, 4))],
+                        height=5, blocked=walls)
+    env = make_env([scenario], rule_mask=False)
+    env.reset(seed=0)
+    frozen_at = None
+    while env.agents:
+        _, _, terminations, truncations, _ = env.step({a: MOVE for a in env.agents})
+        if frozen_at is None and env.world.agents[0].collided:
+            frozen_at = [a.cell for a in env.world.agents[:2]]
+    world = env.world
+    assert world.agents[0].collided and world.agents[1].collided and not world.agents[2].collided
+    assert [a.cell for a in world.agents[:2]] == frozen_at, "the colliders stay where they collided"
+    assert world.agents[2].arrived and world.tick == 8
+    assert all(truncations.values()) and not any(terminations.values()), "no one left who can move"
+    ended = make_env([scenario], rule_mask=False, collision="end")
+    ended.reset(seed=0)
+    while ended.agents:
+        _, _, terminations, _, _ = ended.step({a: MOVE for a in ended.agents})
+    assert ended.world.tick < 8 and all(terminations.values())
+
+
+def head_on(width=12):
+    """Two point agents (d = 1) facing each other in a one-lane corridor."""
+    return corridor([AgentSpec((1, 2), (width - 2, 2)), AgentSpec((width - 2, 2), (1, 2))], width=width, d=1.0,
+                    height=5, blocked=[(x, 0) for x in range(width)] + [(x, 4) for x in range(width)])
+
+
+def test_rule_steps_in_order():
+    env = make_env([head_on()], lookahead=2)
+    env.reset(seed=0)
+    assert env.masks[0].tolist() == [1, 0, 0, 0], "step 3: no risk within n: only Move"
+    while env.masks[0].tolist() == [1, 0, 0, 0]:
+        env.step({"agent_0": MOVE, "agent_1": MOVE})
+    world = env.world
+    assert world.risk(0, 1) and math.dist(world.agents[0].cell, world.agents[1].cell) == 3
+    assert env.masks[0][MOVE] == 0, "step 4: a risk at the next node forbids Move"
+    assert env.masks[0][BACK] == 1 and env.masks[0][REPLAN] == 1
+    env.step({"agent_0": BACK, "agent_1": WAIT})
+    assert env.masks[0][BACK] == 0, "step 5: no Back after a Back"
+    assert env.masks[0][WAIT] == 0, "step 6: the other waited, so no Wait"
+
+
+def test_rule_two_replans_once_when_alone():
+    # Agent 1 starts on its goal; agent 0 is sent on a detour (a long guide path in the file's world).
+    scenario = corridor([AgentSpec((0, 1), (8, 1)), AgentSpec((4, 0), (4, 0))], d=0.0)
+    env = make_env([scenario])
+    env.reset(seed=0)
+    world = env.world
+    world.agents[0].path = type(world.agents[0].path)([(0, 1), (1, 2), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 1), (8, 1)])
+    from mappohr.env.rules import action_masks
+    masks = action_masks(world)
+    assert masks[0].tolist() == [0, 0, 0, 1], "alone and off the shortest way: only Replan"
+    env.masks = masks
+    env.step({"agent_0": REPLAN, "agent_1": WAIT})
+    assert world.agents[0].remaining_length() == pytest.approx(8.0)
+    assert env.masks[0].tolist() == [1, 0, 0, 0]
+    world.agents[0].path = type(world.agents[0].path)([(0, 1), (1, 2), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 1), (8, 1)])
+    assert action_masks(world)[0].tolist() == [1, 0, 0, 0], "only once: no second forced Replan"
+
+
+def test_decision_cap_stops_the_agent():
+    env = make_env([head_on()], lookahead=2, decision_cap=2)
+    env.reset(seed=0)
+    while env.agents:
+        env.step({a: int(np.flatnonzero(env.masks[i])[-1]) for i, a in enumerate(env.agents)})
+    world = env.world
+    assert any(a.capped for a in world.agents)
+    assert all(a.decisions <= 2 for a in world.agents)
+
+
+def test_grid_mode_moves_by_direction():
+    env = make_env([corridor([AgentSpec((0, 1), (8, 1))])], mode="grid", rule_mask=False)
+    observations, _ = env.reset(seed=0)
+    mask = observations["agent_0"]["action_mask"]
+    assert mask.tolist() == [1, 1, 1, 0, 0, 0, 1, 1, 1], "E NE N; W SW blocked by the edge; S SE; Wait"
+    env.step({"agent_0": 7})  # SE
+    agent = env.world.agents[0]
+    assert agent.cell == (1, 2) and agent.heading == 7 and agent.actions == ["SE"]
+
+
+def test_the_same_seed_gives_the_same_episode():
+    from mappohr.evaluate import evaluate
+
+    first = evaluate("random", load_cases("airport-test")[:3], seed=4)
+    again = evaluate("random", load_cases("airport-test")[:3], seed=4)
+    assert [r.row() for r in first.rows] != [] and [c["agents"][0]["states"] for c in first.cases] == \
+        [c["agents"][0]["states"] for c in again.cases]
