@@ -60,24 +60,25 @@ def observe(world: World) -> np.ndarray:
     width, height = world.scenario.map.width, world.scenario.map.height
     diagonal = math.hypot(width, height)
     out = np.zeros((count, observation_size(actions, k_nearest, n)), dtype=np.float32)
-    cells = np.array([a.cell for a in world.agents], dtype=np.float64)
+    start = 3 + k_nearest * (4 + actions)
+    out[:, start:start + n] = world.guide_risk
+    out[:, start + n:start + 3 * n] = world.updown
+    cells = [a.cell for a in world.agents]
     for i, agent in enumerate(world.agents):
         row = out[i]
-        row[0] = (agent.goal[0] - agent.cell[0]) / width
-        row[1] = (agent.goal[1] - agent.cell[1]) / height
+        x, y = agent.cell
+        row[0] = (agent.goal[0] - x) / width
+        row[1] = (agent.goal[1] - y) / height
         row[2] = min(2.0, _progress_left(world, i))
-        offsets = cells - cells[i]
-        distances = np.hypot(offsets[:, 0], offsets[:, 1])
-        order = [j for j in np.argsort(distances, kind="stable") if j != i][:k_nearest]
-        for slot, j in enumerate(order):
+        nearest = sorted((math.dist(cells[i], cells[j]), j) for j in range(count) if j != i)[:k_nearest]
+        for slot, (distance, j) in enumerate(nearest):
             base = 3 + slot * (4 + actions)
-            row[base:base + 3] = offsets[j, 0] / width, offsets[j, 1] / height, distances[j] / diagonal
-            row[base + 3] = _collision_possible(world, i, int(j))
+            row[base] = (cells[j][0] - x) / width
+            row[base + 1] = (cells[j][1] - y) / height
+            row[base + 2] = distance / diagonal
+            row[base + 3] = _collision_possible(world, i, j)
             if world.agents[j].last_action >= 0:
                 row[base + 4 + world.agents[j].last_action] = 1.0
-        start = 3 + k_nearest * (4 + actions)
-        row[start:start + n] = world.guide_risk[i]
-        row[start + n:start + 3 * n] = world.updown[i]
     return out
 
 

@@ -56,11 +56,11 @@ def rule_mask(world: World, i: int) -> np.ndarray:
             agent.replanned_alone = True
             return _only(mask, REPLAN)
     # Step 3: nothing ahead within n nodes: follow the guide.
-    counts = world.guide_counts[i]
-    if not world.guide_risk[i, :counts].any():
+    risks = world.guide_risk[i]
+    if not risks.any():  # past the goal the probes are False
         mask = _only(mask, MOVE)
     # Step 4: a risk at the next node forbids Move.
-    if counts and world.risk(i, 1):
+    if risks[0]:
         mask[MOVE] = 0
     # Step 5: no second Back in a row.
     if agent.last_action == BACK:

@@ -98,6 +98,7 @@ class GuidePath:
         return int(self.cells[k, 0]), int(self.cells[k, 1])
 
 
+_RAYS = np.array([[(k * dx, k * dy) for k in range(1, 257)] for dx, dy in DIRECTIONS], dtype=np.int64)
 _HEADING_OF_STEP = np.full((3, 3), -1, dtype=np.int64)  # [dy + 1, dx + 1] -> heading
 for _h, (_dx, _dy) in enumerate(DIRECTIONS):
     _HEADING_OF_STEP[_dy + 1, _dx + 1] = _h
@@ -187,35 +188,33 @@ class World:
     def probe(self) -> None:
         """Recompute every risk probe for the current state (one compiled call)."""
         n, count = self.settings.lookahead, len(self.agents)
-        pos = np.array([a.cell for a in self.agents], dtype=np.int64)
-        head = np.array([a.heading for a in self.agents], dtype=np.int64)
-        nxt = np.zeros((count, 3), dtype=np.int64)
-        has_next = np.zeros(count, dtype=bool)
-        probes = np.zeros((count, n, 3), dtype=np.int64)
-        counts = np.zeros(count, dtype=np.int64)
-        back = np.zeros((count, 3), dtype=np.int64)
-        has_back = np.zeros(count, dtype=bool)
+        if not hasattr(self, "_probe_in"):  # buffers, reused every tick
+            self._probe_in = (np.zeros((count, 2), np.int64), np.zeros(count, np.int64), np.zeros((count, 3), np.int64),
+                              np.zeros(count, bool), np.zeros((count, n, 3), np.int64), np.zeros(count, np.int64),
+                              np.zeros((count, 3), np.int64), np.zeros(count, bool))
+            self.guide_risk, self.pair_risk = np.zeros((count, n), bool), np.zeros((count, count), bool)
+            self.updown, self.back_risk = np.zeros((count, 2 * n), bool), np.zeros(count, bool)
+        pos, head, nxt, has_next, probes, counts, back, has_back = self._probe_in
+        has_next[:] = has_back[:] = False
+        guided = self.settings.mode == "guided"
         for i, agent in enumerate(self.agents):
-            if self.settings.mode == "guided":
+            pos[i] = agent.cell
+            head[i] = agent.heading
+            if guided:
                 path, k = agent.path, agent.k
                 counts[i] = c = min(n, len(path) - 1 - k)
                 probes[i, :c, :2] = path.cells[k + 1:k + 1 + c]
                 probes[i, :c, 2] = path.headings[k + 1:k + 1 + c]
-                if agent.active and c:
+                if c and agent.active:
                     nxt[i], has_next[i] = probes[i, 0], True
             else:
-                dx, dy = DIRECTIONS[agent.heading]
-                for k in range(n):
-                    probes[i, k] = (agent.cell[0] + (k + 1) * dx, agent.cell[1] + (k + 1) * dy, agent.heading)
+                probes[i, :, :2] = np.asarray(agent.cell) + _RAYS[agent.heading, :n]
+                probes[i, :, 2] = agent.heading
                 counts[i] = n
             if agent.history:
                 back[i], has_back[i] = (*agent.history[-1], agent.heading), True
-        self.guide_risk = np.zeros((count, n), dtype=bool)
-        self.pair_risk = np.zeros((count, count), dtype=bool)
-        self.updown = np.zeros((count, 2 * n), dtype=bool)
-        self.back_risk = np.zeros(count, dtype=bool)
         probe_all(self.model.offset_table, self.model.reach, self.model.cspace, pos, head, nxt, has_next,
-                  probes, counts, self.settings.mode == "grid", back, has_back, n,
+                  probes, counts, not guided, back, has_back, n,
                   self.guide_risk, self.pair_risk, self.updown, self.back_risk)
         self.guide_counts = counts
 
@@ -246,20 +245,19 @@ class World:
 
     # --- a tick ----------------------------------------------------------------------------
 
-    def step(self, actions: np.ndarray, masks: np.ndarray) -> TickResult:
+    def step(self, actions, masks: np.ndarray) -> TickResult:
         """Execute one tick: forbidden actions become Wait, then moves, collisions, arrivals."""
         count = len(self.agents)
-        actions = np.asarray(actions, dtype=np.int64)
         wait = WAIT if self.settings.mode == "guided" else self.n_actions - 1
-        forbidden = ~masks[np.arange(count), np.clip(actions, 0, self.n_actions - 1)].astype(bool) | \
-            (actions < 0) | (actions >= self.n_actions)
-        executed = np.where(forbidden, wait, actions)
+        allowed = masks.tolist()
+        forbidden = [not (0 <= int(a) < self.n_actions and allowed[i][int(a)]) for i, a in enumerate(actions)]
+        executed = [wait if bad else int(a) for a, bad in zip(actions, forbidden)]
         before = [(a.cell, a.heading, a.arrived, a.remaining_length()) for a in self.agents]
-        rule_terms = self._rule_rewards(executed, before) if self.settings.reward.rule_rewards else {}
+        rule_terms = self._rule_rewards(executed) if self.settings.reward.rule_rewards else {}
         for i, agent in enumerate(self.agents):
-            if masks[i].sum() >= 2:
+            if sum(allowed[i]) >= 2:
                 agent.decisions += 1
-            self._execute(i, int(executed[i]))
+            self._execute(i, executed[i])
         self.tick += 1
         collided_now = self._collisions([b[0] for b in before])
         arrived_now = []
@@ -269,14 +267,14 @@ class World:
                 arrived_now.append(i)
             if not before[i][2] and agent.cell == before[i][0]:
                 agent.waiting += 1
-            agent.last_action = int(executed[i])
+            agent.last_action = executed[i]
             agent.states.append([self.tick, agent.cell[0], agent.cell[1], agent.heading])
-            agent.actions.append(self._action_name(int(executed[i])))
+            agent.actions.append(self._action_name(executed[i]))
         base, components = self._base_rewards(before, collided_now, arrived_now)
         components.update(rule_terms)
-        team = base.mean() + sum(rule_terms.values())
+        team = sum(base) / count + sum(rule_terms.values())
         self.probe()
-        return TickResult(np.full(count, team, dtype=np.float32), executed, forbidden, components)
+        return TickResult(np.full(count, team, dtype=np.float32), np.array(executed), np.array(forbidden), components)
 
     def _action_name(self, action: int) -> str:
         if self.settings.mode == "guided":
@@ -351,9 +349,9 @@ class World:
             self.agents[i].collided = True
         return new
 
-    def _base_rewards(self, before, collided_now, arrived_now) -> tuple[np.ndarray, dict]:
+    def _base_rewards(self, before, collided_now, arrived_now) -> tuple[list[float], dict]:
         reward = self.settings.reward
-        base = np.zeros(len(self.agents))
+        base = [0.0] * len(self.agents)
         step_term = 0.0
         for i, agent in enumerate(self.agents):
             if before[i][2]:
@@ -373,7 +371,7 @@ class World:
         return base, {"step": step_term / count, "collision": reward.collision * len(collided_now) / count,
                       "arrival": reward.arrival * len(arrived_now) / count}
 
-    def _rule_rewards(self, executed: np.ndarray, before) -> dict:
+    def _rule_rewards(self, executed: list[int]) -> dict:
         """SPEC 6's rule rewards, judged on the state the actions were chosen in."""
         reward = self.settings.reward
         if self.settings.mode != "guided":
