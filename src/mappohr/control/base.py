@@ -23,14 +23,19 @@ def _registry() -> dict:
     return {c.name: c for c in (FollowController, DStarController, RulesController, RandomController)}
 
 
-CONTROLLERS = ("follow", "dstar", "rules", "random")
+CLASSIC = ("follow", "dstar", "rules", "random")
+LEARNED = ("mappohr", "mappoh", "mappo", "ppohr")
+CONTROLLERS = CLASSIC + LEARNED
 
 
 def make_controller(name: str, checkpoint: str | None = None) -> Controller:
-    """A controller by name; learned controllers need a checkpoint (or the shipped one)."""
+    """A controller by name; a learned one loads ``checkpoint``, or the shipped policy."""
+    if name in LEARNED:
+        from .learned import LearnedController
+        return LearnedController(name, checkpoint)
     registry = _registry()
     if name not in registry:
-        raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(registry)}")
+        raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}")
     if checkpoint is not None:
         raise ValueError(f"controller {name!r} takes no --checkpoint")
     return registry[name]()

@@ -1,0 +1,62 @@
+"""Learned controllers: a trained actor acting greedily at each agent's decisions."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..learn.checkpoint import check_layout, read
+from ..learn.config import ALGOS, env_settings
+from ..learn.networks import RecurrentMLP, masked_logits
+
+
+def shipped_policy(name: str) -> Path:
+    """The policy file shipped with the package for a learned controller."""
+    return Path(str(resources.files("mappohr") / "data" / "policies" / f"{name}.pt"))
+
+
+class LearnedController:
+    """The shared actor, greedy, its GRU state advancing only at the agent's decisions."""
+
+    def __init__(self, name: str, checkpoint: str | None = None):
+        if name not in ALGOS:
+            raise ValueError(f"{name!r} is not a learned controller ({', '.join(ALGOS)})")
+        path = Path(checkpoint) if checkpoint else shipped_policy(name)
+        if checkpoint is None and not path.exists():
+            raise ValueError(f"no shipped policy for {name!r}: give --checkpoint FILE (see mappohr train)")
+        data = read(path)
+        trained = data["settings"]["algo"]
+        if trained != name:
+            raise ValueError(f"{path}: a {trained} checkpoint, not {name}: use --controller {trained}")
+        self.name, self.path = name, path
+        self.layout = data["layout"]
+        self.settings = env_settings(name)
+        self.actor = RecurrentMLP(self.layout["observation"], self.layout["actions"], self.layout["hidden"])
+        self.actor.load_state_dict(data["actor"])
+        self.actor.eval()
+        self.hidden = None
+
+    def reset(self, env, seed):
+        """Check that the policy fits the environment; fresh GRU states."""
+        observation = env.observation_space(env.possible_agents[0])["observation"].shape[0]
+        check_layout(self.layout, {"observation": observation, "actions": env.n_actions, "mode": env.settings.mode,
+                                   "k_nearest": env.settings.k_nearest, "lookahead": env.settings.lookahead}, self.path)
+        self.hidden = np.zeros((len(env.possible_agents), self.layout["hidden"]), dtype=np.float32)
+
+    @torch.no_grad()
+    def act(self, env, observations, infos):
+        """The most likely allowed action at a decision; the only allowed one otherwise."""
+        actions = {a: int(np.argmax(observations[a]["action_mask"])) for a in env.agents}
+        deciding = [i for i, a in enumerate(env.possible_agents) if a in actions and infos[a]["decision"]]
+        if deciding:
+            obs = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["observation"] for i in deciding]))
+            masks = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["action_mask"] for i in deciding]))
+            logits, hidden = self.actor.step(obs, torch.from_numpy(self.hidden[deciding]))
+            chosen = masked_logits(logits, masks).argmax(-1)
+            for b, i in enumerate(deciding):
+                actions[env.possible_agents[i]] = int(chosen[b])
+                self.hidden[i] = hidden[b].numpy()
+        return actions

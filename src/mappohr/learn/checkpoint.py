@@ -1,0 +1,121 @@
+"""Checkpoints (SPEC 10): PyTorch files of weights and plain data, ``torch.load(weights_only=True)``.
+
+A training checkpoint holds the actor, the critic, both optimisers, the value normalisation,
+the settings, the policy layout (what the actor reads and writes), the number of agents,
+versions, the counters and the random states, so that ``--resume`` continues the same run.
+A shipped policy keeps only what evaluation needs: the actor, its layout and the settings.
+Files are written to a temporary name and renamed, so a crash never leaves half a file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+PREFIX = "checkpoint-"
+
+
+def policy_layout(env, settings) -> dict:
+    """What the actor depends on: observation size and layout, actions, action mode."""
+    env_settings = env.settings
+    return {"observation": int(env.observation_space(env.possible_agents[0])["observation"].shape[0]),
+            "actions": int(env.n_actions), "mode": env_settings.mode, "k_nearest": env_settings.k_nearest,
+            "lookahead": env_settings.lookahead, "algo": settings.algo, "hidden": settings.hidden}
+
+
+def check_layout(saved: dict, wanted: dict, source) -> None:
+    """A checkpoint that does not fit the environment fails, saying what differs."""
+    keys = ("observation", "actions", "mode", "k_nearest", "lookahead")
+    differences = [f"{k}: checkpoint {saved.get(k)!r}, environment {wanted.get(k)!r}"
+                   for k in keys if saved.get(k) != wanted.get(k)]
+    if differences:
+        raise ValueError(f"{source}: the checkpoint does not fit the environment ({'; '.join(differences)})")
+
+
+def _atomic_save(data: dict, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(data, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_checkpoint(out: Path, learner, layout: dict, settings, state, rng: np.random.Generator,
+                    generator: torch.Generator) -> Path:
+    """``out/checkpoint-<ticks, 10 digits>.pt`` with everything a resume needs."""
+    from .. import __version__
+
+    data = {
+        "actor": learner.actor.state_dict(), "critic": learner.critic.state_dict(),
+        "value_norm": learner.value_norm.state_dict(),
+        "actor_optimizer": learner.actor_optimizer.state_dict(),
+        "critic_optimizer": learner.critic_optimizer.state_dict(),
+        "settings": settings.to_dict(), "layout": layout, "agents": layout.get("agents"),
+        "critic_input": learner.critic.inputs,
+        "progress": {"ticks": state.ticks, "decisions": state.decisions, "episodes": state.episodes,
+                     "updates": state.updates},
+        "random": {"numpy": _plain(rng.bit_generator.state), "torch": generator.get_state(),
+                   "torch_global": torch.get_rng_state()},
+        "versions": {"mappohr": __version__, "torch": str(torch.__version__)},
+    }
+    return _atomic_save(data, out / f"{PREFIX}{state.ticks:010d}.pt")
+
+
+def _plain(value):
+    """numpy's generator state as plain ints and strings (weights_only loads it)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return int(value) if isinstance(value, (np.integer, int)) and not isinstance(value, bool) else value
+
+
+def latest_checkpoint(out: Path) -> Path | None:
+    """The checkpoint with the most ticks in ``out``, if any."""
+    found = sorted(Path(out).glob(f"{PREFIX}*.pt"))
+    return found[-1] if found else None
+
+
+def read(path: str | os.PathLike) -> dict:
+    """Load a checkpoint file safely (weights and plain data only)."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such checkpoint") from None
+    except Exception as err:  # a truncated or foreign file: say so in one line
+        raise ValueError(f"{path}: not a mappohr checkpoint ({type(err).__name__}: {err})") from None
+
+
+def load_checkpoint(path: Path, learner, layout: dict, settings):
+    """Restore a training run; returns (progress, numpy generator, torch generator)."""
+    from .mappo import Progress
+
+    data = read(path)
+    check_layout(data["layout"], layout, path)
+    if data["settings"]["algo"] != settings.algo:
+        raise ValueError(f"{path}: trained as {data['settings']['algo']}, not {settings.algo}")
+    learner.actor.load_state_dict(data["actor"])
+    learner.critic.load_state_dict(data["critic"])
+    learner.value_norm.load_state_dict(data["value_norm"])
+    learner.actor_optimizer.load_state_dict(data["actor_optimizer"])
+    learner.critic_optimizer.load_state_dict(data["critic_optimizer"])
+    rng = np.random.default_rng()
+    rng.bit_generator.state = data["random"]["numpy"]
+    generator = torch.Generator()
+    generator.set_state(data["random"]["torch"])
+    torch.set_rng_state(data["random"]["torch_global"])
+    return Progress(**data["progress"]), rng, generator
+
+
+def export_policy(checkpoint: str | os.PathLike, path: str | os.PathLike) -> Path:
+    """A small file with only what evaluation needs: the actor, its layout, the settings."""
+    data = read(checkpoint)
+    keep = {k: data[k] for k in ("actor", "layout", "settings", "versions", "progress")}
+    return _atomic_save(keep, Path(path))

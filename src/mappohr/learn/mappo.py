@@ -1,0 +1,393 @@
+"""MAPPO for MAPPOHR and its ablations, readable top to bottom (SPEC 8).
+
+One actor shared by every agent; one critic, also shared, fed each agent's own critic input
+(all observations, the agent's index, its distances to the others; PPOHR: its own observation
+only). Both recurrent (a GRU), both advancing only at the agent's decision ticks.
+
+Semi-Markov samples. The environment advances one tick at a time; an agent makes a sample only
+when the tick is a decision for it (its mask leaves two or more actions). The sample's reward is
+the discounted sum ``sum_k gamma^k r_k`` of the team rewards until its next decision, and its
+discount ``gamma^dt``. An episode's last samples are closed at its end: terminated (every
+agent arrived) with no bootstrap; truncated (tick limit, or nobody can move) bootstrapped with
+the critic's value of the final state, not treated as terminal.
+
+GAE runs over each agent's sequence of samples with ``gamma^dt`` in place of ``gamma`` and
+``lambda`` per decision. The update is PPO on recurrent chunks of ``chunk_length`` decisions
+whose GRU states start from the states stored during the rollout: clipped ratios, masked
+logits, entropy bonus, advantages normalised, Huber value loss with value clipping on
+normalised targets (running ValueNorm), gradient-norm clipping. Padding is masked out of every
+loss; agents that stopped (arrived, collided, capped) make no samples, so they are out too.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from ..env import make_env
+from ..metrics import case_metrics
+from ..scenario import Scenario
+from .checkpoint import latest_checkpoint, load_checkpoint, policy_layout, save_checkpoint
+from .config import TrainSettings
+from .networks import RecurrentMLP, ValueNorm, masked_logits
+
+LOG_COLUMNS = ("ticks", "decisions", "episodes", "return", "success", "total", "step", "collision", "arrival",
+               "all_wait", "all_replan", "replan_against_move", "policy_loss", "value_loss", "entropy", "ticks_per_s")
+
+
+# --- the learner's parts --------------------------------------------------------------------
+
+@dataclass
+class Sample:
+    """One decision of one agent and what followed until its next decision."""
+
+    obs: np.ndarray
+    critic: np.ndarray
+    mask: np.ndarray
+    action: int
+    logprob: float
+    value: float                 # denormalised
+    actor_h: np.ndarray          # GRU states before this decision
+    critic_h: np.ndarray
+    reward: float = 0.0          # sum_k gamma^k r_k until the next decision
+    discount: float = 1.0        # gamma^dt
+    last: bool = False           # the last sample of its episode
+    bootstrap: float = 0.0       # value after the last sample: 0 if terminated
+
+
+@dataclass
+class Learner:
+    """Networks, optimisers and value normalisation of one run."""
+
+    actor: RecurrentMLP
+    critic: RecurrentMLP
+    value_norm: ValueNorm
+    actor_optimizer: torch.optim.Optimizer
+    critic_optimizer: torch.optim.Optimizer
+
+    @staticmethod
+    def build(settings: TrainSettings, observation: int, critic_input: int, actions: int) -> "Learner":
+        """Fresh networks for these sizes, with the settings' optimiser."""
+        actor = RecurrentMLP(observation, actions, settings.hidden, head_gain=0.01)
+        critic = RecurrentMLP(critic_input, 1, settings.hidden, head_gain=1.0)
+        make = (lambda p: torch.optim.Adam(p, lr=settings.lr, eps=1e-5)) if settings.optimizer == "adam" else \
+            (lambda p: torch.optim.RMSprop(p, lr=settings.lr, eps=1e-5, alpha=0.99))
+        return Learner(actor, critic, ValueNorm(), make(actor.parameters()), make(critic.parameters()))
+
+
+@dataclass
+class Progress:
+    """Counters that survive a resume."""
+
+    ticks: int = 0
+    decisions: int = 0
+    episodes: int = 0
+    updates: int = 0
+
+
+@dataclass
+class EnvSlot:
+    """One of the environments stepped together, with its agents' recurrent state."""
+
+    env: object
+    observations: dict = field(default_factory=dict)
+    infos: dict = field(default_factory=dict)
+    actor_h: np.ndarray | None = None
+    critic_h: np.ndarray | None = None
+    open: dict = field(default_factory=dict)      # agent index -> its sample awaiting the next decision
+    sequences: dict = field(default_factory=dict)  # agent index -> this episode's samples
+    episode_return: float = 0.0
+    components: dict = field(default_factory=dict)
+
+
+def critic_inputs(slot: EnvSlot, centralized: bool) -> np.ndarray:
+    """(N, C): every agent's critic input (PPOHR: its own observation)."""
+    env = slot.env
+    if centralized:
+        return np.stack([env.critic_observation(a) for a in env.possible_agents])
+    return env.vectors.copy()
+
+
+# --- rollout --------------------------------------------------------------------------------
+
+def collect(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,
+            progress: Progress, generator: torch.Generator) -> tuple[list[list[Sample]], list[dict]]:
+    """Run whole episodes in every slot until ``ticks_per_update`` ticks; returns the agents'
+    sample sequences and one summary per finished episode."""
+    sequences, episodes = [], []
+    ticks_here = 0
+    for slot in slots:
+        _start_episode(slot, settings, rng)
+    running = list(slots)
+    while running:
+        _decide(running, learner, settings, generator, progress)
+        still = []
+        for slot in running:
+            ticks_here += 1
+            ended = _advance(slot, settings)
+            if ended is None:
+                still.append(slot)
+                continue
+            episodes.append(ended)
+            sequences.extend(s for s in slot.sequences.values() if s)
+            _close_truncated(slot, learner, ended, settings)
+            if ticks_here < settings.ticks_per_update:
+                _start_episode(slot, settings, rng)
+                still.append(slot)
+        running = still
+    progress.ticks += ticks_here
+    progress.episodes += len(episodes)
+    return sequences, episodes
+
+
+def _start_episode(slot: EnvSlot, settings: TrainSettings, rng: np.random.Generator) -> None:
+    env = slot.env
+    slot.observations, slot.infos = env.reset(seed=int(rng.integers(2**31)))
+    count = len(env.possible_agents)
+    slot.actor_h = np.zeros((count, settings.hidden), dtype=np.float32)
+    slot.critic_h = np.zeros((count, settings.hidden), dtype=np.float32)
+    slot.open, slot.sequences = {}, {i: [] for i in range(count)}
+    slot.episode_return, slot.components = 0.0, {}
+
+
+@torch.no_grad()
+def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, generator: torch.Generator,
+            progress: Progress) -> None:
+    """Batched inference for every agent whose tick is a decision; the others take their only action."""
+    batch = [(slot, i) for slot in slots for i, a in enumerate(slot.env.possible_agents) if slot.infos[a]["decision"]]
+    slot_actions = {id(slot): {} for slot in slots}
+    if batch:
+        critic_by_slot = {id(slot): critic_inputs(slot, settings.centralized) for slot in {id(s): s for s, _ in batch}.values()}
+        obs = np.stack([slot.env.vectors[i] for slot, i in batch])
+        masks = np.stack([slot.env.masks[i] for slot, i in batch]).astype(np.float32)
+        critic = np.stack([critic_by_slot[id(slot)][i] for slot, i in batch])
+        actor_h = np.stack([slot.actor_h[i] for slot, i in batch])
+        critic_h = np.stack([slot.critic_h[i] for slot, i in batch])
+        logits, new_actor_h = learner.actor.step(torch.from_numpy(obs), torch.from_numpy(actor_h))
+        values, new_critic_h = learner.critic.step(torch.from_numpy(critic), torch.from_numpy(critic_h))
+        logits = masked_logits(logits, torch.from_numpy(masks))
+        actions = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(1)
+        logprobs = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1)
+        values = learner.value_norm.denormalize(values.squeeze(1))
+        for b, (slot, i) in enumerate(batch):
+            sample = Sample(obs[b], critic[b], masks[b], int(actions[b]), float(logprobs[b]), float(values[b]),
+                            actor_h[b], critic_h[b])
+            slot.open[i] = sample
+            slot.sequences[i].append(sample)
+            slot.actor_h[i], slot.critic_h[i] = new_actor_h[b].numpy(), new_critic_h[b].numpy()
+            slot_actions[id(slot)][i] = int(actions[b])
+        progress.decisions += len(batch)
+    for slot in slots:
+        chosen = slot_actions[id(slot)]
+        slot.pending_actions = {a: chosen.get(i, int(np.argmax(slot.env.masks[i])))
+                                for i, a in enumerate(slot.env.possible_agents)}
+
+
+def _advance(slot: EnvSlot, settings: TrainSettings) -> dict | None:
+    """Step the environment; credit the reward to every open sample. Returns the episode's
+    summary when it ends."""
+    env = slot.env
+    slot.observations, rewards, terminations, truncations, slot.infos = env.step(slot.pending_actions)
+    reward = next(iter(rewards.values()))
+    slot.episode_return += reward
+    for key, value in next(iter(slot.infos.values()))["reward_components"].items():
+        slot.components[key] = slot.components.get(key, 0.0) + value
+    for sample in slot.open.values():
+        sample.reward += sample.discount * reward
+        sample.discount *= settings.gamma
+    if env.agents:
+        return None
+    terminated = all(terminations.values())
+    for sample in slot.open.values():
+        sample.last = True
+    metrics = case_metrics(env.world, settings.algo)
+    return {"return": slot.episode_return, "success": metrics.success, "total": metrics.total,
+            "terminated": terminated, "components": dict(slot.components)}
+
+
+@torch.no_grad()
+def _close_truncated(slot: EnvSlot, learner: Learner, ended: dict, settings: TrainSettings) -> None:
+    """Truncated episodes are bootstrapped with the critic's value of the final state."""
+    if ended["terminated"] or not slot.open:
+        return
+    agents = sorted(slot.open)
+    critic = critic_inputs(slot, settings.centralized)
+    values, _ = learner.critic.step(torch.from_numpy(critic[agents]), torch.from_numpy(slot.critic_h[agents]))
+    values = learner.value_norm.denormalize(values.squeeze(1))
+    for i, value in zip(agents, values.tolist()):
+        slot.open[i].bootstrap = value
+
+
+# --- advantages and the update --------------------------------------------------------------
+
+def advantages(sequence: list[Sample], gae_lambda: float) -> tuple[np.ndarray, np.ndarray]:
+    """GAE over one agent's samples: (advantages, returns), with gamma^dt per sample."""
+    count = len(sequence)
+    adv = np.zeros(count, dtype=np.float32)
+    following = 0.0
+    for k in reversed(range(count)):
+        s = sequence[k]
+        next_value = s.bootstrap if s.last else sequence[k + 1].value
+        delta = s.reward + s.discount * next_value - s.value
+        following = delta + (0.0 if s.last else s.discount * gae_lambda * following)
+        adv[k] = following
+    returns = adv + np.array([s.value for s in sequence], dtype=np.float32)
+    return adv, returns
+
+
+def chunked(sequences: list[list[Sample]], settings: TrainSettings) -> dict[str, torch.Tensor]:
+    """Cut every sequence into chunks of ``chunk_length`` (the last one padded)."""
+    length = settings.chunk_length
+    fields_ = {k: [] for k in ("obs", "critic", "mask", "action", "logprob", "value", "adv", "ret", "valid",
+                               "actor_h", "critic_h")}
+    for sequence in sequences:
+        adv, ret = advantages(sequence, settings.gae_lambda)
+        for start in range(0, len(sequence), length):
+            part = sequence[start:start + length]
+            pad = length - len(part)
+            stack = lambda xs, like: np.concatenate([np.stack(xs), np.zeros((pad,) + like.shape, like.dtype)])
+            fields_["obs"].append(stack([s.obs for s in part], part[0].obs))
+            fields_["critic"].append(stack([s.critic for s in part], part[0].critic))
+            fields_["mask"].append(stack([s.mask for s in part], part[0].mask))
+            fields_["action"].append(np.pad([s.action for s in part], (0, pad)))
+            fields_["logprob"].append(np.pad([s.logprob for s in part], (0, pad)))
+            fields_["value"].append(np.pad([s.value for s in part], (0, pad)))
+            fields_["adv"].append(np.pad(adv[start:start + length], (0, pad)))
+            fields_["ret"].append(np.pad(ret[start:start + length], (0, pad)))
+            fields_["valid"].append(np.pad(np.ones(len(part)), (0, pad)))
+            fields_["actor_h"].append(part[0].actor_h)
+            fields_["critic_h"].append(part[0].critic_h)
+    out = {k: torch.as_tensor(np.stack(v)) for k, v in fields_.items()}
+    out["mask"][out["valid"] == 0] = 1.0  # padded rows: any mask, they are out of the losses
+    assert out["obs"].shape[1] == length, "every chunk holds exactly chunk_length decisions"
+    return out
+
+
+def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSettings,
+           generator: torch.Generator) -> dict[str, float]:
+    """PPO epochs over shuffled minibatches of chunks."""
+    count = batch["obs"].shape[0]
+    valid = batch["valid"].float()
+    adv = batch["adv"].float()
+    mean = (adv * valid).sum() / valid.sum()
+    std = (((adv - mean) ** 2 * valid).sum() / valid.sum()).sqrt()
+    adv = (adv - mean) / (std + 1e-8)
+    learner.value_norm.update(batch["ret"][valid > 0].float())
+    targets = learner.value_norm.normalize(batch["ret"].float())
+    old_values = learner.value_norm.normalize(batch["value"].float())
+    stats = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0}
+    minibatches = min(settings.minibatches, count)
+    for _ in range(settings.epochs):
+        for index in torch.randperm(count, generator=generator).chunk(minibatches):
+            v = valid[index]
+            logits, _ = learner.actor(batch["obs"][index].float(), batch["actor_h"][index].float())
+            logits = masked_logits(logits, batch["mask"][index])
+            logp_all = torch.log_softmax(logits, -1)
+            logp = logp_all.gather(-1, batch["action"][index].long().unsqueeze(-1)).squeeze(-1)
+            ratio = torch.exp(logp - batch["logprob"][index].float())
+            a = adv[index]
+            surrogate = torch.min(ratio * a, ratio.clamp(1 - settings.clip, 1 + settings.clip) * a)
+            entropy = -(logp_all.exp() * logp_all).sum(-1)
+            policy_loss = -((surrogate + settings.entropy * entropy) * v).sum() / v.sum()
+
+            values, _ = learner.critic(batch["critic"][index].float(), batch["critic_h"][index].float())
+            values = values.squeeze(-1)
+            old = old_values[index]
+            clipped = old + (values - old).clamp(-settings.value_clip, settings.value_clip)
+            huber = lambda e: nn.functional.huber_loss(e, torch.zeros_like(e), reduction="none", delta=settings.huber_delta)
+            value_loss = (torch.max(huber(targets[index] - values), huber(targets[index] - clipped)) * v).sum() / v.sum()
+
+            for optimizer, loss, net in ((learner.actor_optimizer, policy_loss, learner.actor),
+                                         (learner.critic_optimizer, value_loss, learner.critic)):
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(net.parameters(), settings.max_grad_norm)
+                optimizer.step()
+            share = 1.0 / (settings.epochs * minibatches)
+            stats["policy_loss"] += policy_loss.item() * share
+            stats["value_loss"] += value_loss.item() * share
+            stats["entropy"] += ((entropy * v).sum() / v.sum()).item() * share
+    return stats
+
+
+# --- the training loop ----------------------------------------------------------------------
+
+def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike, resume: bool = False,
+          progress_bar: bool = True) -> Path:
+    """Train, log and checkpoint into ``out``; returns the last checkpoint's path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    slots = [EnvSlot(make_env(cases, **settings.env_settings())) for _ in range(settings.num_envs)]
+    probe = slots[0].env
+    observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
+    critic_input = probe.critic_size if settings.centralized else observation
+    learner = Learner.build(settings, observation, critic_input, probe.n_actions)
+    layout = policy_layout(probe, settings)
+    state = Progress()
+    rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
+    torch.manual_seed(settings.seed)
+    if resume and (last := latest_checkpoint(out)) is not None:
+        state, rng, generator = load_checkpoint(last, learner, layout, settings)
+    log_path = out / "log.csv"
+    if not (resume and log_path.exists()):
+        with open(log_path, "w", newline="") as handle:
+            csv.writer(handle).writerow(LOG_COLUMNS)
+    from torch.utils.tensorboard import SummaryWriter
+    writer = SummaryWriter(str(out / "tensorboard"))
+    bar = tqdm(total=settings.steps, initial=min(state.ticks, settings.steps), unit="tick", disable=not progress_bar,
+               desc=settings.algo, dynamic_ncols=True)
+    checkpoint = None
+    interrupted = False
+    previous = signal.getsignal(signal.SIGINT)
+    def stop(signum, frame):  # finish the update at hand, save, then leave
+        nonlocal interrupted
+        interrupted = True
+    signal.signal(signal.SIGINT, stop)
+    try:
+        while state.ticks < settings.steps and not interrupted:
+            began = time.perf_counter()
+            ticks_before = state.ticks
+            sequences, episodes = collect(slots, learner, settings, rng, state, generator)
+            stats = update(learner, chunked(sequences, settings), settings, generator) if sequences else \
+                {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0}
+            state.updates += 1
+            rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
+            row = _log_row(state, episodes, stats, rate)
+            with open(log_path, "a", newline="") as handle:
+                csv.writer(handle).writerow([row[c] for c in LOG_COLUMNS])
+            for key in LOG_COLUMNS[3:]:
+                writer.add_scalar(key, row[key], state.ticks)
+            bar.update(min(state.ticks, settings.steps) - bar.n)
+            bar.set_postfix(decisions=state.decisions, episodes=state.episodes, ret=f"{row['return']:.1f}",
+                            success=f"{row['success']:.2f}", tps=f"{rate:.0f}")
+            if state.updates % settings.save_every == 0:
+                checkpoint = save_checkpoint(out, learner, layout, settings, state, rng, generator)
+        checkpoint = save_checkpoint(out, learner, layout, settings, state, rng, generator)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        bar.close()
+        writer.close()
+    if interrupted:
+        raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
+    return checkpoint
+
+
+def _log_row(state: Progress, episodes: list[dict], stats: dict, rate: float) -> dict:
+    mean = lambda key: float(np.mean([e[key] for e in episodes])) if episodes else math.nan
+    row = {"ticks": state.ticks, "decisions": state.decisions, "episodes": state.episodes,
+           "return": mean("return"), "success": mean("success"), "total": mean("total"), "ticks_per_s": rate}
+    for key in ("step", "collision", "arrival", "all_wait", "all_replan", "replan_against_move"):
+        row[key] = float(np.mean([e["components"].get(key, 0.0) for e in episodes])) if episodes else math.nan
+    row.update(stats)
+    return row
