@@ -80,7 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "Waiting, Total, Success, Expansions, then Total and Mean rows); write results.csv and "
                     "trajectories.json to --out. Exit 0 when it ran, whatever the successes.")
     evaluate.add_argument("--controller", required=True, metavar="NAME",
-                          help="follow, dstar, rules or random")
+                          help="follow, dstar, rules, random, or a learned one: mappohr, mappoh, mappo, ppohr "
+                               "(the shipped policy unless --checkpoint)")
     evaluate.add_argument("--cases", required=True, metavar="CASES", help="a suite name, a folder or a file")
     evaluate.add_argument("--checkpoint", metavar="FILE", help="the policy of a learned controller")
     evaluate.add_argument("--out", metavar="DIR", help="where to write the files (default runs/evaluate-NAME)")
@@ -95,6 +96,31 @@ def build_parser() -> argparse.ArgumentParser:
                     "success is refuted.")
     validate.add_argument("trajectories", metavar="TRAJECTORIES", help="a trajectories.json file")
     validate.set_defaults(run=run_validate)
+
+    train = commands.add_parser(
+        "train", help="train MAPPOHR or an ablation (MAPPO on the CPU)",
+        description="Train a learned planner: a progress bar, out/log.csv, TensorBoard scalars in "
+                    "out/tensorboard, checkpoints out/checkpoint-<ticks>.pt every few updates and at the end "
+                    "(Ctrl-C saves before it exits). --steps counts environment ticks. Never the test suite.")
+    train.add_argument("--algo", default="mappohr", choices=("mappohr", "mappoh", "mappo", "ppohr"))
+    train.add_argument("--cases", nargs="+", default=["airport-train"], metavar="CASES",
+                       help="suites, folders or files to train on (default airport-train)")
+    train.add_argument("--steps", type=int, metavar="N", help="environment ticks (default: the preset's)")
+    train.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    train.add_argument("--out", required=True, metavar="DIR", help="run folder")
+    train.add_argument("--preset", default="fast", choices=("fast", "paper"), help="default: fast")
+    train.add_argument("--num-envs", type=int, metavar="K", help="environments stepped together")
+    train.add_argument("--lr", type=float, metavar="LR", help="learning rate (default: the preset's)")
+    train.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(run=run_train)
+
+    demo = commands.add_parser(
+        "demo", help="D* Lite against the shipped MAPPOHR on airport-test, like the paper's Tables 1 and 2",
+        description="Run the D* Lite baseline and the shipped MAPPOHR policy on airport-test; print both "
+                    "tables and a summary side by side; write results and trajectories to --out.")
+    demo.add_argument("--out", default="runs/demo", metavar="DIR", help="default runs/demo")
+    demo.set_defaults(run=run_demo)
     return parser
 
 
@@ -210,6 +236,50 @@ def run_validate(args: argparse.Namespace) -> int:
         raise InputError.one(args.trajectories, "", f"not a trajectories file: {err}") from None
 
 
+def run_train(args: argparse.Namespace) -> int:
+    """``mappohr train``."""
+    from .learn.config import TrainSettings
+    from .learn.mappo import train
+
+    if "airport-test" in args.cases:
+        raise InputError.one("--cases", "", "airport-test is the test suite: train on airport-train or generated cases")
+    try:
+        settings = TrainSettings.preset_settings(args.preset, algo=args.algo, steps=args.steps, seed=args.seed,
+                                                 num_envs=args.num_envs, lr=args.lr)
+    except ValueError as err:
+        raise InputError.one("mappohr train", "", str(err)) from None
+    cases = load_cases(args.cases)
+    try:
+        checkpoint = train(settings, cases, args.out, resume=args.resume, progress_bar=not args.quiet)
+    except ValueError as err:
+        raise InputError.one(args.out, "", str(err)) from None
+    print(f"wrote {checkpoint}")
+    return 0
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """``mappohr demo``: the paper's comparison on the test suite."""
+    from pathlib import Path
+
+    from .evaluate import evaluate
+
+    out = Path(args.out)
+    results = {}
+    for name, title in (("dstar", "D* Lite"), ("mappohr", "MAPPOHR (shipped policy)")):
+        result = evaluate(name, "airport-test")
+        result.write(out / name)
+        print(f"\n{title} on airport-test\n{result.table()}")
+        results[name] = result
+    print("\nSummary (sums over the 10 cases)")
+    print(f"{'':<10} {'D* Lite':>10} {'MAPPOHR':>10}")
+    for key in ("added", "planning", "waiting", "total"):
+        print(f"{key.capitalize():<10} " + " ".join(f"{sum(getattr(r, key) for r in results[n].rows):>10.1f}"
+                                                  for n in ("dstar", "mappohr")))
+    print(f"{'Success':<10} " + " ".join(f"{results[n].successes:>7}/{len(results[n].rows):<2}" for n in ("dstar", "mappohr")))
+    print(f"\nwrote {out / 'dstar'} and {out / 'mappohr'} (results.csv, trajectories.json)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``mappohr`` console script."""
     args = build_parser().parse_args(argv)
@@ -219,8 +289,8 @@ def main(argv: list[str] | None = None) -> int:
         for line in err.problems:
             print(line, file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+    except KeyboardInterrupt as err:
+        print(f"interrupted{': ' + str(err) if str(err) else ''}", file=sys.stderr)
         return 130
 
 

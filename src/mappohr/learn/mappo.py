@@ -8,8 +8,8 @@ Semi-Markov samples. The environment advances one tick at a time; an agent makes
 when the tick is a decision for it (its mask leaves two or more actions). The sample's reward is
 the discounted sum ``sum_k gamma^k r_k`` of the team rewards until its next decision, and its
 discount ``gamma^dt``. An episode's last samples are closed at its end: terminated (every
-agent arrived) with no bootstrap; truncated (tick limit, or nobody can move) bootstrapped with
-the critic's value of the final state, not treated as terminal.
+agent arrived, or nobody can move any more) with no bootstrap; truncated at the tick limit
+bootstrapped with the critic's value of the final state, not treated as terminal.
 
 GAE runs over each agent's sequence of samples with ``gamma^dt`` in place of ``gamma`` and
 ``lambda`` per decision. The update is PPO on recurrent chunks of ``chunk_length`` decisions
@@ -207,7 +207,9 @@ def _advance(slot: EnvSlot, settings: TrainSettings) -> dict | None:
         sample.discount *= settings.gamma
     if env.agents:
         return None
-    terminated = all(terminations.values())
+    # Only the tick limit is a truncation to bootstrap: when nobody can move any more (all
+    # collided or out of decisions) nothing can follow, so the episode is over for learning.
+    terminated = all(terminations.values()) or env.world.tick < env.world.data.tick_limit
     for sample in slot.open.values():
         sample.last = True
     metrics = case_metrics(env.world, settings.algo)
@@ -332,11 +334,11 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
     probe = slots[0].env
     observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
     critic_input = probe.critic_size if settings.centralized else observation
+    torch.manual_seed(settings.seed)  # before the networks: their initialisation is seeded too
     learner = Learner.build(settings, observation, critic_input, probe.n_actions)
     layout = policy_layout(probe, settings)
     state = Progress()
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
-    torch.manual_seed(settings.seed)
     if resume and (last := latest_checkpoint(out)) is not None:
         state, rng, generator = load_checkpoint(last, learner, layout, settings)
     log_path = out / "log.csv"

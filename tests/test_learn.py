@@ -1,0 +1,133 @@
+"""The learner: semi-Markov returns and GAE by hand, masks, critic inputs, checkpoints, a real signal."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from mappohr import load_cases
+from mappohr.learn.checkpoint import check_layout, latest_checkpoint, read
+from mappohr.learn.config import TrainSettings
+from mappohr.learn.mappo import EnvSlot, Learner, Progress, Sample, advantages, chunked, collect, critic_inputs, train
+from mappohr.learn.networks import masked_logits
+from mappohr.env import make_env
+
+
+def sample(value, reward=0.0, discount=1.0, last=False, bootstrap=0.0):
+    zeros = np.zeros(3, np.float32)
+    return Sample(zeros, zeros, np.ones(4, np.float32), 0, 0.0, value, zeros, zeros, reward, discount, last, bootstrap)
+
+
+def test_gae_with_semi_markov_discounts_by_hand():
+    gamma, lam = 0.9, 0.8
+    # Two decisions: the first lasted 2 ticks (rewards 1, 2), the second 1 tick (reward 3),
+    # then truncation with a bootstrap value of 5.
+    first = sample(value=4.0, reward=1 + gamma * 2, discount=gamma ** 2)
+    second = sample(value=6.0, reward=3.0, discount=gamma, last=True, bootstrap=5.0)
+    adv, ret = advantages([first, second], lam)
+    delta2 = 3.0 + gamma * 5.0 - 6.0
+    delta1 = (1 + gamma * 2) + gamma ** 2 * 6.0 - 4.0
+    assert adv[1] == pytest.approx(delta2)
+    assert adv[0] == pytest.approx(delta1 + gamma ** 2 * lam * delta2)
+    assert ret.tolist() == pytest.approx([adv[0] + 4.0, adv[1] + 6.0])
+    terminal = sample(value=2.0, reward=1.0, discount=gamma, last=True, bootstrap=0.0)
+    assert advantages([terminal], lam)[0][0] == pytest.approx(1.0 - 2.0)
+
+
+def test_rewards_accumulate_with_gamma_between_decisions():
+    settings = TrainSettings(num_envs=1, ticks_per_update=1, seed=3)
+    env = make_env(load_cases("airport-train"), **settings.env_settings())
+    slot = EnvSlot(env)
+    learner = Learner.build(settings, 71, env.critic_size, 4)
+    rewards, decisions = [], []
+    reset, step = env.reset, env.step
+
+    def recording_reset(**kwargs):
+        observations, infos = reset(**kwargs)
+        decisions.append([infos[a]["decision"] for a in env.possible_agents])
+        return observations, infos
+
+    def recording_step(actions):
+        result = step(actions)
+        rewards.append(next(iter(result[1].values())))
+        decisions.append([result[4][a]["decision"] for a in env.possible_agents])
+        return result
+    env.reset, env.step = recording_reset, recording_step
+    sequences, episodes = collect([slot], learner, settings, np.random.default_rng(0), Progress(),
+                                  torch.Generator().manual_seed(0))
+    assert len(episodes) == 1 and sequences
+    gamma = settings.gamma
+    for i in range(2):
+        ticks = [t for t, d in enumerate(decisions[:len(rewards)]) if d[i]]
+        seq = slot.sequences[i]
+        assert len(seq) == len(ticks)
+        for k, (s, t) in enumerate(zip(seq, ticks)):
+            until = ticks[k + 1] if k + 1 < len(ticks) else len(rewards)
+            assert s.reward == pytest.approx(sum(gamma ** (u - t) * rewards[u] for u in range(t, until)), rel=1e-6)
+            assert s.discount == pytest.approx(gamma ** (until - t))
+            assert s.last == (k == len(ticks) - 1)
+
+
+def test_masked_actions_are_never_sampled():
+    settings = TrainSettings(algo="mappoh", num_envs=2, ticks_per_update=600, seed=1)
+    slots = [EnvSlot(make_env(load_cases("airport-train"), **settings.env_settings())) for _ in range(2)]
+    learner = Learner.build(settings, 71, slots[0].env.critic_size, 4)
+    sequences, _ = collect(slots, learner, settings, np.random.default_rng(1), Progress(), torch.Generator().manual_seed(1))
+    samples = [s for seq in sequences for s in seq]
+    assert len(samples) > 100
+    assert all(s.mask[s.action] == 1 for s in samples)
+    assert all(s.mask.sum() >= 2 for s in samples), "samples only at decisions"
+    probabilities = torch.softmax(masked_logits(torch.zeros(1, 4), torch.tensor([[1.0, 0.0, 1.0, 0.0]])), -1)
+    assert probabilities[0, 1] == 0 and probabilities[0, 3] == 0
+
+
+def test_critic_inputs_centralized_or_own():
+    env = make_env(load_cases("airport-train")[:1])
+    env.reset(seed=0)
+    slot = EnvSlot(env)
+    central, own = critic_inputs(slot, True), critic_inputs(slot, False)
+    assert central.shape == (2, 145) and own.shape == (2, 71)
+    assert np.array_equal(own[1], env.vectors[1]) and np.array_equal(central[1][:71], env.vectors[1])
+
+
+def test_chunks_hold_whole_sequences_with_padding_masked():
+    settings = TrainSettings(chunk_length=4)
+    sequences = [[sample(float(i)) for i in range(6)], [sample(1.0, last=True)]]
+    sequences[0][-1].last = True
+    batch = chunked(sequences, settings)
+    assert batch["obs"].shape[:2] == (3, 4)
+    assert batch["valid"].sum() == 7 and batch["valid"][1].tolist() == [1, 1, 0, 0]
+
+
+def test_checkpoints_round_trip_and_resume(tmp_path):
+    cases = load_cases("airport-train")[:3]
+    settings = TrainSettings(steps=2500, num_envs=2, ticks_per_update=1000, seed=5, save_every=1)
+    first = train(settings, cases, tmp_path, progress_bar=False)
+    assert first.name.startswith("checkpoint-") and len(first.stem.split("-")[1]) == 10
+    data = torch.load(first, weights_only=True)
+    assert {"actor", "critic", "value_norm", "settings", "layout", "progress", "versions"} <= set(data)
+    assert data["layout"]["observation"] == 71 and data["settings"]["seed"] == 5
+    ticks = data["progress"]["ticks"]
+    longer = TrainSettings(steps=ticks + 1500, num_envs=2, ticks_per_update=1000, seed=5, save_every=1)
+    resumed = train(longer, cases, tmp_path, resume=True, progress_bar=False)
+    assert read(resumed)["progress"]["ticks"] > ticks and latest_checkpoint(tmp_path) == resumed
+    rows = list(csv.DictReader(open(tmp_path / "log.csv")))
+    assert [int(r["ticks"]) for r in rows] == sorted(int(r["ticks"]) for r in rows) and len(rows) >= 4
+    assert list(rows[0])[:5] == ["ticks", "decisions", "episodes", "return", "success"]
+    assert (tmp_path / "tensorboard").is_dir()
+
+
+def test_a_checkpoint_that_does_not_fit_says_what_differs():
+    with pytest.raises(ValueError, match="observation: checkpoint 71, environment 76; actions: checkpoint 4"):
+        check_layout({"observation": 71, "actions": 4, "mode": "guided", "k_nearest": 1, "lookahead": 20},
+                     {"observation": 76, "actions": 9, "mode": "grid", "k_nearest": 1, "lookahead": 20}, "x.pt")
+
+
+def test_training_runs_are_reproducible_by_seed(tmp_path):
+    cases = load_cases("airport-train")[:2]
+    settings = TrainSettings(steps=1200, num_envs=2, ticks_per_update=600, seed=9)
+    a = read(train(settings, cases, tmp_path / "a", progress_bar=False))
+    b = read(train(settings, cases, tmp_path / "b", progress_bar=False))
+    assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
