@@ -131,3 +131,43 @@ def test_training_runs_are_reproducible_by_seed(tmp_path):
     a = read(train(settings, cases, tmp_path / "a", progress_bar=False))
     b = read(train(settings, cases, tmp_path / "b", progress_bar=False))
     assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
+
+
+def test_a_short_training_learns_to_give_way(tmp_path):
+    """Two agents meet at a crossing of one-lane corridors: one has to wait. MAPPOH (no rule mask)
+    starts near-uniform and fails most episodes; a few thousand ticks later it solves nearly all."""
+    from mappohr import Footprint, GridMap
+    from mappohr.evaluate import evaluate
+    from mappohr.scenario import AgentSpec, Scenario
+
+    grid = np.ones((13, 13), bool)
+    grid[5:8, :] = grid[:, 5:8] = False
+    case = Scenario("crossing", GridMap(grid), (AgentSpec((2, 6), (11, 6)), AgentSpec((6, 1), (6, 11))),
+                    Footprint.preset("point"), 1.0, 8)
+    settings = TrainSettings(algo="mappoh", steps=10_000, num_envs=4, ticks_per_update=1000, seed=0)
+    checkpoint = train(settings, [case], tmp_path, progress_bar=False)
+    success = [float(r["success"]) for r in csv.DictReader(open(tmp_path / "log.csv"))]
+    assert success[0] <= 0.6, "the untrained policy fails most episodes"
+    assert np.mean(success[-3:]) >= 0.9, success
+    assert evaluate("mappoh", [case], checkpoint=str(checkpoint)).successes == 1, "greedy, it gives way"
+    assert evaluate("random", [case]).successes == 0
+
+
+def test_train_cli_and_learned_controllers(tmp_path, capsys):
+    from mappohr.cli import main
+    from mappohr.evaluate import evaluate
+
+    out = tmp_path / "run"
+    assert main(["train", "--algo", "ppohr", "--cases", "airport-examples", "--steps", "800", "--num-envs", "2",
+                 "--seed", "1", "--out", str(out), "--quiet"]) == 0
+    checkpoint = latest_checkpoint(out)
+    assert f"wrote {checkpoint}" in capsys.readouterr().out
+    result = evaluate("ppohr", "airport-examples", checkpoint=str(checkpoint))
+    assert len(result.rows) == 2 and result.rows[0].controller == "ppohr"
+    with pytest.raises(ValueError, match="a ppohr checkpoint, not mappohr"):
+        evaluate("mappohr", "airport-examples", checkpoint=str(checkpoint))
+    assert main(["evaluate", "--controller", "mappoh", "--cases", "airport-examples",
+                 "--checkpoint", str(tmp_path / "none.pt")]) == 2
+    assert "no such checkpoint" in capsys.readouterr().err
+    assert main(["train", "--cases", "airport-test", "--out", str(tmp_path / "x")]) == 2
+    assert "test suite" in capsys.readouterr().err
