@@ -121,6 +121,44 @@ def build_parser() -> argparse.ArgumentParser:
                     "tables and a summary side by side; write results and trajectories to --out.")
     demo.add_argument("--out", default="runs/demo", metavar="DIR", help="default runs/demo")
     demo.set_defaults(run=run_demo)
+
+    plot = commands.add_parser(
+        "plot", help="draw each case of a trajectories file as a PNG",
+        description="A PNG per case: the map, guide paths dashed, actual paths solid, footprints at the start, "
+                    "the goal, at intervals and where an agent waited, backed off or replanned (marked), the "
+                    "safety zone at the closest approach; the case's metrics in the title.")
+    plot.add_argument("trajectories", metavar="TRAJECTORIES")
+    plot.add_argument("--out", required=True, metavar="DIR", help="folder for the PNG files")
+    plot.add_argument("--case", metavar="N", help="only this case: a 0-based index or a case name")
+    plot.set_defaults(run=run_plot)
+
+    animate = commands.add_parser(
+        "animate", help="animate one case of a trajectories file (GIF, or MP4 with ffmpeg)",
+        description="The agents' polygons and safety zones moving one frame per tick over the map, with a "
+                    "tick counter and each agent's current action.")
+    animate.add_argument("trajectories", metavar="TRAJECTORIES")
+    animate.add_argument("--case", required=True, metavar="N", help="a 0-based index or a case name")
+    animate.add_argument("--out", required=True, metavar="FILE", help="a .gif (or .mp4) file")
+    animate.add_argument("--fps", type=int, default=12, help="frames (ticks) per second (default 12)")
+    animate.set_defaults(run=run_animate)
+
+    plot_map = commands.add_parser(
+        "plot-map", help="draw a map and where a footprint fits at each heading",
+        description="Eight panels, one per heading: the map with the cells where the footprint fits, for "
+                    "checking a new map.")
+    plot_map.add_argument("map", metavar="MAP", help="a built-in map name or a .map file")
+    plot_map.add_argument("--footprint", default="aircraft", metavar="NAME", help="default: aircraft")
+    plot_map.add_argument("--safety-distance", type=float, default=1.0, metavar="D", help="default: 1.0")
+    plot_map.add_argument("--out", metavar="FILE", help="default: MAP-NAME-FOOTPRINT.png")
+    plot_map.set_defaults(run=run_plot_map)
+
+    plot_training = commands.add_parser(
+        "plot-training", help="draw return, success rate and Total curves from training runs",
+        description="One figure with three panels against environment ticks: mean episode return, success "
+                    "rate and Total, one line per run folder (its log.csv).")
+    plot_training.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    plot_training.add_argument("--out", default="training.png", metavar="FILE", help="default: training.png")
+    plot_training.set_defaults(run=run_plot_training)
     return parser
 
 
@@ -277,6 +315,59 @@ def run_demo(args: argparse.Namespace) -> int:
                                                   for n in ("dstar", "mappohr")))
     print(f"{'Success':<10} " + " ".join(f"{results[n].successes:>7}/{len(results[n].rows):<2}" for n in ("dstar", "mappohr")))
     print(f"\nwrote {out / 'dstar'} and {out / 'mappohr'} (results.csv, trajectories.json)")
+    return 0
+
+
+def _trajectories_problem(path: str, err: Exception) -> InputError:
+    if isinstance(err, FileNotFoundError):
+        return InputError.one(path, "", "no such file")
+    return InputError.one(path, "", str(err) if isinstance(err, ValueError) else f"not a trajectories file: {err}")
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    """``mappohr plot``."""
+    from .plots import plot_trajectories
+
+    try:
+        files = plot_trajectories(args.trajectories, args.out, args.case)
+    except (OSError, ValueError, KeyError) as err:
+        raise _trajectories_problem(args.trajectories, err) from None
+    print("\n".join(str(f) for f in files))
+    return 0
+
+
+def run_animate(args: argparse.Namespace) -> int:
+    """``mappohr animate``."""
+    from .plots import animate_case, load_trajectories, pick_case
+
+    try:
+        cases, base = load_trajectories(args.trajectories)
+        print(animate_case(pick_case(cases, args.case), base, args.out, fps=args.fps))
+    except (OSError, ValueError, KeyError) as err:
+        raise _trajectories_problem(args.trajectories, err) from None
+    return 0
+
+
+def run_plot_map(args: argparse.Namespace) -> int:
+    """``mappohr plot-map``."""
+    from .maps import load_map
+    from .plots import plot_map
+
+    grid = load_map(args.map)
+    footprint = _footprint(args.footprint)
+    out = args.out or f"{grid.name}-{footprint.name}.png"
+    print(plot_map(grid, footprint, args.safety_distance, out))
+    return 0
+
+
+def run_plot_training(args: argparse.Namespace) -> int:
+    """``mappohr plot-training``."""
+    from .plots import plot_training
+
+    try:
+        print(plot_training(args.runs, args.out))
+    except (OSError, ValueError, KeyError) as err:
+        raise InputError.one(args.runs[0], "log.csv", f"cannot read the training log: {err}") from None
     return 0
 
 

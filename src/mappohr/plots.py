@@ -1,0 +1,257 @@
+"""Pictures from trajectories, maps and training logs (matplotlib, headless).
+
+- :func:`plot_case`: one case in the spirit of the paper's path figures: the map, each agent's
+  global guide path dashed and its actual path solid in its colour, its footprint at the start,
+  the goal, at intervals and where it waited, backed off or replanned (marked), the safety zone
+  where two agents came closest; the case's metrics in the title.
+- :func:`animate_case`: the polygons and their safety zones moving one frame per tick, with
+  a tick counter and each agent's current action (GIF by Pillow, MP4 where ffmpeg exists).
+- :func:`plot_map`: where a footprint fits at each heading, for checking a new map.
+- :func:`plot_training`: return, success rate and Total against ticks, from training logs.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: works without a display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import shapely  # noqa: E402
+from matplotlib import animation  # noqa: E402
+from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
+
+from .geometry import HEADING_NAMES, rotate  # noqa: E402
+from .maps import load_map  # noqa: E402
+
+COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
+MARKS = {"Wait": ("o", "waited"), "Back": ("v", "backed off"), "Replan": ("*", "replanned")}
+MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.35, 0.35, 0.38]])
+
+
+def load_trajectories(path: str | os.PathLike) -> tuple[list[dict], Path]:
+    """The cases of a trajectories file and its folder (for relative map paths)."""
+    path = Path(path)
+    return json.loads(path.read_text(encoding="utf-8"))["cases"], path.parent
+
+
+def pick_case(cases: list[dict], which: str | int) -> dict:
+    """A case by 0-based index or by name."""
+    if isinstance(which, int) or str(which).isdigit():
+        index = int(which)
+        if not 0 <= index < len(cases):
+            raise ValueError(f"case {index} is out of range: the file has {len(cases)} cases")
+        return cases[index]
+    for case in cases:
+        if case["name"] == which:
+            return case
+    raise ValueError(f"no case named {which!r}: the file has {', '.join(c['name'] for c in cases)}")
+
+
+def _blocked(case: dict, base: Path) -> np.ndarray:
+    path = Path(case["map"])
+    return load_map(path if path.is_absolute() else base / path).blocked
+
+
+def _placed(agent: dict, x: int, y: int, heading: int) -> np.ndarray:
+    vertices = np.array(agent["polygon"], dtype=float)
+    if agent["turns"]:
+        vertices = rotate(vertices, heading)
+    return vertices + (x + 0.5, y + 0.5)
+
+
+def _draw_map(ax, blocked: np.ndarray) -> None:
+    height, width = blocked.shape
+    ax.imshow(MAP_COLOURS[blocked.astype(int)], extent=(0, width, height, 0), interpolation="nearest")
+    ax.set_xlim(0, width)
+    ax.set_ylim(height, 0)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def _closest(case: dict) -> tuple[int, int, int, float] | None:
+    """(tick, i, j, distance) of the closest approach of two agents."""
+    agents = case["agents"]
+    best = None
+    horizon = max(len(a["states"]) for a in agents)
+    for t in range(horizon):
+        shapes = []
+        for a in agents:
+            _, x, y, h = a["states"][min(t, len(a["states"]) - 1)]
+            shapes.append(shapely.Polygon(_placed(a, x, y, h)))
+        for i in range(len(agents)):
+            for j in range(i + 1, len(agents)):
+                d = shapely.distance(shapes[i], shapes[j])
+                if best is None or d < best[3]:
+                    best = (t, i, j, d)
+    return best
+
+
+def _title(case: dict) -> str:
+    m = case.get("metrics", {})
+    outcome = "success" if case.get("success") else "failed"
+    return (f"{case['name']}: {outcome}; Added {m.get('added', 0):.1f}, Planning {m.get('planning', 0):.2f}, "
+            f"Waiting {m.get('waiting', 0):.0f}, Total {m.get('total', 0):.1f}, {m.get('ticks', 0)} ticks")
+
+
+def plot_case(case: dict, base: Path, out: str | os.PathLike, every: int = 15, dpi: int = 100) -> Path:
+    """One case as a PNG (see the module docstring)."""
+    blocked = _blocked(case, base)
+    height, width = blocked.shape
+    fig, ax = plt.subplots(figsize=(max(6.0, width / 14), max(4.0, height / 14)), dpi=dpi)
+    _draw_map(ax, blocked)
+    for agent, colour in zip(case["agents"], COLOURS * 4):
+        guide = np.array(agent["guide_path"], dtype=float) + 0.5
+        states = np.array(agent["states"], dtype=float)
+        ax.plot(guide[:, 0], guide[:, 1], "--", color=colour, lw=1.2, alpha=0.7)
+        ax.plot(states[:, 1] + 0.5, states[:, 2] + 0.5, "-", color=colour, lw=2.0, label=f"agent {agent['id']}")
+        marked = set()
+        for t, (_, x, y, h) in enumerate(agent["states"]):
+            action = agent["actions"][t - 1] if t > 0 else None
+            show = t == 0 or t == len(agent["states"]) - 1 or t % every == 0 or action in MARKS
+            if show and (x, y, h) not in marked:
+                marked.add((x, y, h))
+                alpha = 0.35 if t in (0, len(agent["states"]) - 1) else 0.12
+                ax.add_patch(PolygonPatch(_placed(agent, x, y, h), closed=True, fc=colour, ec=colour, alpha=alpha, lw=0.8))
+            if action in MARKS:
+                ax.plot(x + 0.5, y + 0.5, MARKS[action][0], color="black", ms=5, mfc=colour)
+        gx, gy = agent["goal"]
+        ax.plot(gx + 0.5, gy + 0.5, "X", color=colour, ms=9, mec="black")
+    closest = _closest(case)
+    d = case["safety_distance"]
+    if closest is not None and d > 0:
+        t, i, j, distance = closest
+        for k in (i, j):
+            a = case["agents"][k]
+            _, x, y, h = a["states"][min(t, len(a["states"]) - 1)]
+            zone = shapely.Polygon(_placed(a, x, y, h)).buffer(d)
+            ax.add_patch(PolygonPatch(np.array(zone.exterior.coords), closed=True, fill=False, ec="black", ls=":", lw=1.2))
+        ax.plot([], [], ":", color="black", label=f"safety zone at the closest approach (tick {t}, {distance:.2f} apart)")
+    for action, (marker, text) in MARKS.items():
+        ax.plot([], [], marker, color="black", mfc="white", ls="", label=text)
+    ax.plot([], [], "--", color="gray", label="global guide path")
+    ax.plot([], [], "X", color="gray", mec="black", ls="", label="goal")
+    ax.set_title(_title(case), fontsize=9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=4, fontsize=7, frameon=False)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def plot_trajectories(path: str | os.PathLike, out: str | os.PathLike, which: str | int | None = None) -> list[Path]:
+    """A PNG per case (or only ``which``) of a trajectories file, into folder ``out``."""
+    cases, base = load_trajectories(path)
+    chosen = [pick_case(cases, which)] if which is not None else cases
+    return [plot_case(case, base, Path(out) / f"{case['name']}.png") for case in chosen]
+
+
+def animate_case(case: dict, base: Path, out: str | os.PathLike, fps: int = 12, dpi: int = 80) -> Path:
+    """The case as an animation, one frame per tick: GIF (Pillow) or MP4 (ffmpeg)."""
+    out = Path(out)
+    if out.suffix.lower() not in (".gif", ".mp4"):
+        raise ValueError(f"{out}: the animation must be a .gif or an .mp4")
+    if out.suffix.lower() == ".mp4" and not animation.writers.is_available("ffmpeg"):
+        raise ValueError(f"{out}: MP4 needs ffmpeg, which is not installed; write a .gif instead")
+    blocked = _blocked(case, base)
+    height, width = blocked.shape
+    fig, ax = plt.subplots(figsize=(max(5.0, width / 18), max(3.5, height / 18)), dpi=dpi)
+    _draw_map(ax, blocked)
+    agents = case["agents"]
+    d = case["safety_distance"]
+    bodies, zones = [], []
+    for agent, colour in zip(agents, COLOURS * 4):
+        guide = np.array(agent["guide_path"], dtype=float) + 0.5
+        ax.plot(guide[:, 0], guide[:, 1], "--", color=colour, lw=1.0, alpha=0.5)
+        bodies.append(ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fc=colour, ec="black", alpha=0.8)))
+        zones.append(ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fill=False, ec=colour, ls=":")))
+    label = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=8, family="monospace",
+                    bbox={"fc": "white", "alpha": 0.8, "ec": "none"})
+    frames = max(len(a["states"]) for a in agents)
+
+    def draw(t: int):
+        lines = [f"tick {t}"]
+        for agent, body, zone in zip(agents, bodies, zones):
+            _, x, y, h = agent["states"][min(t, len(agent["states"]) - 1)]
+            vertices = _placed(agent, x, y, h)
+            body.set_xy(vertices)
+            grown = shapely.Polygon(vertices).buffer(d) if d > 0 else shapely.Polygon(vertices)
+            zone.set_xy(np.array(grown.exterior.coords))
+            action = agent["actions"][t] if t < len(agent["actions"]) else "-"
+            lines.append(f"agent {agent['id']}: {action:<6} {HEADING_NAMES[h]}")
+        label.set_text("\n".join(lines))
+        return bodies + zones + [label]
+
+    movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    writer = animation.FFMpegWriter(fps=fps) if out.suffix.lower() == ".mp4" else animation.PillowWriter(fps=fps)
+    movie.save(out, writer=writer)
+    plt.close(fig)
+    return out
+
+
+def plot_map(grid, footprint, safety_distance: float, out: str | os.PathLike, dpi: int = 100) -> Path:
+    """The map and, per heading, the cells where the footprint fits (8 panels)."""
+    from .geometry import collision_model
+
+    model = collision_model(grid, footprint, safety_distance)
+    fig, axes = plt.subplots(2, 4, figsize=(16, 16 * grid.height / grid.width / 2 + 1), dpi=dpi)
+    for h, ax in enumerate(axes.ravel()):
+        image = np.where(grid.blocked[..., None], MAP_COLOURS[1], MAP_COLOURS[0])
+        image[~model.cspace[h]] = (0.55, 0.8, 0.55)
+        ax.imshow(image, extent=(0, grid.width, grid.height, 0), interpolation="nearest")
+        ax.set_title(f"heading {h} ({HEADING_NAMES[h]}): fits at {int((~model.cspace[h]).sum())} cells", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        inset = rotate(footprint.polygon, h) if footprint.turns else footprint.polygon
+        cx, cy = grid.width - 8, 8
+        ax.add_patch(PolygonPatch(inset + (cx, cy), closed=True, fc="#1f77b4", ec="black"))
+    fig.suptitle(f"{grid.name or grid.path}: where the {footprint.describe()} fits (green), safety distance "
+                 f"{safety_distance:g}", fontsize=11)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def read_log(run: str | os.PathLike) -> dict[str, np.ndarray]:
+    """A training log's columns as float arrays."""
+    with open(Path(run) / "log.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows:
+        raise ValueError(f"{run}: the training log is empty")
+    return {k: np.array([float(r[k]) if r[k] not in ("", "nan") else math.nan for r in rows]) for k in rows[0]}
+
+
+def plot_training(runs: Sequence[str | os.PathLike], out: str | os.PathLike, labels: Sequence[str] | None = None,
+                  dpi: int = 100) -> Path:
+    """Return, success rate and Total against environment ticks, one line per run."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4), dpi=dpi)
+    for k, run in enumerate(runs):
+        log = read_log(run)
+        name = labels[k] if labels else Path(run).name
+        for ax, key in zip(axes, ("return", "success", "total")):
+            ax.plot(log["ticks"], log[key], label=name, color=COLOURS[k % len(COLOURS)])
+    for ax, title in zip(axes, ("mean episode return", "success rate", "Total (Added + Planning + Waiting)")):
+        ax.set_title(title)
+        ax.set_xlabel("environment ticks")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
