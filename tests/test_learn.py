@@ -171,3 +171,19 @@ def test_train_cli_and_learned_controllers(tmp_path, capsys):
     assert "no such checkpoint" in capsys.readouterr().err
     assert main(["train", "--cases", "airport-test", "--out", str(tmp_path / "x")]) == 2
     assert "test suite" in capsys.readouterr().err
+
+
+def test_demo_runs_from_any_folder_with_the_shipped_policy(tmp_path, monkeypatch, capsys):
+    from mappohr.cli import main
+    from mappohr.control.learned import shipped_policy
+
+    assert shipped_policy("mappohr").exists(), "the package ships a MAPPOHR policy"
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo", "--out", "demo"]) == 0
+    out = capsys.readouterr().out
+    assert "D* Lite on airport-test" in out and "MAPPOHR (shipped policy) on airport-test" in out
+    assert "Summary" in out and out.count("Mean") == 2
+    for name in ("dstar", "mappohr"):
+        assert (tmp_path / "demo" / name / "results.csv").exists()
+        assert len(list((tmp_path / "demo" / name / "plots").glob("*.png"))) == 10
+    assert len(list((tmp_path / "demo" / "mappohr").glob("*.gif"))) == 1

@@ -98,11 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
     validate.set_defaults(run=run_validate)
 
     train = commands.add_parser(
-        "train", help="train MAPPOHR or an ablation (MAPPO on the CPU)",
+        "train", help="train MAPPOHR, an ablation, or MADDPG (on the CPU)",
         description="Train a learned planner: a progress bar, out/log.csv, TensorBoard scalars in "
                     "out/tensorboard, checkpoints out/checkpoint-<ticks>.pt every few updates and at the end "
                     "(Ctrl-C saves before it exits). --steps counts environment ticks. Never the test suite.")
-    train.add_argument("--algo", default="mappohr", choices=("mappohr", "mappoh", "mappo", "ppohr"))
+    train.add_argument("--algo", default="mappohr", choices=("mappohr", "mappoh", "mappo", "ppohr", "maddpg"))
     train.add_argument("--cases", nargs="+", default=["airport-train"], metavar="CASES",
                        help="suites, folders or files to train on (default airport-train)")
     train.add_argument("--steps", type=int, metavar="N", help="environment ticks (default: the preset's)")
@@ -118,9 +118,27 @@ def build_parser() -> argparse.ArgumentParser:
     demo = commands.add_parser(
         "demo", help="D* Lite against the shipped MAPPOHR on airport-test, like the paper's Tables 1 and 2",
         description="Run the D* Lite baseline and the shipped MAPPOHR policy on airport-test; print both "
-                    "tables and a summary side by side; write results and trajectories to --out.")
+                    "tables and a summary side by side; write results, trajectories, a picture per case and "
+                    "one animation to --out.")
     demo.add_argument("--out", default="runs/demo", metavar="DIR", help="default runs/demo")
     demo.set_defaults(run=run_demo)
+
+    compare = commands.add_parser(
+        "compare", help="the paper's learning comparison: train every variant and seed, one figure, one table",
+        description="Train every algorithm for every seed in parallel worker processes (one torch thread each), "
+                    "then draw training return, success rate and Total against ticks (mean over seeds and "
+                    "spread) in OUT/comparison.png, and tabulate each one's final greedy metrics on the test "
+                    "suite (median over seeds) beside dstar, rules and random in OUT/comparison.md. "
+                    "Finished runs are reused.")
+    compare.add_argument("--algos", default="mappohr,mappoh,mappo,ppohr,maddpg", metavar="A,B,...",
+                         help="comma-separated (default all five)")
+    compare.add_argument("--cases", nargs="+", default=["airport-train"], metavar="CASES", help="training cases")
+    compare.add_argument("--steps", type=int, required=True, metavar="N", help="environment ticks per run")
+    compare.add_argument("--seeds", type=int, default=3, metavar="K", help="seeds 0..K-1 (default 3)")
+    compare.add_argument("--out", required=True, metavar="DIR")
+    compare.add_argument("--test-cases", default="airport-test", metavar="CASES", help="default airport-test")
+    compare.add_argument("--workers", type=int, default=2, metavar="W", help="parallel trainings (default 2)")
+    compare.set_defaults(run=run_compare)
 
     plot = commands.add_parser(
         "plot", help="draw each case of a trajectories file as a PNG",
@@ -276,22 +294,33 @@ def run_validate(args: argparse.Namespace) -> int:
 
 def run_train(args: argparse.Namespace) -> int:
     """``mappohr train``."""
-    from .learn.config import TrainSettings
-    from .learn.mappo import train
+    from .learn import train_algo
+
+    if "airport-test" in args.cases:
+        raise InputError.one("--cases", "", "airport-test is the test suite: train on airport-train or generated cases")
+    cases = load_cases(args.cases)
+    try:
+        checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
+                                num_envs=args.num_envs, lr=args.lr, resume=args.resume, progress_bar=not args.quiet)
+    except ValueError as err:
+        raise InputError.one(args.out, "", str(err)) from None
+    print(f"wrote {checkpoint}")
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """``mappohr compare``."""
+    from .compare import compare, markdown
 
     if "airport-test" in args.cases:
         raise InputError.one("--cases", "", "airport-test is the test suite: train on airport-train or generated cases")
     try:
-        settings = TrainSettings.preset_settings(args.preset, algo=args.algo, steps=args.steps, seed=args.seed,
-                                                 num_envs=args.num_envs, lr=args.lr)
+        table = compare(args.algos.split(","), args.cases, args.steps, args.seeds, args.out, args.test_cases,
+                        args.workers)
     except ValueError as err:
-        raise InputError.one("mappohr train", "", str(err)) from None
-    cases = load_cases(args.cases)
-    try:
-        checkpoint = train(settings, cases, args.out, resume=args.resume, progress_bar=not args.quiet)
-    except ValueError as err:
-        raise InputError.one(args.out, "", str(err)) from None
-    print(f"wrote {checkpoint}")
+        raise InputError.one("mappohr compare", "", str(err)) from None
+    print(markdown(table))
+    print(f"wrote {args.out}/comparison.png, comparison.md, comparison.json")
     return 0
 
 
@@ -314,7 +343,15 @@ def run_demo(args: argparse.Namespace) -> int:
         print(f"{key.capitalize():<10} " + " ".join(f"{sum(getattr(r, key) for r in results[n].rows):>10.1f}"
                                                   for n in ("dstar", "mappohr")))
     print(f"{'Success':<10} " + " ".join(f"{results[n].successes:>7}/{len(results[n].rows):<2}" for n in ("dstar", "mappohr")))
-    print(f"\nwrote {out / 'dstar'} and {out / 'mappohr'} (results.csv, trajectories.json)")
+    from .plots import animate_case, plot_trajectories
+
+    for name in results:
+        plot_trajectories(out / name / "trajectories.json", out / name / "plots")
+    # The case where the two planners differ most, animated for MAPPOHR.
+    gap = max(range(len(results["dstar"].rows)),
+              key=lambda i: abs(results["dstar"].rows[i].total - results["mappohr"].rows[i].total))
+    movie = animate_case(results["mappohr"].cases[gap], out / "mappohr", out / "mappohr" / f"{results['mappohr'].cases[gap]['name']}.gif")
+    print(f"\nwrote {out / 'dstar'} and {out / 'mappohr'}: results.csv, trajectories.json, plots/*.png; {movie}")
     return 0
 
 

@@ -24,12 +24,15 @@ def _registry() -> dict:
 
 
 CLASSIC = ("follow", "dstar", "rules", "random")
-LEARNED = ("mappohr", "mappoh", "mappo", "ppohr")
+LEARNED = ("mappohr", "mappoh", "mappo", "ppohr", "maddpg")
 CONTROLLERS = CLASSIC + LEARNED
 
 
 def make_controller(name: str, checkpoint: str | None = None) -> Controller:
     """A controller by name; a learned one loads ``checkpoint``, or the shipped policy."""
+    if name == "maddpg":
+        from .learned import MADDPGController
+        return MADDPGController(checkpoint)
     if name in LEARNED:
         from .learned import LearnedController
         return LearnedController(name, checkpoint)

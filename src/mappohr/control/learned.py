@@ -60,3 +60,43 @@ class LearnedController:
                 actions[env.possible_agents[i]] = int(chosen[b])
                 self.hidden[i] = hidden[b].numpy()
         return actions
+
+
+class MADDPGController:
+    """MADDPG's actors, one per agent, greedy over the allowed grid actions."""
+
+    name = "maddpg"
+
+    def __init__(self, checkpoint: str | None = None):
+        from ..learn.maddpg import mlp
+
+        path = Path(checkpoint) if checkpoint else shipped_policy("maddpg")
+        if checkpoint is None and not path.exists():
+            raise ValueError("no shipped policy for 'maddpg': give --checkpoint FILE (see mappohr train --algo maddpg)")
+        data = read(path)
+        if data["settings"]["algo"] != "maddpg":
+            raise ValueError(f"{path}: a {data['settings']['algo']} checkpoint, not maddpg")
+        self.path, self.layout = path, data["layout"]
+        self.settings = env_settings("mappo")
+        self.actors = torch.nn.ModuleList(mlp(self.layout["observation"], self.layout["actions"], self.layout["hidden"])
+                                          for _ in range(self.layout["agents"]))
+        self.actors.load_state_dict(data["actors"] if "actors" in data else data["learner"]["actors"])
+
+    def reset(self, env, seed):
+        """One actor per agent: the agent count must match too."""
+        observation = env.observation_space(env.possible_agents[0])["observation"].shape[0]
+        check_layout(self.layout, {"observation": observation, "actions": env.n_actions, "mode": env.settings.mode,
+                                   "k_nearest": env.settings.k_nearest, "lookahead": env.settings.lookahead}, self.path)
+        if len(env.possible_agents) != self.layout["agents"]:
+            raise ValueError(f"{self.path}: trained for {self.layout['agents']} agents, the case has {len(env.possible_agents)}")
+
+    @torch.no_grad()
+    def act(self, env, observations, infos):
+        """The most likely allowed action of each agent's own actor."""
+        actions = {}
+        for i, agent in enumerate(env.possible_agents):
+            if agent in env.agents:
+                logits = self.actors[i](torch.from_numpy(observations[agent]["observation"]))
+                mask = torch.from_numpy(observations[agent]["action_mask"])
+                actions[agent] = int(masked_logits(logits, mask).argmax())
+        return actions

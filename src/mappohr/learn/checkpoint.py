@@ -117,5 +117,7 @@ def load_checkpoint(path: Path, learner, layout: dict, settings):
 def export_policy(checkpoint: str | os.PathLike, path: str | os.PathLike) -> Path:
     """A small file with only what evaluation needs: the actor, its layout, the settings."""
     data = read(checkpoint)
-    keep = {k: data[k] for k in ("actor", "layout", "settings", "versions", "progress")}
+    keep = {k: data[k] for k in ("actor", "layout", "settings", "versions", "progress") if k in data}
+    if "learner" in data:  # MADDPG: an actor per agent
+        keep["actors"] = data["learner"]["actors"]
     return _atomic_save(keep, Path(path))

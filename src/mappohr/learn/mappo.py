@@ -108,6 +108,7 @@ class EnvSlot:
     sequences: dict = field(default_factory=dict)  # agent index -> this episode's samples
     episode_return: float = 0.0
     components: dict = field(default_factory=dict)
+    pending_actions: dict = field(default_factory=dict)  # what every agent does this tick
 
 
 def critic_inputs(slot: EnvSlot, centralized: bool) -> np.ndarray:
@@ -167,7 +168,8 @@ def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, gen
     batch = [(slot, i) for slot in slots for i, a in enumerate(slot.env.possible_agents) if slot.infos[a]["decision"]]
     slot_actions = {id(slot): {} for slot in slots}
     if batch:
-        critic_by_slot = {id(slot): critic_inputs(slot, settings.centralized) for slot in {id(s): s for s, _ in batch}.values()}
+        deciding_slots = {id(slot): slot for slot, _ in batch}.values()
+        critic_by_slot = {id(slot): critic_inputs(slot, settings.centralized) for slot in deciding_slots}
         obs = np.stack([slot.env.vectors[i] for slot, i in batch])
         masks = np.stack([slot.env.masks[i] for slot, i in batch]).astype(np.float32)
         critic = np.stack([critic_by_slot[id(slot)][i] for slot, i in batch])

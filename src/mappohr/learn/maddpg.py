@@ -1,0 +1,335 @@
+"""MADDPG (Lowe et al. 2017), as Shang et al. (2022) use it for multi-robot paths: the paper's
+comparison learner, readable top to bottom.
+
+- Grid actions: the eight move directions and Wait (SPEC 8), validity mask only.
+- A deterministic actor per agent, its discrete action drawn through Gumbel-softmax (a
+  straight-through one-hot, so that the critic's gradient reaches the actor); forbidden actions
+  masked out of the logits.
+- A centralized critic per agent over every observation and every agent's action.
+- A replay buffer of joint transitions, one per tick; target actors and critics with soft
+  updates (tau); the time limit is bootstrapped, a real end of the episode is not.
+- MLPs of two ReLU layers (hidden 128), as in the original; Adam.
+
+Training steps count environment ticks, as for MAPPO; the same progress bar, log columns,
+TensorBoard scalars and checkpoints. A resumed run restarts its replay buffer empty (the
+buffer is not saved: it would be tens of megabytes).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import signal
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from ..env import make_env
+from ..metrics import case_metrics
+from ..scenario import Scenario
+from .checkpoint import PREFIX, _atomic_save, _plain, check_layout, latest_checkpoint, read
+from .config import env_settings
+from .mappo import LOG_COLUMNS
+from .networks import masked_logits
+
+
+@dataclass(frozen=True)
+class MADDPGSettings:
+    """The hyper-parameters of MADDPG (Lowe et al.'s values where they apply)."""
+
+    algo: str = "maddpg"
+    preset: str = "fast"
+    steps: int = 300_000
+    seed: int = 0
+    num_envs: int = 4
+    buffer: int = 200_000
+    batch: int = 512
+    lr: float = 1e-3
+    gamma: float = 0.99
+    tau: float = 0.01
+    hidden: int = 128
+    warmup: int = 2_000          # ticks of uniformly random actions before learning
+    update_every: int = 64       # ticks between two rounds of updates
+    updates_per_round: int = 4
+    temperature: float = 1.0     # Gumbel-softmax
+    logit_penalty: float = 1e-3  # keeps the actor's logits small, as in the original
+    max_grad_norm: float = 0.5
+    log_every: int = 4096        # ticks between two log rows
+    save_every: int = 10         # log rows between two checkpoints
+    reward: str = "paper"
+    tick_limit: int | None = None
+
+    def env_settings(self) -> dict:
+        """Grid actions, validity only, no rule rewards."""
+        return env_settings("mappo", self.reward, self.tick_limit)
+
+    def to_dict(self) -> dict:
+        """Plain data, for checkpoints."""
+        return asdict(self)
+
+
+def mlp(inputs: int, outputs: int, hidden: int) -> nn.Sequential:
+    """Two ReLU layers and a linear head."""
+    return nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                         nn.Linear(hidden, outputs))
+
+
+def gumbel_one_hot(logits: torch.Tensor, temperature: float, generator: torch.Generator | None = None) -> torch.Tensor:
+    """A straight-through one-hot sample: hard forward, soft (Gumbel-softmax) gradient."""
+    uniform = torch.rand(logits.shape, generator=generator).clamp(1e-10, 1 - 1e-10)
+    soft = torch.softmax((logits - torch.log(-torch.log(uniform))) / temperature, -1)
+    hard = torch.nn.functional.one_hot(soft.argmax(-1), logits.shape[-1]).float()
+    return hard + soft - soft.detach()
+
+
+class ReplayBuffer:
+    """Joint transitions in preallocated arrays, overwritten oldest first."""
+
+    def __init__(self, capacity: int, agents: int, observation: int, actions: int):
+        self.capacity, self.size, self.next = capacity, 0, 0
+        self.obs = np.zeros((capacity, agents, observation), np.float32)
+        self.masks = np.zeros((capacity, agents, actions), np.float32)
+        self.actions = np.zeros((capacity, agents), np.int64)
+        self.rewards = np.zeros(capacity, np.float32)
+        self.next_obs = np.zeros_like(self.obs)
+        self.next_masks = np.zeros_like(self.masks)
+        self.done = np.zeros(capacity, np.float32)
+
+    def add(self, obs, masks, actions, reward, next_obs, next_masks, done) -> None:
+        """One joint transition."""
+        i = self.next
+        self.obs[i], self.masks[i], self.actions[i], self.rewards[i] = obs, masks, actions, reward
+        self.next_obs[i], self.next_masks[i], self.done[i] = next_obs, next_masks, done
+        self.next = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, count: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        """A uniform minibatch."""
+        index = rng.integers(self.size, size=count)
+        return {k: torch.from_numpy(getattr(self, k)[index])
+                for k in ("obs", "masks", "actions", "rewards", "next_obs", "next_masks", "done")}
+
+
+class MADDPG:
+    """Actors, critics, their targets and optimisers for N agents."""
+
+    def __init__(self, settings: MADDPGSettings, agents: int, observation: int, actions: int):
+        self.settings, self.agents, self.n_actions = settings, agents, actions
+        joint = agents * (observation + actions)
+        self.actors = nn.ModuleList(mlp(observation, actions, settings.hidden) for _ in range(agents))
+        self.critics = nn.ModuleList(mlp(joint, 1, settings.hidden) for _ in range(agents))
+        self.target_actors = nn.ModuleList(mlp(observation, actions, settings.hidden) for _ in range(agents))
+        self.target_critics = nn.ModuleList(mlp(joint, 1, settings.hidden) for _ in range(agents))
+        self.target_actors.load_state_dict(self.actors.state_dict())
+        self.target_critics.load_state_dict(self.critics.state_dict())
+        self.actor_optimizers = [torch.optim.Adam(a.parameters(), lr=settings.lr) for a in self.actors]
+        self.critic_optimizers = [torch.optim.Adam(c.parameters(), lr=settings.lr) for c in self.critics]
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, masks: np.ndarray, explore: bool, generator: torch.Generator) -> np.ndarray:
+        """(N,) actions: Gumbel-softmax samples while exploring, else the most likely allowed action."""
+        chosen = []
+        for i, actor in enumerate(self.actors):
+            logits = masked_logits(actor(torch.from_numpy(obs[i])), torch.from_numpy(masks[i]))
+            pick = gumbel_one_hot(logits, self.settings.temperature, generator) if explore else \
+                torch.nn.functional.one_hot(logits.argmax(-1), self.n_actions)
+            chosen.append(int(pick.argmax(-1)))
+        return np.array(chosen)
+
+    def _joint(self, obs: torch.Tensor, one_hots: list[torch.Tensor]) -> torch.Tensor:
+        return torch.cat([obs.flatten(1)] + one_hots, -1)
+
+    def update(self, batch: dict[str, torch.Tensor], generator: torch.Generator) -> dict[str, float]:
+        """One gradient step of every critic and actor, then soft target updates."""
+        s, n = self.settings, self.agents
+        obs, masks, next_obs, next_masks = batch["obs"], batch["masks"], batch["next_obs"], batch["next_masks"]
+        taken = [torch.nn.functional.one_hot(batch["actions"][:, i], self.n_actions).float() for i in range(n)]
+        with torch.no_grad():
+            next_actions = [torch.nn.functional.one_hot(
+                masked_logits(self.target_actors[i](next_obs[:, i]), next_masks[:, i]).argmax(-1), self.n_actions).float()
+                for i in range(n)]
+        stats = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0}
+        for i in range(n):
+            with torch.no_grad():
+                target = batch["rewards"] + s.gamma * (1 - batch["done"]) * \
+                    self.target_critics[i](self._joint(next_obs, next_actions)).squeeze(-1)
+            value = self.critics[i](self._joint(obs, taken)).squeeze(-1)
+            critic_loss = nn.functional.mse_loss(value, target)
+            self._step(self.critic_optimizers[i], critic_loss, self.critics[i])
+
+            logits = masked_logits(self.actors[i](obs[:, i]), masks[:, i])
+            mine = gumbel_one_hot(logits, s.temperature, generator)
+            actions = [mine if k == i else taken[k] for k in range(n)]
+            raw = self.actors[i](obs[:, i])
+            actor_loss = -self.critics[i](self._joint(obs, actions)).mean() + s.logit_penalty * (raw ** 2).mean()
+            self._step(self.actor_optimizers[i], actor_loss, self.actors[i])
+            probabilities = torch.softmax(logits, -1)
+            entropy = -(probabilities * torch.log(probabilities.clamp(min=1e-12))).sum(-1).mean()
+            stats["policy_loss"] += actor_loss.item() / n
+            stats["value_loss"] += critic_loss.item() / n
+            stats["entropy"] += entropy.item() / n
+        with torch.no_grad():
+            for net, target in ((self.actors, self.target_actors), (self.critics, self.target_critics)):
+                for p, q in zip(net.parameters(), target.parameters()):
+                    q.mul_(1 - s.tau).add_(s.tau * p)
+        return stats
+
+    def _step(self, optimizer, loss, net) -> None:
+        optimizer.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(net.parameters(), self.settings.max_grad_norm)
+        optimizer.step()
+
+    def state(self) -> dict:
+        """Weights and optimiser states (plain data for weights_only)."""
+        return {"actors": self.actors.state_dict(), "critics": self.critics.state_dict(),
+                "target_actors": self.target_actors.state_dict(), "target_critics": self.target_critics.state_dict(),
+                "actor_optimizers": [o.state_dict() for o in self.actor_optimizers],
+                "critic_optimizers": [o.state_dict() for o in self.critic_optimizers]}
+
+    def load(self, data: dict) -> None:
+        """The inverse of :meth:`state`."""
+        for key in ("actors", "critics", "target_actors", "target_critics"):
+            getattr(self, key).load_state_dict(data[key])
+        for optimizer, state in zip(self.actor_optimizers + self.critic_optimizers,
+                                    data["actor_optimizers"] + data["critic_optimizers"]):
+            optimizer.load_state_dict(state)
+
+
+def layout_of(env, settings: MADDPGSettings) -> dict:
+    """What the actors depend on (as for MAPPO), and the number of agents (one actor each)."""
+    return {"observation": int(env.observation_space(env.possible_agents[0])["observation"].shape[0]),
+            "actions": int(env.n_actions), "mode": env.settings.mode, "k_nearest": env.settings.k_nearest,
+            "lookahead": env.settings.lookahead, "algo": "maddpg", "hidden": settings.hidden,
+            "agents": len(env.possible_agents)}
+
+
+def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.PathLike, resume: bool = False,
+                 progress_bar: bool = True) -> Path:
+    """Train MADDPG; the same files as MAPPO's ``train``. Returns the last checkpoint."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    torch.manual_seed(settings.seed)
+    envs = [make_env(cases, **settings.env_settings()) for _ in range(settings.num_envs)]
+    probe = envs[0]
+    agents, actions = len(probe.possible_agents), probe.n_actions
+    observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
+    learner = MADDPG(settings, agents, observation, actions)
+    layout = layout_of(probe, settings)
+    rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
+    counters = {"ticks": 0, "decisions": 0, "episodes": 0, "updates": 0}
+    if resume and (last := latest_checkpoint(out)) is not None:
+        data = read(last)
+        check_layout(data["layout"], layout, last)
+        learner.load(data["learner"])
+        counters = dict(data["progress"])
+        rng.bit_generator.state = data["random"]["numpy"]
+        generator.set_state(data["random"]["torch"])
+    buffer = ReplayBuffer(settings.buffer, agents, observation, actions)
+    log_path = out / "log.csv"
+    if not (resume and log_path.exists()):
+        with open(log_path, "w", newline="") as handle:
+            csv.writer(handle).writerow(LOG_COLUMNS)
+    from torch.utils.tensorboard import SummaryWriter
+    writer = SummaryWriter(str(out / "tensorboard"))
+    bar = tqdm(total=settings.steps, initial=min(counters["ticks"], settings.steps), unit="tick",
+               disable=not progress_bar, desc="maddpg", dynamic_ncols=True)
+
+    states = [_reset(env, rng) for env in envs]
+    returns, components = [0.0] * len(envs), [{} for _ in envs]
+    finished, stats, rows, began, ticks_at = [], {}, 0, time.perf_counter(), counters["ticks"]
+    interrupted = False
+    previous = signal.getsignal(signal.SIGINT)
+
+    def stop(signum, frame):
+        nonlocal interrupted
+        interrupted = True
+    signal.signal(signal.SIGINT, stop)
+    checkpoint = None
+    try:
+        while counters["ticks"] < settings.steps and not interrupted:
+            for e, env in enumerate(envs):
+                obs, masks = states[e]
+                if counters["ticks"] < settings.warmup:
+                    chosen = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+                else:
+                    chosen = learner.act(obs, masks, True, generator)
+                counters["decisions"] += int((masks.sum(1) >= 2).sum())
+                _, rewards, terminations, truncations, infos = env.step(dict(zip(env.possible_agents, chosen.tolist())))
+                reward = next(iter(rewards.values()))
+                returns[e] += reward
+                for key, value in next(iter(infos.values()))["reward_components"].items():
+                    components[e][key] = components[e].get(key, 0.0) + value
+                next_state = (env.vectors.copy(), env.masks.astype(np.float32))
+                ended = not env.agents
+                # The tick limit is bootstrapped; the end of the episode (all arrived, or nobody can move) is not.
+                done = float(ended and env.world.tick < env.world.data.tick_limit)
+                buffer.add(obs, masks, chosen, reward, next_state[0], next_state[1], done)
+                counters["ticks"] += 1
+                if ended:
+                    metrics = case_metrics(env.world, "maddpg")
+                    finished.append({"return": returns[e], "success": metrics.success, "total": metrics.total,
+                                     "components": components[e]})
+                    counters["episodes"] += 1
+                    returns[e], components[e] = 0.0, {}
+                    next_state = _reset(env, rng)
+                states[e] = next_state
+            if counters["ticks"] >= settings.warmup and counters["ticks"] % settings.update_every < len(envs):
+                for _ in range(settings.updates_per_round):
+                    stats = learner.update(buffer.sample(settings.batch, rng), generator)
+                    counters["updates"] += 1
+            if counters["ticks"] - ticks_at >= settings.log_every or counters["ticks"] >= settings.steps:
+                rate = (counters["ticks"] - ticks_at) / (time.perf_counter() - began)
+                row = _row(counters, finished, stats, rate)
+                with open(log_path, "a", newline="") as handle:
+                    csv.writer(handle).writerow([row[c] for c in LOG_COLUMNS])
+                for key in LOG_COLUMNS[3:]:
+                    writer.add_scalar(key, row[key], counters["ticks"])
+                bar.update(min(counters["ticks"], settings.steps) - bar.n)
+                bar.set_postfix(episodes=counters["episodes"], ret=f"{row['return']:.1f}",
+                                success=f"{row['success']:.2f}", tps=f"{rate:.0f}")
+                finished, rows, began, ticks_at = [], rows + 1, time.perf_counter(), counters["ticks"]
+                if rows % settings.save_every == 0:
+                    checkpoint = _save(out, learner, layout, settings, counters, rng, generator)
+        checkpoint = _save(out, learner, layout, settings, counters, rng, generator)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        bar.close()
+        writer.close()
+    if interrupted:
+        raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
+    return checkpoint
+
+
+def _reset(env, rng) -> tuple[np.ndarray, np.ndarray]:
+    env.reset(seed=int(rng.integers(2**31)))
+    return env.vectors.copy(), env.masks.astype(np.float32)
+
+
+def _row(counters: dict, episodes: list[dict], stats: dict, rate: float) -> dict:
+    mean = lambda key: float(np.mean([e[key] for e in episodes])) if episodes else math.nan
+    row = {"ticks": counters["ticks"], "decisions": counters["decisions"], "episodes": counters["episodes"],
+           "return": mean("return"), "success": mean("success"), "total": mean("total"), "ticks_per_s": rate,
+           "policy_loss": stats.get("policy_loss", math.nan), "value_loss": stats.get("value_loss", math.nan),
+           "entropy": stats.get("entropy", math.nan)}
+    for key in ("step", "collision", "arrival", "all_wait", "all_replan", "replan_against_move"):
+        row[key] = float(np.mean([e["components"].get(key, 0.0) for e in episodes])) if episodes else math.nan
+    return row
+
+
+def _save(out: Path, learner: MADDPG, layout: dict, settings: MADDPGSettings, counters: dict,
+          rng: np.random.Generator, generator: torch.Generator) -> Path:
+    from .. import __version__
+
+    data = {"learner": learner.state(), "settings": settings.to_dict(), "layout": layout,
+            "agents": layout["agents"], "progress": dict(counters),
+            "random": {"numpy": _plain(rng.bit_generator.state), "torch": generator.get_state()},
+            "versions": {"mappohr": __version__, "torch": str(torch.__version__)}}
+    return _atomic_save(data, out / f"{PREFIX}{counters['ticks']:010d}.pt")
