@@ -22,7 +22,7 @@ import numpy as np
 
 from .evaluate import evaluate
 from .learn import ALGORITHMS, train_algo
-from .maps import atomic_write_text
+from .files import atomic_write_text
 from .scenario import load_cases
 
 BASELINES = ("dstar", "rules", "random")

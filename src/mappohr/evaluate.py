@@ -19,7 +19,7 @@ from tqdm import tqdm
 from .control import Controller, make_controller
 from .env import make_env
 from .env.world import World
-from .maps import atomic_write_text
+from .files import atomic_write_text
 from .metrics import COLUMNS, CaseMetrics, case_metrics
 from .scenario import Scenario, load_cases
 

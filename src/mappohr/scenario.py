@@ -38,7 +38,8 @@ from typing import Iterable
 
 from .errors import InputError, problem
 from .geometry import HEADING_NAMES, CollisionModel, Footprint, collision_model
-from .maps import BUILTIN_MAPS, GridMap, atomic_write_text, builtin_map_path, load_map
+from .files import atomic_write_text
+from .maps import BUILTIN_MAPS, GridMap, builtin_map_path, load_map
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -10,11 +10,12 @@ Files are written to a temporary name and renamed, so a crash never leaves half 
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from ..files import atomic_write
 
 PREFIX = "checkpoint-"
 
@@ -37,16 +38,7 @@ def check_layout(saved: dict, wanted: dict, source) -> None:
 
 
 def _atomic_save(data: dict, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(data, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda tmp: torch.save(data, tmp))
 
 
 def save_checkpoint(out: Path, learner, layout: dict, settings, state, rng: np.random.Generator,
