@@ -235,15 +235,28 @@ def read_log(run: str | os.PathLike) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) if r[k] not in ("", "nan") else math.nan for r in rows]) for k in rows[0]}
 
 
+def smoothed(values: np.ndarray, window: int = 15) -> np.ndarray:
+    """A trailing moving average that skips missing values (rows with no finished episode)."""
+    out = np.full(len(values), np.nan)
+    for i in range(len(values)):
+        part = values[max(0, i - window + 1):i + 1]
+        part = part[~np.isnan(part)]
+        out[i] = part.mean() if len(part) else np.nan
+    return out
+
+
 def plot_training(runs: Sequence[str | os.PathLike], out: str | os.PathLike, labels: Sequence[str] | None = None,
                   dpi: int = 100) -> Path:
-    """Return, success rate and Total against environment ticks, one line per run."""
+    """Return, success rate and Total against environment ticks: per run the logged values,
+    faint, and their moving average over 15 log rows."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 4), dpi=dpi)
     for k, run in enumerate(runs):
         log = read_log(run)
         name = labels[k] if labels else Path(run).name
+        colour = COLOURS[k % len(COLOURS)]
         for ax, key in zip(axes, ("return", "success", "total")):
-            ax.plot(log["ticks"], log[key], label=name, color=COLOURS[k % len(COLOURS)])
+            ax.plot(log["ticks"], log[key], color=colour, alpha=0.2, lw=0.8)
+            ax.plot(log["ticks"], smoothed(log[key]), label=name, color=colour)
     for ax, title in zip(axes, ("mean episode return", "success rate", "Total (Added + Planning + Waiting)")):
         ax.set_title(title)
         ax.set_xlabel("environment ticks")
