@@ -83,7 +83,7 @@ def figure(algos: Sequence[str], runs: Sequence[Path], seeds: int, out: Path) ->
     """Return, success rate and Total against ticks: mean over seeds and the spread."""
     import matplotlib.pyplot as plt
 
-    from .plots import COLOURS, read_log
+    from .plots import COLOURS, read_log, save_figure
 
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.5), dpi=100)
     for k, algo in enumerate(algos):
@@ -101,10 +101,7 @@ def figure(algos: Sequence[str], runs: Sequence[Path], seeds: int, out: Path) ->
         ax.set_xlabel("environment ticks")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def _filled(values: np.ndarray) -> np.ndarray:

@@ -36,6 +36,16 @@ MARKS = {"Wait": ("o", "waited"), "Back": ("v", "backed off"), "Replan": ("*", "
 MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.35, 0.35, 0.38]])
 
 
+def save_figure(fig, out: str | os.PathLike) -> Path:
+    """Lay out, write (creating the folder) and close a figure."""
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
 def load_trajectories(path: str | os.PathLike) -> tuple[list[dict], Path]:
     """The cases of a trajectories file and its folder (for relative map paths)."""
     path = Path(path)
@@ -141,12 +151,7 @@ def plot_case(case: dict, base: Path, out: str | os.PathLike, every: int = 15, d
     ax.plot([], [], "X", color="gray", mec="black", ls="", label="goal")
     ax.set_title(_title(case), fontsize=9)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=4, fontsize=7, frameon=False)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def plot_trajectories(path: str | os.PathLike, out: str | os.PathLike, which: str | int | None = None) -> list[Path]:
@@ -218,12 +223,7 @@ def plot_map(grid, footprint, safety_distance: float, out: str | os.PathLike, dp
         ax.add_patch(PolygonPatch(inset + (cx, cy), closed=True, fc="#1f77b4", ec="black"))
     fig.suptitle(f"{grid.name or grid.path}: where the {footprint.describe()} fits (green), safety distance "
                  f"{safety_distance:g}", fontsize=11)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def read_log(run: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -262,9 +262,4 @@ def plot_training(runs: Sequence[str | os.PathLike], out: str | os.PathLike, lab
         ax.set_xlabel("environment ticks")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

@@ -17,10 +17,7 @@ buffer is not saved: it would be tens of megabytes).
 
 from __future__ import annotations
 
-import csv
-import math
 import os
-import signal
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,15 +25,14 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from ..env import make_env
 from ..metrics import case_metrics
 from ..scenario import Scenario
 from .checkpoint import PREFIX, _atomic_save, _plain, check_layout, latest_checkpoint, read
 from .config import env_settings
-from .mappo import LOG_COLUMNS
 from .networks import masked_logits
+from .runlog import RunLog, interruptible, log_row
 
 
 @dataclass(frozen=True)
@@ -233,77 +229,55 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
         rng.bit_generator.state = data["random"]["numpy"]
         generator.set_state(data["random"]["torch"])
     buffer = ReplayBuffer(settings.buffer, agents, observation, actions)
-    log_path = out / "log.csv"
-    if not (resume and log_path.exists()):
-        with open(log_path, "w", newline="") as handle:
-            csv.writer(handle).writerow(LOG_COLUMNS)
-    from torch.utils.tensorboard import SummaryWriter
-    writer = SummaryWriter(str(out / "tensorboard"))
-    bar = tqdm(total=settings.steps, initial=min(counters["ticks"], settings.steps), unit="tick",
-               disable=not progress_bar, desc="maddpg", dynamic_ncols=True)
-
+    log = RunLog(out, settings.steps, counters["ticks"], "maddpg", resume, progress_bar)
+    save = lambda: _save(out, learner, layout, settings, counters, rng, generator)
     states = [_reset(env, rng) for env in envs]
     returns, components = [0.0] * len(envs), [{} for _ in envs]
     finished, stats, rows, began, ticks_at = [], {}, 0, time.perf_counter(), counters["ticks"]
-    interrupted = False
-    previous = signal.getsignal(signal.SIGINT)
-
-    def stop(signum, frame):
-        nonlocal interrupted
-        interrupted = True
-    signal.signal(signal.SIGINT, stop)
     checkpoint = None
     try:
-        while counters["ticks"] < settings.steps and not interrupted:
-            for e, env in enumerate(envs):
-                obs, masks = states[e]
-                if counters["ticks"] < settings.warmup:
-                    chosen = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
-                else:
-                    chosen = learner.act(obs, masks, True, generator)
-                counters["decisions"] += int((masks.sum(1) >= 2).sum())
-                _, rewards, terminations, truncations, infos = env.step(dict(zip(env.possible_agents, chosen.tolist())))
-                reward = next(iter(rewards.values()))
-                returns[e] += reward
-                for key, value in next(iter(infos.values()))["reward_components"].items():
-                    components[e][key] = components[e].get(key, 0.0) + value
-                next_state = (env.vectors.copy(), env.masks.astype(np.float32))
-                ended = not env.agents
-                # The tick limit is bootstrapped; the end of the episode (all arrived, or nobody can move) is not.
-                done = float(ended and env.world.tick < env.world.data.tick_limit)
-                buffer.add(obs, masks, chosen, reward, next_state[0], next_state[1], done)
-                counters["ticks"] += 1
-                if ended:
-                    metrics = case_metrics(env.world, "maddpg")
-                    finished.append({"return": returns[e], "success": metrics.success, "total": metrics.total,
-                                     "components": components[e]})
-                    counters["episodes"] += 1
-                    returns[e], components[e] = 0.0, {}
-                    next_state = _reset(env, rng)
-                states[e] = next_state
-            if counters["ticks"] >= settings.warmup and counters["ticks"] % settings.update_every < len(envs):
-                for _ in range(settings.updates_per_round):
-                    stats = learner.update(buffer.sample(settings.batch, rng), generator)
-                    counters["updates"] += 1
-            if counters["ticks"] - ticks_at >= settings.log_every or counters["ticks"] >= settings.steps:
-                rate = (counters["ticks"] - ticks_at) / (time.perf_counter() - began)
-                row = _row(counters, finished, stats, rate)
-                with open(log_path, "a", newline="") as handle:
-                    csv.writer(handle).writerow([row[c] for c in LOG_COLUMNS])
-                for key in LOG_COLUMNS[3:]:
-                    writer.add_scalar(key, row[key], counters["ticks"])
-                bar.update(min(counters["ticks"], settings.steps) - bar.n)
-                bar.set_postfix(episodes=counters["episodes"], ret=f"{row['return']:.1f}",
-                                success=f"{row['success']:.2f}", tps=f"{rate:.0f}")
-                finished, rows, began, ticks_at = [], rows + 1, time.perf_counter(), counters["ticks"]
-                if rows % settings.save_every == 0:
-                    checkpoint = _save(out, learner, layout, settings, counters, rng, generator)
-        checkpoint = _save(out, learner, layout, settings, counters, rng, generator)
+        with interruptible() as interrupt:
+            while counters["ticks"] < settings.steps and not interrupt["stop"]:
+                for e, env in enumerate(envs):
+                    obs, masks = states[e]
+                    if counters["ticks"] < settings.warmup:
+                        chosen = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+                    else:
+                        chosen = learner.act(obs, masks, True, generator)
+                    counters["decisions"] += int((masks.sum(1) >= 2).sum())
+                    _, rewards, _, _, infos = env.step(dict(zip(env.possible_agents, chosen.tolist())))
+                    reward = next(iter(rewards.values()))
+                    returns[e] += reward
+                    for key, value in next(iter(infos.values()))["reward_components"].items():
+                        components[e][key] = components[e].get(key, 0.0) + value
+                    next_state = (env.vectors.copy(), env.masks.astype(np.float32))
+                    ended = not env.agents
+                    # The tick limit is bootstrapped; the end of the episode (all arrived, or nobody can move) is not.
+                    done = float(ended and env.world.tick < env.world.data.tick_limit)
+                    buffer.add(obs, masks, chosen, reward, next_state[0], next_state[1], done)
+                    counters["ticks"] += 1
+                    if ended:
+                        metrics = case_metrics(env.world, "maddpg")
+                        finished.append({"return": returns[e], "success": metrics.success, "total": metrics.total,
+                                         "components": components[e]})
+                        counters["episodes"] += 1
+                        returns[e], components[e] = 0.0, {}
+                        next_state = _reset(env, rng)
+                    states[e] = next_state
+                if counters["ticks"] >= settings.warmup and counters["ticks"] % settings.update_every < len(envs):
+                    for _ in range(settings.updates_per_round):
+                        stats = learner.update(buffer.sample(settings.batch, rng), generator)
+                        counters["updates"] += 1
+                if counters["ticks"] - ticks_at >= settings.log_every or counters["ticks"] >= settings.steps:
+                    rate = (counters["ticks"] - ticks_at) / (time.perf_counter() - began)
+                    log.write(log_row(counters, finished, stats, rate))
+                    finished, rows, began, ticks_at = [], rows + 1, time.perf_counter(), counters["ticks"]
+                    if rows % settings.save_every == 0:
+                        checkpoint = save()
+            checkpoint = save()
     finally:
-        signal.signal(signal.SIGINT, previous)
-        bar.close()
-        writer.close()
-    if interrupted:
+        log.close()
+    if interrupt["stop"]:
         raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
     return checkpoint
 
@@ -311,17 +285,6 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
 def _reset(env, rng) -> tuple[np.ndarray, np.ndarray]:
     env.reset(seed=int(rng.integers(2**31)))
     return env.vectors.copy(), env.masks.astype(np.float32)
-
-
-def _row(counters: dict, episodes: list[dict], stats: dict, rate: float) -> dict:
-    mean = lambda key: float(np.mean([e[key] for e in episodes])) if episodes else math.nan
-    row = {"ticks": counters["ticks"], "decisions": counters["decisions"], "episodes": counters["episodes"],
-           "return": mean("return"), "success": mean("success"), "total": mean("total"), "ticks_per_s": rate,
-           "policy_loss": stats.get("policy_loss", math.nan), "value_loss": stats.get("value_loss", math.nan),
-           "entropy": stats.get("entropy", math.nan)}
-    for key in ("step", "collision", "arrival", "all_wait", "all_replan", "replan_against_move"):
-        row[key] = float(np.mean([e["components"].get(key, 0.0) for e in episodes])) if episodes else math.nan
-    return row
 
 
 def _save(out: Path, learner: MADDPG, layout: dict, settings: MADDPGSettings, counters: dict,

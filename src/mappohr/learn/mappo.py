@@ -21,10 +21,7 @@ loss; agents that stopped (arrived, collided, capped) make no samples, so they a
 
 from __future__ import annotations
 
-import csv
-import math
 import os
-import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +29,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from ..env import make_env
 from ..metrics import case_metrics
@@ -40,10 +36,7 @@ from ..scenario import Scenario
 from .checkpoint import latest_checkpoint, load_checkpoint, policy_layout, save_checkpoint
 from .config import TrainSettings
 from .networks import RecurrentMLP, ValueNorm, masked_logits
-
-LOG_COLUMNS = ("ticks", "decisions", "episodes", "return", "success", "total", "step", "collision", "arrival",
-               "all_wait", "all_replan", "replan_against_move", "policy_loss", "value_loss", "entropy", "ticks_per_s")
-
+from .runlog import RunLog, interruptible, log_row
 
 # --- the learner's parts --------------------------------------------------------------------
 
@@ -343,55 +336,23 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
     if resume and (last := latest_checkpoint(out)) is not None:
         state, rng, generator = load_checkpoint(last, learner, layout, settings)
-    log_path = out / "log.csv"
-    if not (resume and log_path.exists()):
-        with open(log_path, "w", newline="") as handle:
-            csv.writer(handle).writerow(LOG_COLUMNS)
-    from torch.utils.tensorboard import SummaryWriter
-    writer = SummaryWriter(str(out / "tensorboard"))
-    bar = tqdm(total=settings.steps, initial=min(state.ticks, settings.steps), unit="tick", disable=not progress_bar,
-               desc=settings.algo, dynamic_ncols=True)
+    log = RunLog(out, settings.steps, state.ticks, settings.algo, resume, progress_bar)
+    save = lambda: save_checkpoint(out, learner, layout, settings, state, rng, generator)
     checkpoint = None
-    interrupted = False
-    previous = signal.getsignal(signal.SIGINT)
-    def stop(signum, frame):  # finish the update at hand, save, then leave
-        nonlocal interrupted
-        interrupted = True
-    signal.signal(signal.SIGINT, stop)
     try:
-        while state.ticks < settings.steps and not interrupted:
-            began = time.perf_counter()
-            ticks_before = state.ticks
-            sequences, episodes = collect(slots, learner, settings, rng, state, generator)
-            stats = update(learner, chunked(sequences, settings), settings, generator) if sequences else \
-                {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0}
-            state.updates += 1
-            rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
-            row = _log_row(state, episodes, stats, rate)
-            with open(log_path, "a", newline="") as handle:
-                csv.writer(handle).writerow([row[c] for c in LOG_COLUMNS])
-            for key in LOG_COLUMNS[3:]:
-                writer.add_scalar(key, row[key], state.ticks)
-            bar.update(min(state.ticks, settings.steps) - bar.n)
-            bar.set_postfix(decisions=state.decisions, episodes=state.episodes, ret=f"{row['return']:.1f}",
-                            success=f"{row['success']:.2f}", tps=f"{rate:.0f}")
-            if state.updates % settings.save_every == 0:
-                checkpoint = save_checkpoint(out, learner, layout, settings, state, rng, generator)
-        checkpoint = save_checkpoint(out, learner, layout, settings, state, rng, generator)
+        with interruptible() as interrupt:
+            while state.ticks < settings.steps and not interrupt["stop"]:
+                began, ticks_before = time.perf_counter(), state.ticks
+                sequences, episodes = collect(slots, learner, settings, rng, state, generator)
+                stats = update(learner, chunked(sequences, settings), settings, generator) if sequences else {}
+                state.updates += 1
+                rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
+                log.write(log_row(vars(state), episodes, stats, rate))
+                if state.updates % settings.save_every == 0:
+                    checkpoint = save()
+            checkpoint = save()
     finally:
-        signal.signal(signal.SIGINT, previous)
-        bar.close()
-        writer.close()
-    if interrupted:
+        log.close()
+    if interrupt["stop"]:
         raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
     return checkpoint
-
-
-def _log_row(state: Progress, episodes: list[dict], stats: dict, rate: float) -> dict:
-    mean = lambda key: float(np.mean([e[key] for e in episodes])) if episodes else math.nan
-    row = {"ticks": state.ticks, "decisions": state.decisions, "episodes": state.episodes,
-           "return": mean("return"), "success": mean("success"), "total": mean("total"), "ticks_per_s": rate}
-    for key in ("step", "collision", "arrival", "all_wait", "all_replan", "replan_against_move"):
-        row[key] = float(np.mean([e["components"].get(key, 0.0) for e in episodes])) if episodes else math.nan
-    row.update(stats)
-    return row
