@@ -48,13 +48,13 @@ def make_data(folder: Path) -> tuple[list[Path], list[Path]]:
     return [suites[s] for s in TRAIN_LAYOUTS], [suites[s] for s in UNSEEN_LAYOUTS]
 
 
-def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str) -> dict:
+def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, anneal: bool = False) -> dict:
     """One training run (reused when its final checkpoint exists)."""
     run = Path(out)
     done = run / "done.json"
     if done.exists():
         return json.loads(done.read_text())
-    settings = TrainSettings.preset_settings("fast", algo=algo, steps=steps, seed=seed)
+    settings = TrainSettings.preset_settings("fast", algo=algo, steps=steps, seed=seed, anneal=anneal)
     began = time.perf_counter()
     checkpoint = train(settings, load_cases(cases), run, resume=True, progress_bar=False)
     record = {"seed": seed, "checkpoint": str(checkpoint), "seconds": time.perf_counter() - began}
@@ -77,6 +77,7 @@ def main() -> None:
     parser.add_argument("--out", default="runs/report")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ship", action="store_true", help="export the median seed's policy into the package")
+    parser.add_argument("--anneal", action="store_true", help="learning rate and entropy bonus fall linearly to 0")
     args = parser.parse_args()
     out = Path(args.out)
     train_suites, unseen_suites = make_data(out / "data")
@@ -85,7 +86,8 @@ def main() -> None:
 
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         runs = list(pool.map(train_seed, [args.algo] * len(args.seeds), args.seeds, [args.steps] * len(args.seeds),
-                             [training_cases] * len(args.seeds), [str(out / f"{args.algo}-{s}") for s in args.seeds]))
+                             [training_cases] * len(args.seeds), [str(out / f"{args.algo}-{s}") for s in args.seeds],
+                             [args.anneal] * len(args.seeds)))
 
     report = {"algo": args.algo, "steps": args.steps, "training_cases": training_cases, "seeds": [], "baselines": {}}
     for name in ("dstar", "rules", "random"):

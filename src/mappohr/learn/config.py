@@ -40,6 +40,7 @@ class TrainSettings:
     minibatches: int = 2
     chunk_length: int = 10          # recurrent training chunks, in decisions
     entropy: float = 0.01
+    anneal: bool = False            # learning rate and entropy bonus fall linearly to 0 over the run
     huber_delta: float = 10.0
     max_grad_norm: float = 10.0
     hidden: int = 128

@@ -271,8 +271,9 @@ def chunked(sequences: list[list[Sample]], settings: TrainSettings) -> dict[str,
 
 
 def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSettings,
-           generator: torch.Generator) -> dict[str, float]:
+           generator: torch.Generator, entropy_coef: float | None = None) -> dict[str, float]:
     """PPO epochs over shuffled minibatches of chunks."""
+    entropy_coef = settings.entropy if entropy_coef is None else entropy_coef
     count = batch["obs"].shape[0]
     valid = batch["valid"].float()
     adv = batch["adv"].float()
@@ -295,7 +296,7 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
             a = adv[index]
             surrogate = torch.min(ratio * a, ratio.clamp(1 - settings.clip, 1 + settings.clip) * a)
             entropy = -(logp_all.exp() * logp_all).sum(-1)
-            policy_loss = -((surrogate + settings.entropy * entropy) * v).sum() / v.sum()
+            policy_loss = -((surrogate + entropy_coef * entropy) * v).sum() / v.sum()
 
             values, _ = learner.critic(batch["critic"][index].float(), batch["critic_h"][index].float())
             values = values.squeeze(-1)
@@ -344,7 +345,12 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
             while state.ticks < settings.steps and not interrupt["stop"]:
                 began, ticks_before = time.perf_counter(), state.ticks
                 sequences, episodes = collect(slots, learner, settings, rng, state, generator)
-                stats = update(learner, chunked(sequences, settings), settings, generator) if sequences else {}
+                left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
+                for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
+                    for group in optimizer.param_groups:
+                        group["lr"] = settings.lr * left
+                stats = update(learner, chunked(sequences, settings), settings, generator,
+                               settings.entropy * left) if sequences else {}
                 state.updates += 1
                 rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
                 log.write(log_row(vars(state), episodes, stats, rate))
