@@ -100,6 +100,9 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
             "actions": agent.actions,
             "reached_goal": agent.arrived,
             "collided": agent.collided,
+            "arrival_tick": agent.arrival_tick,
+            "replans": agent.replans,
+            "replan_budget_hits": agent.budget_hits,
         } for i, (spec, agent) in enumerate(zip(scenario.agents, world.agents))],
     }
 

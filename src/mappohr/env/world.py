@@ -39,12 +39,6 @@ REPLAN_CHUNK = 100_000  # expansions between two looks at the wall clock
 Cell = tuple[int, int]
 
 
-def grid_actions(connectivity: int) -> tuple[str, ...]:
-    """Names of the grid-mode actions: the move directions, then Wait."""
-    headings = range(8) if connectivity == 8 else (0, 2, 4, 6)
-    return tuple(HEADING_NAMES[h] for h in headings) + ("Wait",)
-
-
 @dataclass(frozen=True, eq=False)
 class CaseData:
     """What a case needs before its first tick, computed once and cached per scenario."""
@@ -182,7 +176,6 @@ class World:
             agent.arrived = agent.cell == agent.goal
             if agent.arrived:
                 agent.arrival_tick = 0
-        self.ended = False
         self.probe()
 
     def probe(self) -> None:

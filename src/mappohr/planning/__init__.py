@@ -2,11 +2,11 @@
 
 from .astar import astar
 from .dstar_lite import DStarLite
-from .graph import MoveGraph, move_graph, path_length
+from .graph import MoveGraph, move_graph
 from .guides import guide_paths, plan_guide, scenario_graph, start_heading
 from .result import PlanResult
 
 __all__ = [
-    "DStarLite", "MoveGraph", "PlanResult", "astar", "guide_paths", "move_graph", "path_length", "plan_guide",
+    "DStarLite", "MoveGraph", "PlanResult", "astar", "guide_paths", "move_graph", "plan_guide",
     "scenario_graph", "start_heading",
 ]

@@ -202,8 +202,3 @@ def _reversed_csr(graph: MoveGraph):
     u = ys * width + xs
     v = (ys + STEPS[hs, 1]) * width + xs + STEPS[hs, 0]
     return csr_matrix((STEP_COST[hs], (v, u)), shape=(height * width, height * width))
-
-
-def path_length(path: Sequence[Cell]) -> float:
-    """Euclidean length of a path of unit steps."""
-    return float(sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(path, path[1:])))
