@@ -252,3 +252,19 @@ def test_the_same_seed_gives_the_same_episode():
     again = evaluate("random", load_cases("airport-test")[:3], seed=4)
     assert [r.row() for r in first.rows] != [] and [c["agents"][0]["states"] for c in first.cases] == \
         [c["agents"][0]["states"] for c in again.cases]
+
+
+def test_a_replan_sees_the_others_where_they_stood_when_the_actions_were_chosen():
+    env = make_env([head_on()], rule_mask=False)
+    env.reset(seed=0)
+    seen = []
+    world = env.world
+    original = world.replan
+
+    def recording(i):
+        seen.append([a.cell for a in world.agents])
+        original(i)
+    world.replan = recording
+    start = [a.cell for a in world.agents]
+    env.step({"agent_0": MOVE, "agent_1": REPLAN})
+    assert seen == [start], "agent 0's move comes after agent 1's replan"

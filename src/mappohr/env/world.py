@@ -250,6 +250,8 @@ class World:
         for i, agent in enumerate(self.agents):
             if sum(allowed[i]) >= 2:
                 agent.decisions += 1
+        # Replans first: each sees the others where they stood when the actions were chosen.
+        for i in sorted(range(count), key=lambda i: executed[i] != REPLAN or self.settings.mode != "guided"):
             self._execute(i, executed[i])
         self.tick += 1
         collided_now = self._collisions([b[0] for b in before])
