@@ -229,54 +229,50 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
         rng.bit_generator.state = data["random"]["numpy"]
         generator.set_state(data["random"]["torch"])
     buffer = ReplayBuffer(settings.buffer, agents, observation, actions)
-    log = RunLog(out, settings.steps, counters["ticks"], "maddpg", resume, progress_bar)
     save = lambda: _save(out, learner, layout, settings, counters, rng, generator)
     states = [_reset(env, rng) for env in envs]
     returns, components = [0.0] * len(envs), [{} for _ in envs]
     finished, stats, rows, began, ticks_at = [], {}, 0, time.perf_counter(), counters["ticks"]
-    checkpoint = None
-    try:
-        with interruptible() as interrupt:
-            while counters["ticks"] < settings.steps and not interrupt["stop"]:
-                for e, env in enumerate(envs):
-                    obs, masks = states[e]
-                    if counters["ticks"] < settings.warmup:
-                        chosen = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
-                    else:
-                        chosen = learner.act(obs, masks, True, generator)
-                    counters["decisions"] += int((masks.sum(1) >= 2).sum())
-                    _, rewards, _, _, infos = env.step(dict(zip(env.possible_agents, chosen.tolist())))
-                    reward = next(iter(rewards.values()))
-                    returns[e] += reward
-                    for key, value in next(iter(infos.values()))["reward_components"].items():
-                        components[e][key] = components[e].get(key, 0.0) + value
-                    next_state = (env.vectors.copy(), env.masks.astype(np.float32))
-                    ended = not env.agents
-                    # The tick limit is bootstrapped; the end of the episode (all arrived, or nobody can move) is not.
-                    done = float(ended and env.world.tick < env.world.data.tick_limit)
-                    buffer.add(obs, masks, chosen, reward, next_state[0], next_state[1], done)
-                    counters["ticks"] += 1
-                    if ended:
-                        metrics = case_metrics(env.world, "maddpg")
-                        finished.append({"return": returns[e], "success": metrics.success, "total": metrics.total,
-                                         "components": components[e]})
-                        counters["episodes"] += 1
-                        returns[e], components[e] = 0.0, {}
-                        next_state = _reset(env, rng)
-                    states[e] = next_state
-                if counters["ticks"] >= settings.warmup and counters["ticks"] % settings.update_every < len(envs):
-                    for _ in range(settings.updates_per_round):
-                        stats = learner.update(buffer.sample(settings.batch, rng), generator)
-                        counters["updates"] += 1
-                if counters["ticks"] - ticks_at >= settings.log_every or counters["ticks"] >= settings.steps:
-                    rate = (counters["ticks"] - ticks_at) / (time.perf_counter() - began)
-                    log.write(log_row(counters, finished, stats, rate))
-                    finished, rows, began, ticks_at = [], rows + 1, time.perf_counter(), counters["ticks"]
-                    if rows % settings.save_every == 0:
-                        checkpoint = save()
-            checkpoint = save()
-    finally:
-        log.close()
+    with RunLog(out, settings.steps, counters["ticks"], "maddpg", resume, progress_bar) as log, \
+            interruptible() as interrupt:
+        while counters["ticks"] < settings.steps and not interrupt["stop"]:
+            for e, env in enumerate(envs):
+                obs, masks = states[e]
+                if counters["ticks"] < settings.warmup:
+                    chosen = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+                else:
+                    chosen = learner.act(obs, masks, True, generator)
+                counters["decisions"] += int((masks.sum(1) >= 2).sum())
+                _, rewards, _, _, infos = env.step(dict(zip(env.possible_agents, chosen.tolist())))
+                reward = next(iter(rewards.values()))
+                returns[e] += reward
+                for key, value in next(iter(infos.values()))["reward_components"].items():
+                    components[e][key] = components[e].get(key, 0.0) + value
+                next_state = (env.vectors.copy(), env.masks.astype(np.float32))
+                ended = not env.agents
+                # The tick limit is bootstrapped; the end of the episode (all arrived, or nobody can move) is not.
+                done = float(ended and env.world.tick < env.world.data.tick_limit)
+                buffer.add(obs, masks, chosen, reward, next_state[0], next_state[1], done)
+                counters["ticks"] += 1
+                if ended:
+                    metrics = case_metrics(env.world, "maddpg")
+                    finished.append({"return": returns[e], "success": metrics.success, "total": metrics.total,
+                                     "components": components[e]})
+                    counters["episodes"] += 1
+                    returns[e], components[e] = 0.0, {}
+                    next_state = _reset(env, rng)
+                states[e] = next_state
+            if counters["ticks"] >= settings.warmup and counters["ticks"] % settings.update_every < len(envs):
+                for _ in range(settings.updates_per_round):
+                    stats = learner.update(buffer.sample(settings.batch, rng), generator)
+                    counters["updates"] += 1
+            if counters["ticks"] - ticks_at >= settings.log_every or counters["ticks"] >= settings.steps:
+                rate = (counters["ticks"] - ticks_at) / (time.perf_counter() - began)
+                log.write(log_row(counters, finished, stats, rate))
+                finished, rows, began, ticks_at = [], rows + 1, time.perf_counter(), counters["ticks"]
+                if rows % settings.save_every == 0:
+                    save()
+        checkpoint = save()
     if interrupt["stop"]:
         raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
     return checkpoint

@@ -337,28 +337,24 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
     if resume and (last := latest_checkpoint(out)) is not None:
         state, rng, generator = load_checkpoint(last, learner, layout, settings)
-    log = RunLog(out, settings.steps, state.ticks, settings.algo, resume, progress_bar)
     save = lambda: save_checkpoint(out, learner, layout, settings, state, rng, generator)
-    checkpoint = None
-    try:
-        with interruptible() as interrupt:
-            while state.ticks < settings.steps and not interrupt["stop"]:
-                began, ticks_before = time.perf_counter(), state.ticks
-                sequences, episodes = collect(slots, learner, settings, rng, state, generator)
-                left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
-                for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
-                    for group in optimizer.param_groups:
-                        group["lr"] = settings.lr * left
-                stats = update(learner, chunked(sequences, settings), settings, generator,
-                               settings.entropy * left) if sequences else {}
-                state.updates += 1
-                rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
-                log.write(log_row(vars(state), episodes, stats, rate))
-                if state.updates % settings.save_every == 0:
-                    checkpoint = save()
-            checkpoint = save()
-    finally:
-        log.close()
+    with RunLog(out, settings.steps, state.ticks, settings.algo, resume, progress_bar) as log, \
+            interruptible() as interrupt:
+        while state.ticks < settings.steps and not interrupt["stop"]:
+            began, ticks_before = time.perf_counter(), state.ticks
+            sequences, episodes = collect(slots, learner, settings, rng, state, generator)
+            left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
+            for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
+                for group in optimizer.param_groups:
+                    group["lr"] = settings.lr * left
+            stats = update(learner, chunked(sequences, settings), settings, generator,
+                           settings.entropy * left) if sequences else {}
+            state.updates += 1
+            rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
+            log.write(log_row(vars(state), episodes, stats, rate))
+            if state.updates % settings.save_every == 0:
+                save()
+        checkpoint = save()
     if interrupt["stop"]:
         raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
     return checkpoint

@@ -59,6 +59,12 @@ class RunLog:
         self.bar.close()
         self.writer.close()
 
+    def __enter__(self) -> "RunLog":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
 
 @contextlib.contextmanager
 def interruptible():
