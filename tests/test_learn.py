@@ -187,3 +187,7 @@ def test_demo_runs_from_any_folder_with_the_shipped_policy(tmp_path, monkeypatch
         assert (tmp_path / "demo" / name / "results.csv").exists()
         assert len(list((tmp_path / "demo" / name / "plots").glob("*.png"))) == 10
     assert len(list((tmp_path / "demo" / "mappohr").glob("*.gif"))) == 1
+    from mappohr.validate import validate_file
+    for name in ("dstar", "mappohr"):
+        reports = validate_file(tmp_path / "demo" / name / "trajectories.json")
+        assert not any(r.refuted for r in reports), "every claimed success is confirmed by exact geometry"
