@@ -272,9 +272,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     try:
         result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True)
-    except ValueError as err:
-        if isinstance(err, InputError):
-            raise
+    except InputError:
+        raise
+    except ValueError as err:  # an unknown controller, or a checkpoint that does not fit
         raise InputError.one("--controller", "", str(err)) from None
     print(result.table())
     results, trajectories = result.write(args.out or f"runs/evaluate-{args.controller}")
@@ -294,12 +294,17 @@ def run_validate(args: argparse.Namespace) -> int:
         raise InputError.one(args.trajectories, "", f"not a trajectories file: {err}") from None
 
 
+def _refuse_test_suite(cases: list[str]) -> None:
+    """Learners never train on the test suite (the comparison would be worthless)."""
+    if "airport-test" in cases:
+        raise InputError.one("--cases", "", "airport-test is the test suite: train on airport-train or generated cases")
+
+
 def run_train(args: argparse.Namespace) -> int:
     """``mappohr train``."""
     from .learn import train_algo
 
-    if "airport-test" in args.cases:
-        raise InputError.one("--cases", "", "airport-test is the test suite: train on airport-train or generated cases")
+    _refuse_test_suite(args.cases)
     cases = load_cases(args.cases)
     try:
         checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
@@ -315,8 +320,7 @@ def run_compare(args: argparse.Namespace) -> int:
     """``mappohr compare``."""
     from .compare import compare, markdown
 
-    if "airport-test" in args.cases:
-        raise InputError.one("--cases", "", "airport-test is the test suite: train on airport-train or generated cases")
+    _refuse_test_suite(args.cases)
     try:
         table = compare(args.algos.split(","), args.cases, args.steps, args.seeds, args.out, args.test_cases,
                         args.workers)
