@@ -36,16 +36,16 @@ TRAIN_LAYOUTS = (11, 12)
 UNSEEN_LAYOUTS = (21, 22, 23)
 
 
-def make_data(folder: Path) -> tuple[list[Path], list[Path]]:
+def make_data(folder: Path, train_layouts=TRAIN_LAYOUTS) -> tuple[list[Path], list[Path]]:
     """Generated training and unseen suites on airports made with other seeds."""
     suites = {}
-    for seed, count in [(s, 40) for s in TRAIN_LAYOUTS] + [(s, 10) for s in UNSEEN_LAYOUTS]:
+    for seed, count in [(s, 40) for s in train_layouts] + [(s, 10) for s in UNSEEN_LAYOUTS]:
         suite = folder / f"airport-{seed}"
         if not suite.is_dir():
             map_path = save_map(make_airport(seed), folder / "maps" / f"airport-{seed}.map")
             write_cases(generate_cases(load_map(map_path), 2, count, 0.9, seed=1000 + seed), suite)
         suites[seed] = suite
-    return [suites[s] for s in TRAIN_LAYOUTS], [suites[s] for s in UNSEEN_LAYOUTS]
+    return [suites[s] for s in train_layouts], [suites[s] for s in UNSEEN_LAYOUTS]
 
 
 def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, anneal: bool = False) -> dict:
@@ -78,9 +78,13 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ship", action="store_true", help="export the median seed's policy into the package")
     parser.add_argument("--anneal", action="store_true", help="learning rate and entropy bonus fall linearly to 0")
+    parser.add_argument("--train-layouts", type=int, nargs="+", default=list(TRAIN_LAYOUTS),
+                        help="seeds of the generated airport layouts trained on beside airport-train (default 11 12)")
     args = parser.parse_args()
     out = Path(args.out)
-    train_suites, unseen_suites = make_data(out / "data")
+    if set(args.train_layouts) & set(UNSEEN_LAYOUTS):
+        parser.error(f"layouts {UNSEEN_LAYOUTS} are the unseen ones: train on others")
+    train_suites, unseen_suites = make_data(out / "data", tuple(args.train_layouts))
     training_cases = ["airport-train"] + [str(p) for p in train_suites]
     unseen = [c for suite in unseen_suites for c in load_cases(suite)]
 
