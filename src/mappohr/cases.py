@@ -25,7 +25,7 @@ from .errors import InputError
 from .geometry import DIRECTIONS, Footprint, heading_of
 from .maps import GridMap
 from .planning import guide_paths, scenario_graph, start_heading
-from .planning.graph import MoveGraph
+from .planning.graph import MoveGraph, shifted
 from .scenario import AgentSpec, Scenario, save_scenario
 
 Cell = tuple[int, int]
@@ -75,11 +75,8 @@ def _movable_cells(graph: MoveGraph) -> np.ndarray:
     edges = graph.static_edges
     out_ok = edges.any(axis=2)
     in_ok = np.zeros_like(out_ok)
-    height, width = out_ok.shape
-    for h, (dx, dy) in enumerate(DIRECTIONS):
-        # v = u + step has a move in when edges[u, h]
-        src = edges[max(0, -dy):height - max(0, dy), max(0, -dx):width - max(0, dx), h]
-        in_ok[max(0, dy):height - max(0, -dy), max(0, dx):width - max(0, -dx)] |= src
+    for h, (dx, dy) in enumerate(DIRECTIONS):  # v has a move in along h when edges[v - step, h]
+        in_ok |= shifted(edges[:, :, h], -dx, -dy)
     ys, xs = np.nonzero(out_ok & in_ok)
     return np.stack([xs, ys], axis=1)
 

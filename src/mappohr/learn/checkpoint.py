@@ -21,11 +21,13 @@ PREFIX = "checkpoint-"
 
 
 def policy_layout(env, settings) -> dict:
-    """What the actor depends on: observation size and layout, actions, action mode."""
+    """What the actor depends on: observation size and layout, actions, action mode; and the
+    number of agents the run trained with (MADDPG's actors are one per agent)."""
     env_settings = env.settings
     return {"observation": int(env.observation_space(env.possible_agents[0])["observation"].shape[0]),
             "actions": int(env.n_actions), "mode": env_settings.mode, "k_nearest": env_settings.k_nearest,
-            "lookahead": env_settings.lookahead, "algo": settings.algo, "hidden": settings.hidden}
+            "lookahead": env_settings.lookahead, "algo": settings.algo, "hidden": settings.hidden,
+            "agents": len(env.possible_agents)}
 
 
 def check_layout(saved: dict, wanted: dict, source) -> None:
@@ -51,7 +53,7 @@ def save_checkpoint(out: Path, learner, layout: dict, settings, state, rng: np.r
         "value_norm": learner.value_norm.state_dict(),
         "actor_optimizer": learner.actor_optimizer.state_dict(),
         "critic_optimizer": learner.critic_optimizer.state_dict(),
-        "settings": settings.to_dict(), "layout": layout, "agents": layout.get("agents"),
+        "settings": settings.to_dict(), "layout": layout, "agents": layout["agents"],
         "critic_input": learner.critic.inputs,
         "progress": {"ticks": state.ticks, "decisions": state.decisions, "episodes": state.episodes,
                      "updates": state.updates},

@@ -29,7 +29,7 @@ from torch import nn
 from ..env import make_env
 from ..metrics import case_metrics
 from ..scenario import Scenario
-from .checkpoint import PREFIX, _atomic_save, _plain, check_layout, latest_checkpoint, read
+from .checkpoint import PREFIX, _atomic_save, _plain, check_layout, latest_checkpoint, policy_layout, read
 from .config import env_settings
 from .networks import masked_logits
 from .runlog import RunLog, interruptible, log_row
@@ -198,14 +198,6 @@ class MADDPG:
             optimizer.load_state_dict(state)
 
 
-def layout_of(env, settings: MADDPGSettings) -> dict:
-    """What the actors depend on (as for MAPPO), and the number of agents (one actor each)."""
-    return {"observation": int(env.observation_space(env.possible_agents[0])["observation"].shape[0]),
-            "actions": int(env.n_actions), "mode": env.settings.mode, "k_nearest": env.settings.k_nearest,
-            "lookahead": env.settings.lookahead, "algo": "maddpg", "hidden": settings.hidden,
-            "agents": len(env.possible_agents)}
-
-
 def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.PathLike, resume: bool = False,
                  progress_bar: bool = True) -> Path:
     """Train MADDPG; the same files as MAPPO's ``train``. Returns the last checkpoint."""
@@ -218,7 +210,7 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
     agents, actions = len(probe.possible_agents), probe.n_actions
     observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
     learner = MADDPG(settings, agents, observation, actions)
-    layout = layout_of(probe, settings)
+    layout = policy_layout(probe, settings)
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
     counters = {"ticks": 0, "decisions": 0, "episodes": 0, "updates": 0}
     if resume and (last := latest_checkpoint(out)) is not None:

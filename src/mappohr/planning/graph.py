@@ -43,7 +43,7 @@ def move_headings(connectivity: int) -> tuple[int, ...]:
     return tuple(range(8)) if connectivity == 8 else (0, 2, 4, 6)
 
 
-def _shifted(free: np.ndarray, dx: int, dy: int) -> np.ndarray:
+def shifted(free: np.ndarray, dx: int, dy: int) -> np.ndarray:
     """``out[y, x] = free[y + dy, x + dx]``, False off the map."""
     height, width = free.shape
     out = np.zeros_like(free)
@@ -58,9 +58,9 @@ def move_edges(free: np.ndarray, connectivity: int) -> np.ndarray:
     edges = np.zeros((height, width, 8), dtype=bool)
     for h in move_headings(connectivity):
         dx, dy = DIRECTIONS[h]
-        valid = free[h] & _shifted(free[h], dx, dy)
+        valid = free[h] & shifted(free[h], dx, dy)
         if dx and dy:
-            valid &= _shifted(free[h], dx, 0) & _shifted(free[h], 0, dy)
+            valid &= shifted(free[h], dx, 0) & shifted(free[h], 0, dy)
         edges[:, :, h] = valid
     return edges
 
