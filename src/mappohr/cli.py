@@ -80,10 +80,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "Waiting, Total, Success, Expansions, then Total and Mean rows); write results.csv and "
                     "trajectories.json to --out. Exit 0 when it ran, whatever the successes.")
     evaluate.add_argument("--controller", required=True, metavar="NAME",
-                          help="follow, dstar, rules, random, or a learned one: mappohr, mappoh, mappo, ppohr "
+                          help="follow, dstar, rules, random; an offline solver: cbs (optimal), pp (prioritized); "
+                               "or a learned one: mappohr, mappoh, mappo, ppohr, maddpg "
                                "(the shipped policy unless --checkpoint)")
     evaluate.add_argument("--cases", required=True, metavar="CASES", help="a suite name, a folder or a file")
     evaluate.add_argument("--checkpoint", metavar="FILE", help="the policy of a learned controller")
+    evaluate.add_argument("--time-limit", type=float, metavar="SECONDS",
+                          help="per case, for cbs and pp (default 60): past it the case counts as failed")
     evaluate.add_argument("--out", metavar="DIR", help="where to write the files (default runs/evaluate-NAME)")
     evaluate.add_argument("--seed", type=int, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
     evaluate.set_defaults(run=run_evaluate)
@@ -271,7 +274,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from .evaluate import evaluate
 
     try:
-        result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True)
+        result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True,
+                          time_limit=args.time_limit)
     except InputError:
         raise
     except ValueError as err:  # an unknown controller, or a checkpoint that does not fit

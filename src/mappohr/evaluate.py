@@ -108,16 +108,22 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
 
 
 def evaluate(controller: str | Controller, cases: str | os.PathLike | Sequence[Scenario], seed: int = 0,
-             checkpoint: str | None = None, progress: bool = False) -> Evaluation:
-    """Run ``controller`` on every case; a fresh environment per case, under its settings."""
+             checkpoint: str | None = None, progress: bool = False, time_limit: float | None = None) -> Evaluation:
+    """Run ``controller`` on every case; a fresh environment per case, under its settings.
+    ``time_limit``: seconds per case for an offline solver (``cbs``, ``pp``)."""
     if isinstance(controller, str):
-        controller = make_controller(controller, checkpoint)
+        controller = make_controller(controller, checkpoint, time_limit)
     scenarios = load_cases(cases) if isinstance(cases, (str, os.PathLike)) else list(cases)
     rows, records = [], []
     for i, scenario in enumerate(tqdm(scenarios, desc=controller.name, disable=not progress, leave=False)):
         env = make_env([scenario], **controller.settings)
         world = run_episode(env, controller, 0, seed + i)
-        metrics = case_metrics(world, controller.name)
+        solution = getattr(controller, "solution", None)  # offline solvers
+        metrics = case_metrics(world, controller.name, solution and (solution.seconds, solution.expansions))
         rows.append(metrics)
-        records.append(trajectory(world, metrics))
+        record = trajectory(world, metrics)
+        if solution is not None:
+            record["solver"] = {"status": solution.status, "seconds": solution.seconds, "nodes": solution.nodes,
+                                "expansions": solution.expansions}
+        records.append(record)
     return Evaluation(controller.name, rows, records)

@@ -8,6 +8,7 @@
   the action; for an agent that did not arrive, every tick up to the tick limit that it did
   not move on: a failure is never cheaper than a success.
 - Total = Added + Planning + Waiting; Success: every agent at its goal, no collision.
+- Offline solvers (CBS, PP) put their solving time in Planning and leave it out of Total.
 """
 
 from __future__ import annotations
@@ -40,8 +41,10 @@ class CaseMetrics:
         return asdict(self)
 
 
-def case_metrics(world: World, controller: str) -> CaseMetrics:
-    """The metrics of a finished episode."""
+def case_metrics(world: World, controller: str, offline: tuple[float, int] | None = None) -> CaseMetrics:
+    """The metrics of a finished episode. An offline solver gives ``offline`` = (its seconds, its
+    node expansions): the seconds fill the planning column (times v) and stay out of Total, which
+    is then Added + Waiting."""
     added = waiting = 0.0
     for i, agent in enumerate(world.agents):
         guide = world.data.guide_lengths[i]
@@ -51,11 +54,15 @@ def case_metrics(world: World, controller: str) -> CaseMetrics:
         else:
             added += max(0.0, agent.travelled + _distance_left(world, i) - guide)
             waiting += agent.waiting + max(0, world.data.tick_limit - world.tick)
-    planning = sum(a.replan_time for a in world.agents) * world.settings.speed
     success = all(a.arrived and not a.collided for a in world.agents)
-    total = added + planning + waiting
+    expansions = sum(a.expansions for a in world.agents)
+    if offline is None:
+        planning = sum(a.replan_time for a in world.agents) * world.settings.speed
+        total = added + planning + waiting
+    else:
+        planning, total, expansions = offline[0] * world.settings.speed, added + waiting, offline[1]
     return CaseMetrics(world.scenario.name, controller, added, planning, waiting, total, int(success),
-                       sum(a.expansions for a in world.agents), world.tick, sum(a.decisions for a in world.agents))
+                       expansions, world.tick, sum(a.decisions for a in world.agents))
 
 
 def _distance_left(world: World, i: int) -> float:

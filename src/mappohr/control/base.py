@@ -24,12 +24,21 @@ def _registry() -> dict:
 
 
 CLASSIC = ("follow", "dstar", "rules", "random")
+OFFLINE = ("cbs", "pp")
 LEARNED = ("mappohr", "mappoh", "mappo", "ppohr", "maddpg")
-CONTROLLERS = CLASSIC + LEARNED
+CONTROLLERS = CLASSIC + OFFLINE + LEARNED
 
 
-def make_controller(name: str, checkpoint: str | None = None) -> Controller:
-    """A controller by name; a learned one loads ``checkpoint``, or the shipped policy."""
+def make_controller(name: str, checkpoint: str | None = None, time_limit: float | None = None) -> Controller:
+    """A controller by name; a learned one loads ``checkpoint``, or the shipped policy; an offline
+    one (``cbs``, ``pp``) plans within ``time_limit`` seconds per case."""
+    if time_limit is not None and name not in OFFLINE:
+        raise ValueError(f"controller {name!r} takes no --time-limit (only {', '.join(OFFLINE)} do)")
+    if name in OFFLINE:
+        from .offline import TIME_LIMIT, OfflineController
+        if checkpoint is not None:
+            raise ValueError(f"controller {name!r} takes no --checkpoint")
+        return OfflineController(name, TIME_LIMIT if time_limit is None else time_limit)
     if name == "maddpg":
         from .learned import MADDPGController
         return MADDPGController(checkpoint)

@@ -112,6 +112,12 @@ class MappohrEnv(ParallelEnv):
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
+    def set_guides(self, paths) -> None:
+        """Before the first tick: replace every agent's guide path (cells from start to goal),
+        for a controller that plans offline and then plays its plan with Move and Wait."""
+        self.world.set_guides(paths)
+        self._refresh()
+
     def _refresh(self) -> None:
         self.masks = action_masks(self.world)
         self.vectors = observe(self.world)

@@ -257,7 +257,7 @@ class World:
         collided_now = self._collisions([b[0] for b in before])
         arrived_now = []
         for i, agent in enumerate(self.agents):
-            if not agent.arrived and not agent.collided and agent.cell == agent.goal:
+            if not agent.arrived and not agent.collided and self._at_end(agent):
                 agent.arrived, agent.arrival_tick = True, self.tick
                 arrived_now.append(i)
             if not before[i][2] and agent.cell == before[i][0]:
@@ -270,6 +270,23 @@ class World:
         team = sum(base) / count + sum(rule_terms.values())
         self.probe()
         return TickResult(np.full(count, team, dtype=np.float32), np.array(executed), np.array(forbidden), components)
+
+    def _at_end(self, agent: AgentState) -> bool:
+        """Arrived for good: at the goal and, in guided mode, at the end of the guide path (an
+        offline plan may pass through the goal and leave it again)."""
+        return agent.cell == agent.goal and (self.settings.mode == "grid" or agent.k == len(agent.path) - 1)
+
+    def set_guides(self, paths) -> None:
+        """Replace every agent's guide path before the first tick (an offline plan to follow)."""
+        if self.tick:
+            raise RuntimeError("guide paths can only be replaced before the first tick")
+        for agent, cells in zip(self.agents, paths, strict=True):
+            if tuple(cells[0]) != agent.cell or tuple(cells[-1]) != agent.goal:
+                raise ValueError("a guide path must run from the agent's start to its goal")
+            agent.path, agent.k = GuidePath(cells), 0
+            agent.arrived = len(cells) == 1
+            agent.arrival_tick = 0 if agent.arrived else None
+        self.probe()
 
     def _action_name(self, action: int) -> str:
         if self.settings.mode == "guided":

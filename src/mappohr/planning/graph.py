@@ -180,25 +180,23 @@ def obstacle_array(others: Sequence[Obstacle]) -> np.ndarray:
     return np.array(list(others), dtype=np.int64).reshape(-1, 3)
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=4096)
 def cost_to_go(graph: MoveGraph, goal: Cell) -> np.ndarray:
-    """(H, W): the static shortest distance from every cell to ``goal`` (inf: none), by scipy's
-    Dijkstra on the reversed move graph. Cached per goal."""
-    from scipy.sparse.csgraph import dijkstra
-
-    height, width = graph.shape
-    dist = dijkstra(_reversed_csr(graph), directed=True, indices=goal[1] * width + goal[0])
-    dist = dist.reshape(height, width)
+    """(H, W): the static shortest distance from every cell to ``goal`` (inf: none). Cached per goal."""
+    dist = distances_to(graph, graph.static_edges, goal)
     dist.setflags(write=False)
     return dist
 
 
-@functools.lru_cache(maxsize=32)
-def _reversed_csr(graph: MoveGraph):
+def distances_to(graph: MoveGraph, edges: np.ndarray, goal: Cell) -> np.ndarray:
+    """(H, W): the shortest distance from every cell to ``goal`` over ``edges`` (H, W, 8), by
+    scipy's Dijkstra on the reversed graph (inf: no way)."""
     from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
 
     height, width = graph.shape
-    ys, xs, hs = np.nonzero(graph.static_edges)
+    ys, xs, hs = np.nonzero(edges)
     u = ys * width + xs
     v = (ys + STEPS[hs, 1]) * width + xs + STEPS[hs, 0]
-    return csr_matrix((STEP_COST[hs], (v, u)), shape=(height * width, height * width))
+    reversed_graph = csr_matrix((STEP_COST[hs], (v, u)), shape=(height * width, height * width))
+    return dijkstra(reversed_graph, directed=True, indices=goal[1] * width + goal[0]).reshape(height, width)

@@ -1,0 +1,59 @@
+"""Offline controllers: plan every agent's timed path before the first tick, then play the plan.
+
+``cbs`` is the optimum (the lower bound of SPEC 9 for every run without Back), ``pp``
+prioritized planning, a fast suboptimal classical baseline; both are in
+:mod:`mappohr.planning.cbs`. They run without the rule mask, with the tick limit only: the
+environment checks the plan's collisions like anyone else's. Each agent's guide path becomes
+its plan's cells and the controller chooses Move when the plan moves on this tick, Wait when it
+stays. The solver's seconds are reported apart (``planning_seconds``), not in Total. When the
+solver fails (its time limit, or no solution), every agent waits until the tick limit: a failure
+with a failure's cost, never a plan that was not proved conflict-free.
+"""
+
+from __future__ import annotations
+
+from ..env.world import MOVE, WAIT
+from ..planning.cbs import SOLVED, Problem, Solution, cbs, prioritized
+
+TIME_LIMIT = 60.0  # seconds per case
+SOLVERS = {
+    "cbs": lambda problem, time_limit, seed: cbs(problem, time_limit),
+    "pp": lambda problem, time_limit, seed: prioritized(problem, time_limit, seed=seed or 0),
+}
+
+
+class OfflineController:
+    """Solve at reset with the named solver (``cbs`` or ``pp``), then Move or Wait by the plan."""
+
+    settings = {"mode": "guided", "rule_mask": False, "decision_cap": None}
+
+    def __init__(self, name: str, time_limit: float = TIME_LIMIT):
+        if name not in SOLVERS:
+            raise ValueError(f"unknown offline solver {name!r}: expected one of {', '.join(SOLVERS)}")
+        self.name, self.time_limit = name, time_limit
+        self.solution: Solution | None = None
+
+    @property
+    def planning_seconds(self) -> float:
+        """The solver's wall time on the last case."""
+        return self.solution.seconds if self.solution else 0.0
+
+    def reset(self, env, seed):
+        """Solve the case; on success, every agent's guide path becomes its plan's cells."""
+        world = env.world
+        problem = Problem(world.graph, tuple(a.start for a in world.scenario.agents), world.data.headings,
+                          tuple(a.goal for a in world.scenario.agents), world.data.tick_limit)
+        self.solution = SOLVERS[self.name](problem, self.time_limit, seed)
+        if self.solution.status == SOLVED:
+            env.set_guides([p.moves() for p in self.solution.paths])
+
+    def act(self, env, observations, infos):
+        """Move where the plan moves on this tick, else Wait."""
+        if self.solution is None or self.solution.status != SOLVED:
+            return {a: WAIT for a in env.agents}
+        t = env.world.tick
+        actions = {}
+        for name, path in zip(env.agents, self.solution.paths):
+            moves = t < path.arrival and (path.cells[t + 1] != path.cells[t]).any()
+            actions[name] = MOVE if moves else WAIT
+        return actions

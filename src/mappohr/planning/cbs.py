@@ -1,0 +1,237 @@
+"""Offline solvers with full knowledge of every agent: CBS (optimal) and prioritized planning.
+
+Both plan timed paths (:mod:`.spacetime`) whose conflicts are SPEC 3's: at the end of a tick
+two agents collide by the grid test, or they swapped cells. An agent that has arrived rests at
+its goal for ever and is still an obstacle. The cost of a solution is the sum over agents of
+moves' lengths and idle ticks before the final arrival, i.e. SPEC 9's Added + Waiting plus the
+guide lengths: the lowest Added + Waiting any controller can reach without Back.
+
+- :func:`cbs`: Conflict-Based Search (Sharon et al. 2015) with disjoint splitting (Li et al.
+  2019): at the earliest conflict, one child requires agent a to be in its state at that tick
+  (so every other agent must keep clear of a's footprint there, a constraint on a whole region
+  as for large agents, Li et al. AAAI 2019), the other forbids that state to a. The two children
+  split the solutions in two, so no solution is explored twice. Swaps split the classic way.
+  Nodes are taken cheapest first (ties: fewer conflicting ticks), so the first conflict-free
+  node is optimal for the sum of costs.
+- :func:`prioritized`: each agent in turn, cheapest around the reserved paths of those before
+  it (and their rest at their goals); orders after the first are drawn from a seeded generator
+  until one succeeds or the time runs out.
+
+Both stop at a wall-clock limit and then report failure, never a solution they have not proved
+conflict-free.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from dataclasses import dataclass, field, replace
+from typing import Sequence
+
+import numpy as np
+
+from .graph import MoveGraph
+from .spacetime import OK, Constraints, TimedPath, plan_timed
+
+SOLVED, TIMEOUT, INFEASIBLE = "solved", "timeout", "infeasible"
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The agents of one case: starts, start headings, goals, on one move graph."""
+
+    graph: MoveGraph
+    starts: tuple[Cell, ...]
+    headings: tuple[int, ...]
+    goals: tuple[Cell, ...]
+    tick_limit: int = 10_000
+
+    def plan(self, i: int, constraints: Constraints, budget: int) -> tuple[TimedPath | None, int]:
+        """Agent i's cheapest timed path under ``constraints``: (path or None, expansions)."""
+        path, status, expansions = plan_timed(self.graph, self.starts[i], self.headings[i], self.goals[i],
+                                              constraints, self.tick_limit, budget)
+        return (path if status == OK else None), expansions
+
+
+@dataclass
+class Solution:
+    """What a solver returns; ``paths`` only when solved."""
+
+    status: str
+    paths: list[TimedPath] | None
+    seconds: float
+    expansions: int  # low-level node expansions
+    nodes: int = 0   # CBS nodes expanded (PP: orders tried)
+
+    @property
+    def cost(self) -> float:
+        """Sum of the paths' costs (inf unless solved)."""
+        return sum(p.cost for p in self.paths) if self.paths else float("inf")
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """Agents i and j conflict at the end of tick t: a collision, or a swap (``swap=True``)."""
+
+    t: int
+    i: int
+    j: int
+    swap: bool = False
+
+
+def conflicts(graph: MoveGraph, paths: Sequence[TimedPath]) -> list[Conflict]:
+    """Every conflicting (tick, pair), by tick then pair."""
+    model = graph.model
+    horizon = max(p.arrival for p in paths) + 1
+    states = [np.array([p.state(t) for t in range(horizon)]) for p in paths]
+    reach, table = model.reach, model.offset_table
+    found = []
+    for i, j in itertools.combinations(range(len(paths)), 2):
+        a, b = states[i], states[j]
+        dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+        near = (np.abs(dx) <= reach) & (np.abs(dy) <= reach)
+        hit = np.zeros(horizon, dtype=bool)
+        hit[near] = table[a[near, 2], b[near, 2], dy[near] + reach, dx[near] + reach]
+        swap = np.zeros(horizon, dtype=bool)
+        swap[1:] = (np.all(a[1:, :2] == b[:-1, :2], axis=1) & np.all(b[1:, :2] == a[:-1, :2], axis=1)
+                    & np.any(a[1:, :2] != b[1:, :2], axis=1))
+        found += [Conflict(int(t), i, j, swap=bool(swap[t] and not hit[t])) for t in np.flatnonzero(hit | swap)]
+    return sorted(found, key=lambda c: (c.t, c.i, c.j))
+
+
+@dataclass(order=True)
+class _Node:
+    cost: float
+    conflicts: int
+    order: int
+    constraints: tuple[Constraints, ...] = field(compare=False)
+    paths: tuple[TimedPath, ...] = field(compare=False)
+
+
+def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000) -> Solution:
+    """Optimal (sum of costs) conflict-free paths by CBS with disjoint splitting; see the module."""
+    started = time.perf_counter()
+    count = len(problem.starts)
+    root, expansions = _replanned(problem, [None] * count, [Constraints()] * count, range(count), budget)
+    if root is None:
+        return Solution(INFEASIBLE, None, time.perf_counter() - started, expansions)
+    counter = itertools.count()
+    frontier = [_Node(sum(p.cost for p in root), len(conflicts(problem.graph, root)), next(counter),
+                      tuple(Constraints() for _ in range(count)), tuple(root))]
+    expanded = 0
+    while frontier:
+        if time.perf_counter() - started > time_limit:
+            return Solution(TIMEOUT, None, time.perf_counter() - started, expansions, expanded)
+        node = heapq.heappop(frontier)
+        found = conflicts(problem.graph, node.paths)
+        if not found:
+            return Solution(SOLVED, list(node.paths), time.perf_counter() - started, expansions, expanded)
+        expanded += 1
+        for constraints, replan in _split(problem.graph.model, node, found[0]):
+            paths, spent = _replanned(problem, node.paths, constraints, replan, budget)
+            expansions += spent
+            if paths is not None:
+                heapq.heappush(frontier, _Node(sum(p.cost for p in paths), len(conflicts(problem.graph, paths)),
+                                               next(counter), constraints, tuple(paths)))
+    return Solution(INFEASIBLE, None, time.perf_counter() - started, expansions, expanded)
+
+
+def _replanned(problem: Problem, paths, constraints, agents, budget):
+    """``paths`` with ``agents`` replanned under ``constraints``: (paths or None, expansions)."""
+    paths, spent = list(paths), 0
+    for a in agents:
+        path, expansions = problem.plan(a, constraints[a], budget)
+        spent += expansions
+        if path is None:
+            return None, spent
+        paths[a] = path
+    return paths, spent
+
+
+def _split(model, node: _Node, conflict: Conflict):
+    """The two children of a conflict: (constraints per agent, agents to replan) each."""
+    t, i, j = conflict.t, conflict.i, conflict.j
+    cons = node.constraints
+    if conflict.swap:
+        for a, b in ((i, j), (j, i)):
+            (ux, uy), (vx, vy) = node.paths[a].state(t - 1)[:2], node.paths[a].state(t)[:2]
+            child = list(cons)
+            child[a] = replace(cons[a], forbidden_moves=cons[a].forbidden_moves + ((t, ux, uy, vx, vy),))
+            yield tuple(child), (a,)
+        return
+    resting = [a for a in (i, j) if t >= node.paths[a].arrival]
+    if resting:
+        yield from _split_target(model, node, t, resting[0])
+        return
+    state = (t, *node.paths[i].state(t))
+    # i must be in its state at t: every other agent keeps clear of it then.
+    child = [replace(c, obstacles=c.obstacles + (state,)) for c in cons]
+    child[i] = replace(cons[i], required=cons[i].required + (state,))
+    x, y, h = state[1:]
+    hit = tuple(b for b in range(len(cons)) if b != i and model.agents_collide((x, y), h, *_place(node.paths[b], t)))
+    yield tuple(child), hit
+    # i must not be in it.
+    child = list(cons)
+    child[i] = replace(cons[i], forbidden=cons[i].forbidden + (state,))
+    yield tuple(child), (i,)
+
+
+def _split_target(model, node: _Node, t: int, a: int):
+    """Agent a rests at its goal during the conflict: either it rests there at that heading from
+    t or earlier, and then it is an obstacle there for ever; or it does not (Li et al. 2020)."""
+    cons = node.constraints
+    x, y, h = node.paths[a].state(t)
+    child = [replace(c, resting=c.resting + ((t, x, y, h),)) for c in cons]
+    child[a] = replace(cons[a], must_rest=cons[a].must_rest + ((t, h),))
+    hit = tuple(b for b in range(len(cons)) if b != a and any(
+        model.agents_collide((x, y), h, *_place(node.paths[b], s)) for s in range(t, max(t, node.paths[b].arrival) + 1)))
+    yield tuple(child), hit
+    child = list(cons)
+    child[a] = replace(cons[a], no_rest=cons[a].no_rest + ((t, h),))
+    yield tuple(child), (a,)
+
+
+def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
+    x, y, h = path.state(t)
+    return (x, y), h
+
+
+def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, seed: int = 0,
+                orders: int = 20) -> Solution:
+    """Prioritized planning: agents in index order, then seeded random orders, until one works."""
+    started = time.perf_counter()
+    count = len(problem.starts)
+    rng = np.random.default_rng(seed)
+    expansions = 0
+    for attempt in range(orders):
+        order = list(range(count)) if attempt == 0 else list(rng.permutation(count))
+        paths: dict[int, TimedPath] = {}
+        for a in order:
+            if time.perf_counter() - started > time_limit:
+                return Solution(TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
+            path, spent = problem.plan(a, reservations(paths.values()), budget)
+            expansions += spent
+            if path is None:
+                break
+            paths[a] = path
+        else:
+            return Solution(SOLVED, [paths[a] for a in range(count)], time.perf_counter() - started,
+                            expansions, attempt + 1)
+    return Solution(INFEASIBLE, None, time.perf_counter() - started, expansions, orders)
+
+
+def reservations(paths) -> Constraints:
+    """Constraints that keep an agent clear of ``paths``: their states tick by tick, their rest
+    at their goals from the arrival on, and the swaps with their moves."""
+    obstacles, resting, moves = [], [], []
+    for p in paths:
+        for t in range(p.arrival):
+            obstacles.append((t, *p.state(t)))
+        resting.append((p.arrival, *p.state(p.arrival)))
+        for t in range(1, p.arrival + 1):
+            (ux, uy), (vx, vy) = p.cells[t - 1], p.cells[t]
+            if (ux, uy) != (vx, vy):
+                moves.append((t, int(vx), int(vy), int(ux), int(uy)))
+    return Constraints(obstacles=tuple(obstacles), resting=tuple(resting), forbidden_moves=tuple(moves))

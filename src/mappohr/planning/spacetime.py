@@ -1,0 +1,362 @@
+"""Space-time A*: one agent's cheapest timed path around constraints, the low level of CBS and PP.
+
+A state is (cell, heading, tick); each tick the agent makes one move of SPEC 3 (heading := its
+direction) or stays (heading kept). Costs are SPEC 9's Added + Waiting: a move costs its
+length, a tick without moving costs 1 until the final arrival, and nothing after it. The final
+arrival is a choice: the agent may pass through its goal and leave again (those ticks count);
+it *rests* when it stays at its goal for ever.
+
+Constraints, all on one agent (:class:`Constraints`), name the tick ``t`` at whose end they hold:
+
+- ``forbidden``: (t, x, y, h) a state it may not be in;
+- ``forbidden_moves``: (t, ux, uy, vx, vy) a move it may not make in tick t (swaps);
+- ``required``: (t, x, y, h) a state it must be in (CBS's positive constraints);
+- ``obstacles``: (t, x, y, h) another agent it must not collide with (grid test, both ways);
+- ``resting``: (t, x, y, h) another agent at rest from tick t on, for ever;
+- ``no_rest`` / ``must_rest``: (t, h) it may not / must rest at its goal at heading h from a
+  tick at or before t (CBS's target conflicts, Li et al. 2020).
+
+The window ``T`` is the latest tick any constraint names. After it nothing changes, so from a
+state at tick T + 1 the cheapest completion is the shortest distance on the static map with
+the resting agents as obstacles (scipy's Dijkstra): that state's f is exact, and the search ends
+when it takes such a state from the queue. Inside the window the static cost-to-go is the
+heuristic (admissible and consistent), so the first goal state popped that may rest, and the
+first state past the window popped, are optimal.
+
+Footprints that do not turn collide the same at every heading, so the search drops the heading
+from the state for them (8 times fewer states); the path gets its real headings back afterwards.
+
+numba, like the other searches: CBS calls this thousands of times per case.
+"""
+
+from __future__ import annotations
+
+import functools
+import heapq
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from ..geometry import DIRECTIONS, heading_of
+from .graph import STEP_COST, STEPS, MoveGraph, cost_to_go, distances_to, shifted
+
+OK, NO_PATH, BUDGET = 0, 1, 2
+Cell = tuple[int, int]
+State = tuple[int, int, int, int]  # t, x, y, heading
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """What one agent must and must not do (see the module docstring); tuples, so hashable."""
+
+    forbidden: tuple[State, ...] = ()
+    forbidden_moves: tuple[tuple[int, int, int, int, int], ...] = ()
+    required: tuple[State, ...] = ()
+    obstacles: tuple[State, ...] = ()
+    resting: tuple[State, ...] = ()
+    no_rest: tuple[tuple[int, int], ...] = ()    # (t, h): may not rest at its goal at h from a tick <= t
+    must_rest: tuple[tuple[int, int], ...] = ()  # (t, h): must rest at its goal at h from a tick <= t
+
+    def window(self) -> int:
+        """The latest tick a constraint names (-1: none)."""
+        return max((c[0] for group in (self.forbidden, self.forbidden_moves, self.required, self.obstacles,
+                                       self.resting, self.no_rest, self.must_rest) for c in group), default=-1)
+
+
+@dataclass(frozen=True)
+class TimedPath:
+    """One state per tick from 0 to the final arrival; the agent rests at the last one."""
+
+    cells: np.ndarray     # (L, 2) x, y
+    headings: np.ndarray  # (L,)
+    cost: float           # Added + Waiting, plus the guide length (moves' length + idle ticks)
+
+    @property
+    def arrival(self) -> int:
+        """The tick of the final arrival."""
+        return len(self.cells) - 1
+
+    def state(self, t: int) -> tuple[int, int, int]:
+        """(x, y, heading) at the end of tick t (at rest after the arrival)."""
+        k = min(t, self.arrival)
+        return int(self.cells[k, 0]), int(self.cells[k, 1]), int(self.headings[k])
+
+    def moves(self) -> list[Cell]:
+        """The cells visited, waits dropped: a guide path to follow."""
+        keep = np.ones(len(self.cells), dtype=bool)
+        keep[1:] = np.any(self.cells[1:] != self.cells[:-1], axis=1)
+        return [(int(x), int(y)) for x, y in self.cells[keep]]
+
+
+@numba.njit(cache=True, inline="always")
+def _collides(table, reach, h, x, y, ox, oy, oh):
+    dx, dy = ox - x, oy - y
+    return -reach <= dx <= reach and -reach <= dy <= reach and table[h, oh, dy + reach, dx + reach]
+
+
+@numba.njit(cache=True)
+def _clear_of_resting(table, reach, resting, width, node, h, t):
+    x, y = node % width, node // width
+    for q in range(resting.shape[0]):
+        if resting[q, 0] <= t and _collides(table, reach, h, x, y, resting[q, 1], resting[q, 2], resting[q, 3]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _allowed(table, reach, width, node, h, t, forbid, forbid_ptr, required, obstacles, ob_ptr, resting):
+    """Whether the state (node, h) at the end of tick t (inside the window) breaks no constraint."""
+    for e in range(forbid_ptr[t], forbid_ptr[t + 1]):
+        if forbid[e, 0] == node and forbid[e, 1] == h:
+            return False
+    if required[t] >= 0 and required[t] != node * 8 + h:
+        return False
+    x, y = node % width, node // width
+    for o in range(ob_ptr[t], ob_ptr[t + 1]):
+        if _collides(table, reach, h, x, y, obstacles[o, 0], obstacles[o, 1], obstacles[o, 2]):
+            return False
+    return _clear_of_resting(table, reach, resting, width, node, h, t)
+
+
+@numba.njit(cache=True)
+def _may_rest(table, reach, width, goal, h, t, window, forbid, forbid_ptr, required, obstacles, ob_ptr, resting,
+              no_rest, deadline, deadline_heading):
+    """Whether the agent may stay at its goal at heading h from tick t for ever."""
+    if t > deadline or (deadline_heading >= 0 and h != deadline_heading):
+        return False
+    for q in range(no_rest.shape[0]):
+        if t <= no_rest[q, 0] and h == no_rest[q, 1]:
+            return False
+    for t2 in range(t + 1, window + 1):
+        if not _allowed(table, reach, width, goal, h, t2, forbid, forbid_ptr, required, obstacles, ob_ptr, resting):
+            return False
+    return _clear_of_resting(table, reach, resting, width, goal, h, window + 1)
+
+
+@numba.njit(cache=True)
+def _to_go(node, t, width, goal, h_static, landmarks, landmark_next, landmark_dist, landmark_rest):
+    """A lower bound on the cost from (node, t): through the next required state (a landmark) if
+    one lies ahead, where every tick before it costs at least 1 unless it is the goal (inf: it
+    cannot be reached in time); else the static distance."""
+    k = landmark_next[t]
+    if k >= landmarks.shape[0]:
+        return h_static[node]
+    r, due = landmarks[k, 0], landmarks[k, 1]
+    x, y, rx, ry = node % width, node // width, r % width, r // width
+    if max(abs(x - rx), abs(y - ry)) > due - t:
+        return np.inf
+    bound = landmark_dist[k, node]
+    if r != goal:
+        bound = max(bound, float(due - t))
+    return bound + landmark_rest[k]
+
+
+@numba.njit(cache=True)
+def _search(static, table, reach, width, headings, turns, start, h0, goal, h_static, h_final, window,
+            tick_limit, forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
+            landmarks, landmark_next, landmark_dist, landmark_rest, no_rest, deadline, deadline_heading,
+            rest_after, budget):
+    """Returns (status, node ids per tick, headings per tick, cost, expansions)."""
+    empty = np.zeros(0, dtype=np.int64)
+    if window >= 0 and not _allowed(table, reach, width, start, h0, 0, forbid, forbid_ptr, required,
+                                    obstacles, ob_ptr, resting):
+        return NO_PATH, empty, empty, 0.0, 0
+    cells, hs, ts, gs, parents = [start], [h0], [0], [0.0], [-1]
+    best = {(0 * 8 + h0) * static.shape[0] + start: 0.0}
+    first = _to_go(start, 0, width, goal, h_static, landmarks, landmark_next, landmark_dist, landmark_rest) \
+        if window >= 0 else h_final[start]
+    heap = [(first, 0.0, 0)]
+    expansions = 0
+    while heap:
+        _, _, n = heapq.heappop(heap)
+        c, h, t, g = cells[n], hs[n], ts[n], gs[n]
+        if g > best[(t * 8 + h) * static.shape[0] + c] + 1e-12:
+            continue  # a stale entry
+        if t > window or (c == goal and _may_rest(table, reach, width, goal, h, t, window, forbid, forbid_ptr,
+                                                  required, obstacles, ob_ptr, resting, no_rest, deadline,
+                                                  deadline_heading)):
+            path_c, path_h = [c], [h]
+            m = parents[n]
+            while m >= 0:
+                path_c.append(cells[m])
+                path_h.append(hs[m])
+                m = parents[m]
+            path_c.reverse()
+            path_h.reverse()
+            cost = g
+            if t > window:  # complete along the exact distances
+                while c != goal:
+                    for k in headings:
+                        if static[c, k]:
+                            v = c + STEPS[k, 1] * width + STEPS[k, 0]
+                            hk = k if turns else 0
+                            if abs(h_final[c] - STEP_COST[k] - h_final[v]) < 1e-9 and \
+                                    _clear_of_resting(table, reach, resting, width, v, hk, t + 1):
+                                c = v
+                                path_c.append(v)
+                                path_h.append(hk)
+                                break
+                cost += h_final[cells[n]]
+            return OK, np.array(path_c), np.array(path_h), cost, expansions
+        expansions += 1
+        if expansions > budget:
+            return BUDGET, empty, empty, 0.0, expansions
+        if t + 1 > tick_limit or t + 1 > deadline:
+            continue
+        t1 = t + 1
+        for k in range(-1, headings.shape[0]):
+            if k < 0:  # stay
+                v, hv, g1 = c, h, g + 1.0
+            else:
+                d = headings[k]
+                if not static[c, d]:
+                    continue
+                v, hv, g1 = c + STEPS[d, 1] * width + STEPS[d, 0], (d if turns else 0), g + STEP_COST[d]
+                if t1 <= window:
+                    banned = False
+                    for e in range(moves_ptr[t1], moves_ptr[t1 + 1]):
+                        if moves[e, 0] == c and moves[e, 1] == v:
+                            banned = True
+                    if banned:
+                        continue
+            if t1 <= window:
+                if not _allowed(table, reach, width, v, hv, t1, forbid, forbid_ptr, required, obstacles, ob_ptr, resting):
+                    continue
+                f = g1 + max(_to_go(v, t1, width, goal, h_static, landmarks, landmark_next, landmark_dist, landmark_rest),
+                             float(rest_after - t1))
+                if deadline < window + 1 and max(abs(v % width - goal % width), abs(v // width - goal // width)) > deadline - t1:
+                    continue  # too far to rest in time
+            else:
+                if not _clear_of_resting(table, reach, resting, width, v, hv, t1):
+                    continue
+                f = g1 + h_final[v]
+            if not np.isfinite(f):
+                continue
+            key = (t1 * 8 + hv) * static.shape[0] + v
+            if key in best and best[key] <= g1 + 1e-12:
+                continue
+            best[key] = g1
+            cells.append(v)
+            hs.append(hv)
+            ts.append(t1)
+            gs.append(g1)
+            parents.append(n)
+            heapq.heappush(heap, (f, -g1, len(cells) - 1))
+    return NO_PATH, empty, empty, 0.0, expansions
+
+
+def _grouped(rows, window: int, columns) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (t, ...) as an int array sorted by t with a pointer array: group t is ptr[t]:ptr[t+1]."""
+    rows = sorted(rows)
+    array = np.array([columns(r) for r in rows], dtype=np.int64).reshape(len(rows), -1) if rows \
+        else np.zeros((0, 3), dtype=np.int64)
+    times = np.array([r[0] for r in rows], dtype=np.int64)
+    return array, np.searchsorted(times, np.arange(window + 3), side="left").astype(np.int64)
+
+
+@functools.lru_cache(maxsize=1024)
+def completion_costs(graph: MoveGraph, goal: Cell, resting: tuple[tuple[int, int, int], ...]) -> np.ndarray:
+    """(H*W,) the shortest distance to ``goal`` with agents at rest as obstacles (end of each move)."""
+    edges = graph.static_edges
+    if resting:
+        blocked = graph.blocked_by(resting)
+        edges = edges.copy()
+        for h in graph.headings:
+            dx, dy = DIRECTIONS[h]
+            edges[:, :, h] &= ~shifted(blocked[h], dx, dy)
+    return distances_to(graph, edges, goal).ravel()
+
+
+def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints = Constraints(),
+               tick_limit: int = 10_000, budget: int = 5_000_000) -> tuple[TimedPath | None, int, int]:
+    """The cheapest timed path under ``constraints``: (path or None, status, expansions)."""
+    height, width = graph.shape
+    turns = graph.model.footprint.turns
+    canon = (lambda h: h) if turns else (lambda h: 0)
+    window = constraints.window()
+    node = lambda x, y: y * width + x  # noqa: E731
+    forbid, forbid_ptr = _grouped(constraints.forbidden, window, lambda r: (node(r[1], r[2]), canon(r[3])))
+    moves, moves_ptr = _grouped(constraints.forbidden_moves, window,
+                                lambda r: (node(r[1], r[2]), node(r[3], r[4])))
+    obstacles, ob_ptr = _grouped(constraints.obstacles, window, lambda r: (r[1], r[2], canon(r[3])))
+    required = np.full(window + 2, -1, dtype=np.int64)
+    for t, x, y, h in constraints.required:
+        state = node(x, y) * 8 + canon(h)
+        if required[t] not in (-1, state):
+            return None, NO_PATH, 0  # two required states at one tick
+        required[t] = state
+    resting = np.array([(t, x, y, canon(h)) for t, x, y, h in constraints.resting], dtype=np.int64).reshape(-1, 4)
+    h_static = completion_costs(graph, goal, ())
+    h_final = completion_costs(graph, goal, tuple(sorted({(x, y, canon(h)) for _, x, y, h in constraints.resting})))
+    static, table, reach, headings = graph.compiled
+    status, nodes, hs, cost, expansions = _search(
+        static, table, reach, width, headings, turns, node(*start), canon(heading), node(*goal), h_static, h_final,
+        window, tick_limit, forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
+        *_landmarks(graph, constraints.required, goal, window), *_rest_rules(constraints, canon, turns, window),
+        budget)
+    if status != OK:
+        return None, status, expansions
+    cells = np.stack([nodes % width, nodes // width], axis=1)
+    if not turns:
+        hs = _headings_of_moves(cells, heading)
+    return TimedPath(cells, np.asarray(hs, dtype=np.int64), float(cost)), OK, expansions
+
+
+def _rest_rules(constraints: Constraints, canon, turns: bool, window: int):
+    """The no-rest rules as an array (t, h); the deadline to rest and its heading (-1: any); the
+    first tick from which resting is possible at some heading (a lower bound on the arrival)."""
+    no_rest = np.array([(t, canon(h)) for t, h in constraints.no_rest], dtype=np.int64).reshape(-1, 2)
+    deadline, heading = window + 1, -1
+    for t, h in constraints.must_rest:
+        deadline, heading = min(deadline, t), canon(h)
+    if len({canon(h) for _, h in constraints.must_rest}) > 1:
+        deadline = -1  # two headings to rest at: impossible
+    banned = {}
+    for t, h in no_rest.tolist():
+        banned[h] = max(banned.get(h, -1), t)
+    headings = range(8) if turns else (0,)
+    rest_after = min(banned.get(h, -1) for h in headings) + 1
+    return no_rest, deadline, heading, rest_after
+
+
+def _landmarks(graph: MoveGraph, required, goal: Cell, window: int):
+    """The required cells in time order as (node, tick), for each tick the index of the next one
+    at or after it, the static distance to each, and a lower bound on the cost from each to the end."""
+    height, width = graph.shape
+    marks = sorted({(t, x, y) for t, x, y, _ in required})
+    landmarks = np.array([(y * width + x, t) for t, x, y in marks], dtype=np.int64).reshape(-1, 2)
+    times = landmarks[:, 1]
+    following = np.searchsorted(times, np.arange(window + 2), side="left").astype(np.int64)
+    dist = np.stack([cost_to_go(graph, (x, y)).ravel() for _, x, y in marks]) if marks \
+        else np.zeros((0, height * width))
+    rest = np.zeros(len(marks))
+    goal_node = goal[1] * width + goal[0]
+    for k in range(len(marks) - 1, -1, -1):
+        node = landmarks[k, 0]
+        if k == len(marks) - 1:
+            rest[k] = cost_to_go(graph, goal)[node // width, node % width]
+        else:
+            step = dist[k + 1, node]
+            if landmarks[k + 1, 0] != goal_node:
+                step = max(step, float(times[k + 1] - times[k]))
+            rest[k] = step + rest[k + 1]
+    return landmarks, following, dist, rest
+
+
+def _headings_of_moves(cells: np.ndarray, start: int) -> np.ndarray:
+    """Each tick's heading: the direction of the last move, the start heading before any."""
+    out = np.empty(len(cells), dtype=np.int64)
+    heading = start
+    for k in range(len(cells)):
+        if k and (cells[k] != cells[k - 1]).any():
+            heading = heading_of(int(cells[k, 0] - cells[k - 1, 0]), int(cells[k, 1] - cells[k - 1, 1]))
+        out[k] = heading
+    return out
+
+
+def path_cost(cells: np.ndarray) -> float:
+    """Moves' length plus idle ticks up to the last state (SPEC 9's cost of a timed path)."""
+    steps = np.diff(np.asarray(cells), axis=0)
+    lengths = np.hypot(steps[:, 0], steps[:, 1])
+    return float(lengths.sum() + np.count_nonzero(lengths == 0))
