@@ -46,3 +46,55 @@ def check_path(path, start, goal, edges, length):
     assert path[0] == tuple(start) and path[-1] == tuple(goal)
     assert all((u, v) in edges for u, v in zip(path, path[1:])), "every step is a valid move"
     assert math.isclose(sum(edges[u, v] for u, v in zip(path, path[1:])), length, abs_tol=1e-9)
+
+
+def joint_optimum(model, connectivity, starts, goals, limit=1e9):
+    """The optimal sum of costs of SPEC 9 (moves' length + idle ticks before the final arrival)
+    by Dijkstra over the joint states of every agent, written from the definitions: each tick
+    every agent waits (1), moves (its length) or, at its goal, rests there for good (0); no two
+    agents may collide (grid test) at the end of a tick or swap cells. For footprints that do
+    not turn (the heading never matters). inf when there is no solution."""
+    import heapq
+    import itertools
+
+    edges = oracle_edges(model, connectivity)
+    moves = {}
+    for (u, v), cost in edges.items():
+        moves.setdefault(u, []).append((v, cost))
+
+    def options(cell, rested, goal):
+        if rested:
+            return [(cell, True, 0.0)]
+        out = [(cell, False, 1.0)] + [(v, False, cost) for v, cost in moves.get(cell, [])]
+        if cell == goal:
+            out.append((cell, True, 0.0))
+        return out
+
+    def clash(before, after):
+        for i, j in itertools.combinations(range(len(after)), 2):
+            if model.agents_collide(after[i], 0, after[j], 0):
+                return True
+            if after[i] == before[j] and after[j] == before[i] and after[i] != after[j]:
+                return True
+        return False
+
+    start = tuple((s, False) for s in starts)
+    best = {start: 0.0}
+    queue = [(0.0, start)]
+    while queue:
+        cost, state = heapq.heappop(queue)
+        if cost > best[state] or cost > limit:
+            continue
+        if all(rested for _, rested in state):
+            return cost
+        before = [c for c, _ in state]
+        for joint in itertools.product(*(options(c, r, g) for (c, r), g in zip(state, goals))):
+            after = [c for c, _, _ in joint]
+            if clash(before, after):
+                continue
+            nxt = tuple((c, r) for c, r, _ in joint)
+            total = cost + sum(k for _, _, k in joint)
+            if total < best.get(nxt, math.inf) - 1e-12:
+                best[nxt] = total
+                heapq.heappush(queue, (total, nxt))
+    return math.inf

@@ -1,0 +1,182 @@
+"""CBS and prioritized planning: the low level, optimality against a joint-space search, plans
+the environment plays without a collision, and the offline controllers in evaluate."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mappohr import Footprint, GridMap, make_env
+from mappohr.evaluate import evaluate
+from mappohr.geometry import collision_model
+from mappohr.metrics import case_metrics
+from mappohr.planning.cbs import SOLVED, Problem, cbs, conflicts, prioritized
+from mappohr.planning.graph import cost_to_go, move_graph
+from mappohr.planning.spacetime import Constraints, path_cost, plan_timed
+from mappohr.scenario import AgentSpec, Scenario, load_cases
+from mappohr.validate import validate_file
+
+from oracle import joint_optimum
+
+
+def open_graph(width=6, height=5, footprint="point", d=0.0, connectivity=4, blocked=()):
+    grid = np.zeros((height, width), dtype=bool)
+    for x, y in blocked:
+        grid[y, x] = True
+    model = collision_model(GridMap(grid), Footprint.preset(footprint), d)
+    return move_graph(model, connectivity)
+
+
+def assert_valid_plan(graph, problem, solution):
+    """Each path starts and ends right, makes only valid moves, costs what it says; no conflicts."""
+    assert solution.status == SOLVED
+    for i, path in enumerate(solution.paths):
+        assert tuple(path.cells[0]) == problem.starts[i] and tuple(path.cells[-1]) == problem.goals[i]
+        for u, v in zip(path.cells[:-1], path.cells[1:]):
+            assert (u == v).all() or graph.is_move(tuple(u), tuple(v))
+        assert math.isclose(path.cost, path_cost(path.cells), abs_tol=1e-9)
+    assert conflicts(graph, solution.paths) == []
+
+
+# --- the low level ---------------------------------------------------------------------------
+
+def test_unconstrained_timed_path_is_the_static_shortest_path():
+    graph = open_graph(9, 7, connectivity=8, blocked=[(4, y) for y in range(1, 7)])
+    path, status, _ = plan_timed(graph, (0, 6), 0, (8, 6))
+    assert status == 0 and math.isclose(path.cost, cost_to_go(graph, (8, 6))[6, 0])
+
+
+def test_constraints_are_honoured_at_their_ticks():
+    graph = open_graph(7, 3)
+    free, _, _ = plan_timed(graph, (0, 1), 0, (6, 1))
+    assert free.cost == 6
+    # Forbid its cell at tick 3 on the straight line: it must go round or wait.
+    blocked, _, _ = plan_timed(graph, (0, 1), 0, (6, 1), Constraints(forbidden=((3, 3, 1, 0),)))
+    assert tuple(blocked.cells[3]) != (3, 1) and blocked.cost == 7
+    # Require a detour cell at tick 2.
+    detour, _, _ = plan_timed(graph, (0, 1), 0, (6, 1), Constraints(required=((2, 1, 0, 0),)))
+    assert tuple(detour.cells[2]) == (1, 0) and detour.cost == 8
+    # Another agent standing at (4, 1) until tick 5: wait two ticks or go round (2 more either way).
+    obstacles = tuple((t, 4, 1, 0) for t in range(6))
+    around, _, _ = plan_timed(graph, (0, 1), 0, (6, 1), Constraints(obstacles=obstacles))
+    assert around.cost == 8 and all(tuple(around.cells[t]) != (4, 1) for t in range(min(6, len(around.cells))))
+
+
+def test_resting_obstacles_last_for_ever_and_rest_rules_bind():
+    graph = open_graph(7, 3)
+    # An agent at rest at (3, 1) from tick 0: the only way is round it, for ever.
+    path, _, _ = plan_timed(graph, (0, 1), 0, (6, 1), Constraints(resting=((0, 3, 1, 0),)))
+    assert path.cost == 8 and (3, 1) not in map(tuple, path.cells)
+    # It may not rest at its goal from a tick <= 10: it arrives at 11 at the earliest.
+    late, _, _ = plan_timed(graph, (0, 1), 0, (6, 1), Constraints(no_rest=((10, 0),)))
+    assert late.arrival == 11 and late.cost == 11
+    # It must rest by tick 5: impossible from 6 cells away.
+    none, status, _ = plan_timed(graph, (0, 1), 0, (6, 1), Constraints(must_rest=((5, 0),)))
+    assert none is None and status != 0
+
+
+# --- optimality against the joint-space search -----------------------------------------------
+
+@st.composite
+def small_problems(draw):
+    footprint, d = draw(st.sampled_from([("point", 0.0), ("point", 1.0), ("square-3", 0.0), ("square-3", 1.0)]))
+    size = {("point", 0.0): 4, ("point", 1.0): 5, ("square-3", 0.0): 7, ("square-3", 1.0): 9}[footprint, d]
+    width, height = draw(st.integers(size, size + 2)), draw(st.integers(size - 1, size))
+    blocked = draw(st.lists(st.tuples(st.integers(0, width - 1), st.integers(0, height - 1)), max_size=3))
+    graph = open_graph(width, height, footprint, d, 4, blocked)
+    free = [(x, y) for y in range(height) for x in range(width) if not graph.model.cspace[0, y, x]]
+    if len(free) < 4:
+        return None
+    cells = draw(st.lists(st.sampled_from(free), min_size=4, max_size=4, unique=True))
+    starts, goals = cells[:2], cells[2:]
+    if draw(st.booleans()):  # change places: the two must get past each other
+        goals = starts[::-1]
+    model = graph.model
+    if model.agents_collide(starts[0], 0, starts[1], 0) or model.agents_collide(goals[0], 0, goals[1], 0):
+        return None
+    if any(not math.isfinite(cost_to_go(graph, g)[s[1], s[0]]) for s, g in zip(starts, goals)):
+        return None
+    return graph, Problem(graph, tuple(starts), (0, 0), tuple(goals), tick_limit=60)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(small_problems())
+def test_cbs_cost_equals_the_joint_space_optimum_and_never_exceeds_pp(case):
+    if case is None:
+        return
+    graph, problem = case
+    best = joint_optimum(graph.model, 4, problem.starts, problem.goals)
+    solution = cbs(problem, time_limit=20)
+    if not math.isfinite(best):
+        assert solution.status != SOLVED
+        return
+    assert_valid_plan(graph, problem, solution)
+    assert math.isclose(solution.cost, best, abs_tol=1e-9)
+    pp = prioritized(problem, time_limit=20)
+    if pp.status == SOLVED:
+        assert_valid_plan(graph, problem, pp)
+        assert solution.cost <= pp.cost + 1e-9
+
+
+def test_a_target_conflict_makes_the_first_to_arrive_wait_or_step_aside():
+    # A corridor: agent 0's goal lies on agent 1's way; the optimum has 0 step aside into the bay.
+    graph = open_graph(5, 2, blocked=[(0, 1), (1, 1), (3, 1), (4, 1)])
+    problem = Problem(graph, ((1, 0), (0, 0)), (0, 0), ((2, 0), (4, 0)), tick_limit=40)
+    solution = cbs(problem, time_limit=20)
+    assert_valid_plan(graph, problem, solution)
+    assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
+
+
+def test_three_agents_match_the_joint_space_optimum():
+    graph = open_graph(4, 4, blocked=[(1, 1), (2, 2)])
+    problem = Problem(graph, ((0, 0), (3, 3), (3, 0)), (0, 0, 0), ((3, 3), (0, 0), (0, 3)), tick_limit=40)
+    solution = cbs(problem, time_limit=30)
+    assert_valid_plan(graph, problem, solution)
+    assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
+
+
+# --- in the environment ----------------------------------------------------------------------
+
+def test_an_agent_may_pass_through_its_goal_and_the_ticks_there_count_as_waiting():
+    case = Scenario("pass", GridMap(np.zeros((1, 5), dtype=bool)), (AgentSpec((0, 0), (2, 0)),),
+                    Footprint.preset("point"), 0.0, 4)
+    env = make_env([case], mode="guided", rule_mask=False, decision_cap=None)
+    env.reset(seed=0)
+    env.set_guides([[(0, 0), (1, 0), (2, 0), (3, 0), (2, 0)]])
+    for action in (0, 0, 1, 0, 0):  # Move, Move (on the goal), Wait there, Move away, Move back
+        env.step({"agent_0": action})
+    world = env.world
+    assert world.agents[0].arrived and world.agents[0].arrival_tick == 5
+    metrics = case_metrics(world, "plan", offline=(2.5, 7))
+    assert metrics.waiting == 1 and math.isclose(metrics.added, 2.0)
+    assert metrics.planning == 2.5 and math.isclose(metrics.total, 3.0) and metrics.expansions == 7
+
+
+@pytest.fixture(scope="module")
+def quick_airport_cases():
+    """The airport-test cases CBS solves in well under a second here (measured: 00, 03, 04, 05, 08, 09)."""
+    cases = load_cases("airport-test")
+    return [cases[k] for k in (0, 3, 4, 5, 8, 9)]
+
+
+def test_cbs_plans_on_the_airport_are_played_collision_free_and_validated(quick_airport_cases, tmp_path):
+    result = evaluate("cbs", quick_airport_cases, time_limit=30)
+    assert result.successes == len(quick_airport_cases)
+    result.write(tmp_path)
+    reports = validate_file(tmp_path / "trajectories.json")
+    assert all(r.claimed_success and not r.problems for r in reports)
+    for row, record in zip(result.rows, result.cases):
+        assert record["solver"]["status"] == SOLVED
+        assert math.isclose(row.total, row.added + row.waiting)  # planning stays out of Total
+
+
+def test_cbs_never_costs_more_than_pp_dstar_or_rules(quick_airport_cases):
+    optimum = {r.case: r.added + r.waiting for r in evaluate("cbs", quick_airport_cases, time_limit=30).rows}
+    for name in ("pp", "dstar", "rules"):
+        result = evaluate(name, quick_airport_cases)
+        for row, record in zip(result.rows, result.cases):
+            used_back = any("Back" in agent["actions"] for agent in record["agents"])
+            if row.success and not used_back:
+                assert optimum[row.case] <= row.added + row.waiting + 1e-9, (name, row.case)
