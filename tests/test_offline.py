@@ -12,9 +12,9 @@ from mappohr import Footprint, GridMap, make_env
 from mappohr.evaluate import evaluate
 from mappohr.geometry import collision_model
 from mappohr.metrics import case_metrics
-from mappohr.planning.cbs import SOLVED, Problem, cbs, conflicts, prioritized
+from mappohr.planning.cbs import SOLVED, Problem, Solution, cbs, conflicts, prioritized
 from mappohr.planning.graph import cost_to_go, move_graph
-from mappohr.planning.spacetime import Constraints, path_cost, plan_timed
+from mappohr.planning.spacetime import Constraints, path_cost, plan_pair, plan_timed
 from mappohr.scenario import AgentSpec, Scenario, load_cases
 from mappohr.validate import validate_file
 
@@ -103,17 +103,20 @@ def small_problems(draw):
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(small_problems())
-def test_cbs_cost_equals_the_joint_space_optimum_and_never_exceeds_pp(case):
+def test_cbs_and_the_pair_search_cost_the_joint_space_optimum_and_never_more_than_pp(case):
     if case is None:
         return
     graph, problem = case
     best = joint_optimum(graph.model, 4, problem.starts, problem.goals)
-    solution = cbs(problem, time_limit=20)
-    if not math.isfinite(best):
-        assert solution.status != SOLVED
+    if not math.isfinite(best):  # CBS cannot prove that: it must not claim a solution either
+        assert cbs(problem, time_limit=0.2).status != SOLVED
         return
+    solution = cbs(problem, time_limit=20)
     assert_valid_plan(graph, problem, solution)
     assert math.isclose(solution.cost, best, abs_tol=1e-9)
+    pair, _, _ = plan_pair(graph, problem.starts, problem.headings, problem.goals, [Constraints()] * 2, 60)
+    assert_valid_plan(graph, problem, Solution(SOLVED, pair, 0.0, 0))
+    assert math.isclose(sum(p.cost for p in pair), best, abs_tol=1e-9)
     pp = prioritized(problem, time_limit=20)
     if pp.status == SOLVED:
         assert_valid_plan(graph, problem, pp)

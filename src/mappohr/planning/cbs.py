@@ -23,6 +23,7 @@ conflict-free.
 
 from __future__ import annotations
 
+import collections
 import heapq
 import itertools
 import time
@@ -32,7 +33,7 @@ from typing import Sequence
 import numpy as np
 
 from .graph import MoveGraph
-from .spacetime import OK, Constraints, TimedPath, plan_timed
+from .spacetime import BUDGET, OK, Constraints, TimedPath, plan_pair, plan_timed
 
 SOLVED, TIMEOUT, INFEASIBLE = "solved", "timeout", "infeasible"
 Cell = tuple[int, int]
@@ -48,11 +49,26 @@ class Problem:
     goals: tuple[Cell, ...]
     tick_limit: int = 10_000
 
-    def plan(self, i: int, constraints: Constraints, budget: int) -> tuple[TimedPath | None, int]:
-        """Agent i's cheapest timed path under ``constraints``: (path or None, expansions)."""
-        path, status, expansions = plan_timed(self.graph, self.starts[i], self.headings[i], self.goals[i],
-                                              constraints, self.tick_limit, budget)
-        return (path if status == OK else None), expansions
+    def plan(self, group: tuple[int, ...], constraints: Sequence[Constraints],
+             budget: int) -> tuple[list[TimedPath] | None, int]:
+        """The cheapest timed paths of one agent, or of two together (a meta-agent), each under
+        its constraints (``constraints[i]`` for agent i): (paths or None, expansions). Raises
+        :class:`OutOfBudget` when the search spends ``budget`` expansions without an answer."""
+        pick = lambda values: tuple(values[i] for i in group)  # noqa: E731
+        if len(group) == 1:
+            path, status, expansions = plan_timed(self.graph, *pick(self.starts), *pick(self.headings),
+                                                  *pick(self.goals), *pick(constraints), self.tick_limit, budget)
+            paths = [path]
+        else:
+            paths, status, expansions = plan_pair(self.graph, pick(self.starts), pick(self.headings),
+                                                  pick(self.goals), pick(constraints), self.tick_limit, budget)
+        if status == BUDGET:
+            raise OutOfBudget(expansions)
+        return (paths if status == OK else None), expansions
+
+
+class OutOfBudget(Exception):
+    """A low-level search spent its whole budget: the solver stops, undecided."""
 
 
 @dataclass
@@ -110,43 +126,75 @@ class _Node:
     paths: tuple[TimedPath, ...] = field(compare=False)
 
 
-def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000) -> Solution:
-    """Optimal (sum of costs) conflict-free paths by CBS with disjoint splitting; see the module."""
+def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, merge_after: int = 64) -> Solution:
+    """Optimal (sum of costs) conflict-free paths by CBS with disjoint splitting; see the module.
+
+    Two agents that have conflicted ``merge_after`` times are merged into a meta-agent, planned
+    by a joint search of the pair, and the search restarts from the root (MA-CBS with merge
+    and restart, Sharon et al. 2012, Boyarski et al. 2015): splitting state by state is hopeless
+    when two large agents graze each other over many ticks, and a joint search is not. Agents
+    are merged in pairs at most.
+    """
     started = time.perf_counter()
+    groups = tuple((i,) for i in range(len(problem.starts)))
+    expansions = expanded = 0
+    while True:
+        try:
+            outcome, spent, nodes = _search(problem, groups, started, time_limit, budget, merge_after)
+        except OutOfBudget as stop:
+            return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0], expanded)
+        expansions, expanded = expansions + spent, expanded + nodes
+        if isinstance(outcome, Solution):
+            outcome.expansions, outcome.nodes = expansions, expanded
+            return outcome
+        a, b = outcome  # merge and restart
+        groups = tuple(g for g in groups if a not in g and b not in g) + ((a, b),)
+
+
+def _search(problem: Problem, groups, started: float, time_limit: float, budget: int, merge_after: int):
+    """One CBS over ``groups``: (a Solution, or a pair of agents to merge; expansions; nodes)."""
     count = len(problem.starts)
-    root, expansions = _replanned(problem, [None] * count, [Constraints()] * count, range(count), budget)
+    unconstrained = tuple(Constraints() for _ in range(count))
+    root, expansions = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget)
     if root is None:
-        return Solution(INFEASIBLE, None, time.perf_counter() - started, expansions)
+        return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, 0
     counter = itertools.count()
     frontier = [_Node(sum(p.cost for p in root), len(conflicts(problem.graph, root)), next(counter),
-                      tuple(Constraints() for _ in range(count)), tuple(root))]
+                      unconstrained, tuple(root))]
+    together = collections.Counter()
     expanded = 0
     while frontier:
         if time.perf_counter() - started > time_limit:
-            return Solution(TIMEOUT, None, time.perf_counter() - started, expansions, expanded)
+            return Solution(TIMEOUT, None, time.perf_counter() - started, 0), expansions, expanded
         node = heapq.heappop(frontier)
         found = conflicts(problem.graph, node.paths)
         if not found:
-            return Solution(SOLVED, list(node.paths), time.perf_counter() - started, expansions, expanded)
+            return Solution(SOLVED, list(node.paths), time.perf_counter() - started, 0), expansions, expanded
         expanded += 1
-        for constraints, replan in _split(problem.graph.model, node, found[0]):
-            paths, spent = _replanned(problem, node.paths, constraints, replan, budget)
+        conflict = found[0]
+        pair = (conflict.i, conflict.j)
+        together[pair] += 1
+        if together[pair] >= merge_after and (conflict.i,) in groups and (conflict.j,) in groups:
+            return pair, expansions, expanded
+        for constraints, replan in _split(problem.graph.model, node, conflict):
+            paths, spent = _replanned(problem, groups, node.paths, constraints, replan, budget)
             expansions += spent
             if paths is not None:
                 heapq.heappush(frontier, _Node(sum(p.cost for p in paths), len(conflicts(problem.graph, paths)),
                                                next(counter), constraints, tuple(paths)))
-    return Solution(INFEASIBLE, None, time.perf_counter() - started, expansions, expanded)
+    return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, expanded
 
 
-def _replanned(problem: Problem, paths, constraints, agents, budget):
-    """``paths`` with ``agents`` replanned under ``constraints``: (paths or None, expansions)."""
+def _replanned(problem: Problem, groups, paths, constraints, agents, budget):
+    """``paths`` with the groups of ``agents`` replanned under ``constraints``: (paths or None, expansions)."""
     paths, spent = list(paths), 0
-    for a in agents:
-        path, expansions = problem.plan(a, constraints[a], budget)
+    for group in (g for g in groups if any(a in g for a in agents)):
+        planned, expansions = problem.plan(group, constraints, budget)
         spent += expansions
-        if path is None:
+        if planned is None:
             return None, spent
-        paths[a] = path
+        for a, path in zip(group, planned):
+            paths[a] = path
     return paths, spent
 
 
@@ -211,11 +259,14 @@ def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_
         for a in order:
             if time.perf_counter() - started > time_limit:
                 return Solution(TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
-            path, spent = problem.plan(a, reservations(paths.values()), budget)
+            try:
+                planned, spent = problem.plan((a,), {a: reservations(paths.values())}, budget)
+            except OutOfBudget as stop:
+                return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0], attempt + 1)
             expansions += spent
-            if path is None:
+            if planned is None:
                 break
-            paths[a] = path
+            paths[a] = planned[0]
         else:
             return Solution(SOLVED, [paths[a] for a in range(count)], time.perf_counter() - started,
                             expansions, attempt + 1)

@@ -153,97 +153,213 @@ def _to_go(node, t, width, goal, h_static, landmarks, landmark_next, landmark_di
 
 
 @numba.njit(cache=True)
-def _search(static, table, reach, width, headings, turns, start, h0, goal, h_static, h_final, window,
-            tick_limit, forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
-            landmarks, landmark_next, landmark_dist, landmark_rest, no_rest, deadline, deadline_heading,
-            rest_after, budget):
-    """Returns (status, node ids per tick, headings per tick, cost, expansions)."""
+def _member_to_go(m, node, t, window, width):
+    """A lower bound on one agent's cost from (node, t): its landmarks and rest rules inside the
+    window, the exact distance with the resting agents after it."""
+    if t > window:
+        return m[17][node]
+    goal, deadline = m[20], m[13]
+    if max(abs(node % width - goal % width), abs(node // width - goal // width)) > deadline - t:
+        return np.inf  # too far to rest in time
+    return max(_to_go(node, t, width, goal, m[16], m[8], m[9], m[10], m[11]), float(m[15] - t))
+
+
+@numba.njit(cache=True)
+def _member_allows(m, table, reach, width, node, h, t, window):
+    """Whether one agent's constraints allow the state (node, h) at the end of tick t."""
+    if t > window:
+        return _clear_of_resting(table, reach, m[7], width, node, h, t)
+    return _allowed(table, reach, width, node, h, t, m[0], m[1], m[4], m[5], m[6], m[7])
+
+
+@numba.njit(cache=True)
+def _member_may_rest(m, table, reach, width, h, t, window):
+    """Whether one agent may rest at its goal at heading h from tick t."""
+    return _may_rest(table, reach, width, m[20], h, t, window, m[0], m[1], m[4], m[5], m[6], m[7], m[12], m[13], m[14])
+
+
+@numba.njit(cache=True)
+def _move_banned(m, t, u, v, window):
+    if t > window:
+        return False
+    for e in range(m[3][t], m[3][t + 1]):
+        if m[2][e, 0] == u and m[2][e, 1] == v:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _options(m, static, table, reach, width, headings, turns, c, h, t, g, window, rested):
+    """One agent's ways through tick t + 1: (cell, heading, cost, rests) each; resting at the
+    goal is decided at tick t (it then stays, for nothing)."""
+    out = []
+    if rested:
+        out.append((c, h, 0.0, True))
+        return out
+    if c == m[20] and _member_may_rest(m, table, reach, width, h, t, window):
+        out.append((c, h, 0.0, True))
+    t1 = t + 1
+    if t1 > m[13]:
+        return out  # past its deadline to rest
+    if _member_allows(m, table, reach, width, c, h, t1, window):
+        out.append((c, h, 1.0, False))
+    for k in range(headings.shape[0]):
+        d = headings[k]
+        if not static[c, d]:
+            continue
+        v = c + STEPS[d, 1] * width + STEPS[d, 0]
+        hv = d if turns else 0
+        if _move_banned(m, t1, c, v, window) or not _member_allows(m, table, reach, width, v, hv, t1, window):
+            continue
+        out.append((v, hv, STEP_COST[d], False))
+    return out
+
+
+@numba.njit(cache=True)
+def _search(static, table, reach, width, headings, turns, window, tick_limit, m, budget):
+    """One agent. Returns (status, node ids per tick, headings per tick, cost, expansions)."""
     empty = np.zeros(0, dtype=np.int64)
-    if window >= 0 and not _allowed(table, reach, width, start, h0, 0, forbid, forbid_ptr, required,
-                                    obstacles, ob_ptr, resting):
+    start, h0, goal, h_final = m[18], m[19], m[20], m[17]
+    if not _member_allows(m, table, reach, width, start, h0, 0, window):
         return NO_PATH, empty, empty, 0.0, 0
     cells, hs, ts, gs, parents = [start], [h0], [0], [0.0], [-1]
-    best = {(0 * 8 + h0) * static.shape[0] + start: 0.0}
-    first = _to_go(start, 0, width, goal, h_static, landmarks, landmark_next, landmark_dist, landmark_rest) \
-        if window >= 0 else h_final[start]
-    heap = [(first, 0.0, 0)]
+    size = static.shape[0]
+    best = {h0 * size + start: 0.0}
+    heap = [(_member_to_go(m, start, 0, window, width), 0.0, 0)]
     expansions = 0
     while heap:
         _, _, n = heapq.heappop(heap)
         c, h, t, g = cells[n], hs[n], ts[n], gs[n]
-        if g > best[(t * 8 + h) * static.shape[0] + c] + 1e-12:
+        if g > best[(t * 8 + h) * size + c] + 1e-12:
             continue  # a stale entry
-        if t > window or (c == goal and _may_rest(table, reach, width, goal, h, t, window, forbid, forbid_ptr,
-                                                  required, obstacles, ob_ptr, resting, no_rest, deadline,
-                                                  deadline_heading)):
+        if t > window or (c == goal and _member_may_rest(m, table, reach, width, h, t, window)):
             path_c, path_h = [c], [h]
-            m = parents[n]
-            while m >= 0:
-                path_c.append(cells[m])
-                path_h.append(hs[m])
-                m = parents[m]
+            k = parents[n]
+            while k >= 0:
+                path_c.append(cells[k])
+                path_h.append(hs[k])
+                k = parents[k]
             path_c.reverse()
             path_h.reverse()
             cost = g
             if t > window:  # complete along the exact distances
+                cost += h_final[c]
                 while c != goal:
-                    for k in headings:
-                        if static[c, k]:
-                            v = c + STEPS[k, 1] * width + STEPS[k, 0]
-                            hk = k if turns else 0
-                            if abs(h_final[c] - STEP_COST[k] - h_final[v]) < 1e-9 and \
-                                    _clear_of_resting(table, reach, resting, width, v, hk, t + 1):
-                                c = v
-                                path_c.append(v)
-                                path_h.append(hk)
+                    step = -1
+                    for d in headings:
+                        if static[c, d]:
+                            v = c + STEPS[d, 1] * width + STEPS[d, 0]
+                            if abs(h_final[c] - STEP_COST[d] - h_final[v]) < 1e-9 and \
+                                    _clear_of_resting(table, reach, m[7], width, v, d if turns else 0, t + 1):
+                                step = d
                                 break
-                cost += h_final[cells[n]]
+                    if step < 0:
+                        return NO_PATH, empty, empty, 0.0, expansions  # cannot happen with exact distances
+                    c = c + STEPS[step, 1] * width + STEPS[step, 0]
+                    path_c.append(c)
+                    path_h.append(step if turns else 0)
             return OK, np.array(path_c), np.array(path_h), cost, expansions
         expansions += 1
         if expansions > budget:
             return BUDGET, empty, empty, 0.0, expansions
-        if t + 1 > tick_limit or t + 1 > deadline:
+        if t + 1 > tick_limit:
             continue
-        t1 = t + 1
-        for k in range(-1, headings.shape[0]):
-            if k < 0:  # stay
-                v, hv, g1 = c, h, g + 1.0
-            else:
-                d = headings[k]
-                if not static[c, d]:
-                    continue
-                v, hv, g1 = c + STEPS[d, 1] * width + STEPS[d, 0], (d if turns else 0), g + STEP_COST[d]
-                if t1 <= window:
-                    banned = False
-                    for e in range(moves_ptr[t1], moves_ptr[t1 + 1]):
-                        if moves[e, 0] == c and moves[e, 1] == v:
-                            banned = True
-                    if banned:
-                        continue
-            if t1 <= window:
-                if not _allowed(table, reach, width, v, hv, t1, forbid, forbid_ptr, required, obstacles, ob_ptr, resting):
-                    continue
-                f = g1 + max(_to_go(v, t1, width, goal, h_static, landmarks, landmark_next, landmark_dist, landmark_rest),
-                             float(rest_after - t1))
-                if deadline < window + 1 and max(abs(v % width - goal % width), abs(v // width - goal // width)) > deadline - t1:
-                    continue  # too far to rest in time
-            else:
-                if not _clear_of_resting(table, reach, resting, width, v, hv, t1):
-                    continue
-                f = g1 + h_final[v]
+        for v, hv, cost, rests in _options(m, static, table, reach, width, headings, turns, c, h, t, g, window, False):
+            if rests:
+                continue  # resting is the goal test above
+            g1 = g + cost
+            f = g1 + _member_to_go(m, v, t + 1, window, width)
             if not np.isfinite(f):
                 continue
-            key = (t1 * 8 + hv) * static.shape[0] + v
+            key = ((t + 1) * 8 + hv) * size + v
             if key in best and best[key] <= g1 + 1e-12:
                 continue
             best[key] = g1
             cells.append(v)
             hs.append(hv)
-            ts.append(t1)
+            ts.append(t + 1)
             gs.append(g1)
             parents.append(n)
             heapq.heappush(heap, (f, -g1, len(cells) - 1))
     return NO_PATH, empty, empty, 0.0, expansions
+
+
+@numba.njit(cache=True)
+def _search_pair(static, table, reach, width, headings, turns, window, tick_limit, m1, m2, budget):
+    """Two agents at once (a CBS meta-agent): the cheapest pair of timed paths that do not
+    conflict with each other, each under its own constraints. The state is both agents' cells,
+    headings and whether they rest; the tick is part of it inside the window only (after it
+    nothing depends on time). Returns (status, nodes 1, headings 1, nodes 2, headings 2, cost,
+    expansions)."""
+    empty = np.zeros(0, dtype=np.int64)
+    size = static.shape[0] * 16
+    span = window + 2
+    if not (_member_allows(m1, table, reach, width, m1[18], m1[19], 0, window)
+            and _member_allows(m2, table, reach, width, m2[18], m2[19], 0, window)):
+        return NO_PATH, empty, empty, empty, empty, 0.0, 0
+    c1s, h1s, r1s, c2s, h2s, r2s = [m1[18]], [m1[19]], [False], [m2[18]], [m2[19]], [False]
+    ts, gs, parents = [0], [0.0], [-1]
+    best = {((m1[18] * 8 + m1[19]) * 2 * size + (m2[18] * 8 + m2[19]) * 2) * span: 0.0}
+    heap = [(_member_to_go(m1, m1[18], 0, window, width) + _member_to_go(m2, m2[18], 0, window, width), 0.0, 0)]
+    expansions = 0
+    while heap:
+        _, _, n = heapq.heappop(heap)
+        c1, h1, r1, c2, h2, r2, t, g = c1s[n], h1s[n], r1s[n], c2s[n], h2s[n], r2s[n], ts[n], gs[n]
+        key = (((c1 * 8 + h1) * 2 + r1) * size + (c2 * 8 + h2) * 2 + r2) * span + min(t, window + 1)
+        if g > best[key] + 1e-12:
+            continue
+        if r1 and r2:
+            count = 0
+            k = n
+            while k >= 0:
+                count += 1
+                k = parents[k]
+            n1, hh1, n2, hh2 = np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64), \
+                np.empty(count, np.int64)
+            end1, end2 = 0, 0
+            k, i = n, count - 1
+            while k >= 0:
+                n1[i], hh1[i], n2[i], hh2[i] = c1s[k], h1s[k], c2s[k], h2s[k]
+                if not r1s[k] and end1 == 0:
+                    end1 = i
+                if not r2s[k] and end2 == 0:
+                    end2 = i
+                k, i = parents[k], i - 1
+            return OK, n1[:end1 + 1], hh1[:end1 + 1], n2[:end2 + 1], hh2[:end2 + 1], g, expansions
+        expansions += 1
+        if expansions > budget:
+            return BUDGET, empty, empty, empty, empty, 0.0, expansions
+        if t + 1 > tick_limit:
+            continue
+        first = _options(m1, static, table, reach, width, headings, turns, c1, h1, t, g, window, r1)
+        second = _options(m2, static, table, reach, width, headings, turns, c2, h2, t, g, window, r2)
+        for v1, g1h, cost1, q1 in first:
+            x1, y1 = v1 % width, v1 // width
+            for v2, g2h, cost2, q2 in second:
+                if _collides(table, reach, g1h, x1, y1, v2 % width, v2 // width, g2h):
+                    continue
+                if v1 == c2 and v2 == c1 and v1 != v2:
+                    continue  # a swap
+                g1 = g + cost1 + cost2
+                f = g1 + (0.0 if q1 else _member_to_go(m1, v1, t + 1, window, width)) \
+                    + (0.0 if q2 else _member_to_go(m2, v2, t + 1, window, width))
+                if not np.isfinite(f):
+                    continue
+                key = (((v1 * 8 + g1h) * 2 + q1) * size + (v2 * 8 + g2h) * 2 + q2) * span + min(t + 1, window + 1)
+                if key in best and best[key] <= g1 + 1e-12:
+                    continue
+                best[key] = g1
+                c1s.append(v1)
+                h1s.append(g1h)
+                r1s.append(q1)
+                c2s.append(v2)
+                h2s.append(g2h)
+                r2s.append(q2)
+                ts.append(t + 1)
+                gs.append(g1)
+                parents.append(n)
+                heapq.heappush(heap, (f, -g1, len(c1s) - 1))
+    return NO_PATH, empty, empty, empty, empty, 0.0, expansions
 
 
 def _grouped(rows, window: int, columns) -> tuple[np.ndarray, np.ndarray]:
@@ -268,13 +384,14 @@ def completion_costs(graph: MoveGraph, goal: Cell, resting: tuple[tuple[int, int
     return distances_to(graph, edges, goal).ravel()
 
 
-def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints = Constraints(),
-               tick_limit: int = 10_000, budget: int = 5_000_000) -> tuple[TimedPath | None, int, int]:
-    """The cheapest timed path under ``constraints``: (path or None, status, expansions)."""
+NO_DEADLINE = 1 << 40
+
+
+def _member(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints, window: int):
+    """One agent's constraints as the arrays the compiled searches read (None: contradictory)."""
     height, width = graph.shape
     turns = graph.model.footprint.turns
     canon = (lambda h: h) if turns else (lambda h: 0)
-    window = constraints.window()
     node = lambda x, y: y * width + x  # noqa: E731
     forbid, forbid_ptr = _grouped(constraints.forbidden, window, lambda r: (node(r[1], r[2]), canon(r[3])))
     moves, moves_ptr = _grouped(constraints.forbidden_moves, window,
@@ -284,30 +401,63 @@ def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constrai
     for t, x, y, h in constraints.required:
         state = node(x, y) * 8 + canon(h)
         if required[t] not in (-1, state):
-            return None, NO_PATH, 0  # two required states at one tick
+            return None  # two required states at one tick
         required[t] = state
     resting = np.array([(t, x, y, canon(h)) for t, x, y, h in constraints.resting], dtype=np.int64).reshape(-1, 4)
     h_static = completion_costs(graph, goal, ())
     h_final = completion_costs(graph, goal, tuple(sorted({(x, y, canon(h)) for _, x, y, h in constraints.resting})))
+    return (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
+            *_landmarks(graph, constraints.required, goal, window), *_rest_rules(constraints, canon, turns),
+            h_static, h_final, node(*start), canon(heading), node(*goal))
+
+
+def _timed_path(graph: MoveGraph, nodes, headings, heading: int, cost: float) -> TimedPath:
+    width = graph.shape[1]
+    cells = np.stack([nodes % width, nodes // width], axis=1)
+    if not graph.model.footprint.turns:
+        headings = _headings_of_moves(cells, heading)
+    return TimedPath(cells, np.asarray(headings, dtype=np.int64), float(cost))
+
+
+def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints = Constraints(),
+               tick_limit: int = 10_000, budget: int = 5_000_000) -> tuple[TimedPath | None, int, int]:
+    """The cheapest timed path under ``constraints``: (path or None, status, expansions)."""
+    window = constraints.window()
+    member = _member(graph, start, heading, goal, constraints, window)
+    if member is None:
+        return None, NO_PATH, 0
     static, table, reach, headings = graph.compiled
-    status, nodes, hs, cost, expansions = _search(
-        static, table, reach, width, headings, turns, node(*start), canon(heading), node(*goal), h_static, h_final,
-        window, tick_limit, forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
-        *_landmarks(graph, constraints.required, goal, window), *_rest_rules(constraints, canon, turns, window),
-        budget)
+    status, nodes, hs, cost, expansions = _search(static, table, reach, graph.shape[1], headings,
+                                                  graph.model.footprint.turns, window, tick_limit, member, budget)
     if status != OK:
         return None, status, expansions
-    cells = np.stack([nodes % width, nodes // width], axis=1)
-    if not turns:
-        hs = _headings_of_moves(cells, heading)
-    return TimedPath(cells, np.asarray(hs, dtype=np.int64), float(cost)), OK, expansions
+    return _timed_path(graph, nodes, hs, heading, cost), OK, expansions
 
 
-def _rest_rules(constraints: Constraints, canon, turns: bool, window: int):
+def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit: int = 10_000,
+              budget: int = 5_000_000) -> tuple[list[TimedPath] | None, int, int]:
+    """Two agents planned together, conflict-free with each other, each under its constraints:
+    (the two paths or None, status, expansions). Optimal for the sum of their costs."""
+    window = max(c.window() for c in constraints)
+    members = [_member(graph, s, h, g, c, window) for s, h, g, c in zip(starts, headings, goals, constraints)]
+    if any(m is None for m in members):
+        return None, NO_PATH, 0
+    static, table, reach, moves = graph.compiled
+    status, n1, h1, n2, h2, cost, expansions = _search_pair(
+        static, table, reach, graph.shape[1], moves, graph.model.footprint.turns, window, tick_limit,
+        members[0], members[1], budget)
+    if status != OK:
+        return None, status, expansions
+    paths = [_timed_path(graph, n1, h1, headings[0], 0.0), _timed_path(graph, n2, h2, headings[1], 0.0)]
+    paths = [TimedPath(p.cells, p.headings, path_cost(p.cells)) for p in paths]
+    return paths, OK, expansions
+
+
+def _rest_rules(constraints: Constraints, canon, turns: bool):
     """The no-rest rules as an array (t, h); the deadline to rest and its heading (-1: any); the
     first tick from which resting is possible at some heading (a lower bound on the arrival)."""
     no_rest = np.array([(t, canon(h)) for t, h in constraints.no_rest], dtype=np.int64).reshape(-1, 2)
-    deadline, heading = window + 1, -1
+    deadline, heading = NO_DEADLINE, -1
     for t, h in constraints.must_rest:
         deadline, heading = min(deadline, t), canon(h)
     if len({canon(h) for _, h in constraints.must_rest}) > 1:
