@@ -64,6 +64,20 @@ def test_constraints_are_honoured_at_their_ticks():
     assert around.cost == 8 and all(tuple(around.cells[t]) != (4, 1) for t in range(min(6, len(around.cells))))
 
 
+def test_waiting_is_held_to_the_constraints_too():
+    # A 3-cell corridor, another agent on the goal until tick 3, and (0,0) at 2 and (1,0) at 3
+    # forbidden: the agent must step back to the start at tick 3 instead of waiting in (1,0).
+    graph = open_graph(3, 1)
+    constraints = Constraints(obstacles=tuple((t, 2, 0, 0) for t in range(4)),
+                              forbidden=((2, 0, 0, 0), (3, 1, 0, 0)))
+    path, _, _ = plan_timed(graph, (0, 0), 0, (2, 0), constraints)
+    assert [tuple(c) for c in path.cells] == [(0, 0), (1, 0), (1, 0), (0, 0), (1, 0), (2, 0)] and path.cost == 5
+    # The same agent planned jointly with another in a separate corridor: the same path.
+    graph = open_graph(3, 3, blocked=[(0, 1), (1, 1), (2, 1)])
+    pair, _, _ = plan_pair(graph, ((0, 0), (0, 2)), (0, 0), ((2, 0), (2, 2)), [constraints, Constraints()])
+    assert [tuple(c) for c in pair[0].cells] == [tuple(c) for c in path.cells] and pair[1].cost == 2
+
+
 def test_resting_obstacles_last_for_ever_and_rest_rules_bind():
     graph = open_graph(7, 3)
     # An agent at rest at (3, 1) from tick 0: the only way is round it, for ever.
@@ -111,9 +125,10 @@ def test_cbs_and_the_pair_search_cost_the_joint_space_optimum_and_never_more_tha
     if not math.isfinite(best):  # CBS cannot prove that: it must not claim a solution either
         assert cbs(problem, time_limit=0.2).status != SOLVED
         return
-    solution = cbs(problem, time_limit=20)
-    assert_valid_plan(graph, problem, solution)
-    assert math.isclose(solution.cost, best, abs_tol=1e-9)
+    for merge_after in (64, 1):  # plain CBS; the pair merged at once and planned jointly
+        solution = cbs(problem, time_limit=20, merge_after=merge_after)
+        assert_valid_plan(graph, problem, solution)
+        assert math.isclose(solution.cost, best, abs_tol=1e-9)
     pair, _, _ = plan_pair(graph, problem.starts, problem.headings, problem.goals, [Constraints()] * 2, 60)
     assert_valid_plan(graph, problem, Solution(SOLVED, pair, 0.0, 0))
     assert math.isclose(sum(p.cost for p in pair), best, abs_tol=1e-9)
@@ -132,10 +147,12 @@ def test_a_target_conflict_makes_the_first_to_arrive_wait_or_step_aside():
     assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
 
 
-def test_three_agents_match_the_joint_space_optimum():
+@pytest.mark.parametrize("merge_after", [64, 2, 1])
+def test_three_agents_match_the_joint_space_optimum(merge_after):
+    # merge_after 1 and 2: a merged pair is planned jointly under constraints from the third agent.
     graph = open_graph(4, 4, blocked=[(1, 1), (2, 2)])
     problem = Problem(graph, ((0, 0), (3, 3), (3, 0)), (0, 0, 0), ((3, 3), (0, 0), (0, 3)), tick_limit=40)
-    solution = cbs(problem, time_limit=30)
+    solution = cbs(problem, time_limit=30, merge_after=merge_after)
     assert_valid_plan(graph, problem, solution)
     assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
 
@@ -183,3 +200,19 @@ def test_cbs_never_costs_more_than_pp_dstar_or_rules(quick_airport_cases):
             used_back = any("Back" in agent["actions"] for agent in record["agents"])
             if row.success and not used_back:
                 assert optimum[row.case] <= row.added + row.waiting + 1e-9, (name, row.case)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.randoms(use_true_random=False))
+def test_three_agents_with_a_merged_pair_match_the_joint_space_optimum(rng):
+    graph = open_graph(4, 3, blocked=[(rng.randrange(4), rng.randrange(3))])
+    free = [(x, y) for y in range(3) for x in range(4) if not graph.model.cspace[0, y, x]]
+    cells = rng.sample(free, 6)
+    problem = Problem(graph, tuple(cells[:3]), (0, 0, 0), tuple(cells[3:]), tick_limit=30)
+    best = joint_optimum(graph.model, 4, problem.starts, problem.goals)
+    solution = cbs(problem, time_limit=5 if math.isfinite(best) else 0.2, merge_after=1)
+    if not math.isfinite(best):
+        assert solution.status != SOLVED
+        return
+    assert_valid_plan(graph, problem, solution)
+    assert math.isclose(solution.cost, best, abs_tol=1e-9)
