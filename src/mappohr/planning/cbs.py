@@ -7,12 +7,14 @@ moves' lengths and idle ticks before the final arrival, i.e. SPEC 9's Added + Wa
 guide lengths: the lowest Added + Waiting any controller can reach without Back.
 
 - :func:`cbs`: Conflict-Based Search (Sharon et al. 2015) with disjoint splitting (Li et al.
-  2019): at the earliest conflict, one child requires agent a to be in its state at that tick
-  (so every other agent must keep clear of a's footprint there, a constraint on a whole region
-  as for large agents, Li et al. AAAI 2019), the other forbids that state to a. The two children
-  split the solutions in two, so no solution is explored twice. Swaps split the classic way.
-  Nodes are taken cheapest first (ties: fewer conflicting ticks), so the first conflict-free
-  node is optimal for the sum of costs.
+  2019): at the earliest conflict, one child requires agent i to be in its state at that tick
+  (so every other agent must keep clear of i's whole footprint there, a constraint on a region
+  as large agents need, Li et al. AAAI 2019), the other forbids that state to i; the two split
+  the solutions in two, so none is explored twice. When one of the two rests at its goal, the
+  split is on whether it rests there by that tick (then it is an obstacle there for ever) or
+  not (target reasoning, Li et al. 2020). Swaps split the classic way. Two agents that keep
+  conflicting are merged and planned by a joint search (MA-CBS). Nodes are taken cheapest first
+  (ties: fewer conflicts), so the first conflict-free node is optimal for the sum of costs.
 - :func:`prioritized`: each agent in turn, cheapest around the reserved paths of those before
   it (and their rest at their goals); orders after the first are drawn from a seeded generator
   until one succeeds or the time runs out.

@@ -152,7 +152,7 @@ def _to_go(node, t, width, goal, h_static, landmarks, landmark_next, landmark_di
     return bound + landmark_rest[k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _member_to_go(m, node, t, window, width):
     """A lower bound on one agent's cost from (node, t): its landmarks and rest rules inside the
     window, the exact distance with the resting agents after it."""
@@ -164,7 +164,7 @@ def _member_to_go(m, node, t, window, width):
     return max(_to_go(node, t, width, goal, m[16], m[8], m[9], m[10], m[11]), float(m[15] - t))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _member_allows(m, table, reach, width, node, h, t, window):
     """Whether one agent's constraints allow the state (node, h) at the end of tick t."""
     if t > window:
@@ -172,13 +172,13 @@ def _member_allows(m, table, reach, width, node, h, t, window):
     return _allowed(table, reach, width, node, h, t, m[0], m[1], m[4], m[5], m[6], m[7])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _member_may_rest(m, table, reach, width, h, t, window):
     """Whether one agent may rest at its goal at heading h from tick t."""
     return _may_rest(table, reach, width, m[20], h, t, window, m[0], m[1], m[4], m[5], m[6], m[7], m[12], m[13], m[14])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _move_banned(m, t, u, v, window):
     if t > window:
         return False
@@ -264,10 +264,20 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
             return BUDGET, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
-        for v, hv, cost, rests in _options(m, static, table, reach, width, headings, turns, c, h, t, g, window, False):
-            if rests:
-                continue  # resting is the goal test above
-            g1 = g + cost
+        if t + 1 > m[13]:
+            continue  # past its deadline to rest
+        for k in range(-1, headings.shape[0]):  # inline, not _options: no list per expansion
+            if k < 0:
+                v, hv, g1 = c, h, g + 1.0
+            else:
+                d = headings[k]
+                if not static[c, d]:
+                    continue
+                v, hv, g1 = c + STEPS[d, 1] * width + STEPS[d, 0], (d if turns else 0), g + STEP_COST[d]
+                if _move_banned(m, t + 1, c, v, window):
+                    continue
+            if not _member_allows(m, table, reach, width, v, hv, t + 1, window):
+                continue
             f = g1 + _member_to_go(m, v, t + 1, window, width)
             if not np.isfinite(f):
                 continue
