@@ -175,27 +175,26 @@ def test_an_agent_may_pass_through_its_goal_and_the_ticks_there_count_as_waiting
 
 
 @pytest.fixture(scope="module")
-def quick_airport_cases():
-    """The airport-test cases CBS solves in well under a second here (measured: 00, 03, 04, 05, 08, 09)."""
-    cases = load_cases("airport-test")
-    return [cases[k] for k in (0, 3, 4, 5, 8, 9)]
+def airport_optimum():
+    """CBS on the whole airport-test suite (about 25 s here; a generous limit, so that a slow
+    machine does not turn into a failure: the answer does not depend on the time taken)."""
+    return evaluate("cbs", "airport-test", time_limit=600)
 
 
-def test_cbs_plans_on_the_airport_are_played_collision_free_and_validated(quick_airport_cases, tmp_path):
-    result = evaluate("cbs", quick_airport_cases, time_limit=30)
-    assert result.successes == len(quick_airport_cases)
-    result.write(tmp_path)
+def test_cbs_solves_airport_test_and_its_plans_are_played_collision_free_and_validated(airport_optimum, tmp_path):
+    assert airport_optimum.successes == 10
+    airport_optimum.write(tmp_path)
     reports = validate_file(tmp_path / "trajectories.json")
-    assert all(r.claimed_success and not r.problems for r in reports)
-    for row, record in zip(result.rows, result.cases):
+    assert len(reports) == 10 and all(r.claimed_success and not r.problems for r in reports)
+    for row, record in zip(airport_optimum.rows, airport_optimum.cases):
         assert record["solver"]["status"] == SOLVED
         assert math.isclose(row.total, row.added + row.waiting)  # planning stays out of Total
 
 
-def test_cbs_never_costs_more_than_pp_dstar_or_rules(quick_airport_cases):
-    optimum = {r.case: r.added + r.waiting for r in evaluate("cbs", quick_airport_cases, time_limit=30).rows}
+def test_cbs_never_costs_more_than_pp_dstar_or_rules(airport_optimum):
+    optimum = {r.case: r.added + r.waiting for r in airport_optimum.rows}
     for name in ("pp", "dstar", "rules"):
-        result = evaluate(name, quick_airport_cases)
+        result = evaluate(name, "airport-test")
         for row, record in zip(result.rows, result.cases):
             used_back = any("Back" in agent["actions"] for agent in record["agents"])
             if row.success and not used_back:
