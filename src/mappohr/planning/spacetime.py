@@ -189,29 +189,33 @@ def _move_banned(m, t, u, v, window):
 
 
 @numba.njit(cache=True)
-def _options(m, static, table, reach, width, headings, turns, c, h, t, g, window, rested):
-    """One agent's ways through tick t + 1: (cell, heading, cost, rests) each; resting at the
-    goal is decided at tick t (it then stays, for nothing)."""
+def _options(m, static, table, reach, width, headings, turns, c, h, t, window, rested):
+    """One agent's ways through tick t + 1, for the pair search: (cell, heading, cost, rests,
+    cost-to-go) each; resting at the goal is decided at tick t (it then stays, for nothing)."""
     out = []
     if rested:
-        out.append((c, h, 0.0, True))
+        out.append((c, h, 0.0, True, 0.0))
         return out
     if c == m[20] and _member_may_rest(m, table, reach, width, h, t, window):
-        out.append((c, h, 0.0, True))
+        out.append((c, h, 0.0, True, 0.0))
     t1 = t + 1
     if t1 > m[13]:
         return out  # past its deadline to rest
-    if _member_allows(m, table, reach, width, c, h, t1, window):
-        out.append((c, h, 1.0, False))
-    for k in range(headings.shape[0]):
-        d = headings[k]
-        if not static[c, d]:
+    for k in range(-1, headings.shape[0]):
+        if k < 0:
+            v, hv, cost = c, h, 1.0
+        else:
+            d = headings[k]
+            if not static[c, d]:
+                continue
+            v, hv, cost = c + STEPS[d, 1] * width + STEPS[d, 0], (d if turns else 0), STEP_COST[d]
+            if _move_banned(m, t1, c, v, window):
+                continue
+        if not _member_allows(m, table, reach, width, v, hv, t1, window):
             continue
-        v = c + STEPS[d, 1] * width + STEPS[d, 0]
-        hv = d if turns else 0
-        if _move_banned(m, t1, c, v, window) or not _member_allows(m, table, reach, width, v, hv, t1, window):
-            continue
-        out.append((v, hv, STEP_COST[d], False))
+        to_go = _member_to_go(m, v, t1, window, width)
+        if np.isfinite(to_go):
+            out.append((v, hv, cost, False, to_go))
     return out
 
 
@@ -219,7 +223,10 @@ def _options(m, static, table, reach, width, headings, turns, c, h, t, g, window
 def _search(static, table, reach, width, headings, turns, window, tick_limit, m, budget):
     """One agent. Returns (status, node ids per tick, headings per tick, cost, expansions)."""
     empty = np.zeros(0, dtype=np.int64)
-    start, h0, goal, h_final = m[18], m[19], m[20], m[17]
+    # Unpacked once: reading the tuple inside the loop is twice as slow.
+    (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting, landmarks, landmark_next,
+     landmark_dist, landmark_rest, no_rest, deadline, deadline_heading, rest_after, h_static, h_final,
+     start, h0, goal) = m
     if not _member_allows(m, table, reach, width, start, h0, 0, window):
         return NO_PATH, empty, empty, 0.0, 0
     cells, hs, ts, gs, parents = [start], [h0], [0], [0.0], [-1]
@@ -232,7 +239,8 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
         c, h, t, g = cells[n], hs[n], ts[n], gs[n]
         if g > best[(t * 8 + h) * size + c] + 1e-12:
             continue  # a stale entry
-        if t > window or (c == goal and _member_may_rest(m, table, reach, width, h, t, window)):
+        if t > window or (c == goal and _may_rest(table, reach, width, goal, h, t, window, forbid, forbid_ptr, required,
+                                                  obstacles, ob_ptr, resting, no_rest, deadline, deadline_heading)):
             path_c, path_h = [c], [h]
             k = parents[n]
             while k >= 0:
@@ -250,7 +258,7 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
                         if static[c, d]:
                             v = c + STEPS[d, 1] * width + STEPS[d, 0]
                             if abs(h_final[c] - STEP_COST[d] - h_final[v]) < 1e-9 and \
-                                    _clear_of_resting(table, reach, m[7], width, v, d if turns else 0, t + 1):
+                                    _clear_of_resting(table, reach, resting, width, v, d if turns else 0, t + 1):
                                 step = d
                                 break
                     if step < 0:
@@ -264,7 +272,7 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
             return BUDGET, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
-        if t + 1 > m[13]:
+        if t + 1 > deadline:
             continue  # past its deadline to rest
         for k in range(-1, headings.shape[0]):  # inline, not _options: no list per expansion
             if k < 0:
@@ -274,11 +282,24 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
                 if not static[c, d]:
                     continue
                 v, hv, g1 = c + STEPS[d, 1] * width + STEPS[d, 0], (d if turns else 0), g + STEP_COST[d]
-                if _move_banned(m, t + 1, c, v, window):
+                if t < window:
+                    banned = False
+                    for e in range(moves_ptr[t + 1], moves_ptr[t + 2]):
+                        banned |= moves[e, 0] == c and moves[e, 1] == v
+                    if banned:
+                        continue
+            if t < window:
+                if not _allowed(table, reach, width, v, hv, t + 1, forbid, forbid_ptr, required, obstacles, ob_ptr,
+                                resting):
                     continue
-            if not _member_allows(m, table, reach, width, v, hv, t + 1, window):
-                continue
-            f = g1 + _member_to_go(m, v, t + 1, window, width)
+                f = g1 + max(_to_go(v, t + 1, width, goal, h_static, landmarks, landmark_next, landmark_dist,
+                                    landmark_rest), float(rest_after - t - 1))
+                if max(abs(v % width - goal % width), abs(v // width - goal // width)) > deadline - t - 1:
+                    continue  # too far to rest in time
+            else:
+                if not _clear_of_resting(table, reach, resting, width, v, hv, t + 1):
+                    continue
+                f = g1 + h_final[v]
             if not np.isfinite(f):
                 continue
             key = ((t + 1) * 8 + hv) * size + v
@@ -341,20 +362,17 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
             return BUDGET, empty, empty, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
-        first = _options(m1, static, table, reach, width, headings, turns, c1, h1, t, g, window, r1)
-        second = _options(m2, static, table, reach, width, headings, turns, c2, h2, t, g, window, r2)
-        for v1, g1h, cost1, q1 in first:
+        first = _options(m1, static, table, reach, width, headings, turns, c1, h1, t, window, r1)
+        second = _options(m2, static, table, reach, width, headings, turns, c2, h2, t, window, r2)
+        for v1, g1h, cost1, q1, to_go1 in first:
             x1, y1 = v1 % width, v1 // width
-            for v2, g2h, cost2, q2 in second:
+            for v2, g2h, cost2, q2, to_go2 in second:
                 if _collides(table, reach, g1h, x1, y1, v2 % width, v2 // width, g2h):
                     continue
                 if v1 == c2 and v2 == c1 and v1 != v2:
                     continue  # a swap
                 g1 = g + cost1 + cost2
-                f = g1 + (0.0 if q1 else _member_to_go(m1, v1, t + 1, window, width)) \
-                    + (0.0 if q2 else _member_to_go(m2, v2, t + 1, window, width))
-                if not np.isfinite(f):
-                    continue
+                f = g1 + to_go1 + to_go2
                 key = (((v1 * 8 + g1h) * 2 + q1) * size + (v2 * 8 + g2h) * 2 + q2) * span + min(t + 1, window + 1)
                 if key in best and best[key] <= g1 + 1e-12:
                     continue
