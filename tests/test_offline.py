@@ -215,3 +215,24 @@ def test_three_agents_with_a_merged_pair_match_the_joint_space_optimum(rng):
         return
     assert_valid_plan(graph, problem, solution)
     assert math.isclose(solution.cost, best, abs_tol=1e-9)
+
+
+def test_offline_controllers_from_the_command_line(tmp_path, capsys):
+    from mappohr.cli import main
+
+    out = tmp_path / "pp"
+    assert main(["evaluate", "--controller", "pp", "--cases", "airport-examples", "--time-limit", "30",
+                 "--out", str(out)]) == 0
+    assert "2 of 2 cases solved" in capsys.readouterr().out
+    assert main(["validate", str(out / "trajectories.json")]) == 0
+    assert main(["evaluate", "--controller", "dstar", "--cases", "airport-examples", "--time-limit", "5"]) == 2
+    assert "takes no --time-limit" in capsys.readouterr().err
+    assert main(["evaluate", "--controller", "cbs", "--cases", "airport-examples", "--checkpoint", "x.pt"]) == 2
+    assert "takes no --checkpoint" in capsys.readouterr().err
+
+
+def test_a_solver_that_runs_out_of_time_fails_the_case_instead_of_guessing():
+    result = evaluate("cbs", load_cases("airport-test")[1:2], time_limit=1e-9)  # case-01 conflicts at the root
+    row, record = result.rows[0], result.cases[0]
+    assert record["solver"]["status"] == "timeout" and row.success == 0
+    assert row.waiting >= record["tick_limit"]  # everyone waited to the tick limit
