@@ -19,8 +19,8 @@ guide lengths: the lowest Added + Waiting any controller can reach without Back.
   it (and their rest at their goals); orders after the first are drawn from a seeded generator
   until one succeeds or the time runs out.
 
-Both stop at a wall-clock limit and then report failure, never a solution they have not proved
-conflict-free.
+Both stop at a wall-clock limit (looked at between low-level searches, each bounded by a node
+budget) and then report failure, never a solution they have not proved conflict-free.
 """
 
 from __future__ import annotations
@@ -157,7 +157,8 @@ def _search(problem: Problem, groups, started: float, time_limit: float, budget:
     """One CBS over ``groups``: (a Solution, or a pair of agents to merge; expansions; nodes)."""
     count = len(problem.starts)
     unconstrained = tuple(Constraints() for _ in range(count))
-    root, expansions = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget)
+    deadline = started + time_limit
+    root, expansions = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget, deadline)
     if root is None:
         return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, 0
     counter = itertools.count()
@@ -179,7 +180,7 @@ def _search(problem: Problem, groups, started: float, time_limit: float, budget:
         if together[pair] >= merge_after and (conflict.i,) in groups and (conflict.j,) in groups:
             return pair, expansions, expanded
         for constraints, replan in _split(problem.graph.model, node, conflict):
-            paths, spent = _replanned(problem, groups, node.paths, constraints, replan, budget)
+            paths, spent = _replanned(problem, groups, node.paths, constraints, replan, budget, deadline)
             expansions += spent
             if paths is not None:
                 heapq.heappush(frontier, _Node(sum(p.cost for p in paths), len(conflicts(problem.graph, paths)),
@@ -187,11 +188,16 @@ def _search(problem: Problem, groups, started: float, time_limit: float, budget:
     return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, expanded
 
 
-def _replanned(problem: Problem, groups, paths, constraints, agents, budget):
-    """``paths`` with the groups of ``agents`` replanned under ``constraints``: (paths or None, expansions)."""
+PAIR_RATE = 50_000  # joint expansions per second, measured here: the pair search cannot see the clock
+
+
+def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int, deadline: float):
+    """``paths`` with the groups of ``agents`` replanned under ``constraints``: (paths or None,
+    expansions). A pair gets the expansions it can make before ``deadline`` at ``PAIR_RATE``."""
     paths, spent = list(paths), 0
     for group in (g for g in groups if any(a in g for a in agents)):
-        planned, expansions = problem.plan(group, constraints, budget)
+        allowed = budget if len(group) == 1 else max(1, min(budget, int((deadline - time.perf_counter()) * PAIR_RATE)))
+        planned, expansions = problem.plan(group, constraints, allowed)
         spent += expansions
         if planned is None:
             return None, spent
