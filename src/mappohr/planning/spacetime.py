@@ -19,9 +19,14 @@ Constraints, all on one agent (:class:`Constraints`), name the tick ``t`` at who
 The window ``T`` is the latest tick any constraint names. After it nothing changes, so from a
 state at tick T + 1 the cheapest completion is the shortest distance on the static map with
 the resting agents as obstacles (scipy's Dijkstra): that state's f is exact, and the search ends
-when it takes such a state from the queue. Inside the window the static cost-to-go is the
-heuristic (admissible and consistent), so the first goal state popped that may rest, and the
-first state past the window popped, are optimal.
+when it takes such a state from the queue. Inside the window the heuristic is the static
+cost-to-go, raised where a required state lies ahead (the distance through it, and at least
+one per tick until then) and by the earliest tick the agent may rest: admissible and
+consistent, so the first goal state popped that may rest, and the first state past the
+window popped, are optimal.
+
+:func:`plan_pair` plans two agents at once under their constraints, conflict-free with each
+other: the joint search of a CBS meta-agent.
 
 Footprints that do not turn collide the same at every heading, so the search drops the heading
 from the state for them (8 times fewer states); the path gets its real headings back afterwards.
