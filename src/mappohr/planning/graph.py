@@ -66,7 +66,7 @@ def move_edges(free: np.ndarray, connectivity: int) -> np.ndarray:
 
 
 @numba.njit(cache=True, inline="always")
-def _clear_of(table, reach, others, h, x, y):
+def clear_of(table, reach, others, h, x, y):
     """Whether my footprint at heading h at (x, y) is clear of every other agent (x, y, heading)."""
     for j in range(others.shape[0]):
         dx, dy = others[j, 0] - x, others[j, 1] - y
@@ -84,10 +84,10 @@ def edge_valid(static, table, reach, others, width, u, k):
         return True
     x, y = u % width, u // width
     dx, dy = STEPS[k, 0], STEPS[k, 1]
-    if not (_clear_of(table, reach, others, k, x, y) and _clear_of(table, reach, others, k, x + dx, y + dy)):
+    if not (clear_of(table, reach, others, k, x, y) and clear_of(table, reach, others, k, x + dx, y + dy)):
         return False
-    return dx == 0 or dy == 0 or (_clear_of(table, reach, others, k, x + dx, y)
-                                  and _clear_of(table, reach, others, k, x, y + dy))
+    return dx == 0 or dy == 0 or (clear_of(table, reach, others, k, x + dx, y)
+                                  and clear_of(table, reach, others, k, x, y + dy))
 
 
 @dataclass(frozen=True, eq=False)

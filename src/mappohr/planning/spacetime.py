@@ -44,7 +44,7 @@ import numba
 import numpy as np
 
 from ..geometry import DIRECTIONS, heading_of
-from .graph import STEP_COST, STEPS, MoveGraph, cost_to_go, distances_to, shifted
+from .graph import STEP_COST, STEPS, MoveGraph, clear_of, cost_to_go, distances_to, shifted
 
 OK, NO_PATH, BUDGET = 0, 1, 2
 Cell = tuple[int, int]
@@ -117,10 +117,8 @@ def _allowed(table, reach, width, node, h, t, forbid, forbid_ptr, required, obst
             return False
     if required[t] >= 0 and required[t] != node * 8 + h:
         return False
-    x, y = node % width, node // width
-    for o in range(ob_ptr[t], ob_ptr[t + 1]):
-        if _collides(table, reach, h, x, y, obstacles[o, 0], obstacles[o, 1], obstacles[o, 2]):
-            return False
+    if not clear_of(table, reach, obstacles[ob_ptr[t]:ob_ptr[t + 1]], h, node % width, node // width):
+        return False
     return _clear_of_resting(table, reach, resting, width, node, h, t)
 
 
