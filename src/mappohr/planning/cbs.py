@@ -15,8 +15,6 @@ guide lengths: the lowest Added + Waiting any controller can reach without Back.
   not (target reasoning, Li et al. 2020). Swaps split the classic way. Two agents that keep
   conflicting are merged and planned by a joint search (MA-CBS). Nodes are taken cheapest first
   (ties: fewer conflicts), so the first conflict-free node is optimal for the sum of costs.
-  Prioritized planning runs first and its solution is the incumbent: nodes and searches that
-  cannot beat it are cut, and once no node is left below it, it is the optimum.
 - :func:`prioritized`: each agent in turn, cheapest around the reserved paths of those before
   it (and their rest at their goals); orders after the first are drawn from a seeded generator
   until one succeeds or the time runs out.
