@@ -28,7 +28,6 @@ from __future__ import annotations
 import collections
 import heapq
 import itertools
-import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Sequence
@@ -52,22 +51,19 @@ class Problem:
     goals: tuple[Cell, ...]
     tick_limit: int = 10_000
 
-    def plan(self, group: tuple[int, ...], constraints: Sequence[Constraints], budget: int,
-             bound: float = math.inf) -> tuple[list[TimedPath] | None, int]:
+    def plan(self, group: tuple[int, ...], constraints: Sequence[Constraints],
+             budget: int) -> tuple[list[TimedPath] | None, int]:
         """The cheapest timed paths of one agent, or of two together (a meta-agent), each under
-        its constraints (``constraints[i]`` for agent i), costing at most ``bound`` together:
-        (paths or None, expansions). Raises :class:`OutOfBudget` when the search spends
-        ``budget`` expansions without an answer."""
+        its constraints (``constraints[i]`` for agent i): (paths or None, expansions). Raises
+        :class:`OutOfBudget` when the search spends ``budget`` expansions without an answer."""
         pick = lambda values: tuple(values[i] for i in group)  # noqa: E731
         if len(group) == 1:
             path, status, expansions = plan_timed(self.graph, *pick(self.starts), *pick(self.headings),
-                                                  *pick(self.goals), *pick(constraints), self.tick_limit, budget,
-                                                  bound)
+                                                  *pick(self.goals), *pick(constraints), self.tick_limit, budget)
             paths = [path]
         else:
             paths, status, expansions = plan_pair(self.graph, pick(self.starts), pick(self.headings),
-                                                  pick(self.goals), pick(constraints), self.tick_limit, budget,
-                                                  bound)
+                                                  pick(self.goals), pick(constraints), self.tick_limit, budget)
         if status == BUDGET:
             raise OutOfBudget(expansions)
         return (paths if status == OK else None), expansions
@@ -142,49 +138,41 @@ def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, mer
     are merged in pairs at most.
     """
     started = time.perf_counter()
-    incumbent = prioritized(problem, time_limit * INCUMBENT_SHARE, budget)
     groups = tuple((i,) for i in range(len(problem.starts)))
-    expansions, expanded = incumbent.expansions, 0
+    expansions = expanded = 0
     while True:
         try:
-            outcome, spent, nodes = _search(problem, groups, started, time_limit, budget, merge_after, incumbent)
+            outcome, spent, nodes = _search(problem, groups, started, time_limit, budget, merge_after)
         except OutOfBudget as stop:
             return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0], expanded)
         expansions, expanded = expansions + spent, expanded + nodes
         if isinstance(outcome, Solution):
-            outcome.seconds, outcome.expansions, outcome.nodes = time.perf_counter() - started, expansions, expanded
+            outcome.expansions, outcome.nodes = expansions, expanded
             return outcome
         a, b = outcome  # merge and restart
         groups = tuple(g for g in groups if a not in g and b not in g) + ((a, b),)
 
 
-INCUMBENT_SHARE = 0.1  # of the time limit, for prioritized planning's first solution
-
-
-def _search(problem: Problem, groups, started: float, time_limit: float, budget: int, merge_after: int,
-            incumbent: Solution):
-    """One CBS over ``groups``: (a Solution, or a pair of agents to merge; expansions; nodes).
-    Nodes that cannot beat the incumbent are dropped, and once none is left below it, it is
-    the optimum."""
+def _search(problem: Problem, groups, started: float, time_limit: float, budget: int, merge_after: int):
+    """One CBS over ``groups``: (a Solution, or a pair of agents to merge; expansions; nodes)."""
     count = len(problem.starts)
-    deadline, upper = started + time_limit, incumbent.cost - 1e-9
     unconstrained = tuple(Constraints() for _ in range(count))
-    root, expansions = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget, deadline,
-                                  upper)
+    deadline = started + time_limit
+    root, expansions = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget, deadline)
     if root is None:
-        return _proved(incumbent), expansions, 0
+        return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, 0
     counter = itertools.count()
     frontier = [_Node(sum(p.cost for p in root), len(conflicts(problem.graph, root)), next(counter),
                       unconstrained, tuple(root))]
     together = collections.Counter()
     expanded = 0
     while frontier:
-        if time.perf_counter() > deadline:
-            return Solution(TIMEOUT, None, 0, 0), expansions, expanded
+        if time.perf_counter() - started > time_limit:
+            return Solution(TIMEOUT, None, time.perf_counter() - started, 0), expansions, expanded
         node = heapq.heappop(frontier)
         found = conflicts(problem.graph, node.paths)
         if not found:
-            return Solution(SOLVED, list(node.paths), 0, 0), expansions, expanded
+            return Solution(SOLVED, list(node.paths), time.perf_counter() - started, 0), expansions, expanded
         expanded += 1
         conflict = found[0]
         pair = (conflict.i, conflict.j)
@@ -192,33 +180,24 @@ def _search(problem: Problem, groups, started: float, time_limit: float, budget:
         if together[pair] >= merge_after and (conflict.i,) in groups and (conflict.j,) in groups:
             return pair, expansions, expanded
         for constraints, replan in _split(problem.graph.model, node, conflict):
-            paths, spent = _replanned(problem, groups, node.paths, constraints, replan, budget, deadline, upper)
+            paths, spent = _replanned(problem, groups, node.paths, constraints, replan, budget, deadline)
             expansions += spent
             if paths is not None:
                 heapq.heappush(frontier, _Node(sum(p.cost for p in paths), len(conflicts(problem.graph, paths)),
                                                next(counter), constraints, tuple(paths)))
-    return _proved(incumbent), expansions, expanded
-
-
-def _proved(incumbent: Solution) -> Solution:
-    """Nothing cheaper than the incumbent exists: it is the optimum (or there is no solution)."""
-    return replace(incumbent) if incumbent.status == SOLVED else Solution(INFEASIBLE, None, 0, 0)
+    return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, expanded
 
 
 PAIR_RATE = 50_000  # joint expansions per second, measured here: the pair search cannot see the clock
 
 
-def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int, deadline: float,
-               upper: float = math.inf):
-    """``paths`` with the groups of ``agents`` replanned under ``constraints``, all of them
-    costing less than ``upper``: (paths or None, expansions). A pair gets the expansions it
-    can make before ``deadline`` at ``PAIR_RATE``."""
+def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int, deadline: float):
+    """``paths`` with the groups of ``agents`` replanned under ``constraints``: (paths or None,
+    expansions). A pair gets the expansions it can make before ``deadline`` at ``PAIR_RATE``."""
     paths, spent = list(paths), 0
     for group in (g for g in groups if any(a in g for a in agents)):
         allowed = budget if len(group) == 1 else max(1, min(budget, int((deadline - time.perf_counter()) * PAIR_RATE)))
-        # The others' paths cost at least what they cost now: what is left for this group.
-        bound = upper - sum(p.cost for a, p in enumerate(paths) if a not in group and p is not None)
-        planned, expansions = problem.plan(group, constraints, allowed, bound)
+        planned, expansions = problem.plan(group, constraints, allowed)
         spent += expansions
         if planned is None:
             return None, spent

@@ -223,9 +223,8 @@ def _options(m, static, table, reach, width, headings, turns, c, h, t, window, r
 
 
 @numba.njit(cache=True)
-def _search(static, table, reach, width, headings, turns, window, tick_limit, m, budget, bound):
-    """One agent; states whose f exceeds ``bound`` are dropped. Returns (status, node ids per
-    tick, headings per tick, cost, expansions)."""
+def _search(static, table, reach, width, headings, turns, window, tick_limit, m, budget):
+    """One agent. Returns (status, node ids per tick, headings per tick, cost, expansions)."""
     empty = np.zeros(0, dtype=np.int64)
     # Unpacked once: reading the tuple inside the loop is twice as slow.
     (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting, landmarks, landmark_next,
@@ -304,7 +303,7 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
                 if not _clear_of_resting(table, reach, resting, width, v, hv, t + 1):
                     continue
                 f = g1 + h_final[v]
-            if not f <= bound:  # also drops inf
+            if not np.isfinite(f):
                 continue
             key = ((t + 1) * 8 + hv) * size + v
             if key in best and best[key] <= g1 + 1e-12:
@@ -320,12 +319,12 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
 
 
 @numba.njit(cache=True)
-def _search_pair(static, table, reach, width, headings, turns, window, tick_limit, m1, m2, budget, bound):
+def _search_pair(static, table, reach, width, headings, turns, window, tick_limit, m1, m2, budget):
     """Two agents at once (a CBS meta-agent): the cheapest pair of timed paths that do not
     conflict with each other, each under its own constraints. The state is both agents' cells,
     headings and whether they rest; the tick is part of it inside the window only (after it
-    nothing depends on time). States whose f exceeds ``bound`` are dropped. Returns (status,
-    nodes 1, headings 1, nodes 2, headings 2, cost, expansions)."""
+    nothing depends on time). Returns (status, nodes 1, headings 1, nodes 2, headings 2, cost,
+    expansions)."""
     empty = np.zeros(0, dtype=np.int64)
     size = static.shape[0] * 16
     span = window + 2
@@ -377,8 +376,6 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
                     continue  # a swap
                 g1 = g + cost1 + cost2
                 f = g1 + to_go1 + to_go2
-                if f > bound:
-                    continue
                 key = (((v1 * 8 + g1h) * 2 + q1) * size + (v2 * 8 + g2h) * 2 + q2) * span + min(t + 1, window + 1)
                 if key in best and best[key] <= g1 + 1e-12:
                     continue
@@ -454,28 +451,24 @@ def _timed_path(graph: MoveGraph, nodes, headings, heading: int, cost: float) ->
 
 
 def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints = Constraints(),
-               tick_limit: int = 10_000, budget: int = 5_000_000,
-               bound: float = np.inf) -> tuple[TimedPath | None, int, int]:
-    """The cheapest timed path under ``constraints`` costing at most ``bound``: (path or None,
-    status, expansions)."""
+               tick_limit: int = 10_000, budget: int = 5_000_000) -> tuple[TimedPath | None, int, int]:
+    """The cheapest timed path under ``constraints``: (path or None, status, expansions)."""
     window = constraints.window()
     member = _member(graph, start, heading, goal, constraints, window)
     if member is None:
         return None, NO_PATH, 0
     static, table, reach, headings = graph.compiled
     status, nodes, hs, cost, expansions = _search(static, table, reach, graph.shape[1], headings,
-                                                  graph.model.footprint.turns, window, tick_limit, member, budget,
-                                                  bound + 1e-9)
+                                                  graph.model.footprint.turns, window, tick_limit, member, budget)
     if status != OK:
         return None, status, expansions
     return _timed_path(graph, nodes, hs, heading, cost), OK, expansions
 
 
 def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit: int = 10_000,
-              budget: int = 5_000_000, bound: float = np.inf) -> tuple[list[TimedPath] | None, int, int]:
-    """Two agents planned together, conflict-free with each other, each under its constraints,
-    costing at most ``bound`` together: (the two paths or None, status, expansions). Optimal for
-    the sum of their costs."""
+              budget: int = 5_000_000) -> tuple[list[TimedPath] | None, int, int]:
+    """Two agents planned together, conflict-free with each other, each under its constraints:
+    (the two paths or None, status, expansions). Optimal for the sum of their costs."""
     window = max(c.window() for c in constraints)
     members = [_member(graph, s, h, g, c, window) for s, h, g, c in zip(starts, headings, goals, constraints)]
     if any(m is None for m in members):
@@ -483,7 +476,7 @@ def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit
     static, table, reach, moves = graph.compiled
     status, n1, h1, n2, h2, cost, expansions = _search_pair(
         static, table, reach, graph.shape[1], moves, graph.model.footprint.turns, window, tick_limit,
-        members[0], members[1], budget, bound + 1e-9)
+        members[0], members[1], budget)
     if status != OK:
         return None, status, expansions
     paths = [_timed_path(graph, n1, h1, headings[0], 0.0), _timed_path(graph, n2, h2, headings[1], 0.0)]
