@@ -39,7 +39,8 @@ def guide_seconds(scenario) -> float:
 
 def airport_test(limit: float) -> None:
     print(f"airport-test, time limit {limit:.0f} s per case")
-    print(f"{'case':<9} {'cbs':>8} {'s':>7} {'nodes':>6} {'expansions':>11} {'optimum':>8} | {'pp s':>6} {'pp':>7} {'gap':>6}")
+    print(f"{'case':<9} {'cbs':>8} {'s':>7} {'nodes':>6} {'expansions':>11} {'optimum':>8} | "
+          f"{'pp s':>6} {'pp':>7} {'gap':>6}")
     for scenario in load_cases("airport-test"):
         problem, guides = problem_of(scenario)
         best, fast = cbs(problem, limit), prioritized(problem, limit)
@@ -52,7 +53,8 @@ def airport_test(limit: float) -> None:
 def scaling(limit: float, count: int, seed: int) -> None:
     grid = load_map("airport")
     print(f"\nagents on the airport: {count} conflicting cases each (seed {seed}), time limit {limit:.0f} s")
-    print(f"{'agents':>6} {'guides ms':>10} {'cbs solved':>11} {'cbs median s':>13} {'pp solved':>10} {'pp median s':>12}")
+    print(f"{'agents':>6} {'guides ms':>10} {'cbs solved':>11} {'cbs median s':>13} {'pp solved':>10} "
+          f"{'pp median s':>12}")
     for agents in (2, 3, 4):
         cases = generate_cases(grid, agents, count, 1.0, seed=seed + agents)
         reference = statistics.median(guide_seconds(c) for c in cases) * 1000

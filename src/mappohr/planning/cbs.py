@@ -122,10 +122,17 @@ def conflicts(graph: MoveGraph, paths: Sequence[TimedPath]) -> list[Conflict]:
 @dataclass(order=True)
 class _Node:
     cost: float
-    conflicts: int
+    conflicts: int  # how many: fewer first among equal costs
     order: int
     constraints: tuple[Constraints, ...] = field(compare=False)
     paths: tuple[TimedPath, ...] = field(compare=False)
+    found: list[Conflict] = field(compare=False)  # the conflicts themselves, earliest first
+
+
+def _node(order: int, constraints, paths, graph: MoveGraph) -> _Node:
+    """A CBS node; its conflicts are found once, here."""
+    found = conflicts(graph, paths)
+    return _Node(sum(p.cost for p in paths), len(found), order, tuple(constraints), tuple(paths), found)
 
 
 def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, merge_after: int = 64) -> Solution:
@@ -162,19 +169,17 @@ def _search(problem: Problem, groups, started: float, time_limit: float, budget:
     if root is None:
         return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, 0
     counter = itertools.count()
-    frontier = [_Node(sum(p.cost for p in root), len(conflicts(problem.graph, root)), next(counter),
-                      unconstrained, tuple(root))]
+    frontier = [_node(next(counter), unconstrained, root, problem.graph)]
     together = collections.Counter()
     expanded = 0
     while frontier:
-        if time.perf_counter() - started > time_limit:
+        if time.perf_counter() > deadline:
             return Solution(TIMEOUT, None, time.perf_counter() - started, 0), expansions, expanded
         node = heapq.heappop(frontier)
-        found = conflicts(problem.graph, node.paths)
-        if not found:
+        if not node.found:
             return Solution(SOLVED, list(node.paths), time.perf_counter() - started, 0), expansions, expanded
         expanded += 1
-        conflict = found[0]
+        conflict = node.found[0]
         pair = (conflict.i, conflict.j)
         together[pair] += 1
         if together[pair] >= merge_after and (conflict.i,) in groups and (conflict.j,) in groups:
@@ -183,8 +188,7 @@ def _search(problem: Problem, groups, started: float, time_limit: float, budget:
             paths, spent = _replanned(problem, groups, node.paths, constraints, replan, budget, deadline)
             expansions += spent
             if paths is not None:
-                heapq.heappush(frontier, _Node(sum(p.cost for p in paths), len(conflicts(problem.graph, paths)),
-                                               next(counter), constraints, tuple(paths)))
+                heapq.heappush(frontier, _node(next(counter), constraints, paths, problem.graph))
     return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, expanded
 
 
@@ -211,7 +215,7 @@ def _split(model, node: _Node, conflict: Conflict):
     t, i, j = conflict.t, conflict.i, conflict.j
     cons = node.constraints
     if conflict.swap:
-        for a, b in ((i, j), (j, i)):
+        for a in (i, j):
             (ux, uy), (vx, vy) = node.paths[a].state(t - 1)[:2], node.paths[a].state(t)[:2]
             child = list(cons)
             child[a] = replace(cons[a], forbidden_moves=cons[a].forbidden_moves + ((t, ux, uy, vx, vy),))
@@ -242,7 +246,8 @@ def _split_target(model, node: _Node, t: int, a: int):
     child = [replace(c, resting=c.resting + ((t, x, y, h),)) for c in cons]
     child[a] = replace(cons[a], must_rest=cons[a].must_rest + ((t, h),))
     hit = tuple(b for b in range(len(cons)) if b != a and any(
-        model.agents_collide((x, y), h, *_place(node.paths[b], s)) for s in range(t, max(t, node.paths[b].arrival) + 1)))
+        model.agents_collide((x, y), h, *_place(node.paths[b], s))
+        for s in range(t, max(t, node.paths[b].arrival) + 1)))
     yield tuple(child), hit
     child = list(cons)
     child[a] = replace(cons[a], no_rest=cons[a].no_rest + ((t, h),))
