@@ -48,13 +48,13 @@ def make_data(folder: Path, train_layouts=TRAIN_LAYOUTS) -> tuple[list[Path], li
     return [suites[s] for s in train_layouts], [suites[s] for s in UNSEEN_LAYOUTS]
 
 
-def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, anneal: bool = False) -> dict:
-    """One training run (reused when its final checkpoint exists)."""
+def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, overrides: dict) -> dict:
+    """One training run of the ``fast`` preset with ``overrides`` (reused when it finished)."""
     run = Path(out)
     done = run / "done.json"
     if done.exists():
         return json.loads(done.read_text())
-    settings = TrainSettings.preset_settings("fast", algo=algo, steps=steps, seed=seed, anneal=anneal)
+    settings = TrainSettings.preset_settings("fast", algo=algo, steps=steps, seed=seed, **overrides)
     began = time.perf_counter()
     checkpoint = train(settings, load_cases(cases), run, resume=True, progress_bar=False)
     record = {"seed": seed, "checkpoint": str(checkpoint), "seconds": time.perf_counter() - began}
@@ -78,6 +78,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ship", action="store_true", help="export the median seed's policy into the package")
     parser.add_argument("--anneal", action="store_true", help="learning rate and entropy bonus fall linearly to 0")
+    parser.add_argument("--temperature", type=float, default=1.0,
+                        help="rollout temperature reached at half the run (TrainSettings.temperature)")
     parser.add_argument("--train-layouts", type=int, nargs="+", default=list(TRAIN_LAYOUTS),
                         help="seeds of the generated airport layouts trained on beside airport-train (default 11 12)")
     args = parser.parse_args()
@@ -91,9 +93,10 @@ def main() -> None:
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         runs = list(pool.map(train_seed, [args.algo] * len(args.seeds), args.seeds, [args.steps] * len(args.seeds),
                              [training_cases] * len(args.seeds), [str(out / f"{args.algo}-{s}") for s in args.seeds],
-                             [args.anneal] * len(args.seeds)))
+                             [{"anneal": args.anneal, "temperature": args.temperature}] * len(args.seeds)))
 
-    report = {"algo": args.algo, "steps": args.steps, "training_cases": training_cases, "seeds": [], "baselines": {}}
+    report = {"algo": args.algo, "steps": args.steps, "anneal": args.anneal, "temperature": args.temperature,
+              "training_cases": training_cases, "seeds": [], "baselines": {}}
     for name in ("dstar", "rules", "random"):
         report["baselines"][name] = {"airport-test": summary(evaluate(name, "airport-test")),
                                      "unseen": summary(evaluate(name, unseen))}
