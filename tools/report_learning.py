@@ -4,13 +4,15 @@
 
 1. Data, made once in ``OUT/data`` by seeded functions: training layouts (the airport made
    with other seeds, 40 generated cases each, used for training beside ``airport-train``) and
-   unseen layouts (three more seeds, 10 cases each, never trained on).
+   unseen layouts (three more seeds, 10 cases each, never trained on) and validation layouts.
 2. Training, two seeds at a time (one torch thread each), ``OUT/<algo>-<seed>``; a finished
    run is reused. Each run's wall time is recorded.
-3. Evaluation (greedy) of every seed on ``airport-test`` and on the unseen layouts, beside
+3. Evaluation (greedy) of every seed on the validation cases, ``airport-test`` and the unseen layouts, beside
    ``dstar`` (the paper's baseline), ``rules`` and ``random`` (floors).
-4. The median seed, ranked by Total on the training cases (never by the test suite), is the
-   one shipped with ``--ship`` (as ``src/mappohr/data/policies/<algo>.pt``).
+4. The median seed, ranked by success and then Total on the validation cases (six more
+   layouts, 20 cases each; never the test suite or the unseen layouts), is the one shipped
+   with ``--ship`` (as ``src/mappohr/data/policies/<algo>.pt``). Settings are chosen on the
+   validation figures too.
 
 Prints a table and writes ``OUT/report.json``.
 """
@@ -34,18 +36,25 @@ from mappohr.maps import make_airport
 
 TRAIN_LAYOUTS = (11, 12)
 UNSEEN_LAYOUTS = (21, 22, 23)
+VALIDATION_LAYOUTS = (31, 32, 33, 34, 35, 36)
+SUITES = ("validation", "airport-test", "unseen")
 
 
-def make_data(folder: Path, train_layouts=TRAIN_LAYOUTS) -> tuple[list[Path], list[Path]]:
-    """Generated training and unseen suites on airports made with other seeds."""
+def make_data(folder: Path, train_layouts=TRAIN_LAYOUTS) -> dict[str, list[Path]]:
+    """Generated suites on airports made with other seeds: ``train`` (40 cases per layout),
+    ``unseen`` (10 per layout) and ``validation`` (20 per layout), each seeded."""
+    plan = {"train": (train_layouts, 40, 1000), "unseen": (UNSEEN_LAYOUTS, 10, 1000),
+            "validation": (VALIDATION_LAYOUTS, 20, 2000)}
     suites = {}
-    for seed, count in [(s, 40) for s in train_layouts] + [(s, 10) for s in UNSEEN_LAYOUTS]:
-        suite = folder / f"airport-{seed}"
-        if not suite.is_dir():
-            map_path = save_map(make_airport(seed), folder / "maps" / f"airport-{seed}.map")
-            write_cases(generate_cases(load_map(map_path), 2, count, 0.9, seed=1000 + seed), suite)
-        suites[seed] = suite
-    return [suites[s] for s in train_layouts], [suites[s] for s in UNSEEN_LAYOUTS]
+    for role, (layouts, count, case_seed) in plan.items():
+        suites[role] = []
+        for seed in layouts:
+            suite = folder / f"airport-{seed}"
+            if not suite.is_dir():
+                map_path = save_map(make_airport(seed), folder / "maps" / f"airport-{seed}.map")
+                write_cases(generate_cases(load_map(map_path), 2, count, 0.9, seed=case_seed + seed), suite)
+            suites[role].append(suite)
+    return suites
 
 
 def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, overrides: dict) -> dict:
@@ -60,6 +69,18 @@ def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, ove
     record = {"seed": seed, "checkpoint": str(checkpoint), "seconds": time.perf_counter() - began}
     done.write_text(json.dumps(record))
     return record
+
+
+def parse_setting(text: str, parser: argparse.ArgumentParser) -> tuple[str, object]:
+    """``KEY=VALUE`` into a TrainSettings field and a value of that field's type."""
+    key, _, value = text.partition("=")
+    default = getattr(TrainSettings(), key, None)
+    if not value or default is None:
+        parser.error(f"--set {text}: expected KEY=VALUE with KEY a TrainSettings field that has a default")
+    try:
+        return key, type(default)(value) if not isinstance(default, bool) else value.lower() in ("1", "true", "yes")
+    except ValueError:
+        parser.error(f"--set {text}: {value!r} is not a {type(default).__name__}")
 
 
 def summary(result) -> dict:
@@ -78,52 +99,48 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ship", action="store_true", help="export the median seed's policy into the package")
     parser.add_argument("--anneal", action="store_true", help="learning rate and entropy bonus fall linearly to 0")
-    parser.add_argument("--temperature", type=float, default=1.0,
-                        help="rollout temperature reached at half the run (TrainSettings.temperature)")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="other TrainSettings of the fast preset, e.g. --set entropy=0 ticks_per_update=16384")
     parser.add_argument("--train-layouts", type=int, nargs="+", default=list(TRAIN_LAYOUTS),
                         help="seeds of the generated airport layouts trained on beside airport-train (default 11 12)")
     args = parser.parse_args()
     out = Path(args.out)
-    if set(args.train_layouts) & set(UNSEEN_LAYOUTS):
-        parser.error(f"layouts {UNSEEN_LAYOUTS} are the unseen ones: train on others")
-    train_suites, unseen_suites = make_data(out / "data", tuple(args.train_layouts))
-    training_cases = ["airport-train"] + [str(p) for p in train_suites]
-    unseen = [c for suite in unseen_suites for c in load_cases(suite)]
+    if set(args.train_layouts) & set(UNSEEN_LAYOUTS + VALIDATION_LAYOUTS):
+        parser.error(f"layouts {UNSEEN_LAYOUTS} are the unseen ones and {VALIDATION_LAYOUTS} the validation ones: "
+                     "train on others")
+    overrides = {"anneal": args.anneal, **dict(parse_setting(text, parser) for text in args.set)}
+    data = make_data(out / "data", tuple(args.train_layouts))
+    training_cases = ["airport-train"] + [str(p) for p in data["train"]]
+    suites = {"airport-test": "airport-test",
+              **{role: [c for suite in data[role] for c in load_cases(suite)] for role in ("unseen", "validation")}}
 
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         runs = list(pool.map(train_seed, [args.algo] * len(args.seeds), args.seeds, [args.steps] * len(args.seeds),
                              [training_cases] * len(args.seeds), [str(out / f"{args.algo}-{s}") for s in args.seeds],
-                             [{"anneal": args.anneal, "temperature": args.temperature}] * len(args.seeds)))
+                             [overrides] * len(args.seeds)))
 
-    report = {"algo": args.algo, "steps": args.steps, "anneal": args.anneal, "temperature": args.temperature,
+    report = {"algo": args.algo, "steps": args.steps, "settings": overrides,
               "training_cases": training_cases, "seeds": [], "baselines": {}}
     for name in ("dstar", "rules", "random"):
-        report["baselines"][name] = {"airport-test": summary(evaluate(name, "airport-test")),
-                                     "unseen": summary(evaluate(name, unseen))}
+        report["baselines"][name] = {key: summary(evaluate(name, cases)) for key, cases in suites.items()}
     for run in runs:
-        checkpoint = run["checkpoint"]
-        report["seeds"].append({
-            "seed": run["seed"], "checkpoint": checkpoint, "train_seconds": run["seconds"],
-            "airport-train": summary(evaluate(args.algo, "airport-train", checkpoint=checkpoint)),
-            "airport-test": summary(evaluate(args.algo, "airport-test", checkpoint=checkpoint)),
-            "unseen": summary(evaluate(args.algo, unseen, checkpoint=checkpoint)),
-        })
-    ranked = sorted(report["seeds"], key=lambda r: (-r["airport-train"]["success"], r["airport-train"]["total"]))
+        report["seeds"].append({"seed": run["seed"], "checkpoint": run["checkpoint"], "train_seconds": run["seconds"],
+                                **{key: summary(evaluate(args.algo, cases, checkpoint=run["checkpoint"]))
+                                   for key, cases in suites.items()}})
+    # The median seed by the validation cases (never by the test suite or the unseen layouts).
+    ranked = sorted(report["seeds"], key=lambda r: (-r["validation"]["success"], r["validation"]["total"]))
     median = ranked[len(ranked) // 2]
     report["median_seed"] = median["seed"]
+    for key in SUITES:
+        report[f"median_{key}"] = {k: statistics.median(r[key][k] for r in report["seeds"]) for k in ("success", "total")}
 
-    print(f"{args.algo}, {args.steps} ticks per seed, trained on {', '.join(training_cases)}")
-    print(f"{'':<22} {'airport-test':>22} {'unseen layouts':>22} {'train s':>8}")
-    line = lambda name, r, s="": print(f"{name:<22} {r['airport-test']['success']:>4}/{r['airport-test']['cases']:<3} "
-                                       f"Total {r['airport-test']['total']:>8.1f} {r['unseen']['success']:>4}/"
-                                       f"{r['unseen']['cases']:<3} Total {r['unseen']['total']:>8.1f} {s:>8}")
+    print(f"{args.algo}, {args.steps} ticks per seed, {overrides}, trained on {', '.join(training_cases)}")
+    print(f"{'':<24}" + "".join(f"{key:>24}" for key in SUITES) + f"{'train s':>9}")
+    cell = lambda r: f"{r['success']:>6g}/{r.get('cases', '-')!s:<4} Total {r['total']:>8.1f}"
+    line = lambda name, r, s="": print(f"{name:<24}" + "".join(f"{cell(r[key]):>24}" for key in SUITES) + f"{s:>9}")
     for r in report["seeds"]:
         line(f"{args.algo} seed {r['seed']}" + (" (median)" if r is median else ""), r, f"{r['train_seconds']:.0f}")
-    for key in ("airport-test", "unseen"):
-        report[f"median_{key}"] = {k: statistics.median(r[key][k] for r in report["seeds"]) for k in ("success", "total")}
-    print(f"{'median over seeds':<22} {report['median_airport-test']['success']:>4}    Total "
-          f"{report['median_airport-test']['total']:>8.1f} {report['median_unseen']['success']:>4}    Total "
-          f"{report['median_unseen']['total']:>8.1f}")
+    line("median over seeds", {key: report[f"median_{key}"] for key in SUITES})
     for name, r in report["baselines"].items():
         line(name, r)
     (out / "report.json").write_text(json.dumps(report, indent=1))

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..learn.checkpoint import check_layout, read
+from ..learn.checkpoint import check_layout, env_layout, read
 from ..learn.config import ALGOS, env_settings
 from ..learn.networks import RecurrentMLP, masked_logits
 
@@ -41,9 +41,7 @@ class LearnedController:
 
     def reset(self, env, seed):
         """Check that the policy fits the environment; fresh GRU states."""
-        observation = env.observation_space(env.possible_agents[0])["observation"].shape[0]
-        check_layout(self.layout, {"observation": observation, "actions": env.n_actions, "mode": env.settings.mode,
-                                   "k_nearest": env.settings.k_nearest, "lookahead": env.settings.lookahead}, self.path)
+        check_layout(self.layout, env_layout(env), self.path)
         self.hidden = np.zeros((len(env.possible_agents), self.layout["hidden"]), dtype=np.float32)
 
     @torch.no_grad()
@@ -84,9 +82,7 @@ class MADDPGController:
 
     def reset(self, env, seed):
         """One actor per agent: the agent count must match too."""
-        observation = env.observation_space(env.possible_agents[0])["observation"].shape[0]
-        check_layout(self.layout, {"observation": observation, "actions": env.n_actions, "mode": env.settings.mode,
-                                   "k_nearest": env.settings.k_nearest, "lookahead": env.settings.lookahead}, self.path)
+        check_layout(self.layout, env_layout(env), self.path)
         if len(env.possible_agents) != self.layout["agents"]:
             raise ValueError(f"{self.path}: trained for {self.layout['agents']} agents, the case has {len(env.possible_agents)}")
 

@@ -20,14 +20,19 @@ from ..files import atomic_write
 PREFIX = "checkpoint-"
 
 
-def policy_layout(env, settings) -> dict:
-    """What the actor depends on: observation size and layout, actions, action mode; and the
-    number of agents the run trained with (MADDPG's actors are one per agent)."""
-    env_settings = env.settings
+def env_layout(env) -> dict:
+    """What an actor reads and writes in this environment: observation size and layout,
+    actions, action mode."""
+    settings = env.settings
     return {"observation": int(env.observation_space(env.possible_agents[0])["observation"].shape[0]),
-            "actions": int(env.n_actions), "mode": env_settings.mode, "k_nearest": env_settings.k_nearest,
-            "lookahead": env_settings.lookahead, "algo": settings.algo, "hidden": settings.hidden,
-            "agents": len(env.possible_agents)}
+            "actions": int(env.n_actions), "mode": settings.mode, "k_nearest": settings.k_nearest,
+            "lookahead": settings.lookahead}
+
+
+def policy_layout(env, settings) -> dict:
+    """The environment's layout, the algorithm, the hidden size and the number of agents the
+    run trained with (MADDPG's actors are one per agent)."""
+    return {**env_layout(env), "algo": settings.algo, "hidden": settings.hidden, "agents": len(env.possible_agents)}
 
 
 def check_layout(saved: dict, wanted: dict, source) -> None:
