@@ -10,8 +10,7 @@ import torch
 from mappohr import load_cases
 from mappohr.learn.checkpoint import check_layout, latest_checkpoint, read
 from mappohr.learn.config import TrainSettings
-from mappohr.learn.mappo import (EnvSlot, Learner, Progress, Sample, advantages, chunked, collect, critic_inputs, train,
-                                 update)
+from mappohr.learn.mappo import EnvSlot, Learner, Progress, Sample, advantages, chunked, collect, critic_inputs, train
 from mappohr.learn.networks import masked_logits
 from mappohr.env import make_env
 
@@ -82,31 +81,6 @@ def test_masked_actions_are_never_sampled():
     assert all(s.mask.sum() >= 2 for s in samples), "samples only at decisions"
     probabilities = torch.softmax(masked_logits(torch.zeros(1, 4), torch.tensor([[1.0, 0.0, 1.0, 0.0]])), -1)
     assert probabilities[0, 1] == 0 and probabilities[0, 3] == 0
-
-
-def test_rollout_temperature_is_the_policy_the_update_uses():
-    settings = TrainSettings(num_envs=1, ticks_per_update=400, seed=2, steps=1000, temperature=0.2, entropy=0.0,
-                             lr=0.0, epochs=1, minibatches=1)
-    assert [settings.temperature_at(t) for t in (0, 250, 500, 1000)] == pytest.approx([1.0, 0.6, 0.2, 0.2])
-    env = make_env(load_cases("airport-train"), **settings.env_settings())
-    learner = Learner.build(settings, 71, env.critic_size, 4)
-    torch.nn.init.normal_(learner.actor.head.weight, std=1.0)  # logits far from uniform
-    sequences, _ = collect([EnvSlot(env)], learner, settings, np.random.default_rng(2), Progress(),
-                           torch.Generator().manual_seed(2), temperature=0.2)
-    samples = [s for seq in sequences for s in seq]
-    logits, _ = learner.actor.step(torch.from_numpy(np.stack([s.obs for s in samples])),
-                                   torch.from_numpy(np.stack([s.actor_h for s in samples])))
-    logp = torch.log_softmax(masked_logits(logits, torch.from_numpy(np.stack([s.mask for s in samples]))) / 0.2, -1)
-    recorded = torch.tensor([s.logprob for s in samples])
-    assert torch.allclose(logp[torch.arange(len(samples)), [s.action for s in samples]], recorded, atol=1e-4)
-    # At the rollout's own temperature every ratio is 1, so the policy loss is minus the mean of
-    # normalised advantages: 0. At another temperature it is not.
-    batch = chunked(sequences, settings)
-    same = update(learner, batch, settings, torch.Generator().manual_seed(0), temperature=0.2)
-    other = update(learner, batch, settings, torch.Generator().manual_seed(0), temperature=1.0)
-    assert abs(same["policy_loss"]) < 1e-5 < abs(other["policy_loss"])
-    with pytest.raises(ValueError, match="temperature"):
-        TrainSettings(temperature=0.0)
 
 
 def test_critic_inputs_centralized_or_own():

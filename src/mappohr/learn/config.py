@@ -41,7 +41,6 @@ class TrainSettings:
     chunk_length: int = 10          # recurrent training chunks, in decisions
     entropy: float = 0.01
     anneal: bool = False            # learning rate and entropy bonus fall linearly to 0 over the run
-    temperature: float = 1.0        # rollout temperature reached at half the run (1: plain sampling)
     huber_delta: float = 10.0
     max_grad_norm: float = 10.0
     hidden: int = 128
@@ -56,8 +55,6 @@ class TrainSettings:
             raise ValueError(f"unknown preset {self.preset!r}: expected one of {', '.join(PRESETS)}")
         if self.optimizer not in ("adam", "rmsprop"):
             raise ValueError(f"optimizer must be adam or rmsprop, got {self.optimizer!r}")
-        if not 0 < self.temperature <= 1:
-            raise ValueError(f"temperature must be in (0, 1], got {self.temperature}")
         if self.chunk_length < 1 or self.minibatches < 1 or self.num_envs < 1:
             raise ValueError("chunk_length, minibatches and num_envs must be at least 1")
 
@@ -81,15 +78,6 @@ class TrainSettings:
     def env_settings(self) -> dict:
         """The environment settings of this variant (``make_env`` fields)."""
         return env_settings(self.algo, self.reward, self.tick_limit)
-
-    def temperature_at(self, ticks: int) -> float:
-        """The rollout temperature after ``ticks``: from 1 linearly down to ``temperature`` at
-        half the run, then held. The policy is softmax(logits / T); a low T makes the sampled
-        behaviour close to the greedy one evaluation uses (argmax does not depend on T), so
-        training meets the failures of greedy play, e.g. two agents backing off in step for
-        ever, which plain sampling breaks by chance."""
-        done = min(1.0, 2.0 * ticks / max(self.steps, 1))
-        return 1.0 - (1.0 - self.temperature) * done
 
     @property
     def centralized(self) -> bool:

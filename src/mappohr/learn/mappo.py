@@ -115,18 +115,16 @@ def critic_inputs(slot: EnvSlot, centralized: bool) -> np.ndarray:
 # --- rollout --------------------------------------------------------------------------------
 
 def collect(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,
-            progress: Progress, generator: torch.Generator,
-            temperature: float = 1.0) -> tuple[list[list[Sample]], list[dict]]:
-    """Run whole episodes in every slot until ``ticks_per_update`` ticks, sampling from
-    softmax(logits / temperature); returns the agents' sample sequences and one summary per
-    finished episode."""
+            progress: Progress, generator: torch.Generator) -> tuple[list[list[Sample]], list[dict]]:
+    """Run whole episodes in every slot until ``ticks_per_update`` ticks; returns the agents'
+    sample sequences and one summary per finished episode."""
     sequences, episodes = [], []
     ticks_here = 0
     for slot in slots:
         _start_episode(slot, settings, rng)
     running = list(slots)
     while running:
-        _decide(running, learner, settings, generator, progress, temperature)
+        _decide(running, learner, settings, generator, progress)
         still = []
         for slot in running:
             ticks_here += 1
@@ -158,7 +156,7 @@ def _start_episode(slot: EnvSlot, settings: TrainSettings, rng: np.random.Genera
 
 @torch.no_grad()
 def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, generator: torch.Generator,
-            progress: Progress, temperature: float = 1.0) -> None:
+            progress: Progress) -> None:
     """Batched inference for every agent whose tick is a decision; the others take their only action."""
     batch = [(slot, i) for slot in slots for i, a in enumerate(slot.env.possible_agents) if slot.infos[a]["decision"]]
     slot_actions = {id(slot): {} for slot in slots}
@@ -172,7 +170,7 @@ def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, gen
         critic_h = np.stack([slot.critic_h[i] for slot, i in batch])
         logits, new_actor_h = learner.actor.step(torch.from_numpy(obs), torch.from_numpy(actor_h))
         values, new_critic_h = learner.critic.step(torch.from_numpy(critic), torch.from_numpy(critic_h))
-        logits = masked_logits(logits, torch.from_numpy(masks)) / temperature
+        logits = masked_logits(logits, torch.from_numpy(masks))
         actions = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(1)
         logprobs = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1)
         values = learner.value_norm.denormalize(values.squeeze(1))
@@ -273,9 +271,8 @@ def chunked(sequences: list[list[Sample]], settings: TrainSettings) -> dict[str,
 
 
 def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSettings,
-           generator: torch.Generator, entropy_coef: float | None = None,
-           temperature: float = 1.0) -> dict[str, float]:
-    """PPO epochs over shuffled minibatches of chunks (the policy at the rollout's temperature)."""
+           generator: torch.Generator, entropy_coef: float | None = None) -> dict[str, float]:
+    """PPO epochs over shuffled minibatches of chunks."""
     entropy_coef = settings.entropy if entropy_coef is None else entropy_coef
     count = batch["obs"].shape[0]
     valid = batch["valid"].float()
@@ -292,7 +289,7 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
         for index in torch.randperm(count, generator=generator).chunk(minibatches):
             v = valid[index]
             logits, _ = learner.actor(batch["obs"][index].float(), batch["actor_h"][index].float())
-            logits = masked_logits(logits, batch["mask"][index]) / temperature
+            logits = masked_logits(logits, batch["mask"][index])
             logp_all = torch.log_softmax(logits, -1)
             logp = logp_all.gather(-1, batch["action"][index].long().unsqueeze(-1)).squeeze(-1)
             ratio = torch.exp(logp - batch["logprob"][index].float())
@@ -345,14 +342,13 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
             interruptible() as interrupt:
         while state.ticks < settings.steps and not interrupt["stop"]:
             began, ticks_before = time.perf_counter(), state.ticks
-            temperature = settings.temperature_at(state.ticks)
-            sequences, episodes = collect(slots, learner, settings, rng, state, generator, temperature)
+            sequences, episodes = collect(slots, learner, settings, rng, state, generator)
             left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
             for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
                 for group in optimizer.param_groups:
                     group["lr"] = settings.lr * left
             stats = update(learner, chunked(sequences, settings), settings, generator,
-                           settings.entropy * left, temperature) if sequences else {}
+                           settings.entropy * left) if sequences else {}
             state.updates += 1
             rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
             log.write(log_row(vars(state), episodes, stats, rate))
