@@ -159,9 +159,10 @@ def test_train_cli_and_learned_controllers(tmp_path, capsys):
 
     out = tmp_path / "run"
     assert main(["train", "--algo", "ppohr", "--cases", "airport-examples", "--steps", "800", "--num-envs", "2",
-                 "--seed", "1", "--out", str(out), "--quiet"]) == 0
+                 "--seed", "1", "--entropy", "0", "--anneal", "--out", str(out), "--quiet"]) == 0
     checkpoint = latest_checkpoint(out)
     assert f"wrote {checkpoint}" in capsys.readouterr().out
+    assert read(checkpoint)["settings"]["entropy"] == 0 and read(checkpoint)["settings"]["anneal"] is True
     result = evaluate("ppohr", "airport-examples", checkpoint=str(checkpoint))
     assert len(result.rows) == 2 and result.rows[0].controller == "ppohr"
     with pytest.raises(ValueError, match="a ppohr checkpoint, not mappohr"):

@@ -58,17 +58,23 @@ def make_data(folder: Path, train_layouts=TRAIN_LAYOUTS) -> dict[str, list[Path]
 
 
 def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, overrides: dict) -> dict:
-    """One training run of the ``fast`` preset with ``overrides`` (reused when it finished)."""
+    """One training run of the ``fast`` preset with ``overrides``, reused when it finished with
+    the same settings (the run folder may have been moved since)."""
     run = Path(out)
     done = run / "done.json"
-    if done.exists():
-        return json.loads(done.read_text())
     settings = TrainSettings.preset_settings("fast", algo=algo, steps=steps, seed=seed, **overrides)
+    if done.exists():
+        record = json.loads(done.read_text())
+        if record.get("settings", settings.to_dict()) != settings.to_dict():
+            raise SystemExit(f"{done}: that run was made with other settings ({record['settings']}); "
+                             "choose another --out")
+        return {**record, "checkpoint": str(run / Path(record["checkpoint"]).name)}
     began = time.perf_counter()
     checkpoint = train(settings, load_cases(cases), run, resume=True, progress_bar=False)
-    record = {"seed": seed, "checkpoint": str(checkpoint), "seconds": time.perf_counter() - began}
+    record = {"seed": seed, "checkpoint": checkpoint.name, "seconds": time.perf_counter() - began,
+              "settings": settings.to_dict()}
     done.write_text(json.dumps(record))
-    return record
+    return {**record, "checkpoint": str(checkpoint)}
 
 
 def parse_setting(text: str, parser: argparse.ArgumentParser) -> tuple[str, object]:

@@ -116,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--lr", type=float, metavar="LR", help="learning rate (default: the preset's)")
     train.add_argument("--anneal", action="store_true",
                        help="MAPPO: learning rate and entropy bonus fall linearly to 0 over the run")
+    train.add_argument("--entropy", type=float, metavar="COEF",
+                       help="MAPPO: entropy bonus coefficient (default: the preset's, 0.01)")
     train.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(run=run_train)
@@ -312,8 +314,8 @@ def run_train(args: argparse.Namespace) -> int:
     cases = load_cases(args.cases)
     try:
         checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
-                                num_envs=args.num_envs, lr=args.lr, anneal=args.anneal or None, resume=args.resume,
-                                progress_bar=not args.quiet)
+                                num_envs=args.num_envs, lr=args.lr, anneal=args.anneal or None, entropy=args.entropy,
+                                resume=args.resume, progress_bar=not args.quiet)
     except ValueError as err:
         raise InputError.one(args.out, "", str(err)) from None
     print(f"wrote {checkpoint}")
