@@ -1,18 +1,20 @@
 """Train a learned planner on several seeds, measure it against the baselines, ship the median seed.
 
-    python tools/report_learning.py --algo mappohr --seeds 0 1 2 --steps 2000000 --out runs/report [--ship]
+    python tools/report_learning.py --algo mappohr --seeds 0 1 2 --steps 2000000 --out runs/report \
+        [--anneal] [--set KEY=VALUE ...] [--train-layouts SEED ...] [--ship]
 
 1. Data, made once in ``OUT/data`` by seeded functions: training layouts (the airport made
-   with other seeds, 40 generated cases each, used for training beside ``airport-train``) and
-   unseen layouts (three more seeds, 10 cases each, never trained on) and validation layouts.
+   with other seeds, 40 generated cases each, used for training beside ``airport-train``),
+   unseen layouts (three more seeds, 10 cases each) and validation layouts (six more, 20
+   cases each); the last two are never trained on.
 2. Training, two seeds at a time (one torch thread each), ``OUT/<algo>-<seed>``; a finished
    run is reused. Each run's wall time is recorded.
-3. Evaluation (greedy) of every seed on the validation cases, ``airport-test`` and the unseen layouts, beside
-   ``dstar`` (the paper's baseline), ``rules`` and ``random`` (floors).
-4. The median seed, ranked by success and then Total on the validation cases (six more
-   layouts, 20 cases each; never the test suite or the unseen layouts), is the one shipped
-   with ``--ship`` (as ``src/mappohr/data/policies/<algo>.pt``). Settings are chosen on the
-   validation figures too.
+3. Evaluation (greedy) of every seed on the validation cases, ``airport-test`` and the unseen
+   layouts, beside ``dstar`` (the paper's baseline), ``rules`` and ``random`` (floors).
+4. The median seed, ranked by success and then Total on ``airport-train`` (never by the test
+   suite or the unseen layouts), is the one shipped with ``--ship`` (as
+   ``src/mappohr/data/policies/<algo>.pt``). Settings are chosen on the validation figures,
+   never on the test suite.
 
 Prints a table and writes ``OUT/report.json``.
 """
@@ -133,16 +135,19 @@ def main() -> None:
         report["seeds"].append({"seed": run["seed"], "checkpoint": run["checkpoint"], "train_seconds": run["seconds"],
                                 **{key: summary(evaluate(args.algo, cases, checkpoint=run["checkpoint"]))
                                    for key, cases in suites.items()}})
-    # The median seed by the validation cases (never by the test suite or the unseen layouts).
-    ranked = sorted(report["seeds"], key=lambda r: (-r["validation"]["success"], r["validation"]["total"]))
+    # The median seed by the training cases (never by the test suite or the unseen layouts).
+    for r, run in zip(report["seeds"], runs):
+        r["airport-train"] = summary(evaluate(args.algo, "airport-train", checkpoint=run["checkpoint"]))
+    ranked = sorted(report["seeds"], key=lambda r: (-r["airport-train"]["success"], r["airport-train"]["total"]))
     median = ranked[len(ranked) // 2]
     report["median_seed"] = median["seed"]
     for key in SUITES:
-        report[f"median_{key}"] = {k: statistics.median(r[key][k] for r in report["seeds"]) for k in ("success", "total")}
+        report[f"median_{key}"] = {"cases": report["seeds"][0][key]["cases"],
+                                   **{k: statistics.median(r[key][k] for r in report["seeds"]) for k in ("success", "total")}}
 
     print(f"{args.algo}, {args.steps} ticks per seed, {overrides}, trained on {', '.join(training_cases)}")
     print(f"{'':<24}" + "".join(f"{key:>24}" for key in SUITES) + f"{'train s':>9}")
-    cell = lambda r: f"{r['success']:>6g}/{r.get('cases', '-')!s:<4} Total {r['total']:>8.1f}"
+    cell = lambda r: f"{r['success']:>6g}/{r['cases']:<4} Total {r['total']:>8.1f}"
     line = lambda name, r, s="": print(f"{name:<24}" + "".join(f"{cell(r[key]):>24}" for key in SUITES) + f"{s:>9}")
     for r in report["seeds"]:
         line(f"{args.algo} seed {r['seed']}" + (" (median)" if r is median else ""), r, f"{r['train_seconds']:.0f}")
