@@ -31,6 +31,7 @@ from pathlib import Path
 from mappohr import load_cases, load_map, save_map
 from mappohr.cases import generate_cases, write_cases
 from mappohr.evaluate import evaluate
+from mappohr.files import atomic_write_text
 from mappohr.learn.checkpoint import export_policy
 from mappohr.learn.config import TrainSettings
 from mappohr.learn.mappo import train
@@ -67,15 +68,17 @@ def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, ove
     settings = TrainSettings.preset_settings("fast", algo=algo, steps=steps, seed=seed, **overrides)
     if done.exists():
         record = json.loads(done.read_text())
-        if record.get("settings", settings.to_dict()) != settings.to_dict():
-            raise SystemExit(f"{done}: that run was made with other settings ({record['settings']}); "
+        wanted, made = settings.to_dict(), record.get("settings", settings.to_dict())
+        differing = [f"{k}: {made.get(k)!r} there, {v!r} asked" for k, v in wanted.items() if made.get(k) != v]
+        if differing:
+            raise SystemExit(f"{done}: that run was made with other settings ({'; '.join(differing)}); "
                              "choose another --out")
         return {**record, "checkpoint": str(run / Path(record["checkpoint"]).name)}
     began = time.perf_counter()
     checkpoint = train(settings, load_cases(cases), run, resume=True, progress_bar=False)
     record = {"seed": seed, "checkpoint": checkpoint.name, "seconds": time.perf_counter() - began,
               "settings": settings.to_dict()}
-    done.write_text(json.dumps(record))
+    atomic_write_text(done, json.dumps(record))
     return {**record, "checkpoint": str(checkpoint)}
 
 
@@ -134,10 +137,8 @@ def main() -> None:
     for run in runs:
         report["seeds"].append({"seed": run["seed"], "checkpoint": run["checkpoint"], "train_seconds": run["seconds"],
                                 **{key: summary(evaluate(args.algo, cases, checkpoint=run["checkpoint"]))
-                                   for key, cases in suites.items()}})
+                                   for key, cases in {"airport-train": "airport-train", **suites}.items()}})
     # The median seed by the training cases (never by the test suite or the unseen layouts).
-    for r, run in zip(report["seeds"], runs):
-        r["airport-train"] = summary(evaluate(args.algo, "airport-train", checkpoint=run["checkpoint"]))
     ranked = sorted(report["seeds"], key=lambda r: (-r["airport-train"]["success"], r["airport-train"]["total"]))
     median = ranked[len(ranked) // 2]
     report["median_seed"] = median["seed"]
@@ -154,7 +155,7 @@ def main() -> None:
     line("median over seeds", {key: report[f"median_{key}"] for key in SUITES})
     for name, r in report["baselines"].items():
         line(name, r)
-    (out / "report.json").write_text(json.dumps(report, indent=1))
+    atomic_write_text(out / "report.json", json.dumps(report, indent=1))
     if args.ship:
         target = Path(__file__).resolve().parents[1] / "src" / "mappohr" / "data" / "policies" / f"{args.algo}.pt"
         print(f"shipped seed {median['seed']}: {export_policy(median['checkpoint'], target)}")
