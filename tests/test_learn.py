@@ -174,6 +174,25 @@ def test_train_cli_and_learned_controllers(tmp_path, capsys):
     assert "test suite" in capsys.readouterr().err
 
 
+def test_sampled_evaluation_is_seeded_allowed_and_named(tmp_path, capsys):
+    from mappohr.cli import main
+    from mappohr.evaluate import evaluate
+    from mappohr.validate import validate_file
+
+    actions = lambda result: [[a["actions"] for a in case["agents"]] for case in result.cases]
+    greedy = evaluate("mappohr", "airport-test")
+    first, again = evaluate("mappohr", "airport-test", seed=0, sample=True), evaluate("mappohr", "airport-test", seed=0,
+                                                                                      sample=True)
+    other = evaluate("mappohr", "airport-test", seed=1, sample=True)
+    assert first.controller == "mappohr-sampled" and actions(first) == actions(again)
+    assert actions(other) != actions(first) and actions(first) != actions(greedy)
+    # The independent checker finds every move valid, no collision and every claimed success true.
+    first.write(tmp_path)
+    assert all(not report.problems for report in validate_file(tmp_path / "trajectories.json"))
+    assert main(["evaluate", "--controller", "dstar", "--cases", "airport-examples", "--sample"]) == 2
+    assert "takes no --sample" in capsys.readouterr().err
+
+
 def test_demo_runs_from_any_folder_with_the_shipped_policy(tmp_path, monkeypatch, capsys):
     from mappohr.cli import main
     from mappohr.control.learned import shipped_policy

@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--checkpoint", metavar="FILE", help="the policy of a learned controller")
     evaluate.add_argument("--time-limit", type=float, metavar="SECONDS",
                           help="per case, for cbs and pp (default 60): past it the case counts as failed")
+    evaluate.add_argument("--sample", action="store_true",
+                          help="mappohr, mappoh, mappo, ppohr: draw each decision from the policy, seeded by "
+                               "--seed, instead of the greedy action SPEC 8 evaluates with")
     evaluate.add_argument("--out", metavar="DIR", help="where to write the files (default runs/evaluate-NAME)")
     evaluate.add_argument("--seed", type=int, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
     evaluate.set_defaults(run=run_evaluate)
@@ -277,13 +280,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     try:
         result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True,
-                          time_limit=args.time_limit)
+                          time_limit=args.time_limit, sample=args.sample)
     except InputError:
         raise
     except ValueError as err:  # an unknown controller, or a checkpoint that does not fit
         raise InputError.one("--controller", "", str(err)) from None
     print(result.table())
-    results, trajectories = result.write(args.out or f"runs/evaluate-{args.controller}")
+    results, trajectories = result.write(args.out or f"runs/evaluate-{result.controller}")
     print(f"{result.successes} of {len(result.rows)} cases solved; wrote {results} and {trajectories}")
     return 0
 

@@ -108,11 +108,13 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
 
 
 def evaluate(controller: str | Controller, cases: str | os.PathLike | Sequence[Scenario], seed: int = 0,
-             checkpoint: str | None = None, progress: bool = False, time_limit: float | None = None) -> Evaluation:
+             checkpoint: str | None = None, progress: bool = False, time_limit: float | None = None,
+             sample: bool = False) -> Evaluation:
     """Run ``controller`` on every case; a fresh environment per case, under its settings.
-    ``time_limit``: seconds per case for an offline solver (``cbs``, ``pp``)."""
+    ``time_limit``: seconds per case for an offline solver (``cbs``, ``pp``); ``sample``: a
+    learned controller draws its actions from the policy (seeded) instead of the greedy ones."""
     if isinstance(controller, str):
-        controller = make_controller(controller, checkpoint, time_limit)
+        controller = make_controller(controller, checkpoint, time_limit, sample)
     scenarios = load_cases(cases) if isinstance(cases, (str, os.PathLike)) else list(cases)
     rows, records = [], []
     for i, scenario in enumerate(tqdm(scenarios, desc=controller.name, disable=not progress, leave=False)):

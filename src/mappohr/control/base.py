@@ -26,14 +26,19 @@ def _registry() -> dict:
 CLASSIC = ("follow", "dstar", "rules", "random")
 OFFLINE = ("cbs", "pp")
 LEARNED = ("mappohr", "mappoh", "mappo", "ppohr", "maddpg")
+SAMPLEABLE = LEARNED[:4]  # MAPPO's stochastic actors; MADDPG's actors are deterministic
 CONTROLLERS = CLASSIC + OFFLINE + LEARNED
 
 
-def make_controller(name: str, checkpoint: str | None = None, time_limit: float | None = None) -> Controller:
-    """A controller by name; a learned one loads ``checkpoint``, or the shipped policy; an offline
-    one (``cbs``, ``pp``) plans within ``time_limit`` seconds per case."""
+def make_controller(name: str, checkpoint: str | None = None, time_limit: float | None = None,
+                    sample: bool = False) -> Controller:
+    """A controller by name; a learned one loads ``checkpoint``, or the shipped policy, and acts
+    greedily unless ``sample``; an offline one (``cbs``, ``pp``) plans within ``time_limit``
+    seconds per case."""
     if time_limit is not None and name not in OFFLINE:
         raise ValueError(f"controller {name!r} takes no --time-limit (only {', '.join(OFFLINE)} do)")
+    if sample and name not in SAMPLEABLE:
+        raise ValueError(f"controller {name!r} takes no --sample (only {', '.join(SAMPLEABLE)} do)")
     if name in OFFLINE:
         from .offline import TIME_LIMIT, OfflineController
         if checkpoint is not None:
@@ -44,7 +49,7 @@ def make_controller(name: str, checkpoint: str | None = None, time_limit: float 
         return MADDPGController(checkpoint)
     if name in LEARNED:
         from .learned import LearnedController
-        return LearnedController(name, checkpoint)
+        return LearnedController(name, checkpoint, sample)
     registry = _registry()
     if name not in registry:
         raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}")

@@ -19,9 +19,11 @@ def shipped_policy(name: str) -> Path:
 
 
 class LearnedController:
-    """The shared actor, greedy, its GRU state advancing only at the agent's decisions."""
+    """The shared actor, its GRU state advancing only at the agent's decisions. Greedy, as SPEC 8
+    evaluates; with ``sample`` it draws each decision from the policy instead, seeded by the
+    episode's seed (named ``<name>-sampled`` in results)."""
 
-    def __init__(self, name: str, checkpoint: str | None = None):
+    def __init__(self, name: str, checkpoint: str | None = None, sample: bool = False):
         if name not in ALGOS:
             raise ValueError(f"{name!r} is not a learned controller ({', '.join(ALGOS)})")
         path = Path(checkpoint) if checkpoint else shipped_policy(name)
@@ -31,7 +33,7 @@ class LearnedController:
         trained = data["settings"]["algo"]
         if trained != name:
             raise ValueError(f"{path}: a {trained} checkpoint, not {name}: use --controller {trained}")
-        self.name, self.path = name, path
+        self.name, self.path, self.sample = (f"{name}-sampled" if sample else name), path, sample
         self.layout = data["layout"]
         self.settings = env_settings(name)
         self.actor = RecurrentMLP(self.layout["observation"], self.layout["actions"], self.layout["hidden"])
@@ -43,17 +45,21 @@ class LearnedController:
         """Check that the policy fits the environment; fresh GRU states."""
         check_layout(self.layout, env_layout(env), self.path)
         self.hidden = np.zeros((len(env.possible_agents), self.layout["hidden"]), dtype=np.float32)
+        self.generator = torch.Generator().manual_seed(seed)
 
     @torch.no_grad()
     def act(self, env, observations, infos):
-        """The most likely allowed action at a decision; the only allowed one otherwise."""
+        """The most likely allowed action at a decision (or one drawn from the policy); the only
+        allowed one otherwise."""
         actions = {a: int(np.argmax(observations[a]["action_mask"])) for a in env.agents}
         deciding = [i for i, a in enumerate(env.possible_agents) if a in actions and infos[a]["decision"]]
         if deciding:
             obs = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["observation"] for i in deciding]))
             masks = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["action_mask"] for i in deciding]))
             logits, hidden = self.actor.step(obs, torch.from_numpy(self.hidden[deciding]))
-            chosen = masked_logits(logits, masks).argmax(-1)
+            logits = masked_logits(logits, masks)
+            chosen = torch.multinomial(torch.softmax(logits, -1), 1, generator=self.generator).squeeze(1) \
+                if self.sample else logits.argmax(-1)
             for b, i in enumerate(deciding):
                 actions[env.possible_agents[i]] = int(chosen[b])
                 self.hidden[i] = hidden[b].numpy()
