@@ -42,7 +42,7 @@ class LearnedController:
         self.hidden = None
 
     def reset(self, env, seed):
-        """Check that the policy fits the environment; fresh GRU states."""
+        """Check that the policy fits the environment; fresh GRU states; the episode's seed for sampling."""
         check_layout(self.layout, env_layout(env), self.path)
         self.hidden = np.zeros((len(env.possible_agents), self.layout["hidden"]), dtype=np.float32)
         self.generator = torch.Generator().manual_seed(seed)
@@ -58,8 +58,10 @@ class LearnedController:
             masks = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["action_mask"] for i in deciding]))
             logits, hidden = self.actor.step(obs, torch.from_numpy(self.hidden[deciding]))
             logits = masked_logits(logits, masks)
-            chosen = torch.multinomial(torch.softmax(logits, -1), 1, generator=self.generator).squeeze(1) \
-                if self.sample else logits.argmax(-1)
+            if self.sample:
+                chosen = torch.multinomial(torch.softmax(logits, -1), 1, generator=self.generator).squeeze(1)
+            else:
+                chosen = logits.argmax(-1)
             for b, i in enumerate(deciding):
                 actions[env.possible_agents[i]] = int(chosen[b])
                 self.hidden[i] = hidden[b].numpy()
