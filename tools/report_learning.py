@@ -26,6 +26,7 @@ import json
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import fields
 from pathlib import Path
 
 from mappohr import load_cases, load_map, save_map
@@ -85,13 +86,19 @@ def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, ove
 def parse_setting(text: str, parser: argparse.ArgumentParser) -> tuple[str, object]:
     """``KEY=VALUE`` into a TrainSettings field and a value of that field's type."""
     key, _, value = text.partition("=")
-    default = getattr(TrainSettings(), key, None)
-    if not value or default is None:
-        parser.error(f"--set {text}: expected KEY=VALUE with KEY a TrainSettings field that has a default")
+    own_flags = ("algo", "preset", "seed", "steps")  # set by --algo, --seeds, --steps
+    defaults = {f.name: f.default for f in fields(TrainSettings) if f.default is not None and f.name not in own_flags}
+    if not value or key not in defaults:
+        parser.error(f"--set {text}: expected KEY=VALUE with KEY one of {', '.join(sorted(defaults))}")
+    kind = type(defaults[key])
+    if kind is bool:
+        if value.lower() not in ("true", "false", "1", "0"):
+            parser.error(f"--set {text}: {value!r} is not true or false")
+        return key, value.lower() in ("true", "1")
     try:
-        return key, type(default)(value) if not isinstance(default, bool) else value.lower() in ("1", "true", "yes")
+        return key, kind(value)
     except ValueError:
-        parser.error(f"--set {text}: {value!r} is not a {type(default).__name__}")
+        parser.error(f"--set {text}: {value!r} is not a {kind.__name__}")
 
 
 def summary(result) -> dict:
