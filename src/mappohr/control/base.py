@@ -26,7 +26,7 @@ def _registry() -> dict:
 CLASSIC = ("follow", "dstar", "rules", "random")
 OFFLINE = ("cbs", "pp")
 LEARNED = ("mappohr", "mappoh", "mappo", "ppohr", "maddpg")
-SAMPLEABLE = LEARNED[:4]  # MAPPO's stochastic actors; MADDPG's actors are deterministic
+SAMPLEABLE = ("mappohr", "mappoh", "mappo", "ppohr")  # MAPPO's stochastic actors; MADDPG's are deterministic
 CONTROLLERS = CLASSIC + OFFLINE + LEARNED
 
 
