@@ -2,6 +2,10 @@
 
 import csv
 import math
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -172,6 +176,16 @@ def test_train_cli_and_learned_controllers(tmp_path, capsys):
     assert "no such checkpoint" in capsys.readouterr().err
     assert main(["train", "--cases", "airport-test", "--out", str(tmp_path / "x")]) == 2
     assert "test suite" in capsys.readouterr().err
+
+    # The failure tally of tools/ reads such runs and skips what it cannot evaluate.
+    (tmp_path / "empty").mkdir()
+    tool = Path(__file__).parents[1] / "tools" / "failures_by_case.py"
+    examples = resources.files("mappohr") / "data" / "suites" / "airport-examples"
+    done = subprocess.run([sys.executable, str(tool), str(out), str(tmp_path / "empty"), "--cases", str(examples)],
+                          capture_output=True, text=True, check=True).stdout.splitlines()
+    failed = [row.case for row in result.rows if not row.success]
+    assert done[0] == f"{out}: {result.successes}/2, failed " + (" ".join(f"airport-examples/{c}" for c in failed) or "none")
+    assert done[1] == f"{tmp_path / 'empty'}: skipped, not finished" and done[2].startswith("1 policies")
 
 
 def test_sampled_evaluation_is_seeded_allowed_and_named(tmp_path, capsys):
