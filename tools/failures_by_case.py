@@ -4,8 +4,8 @@
         runs/report3/data/airport-22 runs/report3/data/airport-23
 
 Every run folder's last checkpoint is evaluated on the cases (folders of case files, in the
-order given); runs whose last checkpoint is short of the run's ticks (not finished) or does
-not fit the environment are skipped with a line saying so. A case that most policies fail points at
+order given); runs whose last checkpoint is short of the run's ticks (not finished), cannot
+be read or does not fit the environment are skipped with a line saying so. A case that most policies fail points at
 an encounter the policy class cannot answer; failures spread thinly over many cases point
 at noise between seeds. Labels are ``<folder>/<case>``.
 """
@@ -34,13 +34,13 @@ def main() -> None:
     tally, evaluated = Counter(), 0
     for run in args.runs:
         checkpoint = latest_checkpoint(run)
-        data = read(checkpoint) if checkpoint else None
-        if data is None or data["progress"]["ticks"] < data["settings"]["steps"]:
-            print(f"{run}: skipped, not finished")
-            continue
         try:
+            data = read(checkpoint) if checkpoint else None
+            if data is None or data["progress"]["ticks"] < data["settings"]["steps"]:
+                print(f"{run}: skipped, not finished")
+                continue
             result = evaluate(data["settings"]["algo"], cases, checkpoint=str(checkpoint))
-        except ValueError as error:
+        except ValueError as error:  # an unreadable checkpoint, or one that does not fit
             print(f"{run}: skipped, {error}")
             continue
         failed = [label for label, row in zip(labels, result.rows) if not row.success]
