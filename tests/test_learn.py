@@ -185,7 +185,7 @@ def test_train_cli_and_learned_controllers(tmp_path, capsys):
                           capture_output=True, text=True, check=True).stdout.splitlines()
     failed = [row.case for row in result.rows if not row.success]
     assert done[0] == f"{out}: {result.successes}/2, failed " + (" ".join(f"airport-examples/{c}" for c in failed) or "none")
-    assert done[1] == f"{tmp_path / 'empty'}: skipped, not finished" and done[2].startswith("1 policies")
+    assert done[1] == f"{tmp_path / 'empty'}: skipped, not finished" and done[2].startswith("policies evaluated: 1;")
 
 
 def test_sampled_evaluation_is_seeded_allowed_and_named(tmp_path, capsys):

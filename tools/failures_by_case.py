@@ -5,9 +5,9 @@
 
 Every run folder's last checkpoint is evaluated on the cases (folders of case files, in the
 order given); runs whose last checkpoint is short of the run's ticks (not finished), cannot
-be read or does not fit the environment are skipped with a line saying so. A case that most policies fail points at
-an encounter the policy class cannot answer; failures spread thinly over many cases point
-at noise between seeds. Labels are ``<folder>/<case>``.
+be read or does not fit the environment are skipped with a line saying so. A case that most
+policies fail points at an encounter the policy class cannot answer; failures spread thinly
+over many cases point at noise between seeds. Labels are ``<folder>/<case>``.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def main() -> None:
         tally.update(failed)
         evaluated += 1
         print(f"{run}: {result.successes}/{len(cases)}, failed {' '.join(failed) or 'none'}")
-    print(f"{evaluated} policies; failures per case: "
+    print(f"policies evaluated: {evaluated}; failures per case: "
           + (", ".join(f"{label} {count}" for label, count in tally.most_common()) or "none"))
 
 
