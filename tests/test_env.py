@@ -207,32 +207,86 @@ def test_rule_steps_in_order():
     assert env.masks[0][WAIT] == 0, "step 6: the other waited, so no Wait"
 
 
+def detour_corridor():
+    """Two lanes joined at both ends; agent 1 parks for good on agent 0's straight lane."""
+    blocked = [(x, 2) for x in range(1, 9)]
+    return corridor([AgentSpec((0, 1), (9, 1)), AgentSpec((5, 1), (5, 1))], width=10, height=4, blocked=blocked)
+
+
 def test_rule_two_replans_once_when_alone():
-    # Agent 1 starts on its goal; agent 0 is sent on a detour (a long guide path in the file's world).
-    scenario = corridor([AgentSpec((0, 1), (8, 1)), AgentSpec((4, 0), (4, 0))], d=0.0)
-    env = make_env([scenario])
+    env = make_env([detour_corridor()], lookahead=2)
     env.reset(seed=0)
     world = env.world
-    world.agents[0].path = type(world.agents[0].path)([(0, 1), (1, 2), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 1), (8, 1)])
-    from mappohr.env.rules import action_masks
-    masks = action_masks(world)
-    assert masks[0].tolist() == [0, 0, 0, 1], "alone and off the shortest way: only Replan"
-    env.masks = masks
+    while env.masks[0][MOVE]:
+        env.step({"agent_0": MOVE, "agent_1": WAIT})
+    assert env.masks[0][REPLAN] and world.risk(0, 1), "agent 1 blocks the lane at the next node"
     env.step({"agent_0": REPLAN, "agent_1": WAIT})
-    assert world.agents[0].remaining_length() == pytest.approx(8.0)
-    assert env.masks[0].tolist() == [1, 0, 0, 0]
-    world.agents[0].path = type(world.agents[0].path)([(0, 1), (1, 2), (2, 2), (3, 2), (4, 2), (5, 2), (6, 2), (7, 1), (8, 1)])
-    assert action_masks(world)[0].tolist() == [1, 0, 0, 0], "only once: no second forced Replan"
+    detour = world.agents[0].remaining_length()
+    assert detour > world.data.cost_to_go[0][world.agents[0].cell[1], world.agents[0].cell[0]] + 1
+    assert env.masks[0].tolist() == [0, 0, 0, 1], "alone (agent 1 has arrived) off the shortest way: only Replan"
+    assert not world.agents[0].replanned_alone, "building the mask remembers nothing"
+    env.step({"agent_0": REPLAN, "agent_1": WAIT})
+    assert world.agents[0].replanned_alone
+    assert world.agents[0].remaining_length() == pytest.approx(detour), "the parked agent still blocks the lane"
+    assert env.masks[0].tolist() != [0, 0, 0, 1], "only once: no second forced Replan"
 
 
-def test_decision_cap_stops_the_agent():
-    env = make_env([head_on()], lookahead=2, decision_cap=2)
+def test_a_forbidden_action_under_rule_two_does_not_count_as_its_replan():
+    env = make_env([detour_corridor()], lookahead=2)
     env.reset(seed=0)
-    while env.agents:
-        env.step({a: int(np.flatnonzero(env.masks[i])[-1]) for i, a in enumerate(env.agents)})
+    while env.masks[0][MOVE]:
+        env.step({"agent_0": MOVE, "agent_1": WAIT})
+    env.step({"agent_0": REPLAN, "agent_1": WAIT})
+    env.step({"agent_0": MOVE, "agent_1": WAIT})  # forbidden: executed as Wait
+    assert env.masks[0].tolist() == [0, 0, 0, 1], "rule 2 still owes its Replan"
+
+
+def agent_state(world):
+    """Everything an agent's record holds, as comparable plain data."""
+    return [({k: (list(v) if isinstance(v, list) else v) for k, v in vars(a).items() if k not in ("path", "planner")},
+             a.path.cells.tobytes()) for a in world.agents]
+
+
+@pytest.mark.parametrize("settings", [{}, {"rule_mask": False}, {"mode": "grid", "rule_mask": False},
+                                      {"decision_cap": 3, "lookahead": 4}])
+def test_building_a_mask_changes_nothing(crowds, settings):
+    from mappohr.env.rules import action_masks
+
+    env = make_env(load_cases("airport-train")[:2] + [detour_corridor()] if not settings.get("mode") else
+                   load_cases("airport-train")[:2], **settings)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for episode in range(len(env.cases)):
+        observations, _ = env.reset(seed=episode, options={"case": episode})
+        while env.agents and env.world.tick < 120:
+            before = agent_state(env.world)
+            first, second = action_masks(env.world), action_masks(env.world)
+            assert (first == env.masks).all() and (second == env.masks).all()
+            assert agent_state(env.world) == before
+            checked += 1
+            actions = {a: int(rng.choice(np.flatnonzero(observations[a]["action_mask"]))) for a in env.agents}
+            observations, *_ = env.step(actions)
+    assert checked > 100
+
+
+def test_decision_cap_stops_the_agent_after_its_last_decision():
+    # Agent 0's second decision is the Replan onto the detour; without the cap, forced Moves would
+    # take it home. With the cap it stops there: only Wait, and the case fails.
+    env = make_env([detour_corridor()], lookahead=2, decision_cap=2)
+    env.reset(seed=0)
     world = env.world
-    assert any(a.capped for a in world.agents)
-    assert all(a.decisions <= 2 for a in world.agents)
+    while env.masks[0][MOVE]:
+        env.step({"agent_0": MOVE, "agent_1": WAIT})
+    assert env.masks[0].sum() >= 2 and world.agents[0].decisions == 1, "one decision (a Move) made, one left"
+    env.step({"agent_0": REPLAN, "agent_1": WAIT})
+    agent = world.agents[0]
+    assert agent.decisions == 2 and agent.capped
+    stopped_at = agent.cell
+    while env.agents:
+        assert env.masks[0].tolist() == [0, 1, 0, 0], "a capped agent only Waits"
+        env.step({"agent_0": MOVE, "agent_1": WAIT})
+    assert agent.cell == stopped_at and not agent.arrived and agent.decisions == 2
+    assert world.status() == (False, True), "no one can move any more: truncated"
 
 
 def test_grid_mode_moves_by_direction():

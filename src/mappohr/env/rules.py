@@ -1,6 +1,8 @@
 """The action mask: validity, then the paper's domain rules (SPEC 6), step by step in order.
 
-Each step can only remove actions; an empty result becomes {Wait}.
+Each step can only remove actions; an empty result becomes {Wait}. Building a mask changes
+nothing: what the rules remember (rule 2's once-only Replan, the decision count and the cap) is
+updated by the world when the tick is executed.
 
 0. Validity (always): an agent at its goal, collided or out of decisions has only Wait; no Back
    without history, when the Back move is invalid or at risk; no Move past the end of the
@@ -20,9 +22,6 @@ from __future__ import annotations
 import numpy as np
 
 from .world import BACK, MOVE, REPLAN, WAIT, World
-
-LENGTH_TOLERANCE = 1e-9
-
 
 def validity_mask(world: World, i: int) -> np.ndarray:
     """Step 0 alone: the actions that are possible at all."""
@@ -50,11 +49,8 @@ def rule_mask(world: World, i: int) -> np.ndarray:
         return mask
     others = [a for j, a in enumerate(world.agents) if j != i]
     # Step 2: alone on the field, take the shortest way, once.
-    if all(a.arrived for a in others) and not agent.replanned_alone:
-        shortest = world.data.cost_to_go[i][agent.cell[1], agent.cell[0]]
-        if agent.remaining_length() > shortest + LENGTH_TOLERANCE:
-            agent.replanned_alone = True
-            return _only(mask, REPLAN)
+    if world.alone_off_the_shortest_way(i):
+        return _only(mask, REPLAN)
     # Step 3: nothing ahead within n nodes: follow the guide.
     risks = world.guide_risk[i]
     if not risks.any():  # past the goal the probes are False
@@ -81,16 +77,6 @@ def _only(mask: np.ndarray, action: int) -> np.ndarray:
 
 
 def action_masks(world: World) -> np.ndarray:
-    """(N, A) int8: every agent's mask under the world's settings, with the decision cap.
-
-    An agent that would have a decision after using up its cap stops: only Wait from then on.
-    """
+    """(N, A) int8: every agent's mask under the world's settings (a capped agent has only Wait)."""
     build = rule_mask if world.settings.rule_mask else validity_mask
-    masks = np.stack([build(world, i) for i in range(len(world.agents))])
-    cap = world.settings.cap
-    if cap is not None:
-        for i, agent in enumerate(world.agents):
-            if agent.active and masks[i].sum() >= 2 and agent.decisions >= cap:
-                agent.capped = True
-                masks[i] = validity_mask(world, i)
-    return masks
+    return np.stack([build(world, i) for i in range(len(world.agents))])

@@ -35,6 +35,7 @@ from .settings import EnvSettings
 MOVE, WAIT, BACK, REPLAN = range(4)
 GUIDED_ACTIONS = ("Move", "Wait", "Back", "Replan")
 REPLAN_CHUNK = 100_000  # expansions between two looks at the wall clock
+LENGTH_TOLERANCE = 1e-9  # a guide path this much longer than the shortest way is the shortest way
 
 Cell = tuple[int, int]
 
@@ -219,6 +220,17 @@ class World:
         """Agent i's next step risks agent j, or j's risks i."""
         return bool(self.pair_risk[i, j] or self.pair_risk[j, i])
 
+    def alone_off_the_shortest_way(self, i: int) -> bool:
+        """Rule 2's condition: every other agent is at its goal, my guide path is longer than the
+        static shortest way from my cell, and I have not yet replanned for this reason."""
+        agent = self.agents[i]
+        if agent.replanned_alone or not agent.active:
+            return False
+        if not all(a.arrived for j, a in enumerate(self.agents) if j != i):
+            return False
+        shortest = self.data.cost_to_go[i][agent.cell[1], agent.cell[0]]
+        return agent.remaining_length() > shortest + LENGTH_TOLERANCE
+
     def back_valid(self, i: int) -> bool:
         """Back is possible: history, the move exactly opposite the heading, valid as a move."""
         agent = self.agents[i]
@@ -247,6 +259,7 @@ class World:
         executed = [wait if bad else int(a) for a, bad in zip(actions, forbidden)]
         before = [(a.cell, a.heading, a.arrived, a.remaining_length()) for a in self.agents]
         rule_terms = self._rule_rewards(executed) if self.settings.reward.rule_rewards else {}
+        self._remember_rule_two(executed)
         for i, agent in enumerate(self.agents):
             if sum(allowed[i]) >= 2:
                 agent.decisions += 1
@@ -262,6 +275,10 @@ class World:
                 arrived_now.append(i)
             if not before[i][2] and agent.cell == before[i][0]:
                 agent.waiting += 1
+            # The cap's last decision is executed; from the next tick on the agent only Waits.
+            cap = self.settings.cap
+            if cap is not None and agent.active and agent.decisions >= cap:
+                agent.capped = True
             agent.last_action = executed[i]
             agent.states.append([self.tick, agent.cell[0], agent.cell[1], agent.heading])
             agent.actions.append(self._action_name(executed[i]))
@@ -270,6 +287,13 @@ class World:
         team = sum(base) / count + sum(rule_terms.values())
         self.probe()
         return TickResult(np.full(count, team, dtype=np.float32), np.array(executed), np.array(forbidden), components)
+
+    def _remember_rule_two(self, executed: list[int]) -> None:
+        """An agent that Replans under rule 2's condition has replanned for that reason, once."""
+        if self.settings.rule_mask and self.settings.mode == "guided":
+            for i, agent in enumerate(self.agents):
+                if executed[i] == REPLAN and self.alone_off_the_shortest_way(i):
+                    agent.replanned_alone = True
 
     def _at_end(self, agent: AgentState) -> bool:
         """Arrived for good: at the goal and, in guided mode, at the end of the guide path (an
