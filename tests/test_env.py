@@ -207,6 +207,27 @@ def test_rule_steps_in_order():
     assert env.masks[0][WAIT] == 0, "step 6: the other waited, so no Wait"
 
 
+def head_on_at_risk():
+    env = make_env([head_on()], lookahead=2)
+    env.reset(seed=0)
+    while env.masks[0][MOVE]:
+        env.step({"agent_0": MOVE, "agent_1": MOVE})
+    assert env.world.at_risk_of_each_other(0, 1)
+    return env
+
+
+@pytest.mark.parametrize("actions,term", [((WAIT, WAIT), "all_wait"), ((REPLAN, REPLAN), "all_replan"),
+                                          ((BACK, REPLAN), "replan_against_move"),
+                                          ((REPLAN, BACK), "replan_against_move")])
+def test_rule_rewards(actions, term):
+    env = head_on_at_risk()
+    _, rewards, _, _, infos = env.step(dict(zip(env.agents, actions)))
+    components = infos["agent_0"]["reward_components"]
+    rules = {k: components[k] for k in ("all_wait", "all_replan", "replan_against_move")}
+    assert rules == {k: (-1.0 if k == term else 0.0) for k in rules}
+    assert rewards["agent_0"] == pytest.approx(components["step"] - 1.0)
+
+
 def detour_corridor():
     """Two lanes joined at both ends; agent 1 parks for good on agent 0's straight lane."""
     blocked = [(x, 2) for x in range(1, 9)]
@@ -297,6 +318,35 @@ def test_grid_mode_moves_by_direction():
     env.step({"agent_0": 7})  # SE
     agent = env.world.agents[0]
     assert agent.cell == (1, 2) and agent.heading == 7 and agent.actions == ["SE"]
+
+
+def test_grid_mode_is_shaped_by_the_cost_to_go():
+    # Open 9 x 3 floor, a point agent: the cost-to-go is the octile distance to the goal.
+    env = make_env([corridor([AgentSpec((0, 1), (8, 1))])], mode="grid", rule_mask=False, lookahead=10)
+    observations, _ = env.reset(seed=0)
+    layout = env.layout
+    o_p = observations["agent_0"]["observation"][layout.path]
+    assert o_p.tolist() == pytest.approx([(8 - k) / 8 for k in range(1, 9)] + [2.0, 2.0]), \
+        "the cells ahead (east), then off the map"
+    rewards = []
+    for tick in range(8):
+        observations, reward, *_ = env.step({"agent_0": 0})  # E
+        rewards.append(reward["agent_0"])
+        if tick < 7:
+            assert observations["agent_0"]["observation"][2] == pytest.approx((7 - tick) / 8), "o_g: cost-to-go left"
+    assert rewards[:7] == pytest.approx([-1 / max(8 - t, 1) for t in range(7)]), "-1/L, L the cost-to-go before the tick"
+    assert rewards[7] == pytest.approx(-1.0 + 200.0), "the last step, then the arrival"
+    assert env.observation_space("agent_0")["observation"].high[layout.path].tolist() == [2.0] * 10
+
+
+def test_grid_mode_cost_ahead_follows_the_heading():
+    env = make_env([corridor([AgentSpec((4, 1), (0, 1))], width=9, height=3)], mode="grid", rule_mask=False,
+                   lookahead=3)
+    env.reset(seed=0)
+    observations, *_ = env.step({"agent_0": 2})  # N to (4, 0), heading north: off the map ahead
+    assert observations["agent_0"]["observation"][env.layout.path].tolist() == [2.0, 2.0, 2.0]
+    observations, *_ = env.step({"agent_0": 6})  # S to (4, 1), heading south: (4, 2) is 3 + sqrt 2 from the goal
+    assert observations["agent_0"]["observation"][env.layout.path].tolist() == pytest.approx([(3 + math.sqrt(2)) / 4, 2.0, 2.0]), "octile"
 
 
 def test_the_same_seed_gives_the_same_episode():

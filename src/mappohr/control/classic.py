@@ -6,6 +6,8 @@ import numpy as np
 
 from ..env.world import BACK, MOVE, REPLAN, WAIT
 
+HORIZON = 3  # guide nodes the D* Lite baseline looks ahead for a conflict (tuned, see DStarController)
+
 # The settings each controller runs under (SPEC 6's table); every one has the tick limit.
 VALIDITY_ONLY = {"mode": "guided", "rule_mask": False, "decision_cap": None}
 RULES = {"mode": "guided", "rule_mask": True, "decision_cap": 60}
@@ -79,55 +81,36 @@ class DStarController:
 
     name, settings = "dstar", VALIDITY_ONLY
 
-    def __init__(self, horizon: int = 3):
+    def __init__(self, horizon: int = HORIZON):
+        if horizon < 1:
+            raise ValueError(f"the D* Lite baseline's horizon must be at least 1, got {horizon}")
         self.horizon = horizon
 
     def reset(self, env, seed):
         """Nothing to reset."""
 
     def act(self, env, observations, infos):
-        """Move, Wait (yield) or Replan for every agent."""
+        """Move, Wait (yield) or Replan for every agent, from the environment's risk probes."""
         world = env.world
-        agents, model = world.agents, world.model
-        active = [i for i, a in enumerate(agents) if a.active]
-        yielding = set()
-        for a in active:
-            for b in active:
-                if a < b and (self._conflict(model, agents[a], agents[b]) or self._conflict(model, agents[b], agents[a])):
-                    yielding.add(a if agents[a].replan_failed and not agents[b].replan_failed else b)
-        actions = {}
-        for i, name in enumerate(env.agents):
-            if i not in active or i in yielding:
-                actions[name] = WAIT
-                continue
-            agent = agents[i]
-            moving = [o for j, o in enumerate(agents) if j != i and o.active and j not in yielding]
-            standing = [o for j, o in enumerate(agents) if j != i and (not o.active or j in yielding)]
-            ahead = _guide_nodes(agent, world.settings.lookahead)
-            next_at_risk = bool(ahead) and (
-                any(model.agents_collide(*ahead[0], o.cell, o.heading) for o in standing)
-                or any(model.agents_collide(*ahead[0], *place) for o in moving for place in _places(o)))
-            blocked_ahead = any(model.agents_collide(*node, o.cell, o.heading) for node in ahead for o in standing) \
-                or any(self._conflict(model, agent, o) for o in moving)
-            replan = next_at_risk or (blocked_ahead and not agent.replan_failed)
-            actions[name] = REPLAN if replan else MOVE
-        return actions
-
-    def _conflict(self, model, agent, other) -> bool:
-        """One of the agent's next ``horizon`` guide nodes meets the other at its cell or next node."""
-        return any(model.agents_collide(*node, *place)
-                   for node in _guide_nodes(agent, self.horizon) for place in _places(other))
-
-
-def _guide_nodes(agent, count: int) -> list[tuple[tuple[int, int], int]]:
-    """The next ``count`` guide nodes with the headings of their steps."""
-    last = min(len(agent.path) - 1, agent.k + count)
-    return [(agent.path.cell(k), int(agent.path.headings[k])) for k in range(agent.k + 1, last + 1)]
-
-
-def _places(agent) -> list[tuple[tuple[int, int], int]]:
-    """Where an agent may be after this tick: its cell, and its next node if it can move."""
-    places = [(agent.cell, agent.heading)]
-    if agent.active and agent.next_node is not None:
-        places.append((agent.next_node, int(agent.path.headings[agent.k + 1])))
-    return places
+        if self.horizon > world.settings.lookahead:
+            raise ValueError(f"the D* Lite baseline looks {self.horizon} nodes ahead, the environment's "
+                             f"risk probes only {world.settings.lookahead}")
+        active = np.array([a.active for a in world.agents])
+        failed = np.array([a.replan_failed for a in world.agents])
+        near, next_node = np.uint64((1 << self.horizon) - 1), np.uint64(1)
+        # conflict[i, j]: one of i's next `horizon` guide nodes meets j at its cell or next node.
+        conflict = ((world.at_cell | world.at_next) & near) != 0
+        conflict &= active[:, None] & active[None, :]
+        first, second = np.nonzero(np.triu(conflict | conflict.T, 1))
+        yielding = np.zeros(len(active), bool)
+        yielding[np.where(failed[first] & ~failed[second], first, second)] = True
+        # Standing agents (stopped, or yielding this tick) are judged at their cells anywhere
+        # within the look-ahead; moving ones at their cells and next nodes, within the horizon.
+        standing, moving = ~active | yielding, active & ~yielding
+        next_at_risk = (((world.at_cell & next_node) != 0) & standing[None, :]).any(axis=1) | \
+            ((((world.at_cell | world.at_next) & next_node) != 0) & moving[None, :]).any(axis=1)
+        blocked_ahead = ((world.at_cell != 0) & standing[None, :]).any(axis=1) | \
+            (conflict & moving[None, :]).any(axis=1)
+        replan = next_at_risk | (blocked_ahead & ~failed)
+        chosen = np.where(~active | yielding, WAIT, np.where(replan, REPLAN, MOVE))
+        return {name: int(chosen[i]) for i, name in enumerate(env.agents)}

@@ -27,52 +27,103 @@ and its distances to the others over the map diagonal (145 for two aircraft, gui
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..geometry import DIRECTIONS
-from .world import World
+from .world import RAYS, World
+
+PROGRESS_CLIP = 2.0  # what is left can exceed the start's after replans, backs or detours
 
 
-def observation_size(n_actions: int, k_nearest: int, lookahead: int) -> int:
-    """Length of one agent's observation vector."""
-    return 3 + k_nearest * (4 + n_actions) + 3 * lookahead
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where each block of an agent's vector lies, and its bounds: the one definition used by
+    :func:`observe`, the observation space, the critic input and the checkpoints."""
+
+    mode: str          # "guided" or "grid": o_p holds risks (0/1) or cost-to-go ratios (0..2)
+    n_actions: int     # A: the last-action one-hot of a neighbour
+    k_nearest: int     # K neighbours
+    lookahead: int     # n
+
+    @property
+    def neighbour_size(self) -> int:
+        """Features per neighbour: dx, dy, distance, collision possible, last action."""
+        return 4 + self.n_actions
+
+    @property
+    def goal(self) -> slice:
+        """``o_g``."""
+        return slice(0, 3)
+
+    @property
+    def neighbours(self) -> slice:
+        """``o_d``: K blocks of :attr:`neighbour_size`."""
+        return slice(3, 3 + self.k_nearest * self.neighbour_size)
+
+    @property
+    def path(self) -> slice:
+        """``o_p``."""
+        return slice(self.neighbours.stop, self.neighbours.stop + self.lookahead)
+
+    @property
+    def updown(self) -> slice:
+        """``o_n``: n up, then n down."""
+        return slice(self.path.stop, self.path.stop + 2 * self.lookahead)
+
+    @property
+    def size(self) -> int:
+        """Length of one agent's vector."""
+        return self.updown.stop
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the observation Box."""
+        low, high = np.zeros(self.size, np.float32), np.ones(self.size, np.float32)
+        low[:2] = -1.0
+        high[2] = PROGRESS_CLIP
+        for slot in range(self.k_nearest):
+            base = self.neighbours.start + slot * self.neighbour_size
+            low[base:base + 2] = -1.0
+        if self.mode == "grid":
+            high[self.path] = PROGRESS_CLIP
+        return low, high
+
+    def critic_size(self, agents: int) -> int:
+        """Length of the critic input: every agent's vector, an index one-hot, the distances."""
+        return agents * self.size + agents + agents - 1
+
+    def to_dict(self) -> dict:
+        """Plain data, for checkpoints."""
+        return {"mode": self.mode, "actions": self.n_actions, "k_nearest": self.k_nearest,
+                "lookahead": self.lookahead, "observation": self.size}
 
 
-def observation_bounds(n_actions: int, k_nearest: int, lookahead: int) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) of the observation Box, in the layout above."""
-    neighbour_low = [-1.0, -1.0, 0.0, 0.0] + [0.0] * n_actions
-    low = [-1.0, -1.0, 0.0] + neighbour_low * k_nearest + [0.0] * (3 * lookahead)
-    high = [1.0, 1.0, 2.0] + [1.0] * (k_nearest * (4 + n_actions) + 3 * lookahead)
-    return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
-
-
-def critic_size(observation: int, agents: int) -> int:
-    """Length of the critic input: all observations, an index one-hot, the distances."""
-    return agents * observation + agents + agents - 1
+def layout_of(world: World) -> ObservationLayout:
+    """The layout of the observations of ``world``."""
+    settings = world.settings
+    return ObservationLayout(settings.mode, world.n_actions, settings.k_nearest, settings.lookahead)
 
 
 def observe(world: World) -> np.ndarray:
     """(N, D) float32: every agent's observation of the current state."""
-    settings = world.settings
-    n, k_nearest, actions = settings.lookahead, settings.k_nearest, world.n_actions
+    layout = layout_of(world)
     count = len(world.agents)
     width, height = world.scenario.map.width, world.scenario.map.height
     diagonal = math.hypot(width, height)
-    out = np.zeros((count, observation_size(actions, k_nearest, n)), dtype=np.float32)
-    start = 3 + k_nearest * (4 + actions)
-    out[:, start:start + n] = world.guide_risk
-    out[:, start + n:start + 3 * n] = world.updown
+    out = np.zeros((count, layout.size), dtype=np.float32)
+    out[:, layout.path] = world.guide_risk if world.settings.mode == "guided" else _cost_ahead(world)
+    out[:, layout.updown] = world.updown
     cells = [a.cell for a in world.agents]
     for i, agent in enumerate(world.agents):
         row = out[i]
         x, y = agent.cell
         row[0] = (agent.goal[0] - x) / width
         row[1] = (agent.goal[1] - y) / height
-        row[2] = min(2.0, _progress_left(world, i))
-        nearest = sorted((math.dist(cells[i], cells[j]), j) for j in range(count) if j != i)[:k_nearest]
+        row[2] = min(PROGRESS_CLIP, _progress_left(world, i))
+        nearest = sorted((math.dist(cells[i], cells[j]), j) for j in range(count) if j != i)[:layout.k_nearest]
         for slot, (distance, j) in enumerate(nearest):
-            base = 3 + slot * (4 + actions)
+            base = layout.neighbours.start + slot * layout.neighbour_size
             row[base] = (cells[j][0] - x) / width
             row[base + 1] = (cells[j][1] - y) / height
             row[base + 2] = distance / diagonal
@@ -83,14 +134,34 @@ def observe(world: World) -> np.ndarray:
 
 
 def _progress_left(world: World, i: int) -> float:
+    """Guided: the guide length left over the initial one; grid: the same of the cost-to-go."""
     agent = world.agents[i]
     if world.settings.mode == "guided":
         initial = world.data.guide_lengths[i]
         return agent.remaining_length() / initial if initial > 0 else 0.0
+    return float(_cost_ratio(world, i, np.array([agent.cell]))[0])
+
+
+def _cost_ratio(world: World, i: int, cells: np.ndarray) -> np.ndarray:
+    """Agent i's static cost-to-go at ``cells`` (M, 2) over its initial one, in 0..2; a cell off
+    the map, blocked or with no way to the goal counts as 2, as far as the feature goes."""
     field = world.data.cost_to_go[i]
-    initial = field[world.scenario.agents[i].start[1], world.scenario.agents[i].start[0]]
-    left = field[agent.cell[1], agent.cell[0]]
-    return float(left / initial) if initial > 0 and math.isfinite(left) else (0.0 if initial == 0 else 2.0)
+    start = world.scenario.agents[i].start
+    initial = field[start[1], start[0]]
+    height, width = field.shape
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < width) & (cells[:, 1] >= 0) & (cells[:, 1] < height)
+    left = np.full(len(cells), np.inf)
+    left[inside] = field[cells[inside, 1], cells[inside, 0]]
+    if initial <= 0:  # started on the goal: nothing left, except from where it is unreachable
+        return np.where(np.isfinite(left), 0.0, PROGRESS_CLIP)
+    return np.minimum(np.where(np.isfinite(left), left / initial, PROGRESS_CLIP), PROGRESS_CLIP)
+
+
+def _cost_ahead(world: World) -> np.ndarray:
+    """(N, n): grid mode's ``o_p``, the cost-to-go ratio of the n cells ahead along the heading."""
+    n = world.settings.lookahead
+    return np.stack([_cost_ratio(world, i, np.asarray(a.cell) + RAYS[a.heading, :n])
+                     for i, a in enumerate(world.agents)])
 
 
 def _collision_possible(world: World, i: int, j: int) -> bool:

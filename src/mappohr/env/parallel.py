@@ -32,7 +32,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from ..scenario import Scenario, load_cases
-from .observation import critic_observation, critic_size, observation_bounds, observe
+from .observation import ObservationLayout, critic_observation, observe
 from .rules import action_masks
 from .settings import EnvSettings, RewardSettings
 from .world import World, case_data
@@ -57,13 +57,15 @@ class MappohrEnv(ParallelEnv):
         if self.settings.mode == "grid" and len(connectivity) > 1:
             raise ValueError("grid mode needs one connectivity across the cases (the action space depends on it)")
         self.n_actions = 4 if self.settings.mode == "guided" else (9 if connectivity.pop() == 8 else 5)
-        low, high = observation_bounds(self.n_actions, self.settings.k_nearest, self.settings.lookahead)
+        self.layout = ObservationLayout(self.settings.mode, self.n_actions, self.settings.k_nearest,
+                                        self.settings.lookahead)
+        low, high = self.layout.bounds()
         observation = gymnasium.spaces.Dict({
             "observation": gymnasium.spaces.Box(low, high, dtype=np.float32),
             "action_mask": gymnasium.spaces.Box(0, 1, (self.n_actions,), dtype=np.int8)})
         self._observation_spaces = {a: observation for a in self.possible_agents}
         self._action_spaces = {a: gymnasium.spaces.Discrete(self.n_actions) for a in self.possible_agents}
-        self.critic_size = critic_size(len(low), len(self.possible_agents))
+        self.critic_size = self.layout.critic_size(len(self.possible_agents))
         self._rng = np.random.default_rng()
         self.world: World | None = None
         self.case_index = -1

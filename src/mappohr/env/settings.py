@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass, field
 
 MODES = ("guided", "grid")
 COLLISIONS = ("freeze", "end")
+MAX_LOOKAHEAD = 64  # the risk probes of one pair of agents are the bits of one 64-bit word
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,8 @@ class EnvSettings:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.collision not in COLLISIONS:
             raise ValueError(f"collision must be one of {COLLISIONS}, got {self.collision!r}")
-        if self.k_nearest < 0 or self.lookahead < 1:
-            raise ValueError("k_nearest must be >= 0 and lookahead >= 1")
+        if self.k_nearest < 0 or not 1 <= self.lookahead <= MAX_LOOKAHEAD:
+            raise ValueError(f"k_nearest must be >= 0 and lookahead from 1 to {MAX_LOOKAHEAD}")
         if isinstance(self.reward, dict):
             object.__setattr__(self, "reward", RewardSettings(**self.reward))
 

@@ -93,7 +93,7 @@ class GuidePath:
         return int(self.cells[k, 0]), int(self.cells[k, 1])
 
 
-_RAYS = np.array([[(k * dx, k * dy) for k in range(1, 257)] for dx, dy in DIRECTIONS], dtype=np.int64)
+RAYS = np.array([[(k * dx, k * dy) for k in range(1, 257)] for dx, dy in DIRECTIONS], dtype=np.int64)
 _HEADING_OF_STEP = np.full((3, 3), -1, dtype=np.int64)  # [dy + 1, dx + 1] -> heading
 for _h, (_dx, _dy) in enumerate(DIRECTIONS):
     _HEADING_OF_STEP[_dy + 1, _dx + 1] = _h
@@ -186,14 +186,16 @@ class World:
             self._probe_in = (np.zeros((count, 2), np.int64), np.zeros(count, np.int64), np.zeros((count, 3), np.int64),
                               np.zeros(count, bool), np.zeros((count, n, 3), np.int64), np.zeros(count, np.int64),
                               np.zeros((count, 3), np.int64), np.zeros(count, bool))
-            self.guide_risk, self.pair_risk = np.zeros((count, n), bool), np.zeros((count, count), bool)
-            self.updown, self.back_risk = np.zeros((count, 2 * n), bool), np.zeros(count, bool)
+            self.at_cell, self.at_next = np.zeros((count, count), np.uint64), np.zeros((count, count), np.uint64)
+            self.guide_risk, self.updown = np.zeros((count, n), bool), np.zeros((count, 2 * n), bool)
+            self.back_risk = np.zeros(count, bool)
         pos, head, nxt, has_next, probes, counts, back, has_back = self._probe_in
         has_next[:] = has_back[:] = False
         guided = self.settings.mode == "guided"
         for i, agent in enumerate(self.agents):
             pos[i] = agent.cell
             head[i] = agent.heading
+            counts[i] = 0  # grid mode: no guide path, so no guide probes
             if guided:
                 path, k = agent.path, agent.k
                 counts[i] = c = min(n, len(path) - 1 - k)
@@ -201,16 +203,13 @@ class World:
                 probes[i, :c, 2] = path.headings[k + 1:k + 1 + c]
                 if c and agent.active:
                     nxt[i], has_next[i] = probes[i, 0], True
-            else:
-                probes[i, :, :2] = np.asarray(agent.cell) + _RAYS[agent.heading, :n]
-                probes[i, :, 2] = agent.heading
-                counts[i] = n
             if agent.history:
                 back[i], has_back[i] = (*agent.history[-1], agent.heading), True
         probe_all(self.model.offset_table, self.model.reach, self.model.cspace, pos, head, nxt, has_next,
-                  probes, counts, not guided, back, has_back, n,
-                  self.guide_risk, self.pair_risk, self.updown, self.back_risk)
-        self.guide_counts = counts
+                  probes, counts, back, has_back, n, self.at_cell, self.at_next, self.guide_risk, self.updown,
+                  self.back_risk)
+        # Agent i's next step (if it can take one) meets j at j's cell or next node.
+        self.pair_risk = has_next[:, None] & (((self.at_cell | self.at_next) & np.uint64(1)) != 0)
 
     def risk(self, i: int, k: int = 1) -> bool:
         """SPEC 4's ``risk(i, k)`` for k = 1..n."""
@@ -219,6 +218,14 @@ class World:
     def at_risk_of_each_other(self, i: int, j: int) -> bool:
         """Agent i's next step risks agent j, or j's risks i."""
         return bool(self.pair_risk[i, j] or self.pair_risk[j, i])
+
+    def distance_left(self, i: int) -> float:
+        """The reward's L: guided, the guide path still ahead; grid, the static cost-to-go."""
+        agent = self.agents[i]
+        if self.settings.mode == "guided":
+            return agent.remaining_length()
+        left = float(self.data.cost_to_go[i][agent.cell[1], agent.cell[0]])
+        return left if math.isfinite(left) else 1.0  # no way home: every tick costs the most
 
     def alone_off_the_shortest_way(self, i: int) -> bool:
         """Rule 2's condition: every other agent is at its goal, my guide path is longer than the
@@ -257,7 +264,7 @@ class World:
         allowed = masks.tolist()
         forbidden = [not (0 <= int(a) < self.n_actions and allowed[i][int(a)]) for i, a in enumerate(actions)]
         executed = [wait if bad else int(a) for a, bad in zip(actions, forbidden)]
-        before = [(a.cell, a.heading, a.arrived, a.remaining_length()) for a in self.agents]
+        before = [(a.cell, a.heading, a.arrived, self.distance_left(i)) for i, a in enumerate(self.agents)]
         rule_terms = self._rule_rewards(executed) if self.settings.reward.rule_rewards else {}
         self._remember_rule_two(executed)
         for i, agent in enumerate(self.agents):
@@ -412,16 +419,17 @@ class World:
         reward = self.settings.reward
         if self.settings.mode != "guided":
             return {}
-        unfinished = [i for i, a in enumerate(self.agents) if a.active]
+        unfinished = np.array([a.active for a in self.agents])
+        chosen = np.array(executed)[unfinished]
         terms = {"all_wait": 0.0, "all_replan": 0.0, "replan_against_move": 0.0}
-        if unfinished and all(executed[i] == WAIT for i in unfinished):
+        if unfinished.any() and (chosen == WAIT).all():
             terms["all_wait"] = reward.all_wait
-        if unfinished and all(executed[i] == REPLAN for i in unfinished):
+        if unfinished.any() and (chosen == REPLAN).all():
             terms["all_replan"] = reward.all_replan
-        for i in unfinished:
-            for j in unfinished:
-                if i != j and executed[i] in (MOVE, BACK) and executed[j] == REPLAN and self.at_risk_of_each_other(i, j):
-                    terms["replan_against_move"] += reward.replan_against_move
+        # Ordered pairs (i Moves or Backs, j Replans) of unfinished agents at risk of each other.
+        movers, replanners = np.isin(chosen, (MOVE, BACK)), chosen == REPLAN
+        at_risk = (self.pair_risk | self.pair_risk.T)[np.ix_(unfinished, unfinished)]
+        terms["replan_against_move"] = reward.replan_against_move * int((at_risk & movers[:, None] & replanners).sum())
         return terms
 
     # --- the end ---------------------------------------------------------------------------

@@ -1,0 +1,78 @@
+"""The classic controllers against independent formulations of their rules."""
+
+import numpy as np
+import pytest
+
+from mappohr import load_cases, load_map, make_env
+from mappohr.cases import generate_cases
+from mappohr.control.classic import HORIZON, DStarController
+from mappohr.env import MOVE, REPLAN, WAIT
+
+
+def baseline_by_geometry(world, horizon):
+    """The D* Lite baseline written out pair by pair with the collision model's own test."""
+    agents, model = world.agents, world.model
+
+    def nodes(agent, count):
+        last = min(len(agent.path) - 1, agent.k + count)
+        return [(agent.path.cell(k), int(agent.path.headings[k])) for k in range(agent.k + 1, last + 1)]
+
+    def places(agent):
+        out = [(agent.cell, agent.heading)]
+        if agent.active and agent.next_node is not None:
+            out.append((agent.next_node, int(agent.path.headings[agent.k + 1])))
+        return out
+
+    def conflict(agent, other):
+        return any(model.agents_collide(*n, *p) for n in nodes(agent, horizon) for p in places(other))
+
+    active = [i for i, a in enumerate(agents) if a.active]
+    yielding = set()
+    for a in active:
+        for b in active:
+            if a < b and (conflict(agents[a], agents[b]) or conflict(agents[b], agents[a])):
+                yielding.add(a if agents[a].replan_failed and not agents[b].replan_failed else b)
+    actions = []
+    for i, agent in enumerate(agents):
+        if i not in active or i in yielding:
+            actions.append(WAIT)
+            continue
+        moving = [o for j, o in enumerate(agents) if j != i and o.active and j not in yielding]
+        standing = [o for j, o in enumerate(agents) if j != i and (not o.active or j in yielding)]
+        ahead = nodes(agent, world.settings.lookahead)
+        next_at_risk = bool(ahead) and (
+            any(model.agents_collide(*ahead[0], o.cell, o.heading) for o in standing)
+            or any(model.agents_collide(*ahead[0], *p) for o in moving for p in places(o)))
+        blocked = any(model.agents_collide(*n, o.cell, o.heading) for n in ahead for o in standing) \
+            or any(conflict(agent, o) for o in moving)
+        actions.append(REPLAN if next_at_risk or (blocked and not agent.replan_failed) else MOVE)
+    return actions
+
+
+@pytest.mark.parametrize("agents,horizon", [(2, HORIZON), (4, HORIZON), (8, HORIZON), (4, 1), (4, 7)])
+def test_the_dstar_baseline_reads_the_environments_risk_as_geometry_would(agents, horizon):
+    if agents == 2:
+        cases = load_cases("airport-test")[:4]
+    else:
+        cases = generate_cases(load_map("airport"), agents, 2, 1.0, seed=30 + agents)
+    env = make_env(cases, rule_mask=False, decision_cap=None)
+    controller = DStarController(horizon)
+    ticks = replans = 0
+    for case in range(len(cases)):
+        observations, infos = env.reset(seed=case, options={"case": case})
+        while env.agents and env.world.tick < 150:
+            actions = controller.act(env, observations, infos)
+            assert [actions[a] for a in env.agents] == baseline_by_geometry(env.world, horizon)
+            ticks += 1
+            replans += sum(a == REPLAN for a in actions.values())
+            observations, _, _, _, infos = env.step(actions)
+    assert ticks > 200 and replans > 0
+
+
+def test_the_baseline_horizon_must_fit_the_probes():
+    env = make_env("airport-test", rule_mask=False, lookahead=2)
+    observations, infos = env.reset(seed=0)
+    with pytest.raises(ValueError, match="looks 3 nodes ahead"):
+        DStarController().act(env, observations, infos)
+    with pytest.raises(ValueError, match="at least 1"):
+        DStarController(0)
