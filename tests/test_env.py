@@ -123,7 +123,7 @@ def test_back_reverses_keeping_the_heading_and_returns_along_the_same_step():
     agent = env.world.agents[0]
     assert agent.cell == (1, 1) and agent.heading == 0 and agent.history == [(0, 1)]
     assert agent.next_node == (2, 1), "the cell left is back at the front of the guide path"
-    assert agent.actions == ["Move", "Move", "Back"]
+    assert env.world.records[0].actions == ["Move", "Move", "Back"]
 
 
 def test_metrics_and_rewards_by_hand():
@@ -157,9 +157,12 @@ def test_an_agent_that_does_not_arrive_pays_the_way_left_and_waits_to_the_limit(
 def test_metric_reward_preset_pays_minus_added_and_waiting():
     env, rewards, _ = scripted(corridor([AgentSpec((0, 1), (2, 2))]), [MOVE, WAIT, MOVE], rule_mask=False,
                                reward="metric")
-    assert rewards[0] == pytest.approx(-math.sqrt(2)) or rewards[0] == pytest.approx(-1.0)
-    assert rewards[1] == pytest.approx(-1.0)
-    assert rewards[2] > 190
+    guide = env.world.data.guides[0]
+    steps = [math.dist(a, b) for a, b in zip(guide, guide[1:])]
+    assert sorted(steps) == pytest.approx([1.0, math.sqrt(2)])
+    assert rewards[0] == pytest.approx(-steps[0]), "a move pays its length"
+    assert rewards[1] == pytest.approx(-1.0), "an idle tick pays 1"
+    assert rewards[2] == pytest.approx(-steps[1] + 200.0), "the last move, then the arrival"
 
 
 def test_collisions_freeze_the_colliders_and_fail_the_case():
@@ -171,9 +174,10 @@ def test_collisions_freeze_the_colliders_and_fail_the_case():
     env.reset(seed=0)
     frozen_at = None
     while env.agents:
-        _, _, terminations, truncations, _ = env.step({a: MOVE for a in env.agents})
+        _, _, terminations, truncations, infos = env.step({a: MOVE for a in env.agents})
         if frozen_at is None and env.world.agents[0].collided:
             frozen_at = [a.cell for a in env.world.agents[:2]]
+    assert [infos[a]["stopped"] for a in env.possible_agents] == ["collided", "collided", "arrived"]
     world = env.world
     assert world.agents[0].collided and world.agents[1].collided and not world.agents[2].collided
     assert [a.cell for a in world.agents[:2]] == frozen_at, "the colliders stay where they collided"
@@ -305,7 +309,8 @@ def test_decision_cap_stops_the_agent_after_its_last_decision():
     stopped_at = agent.cell
     while env.agents:
         assert env.masks[0].tolist() == [0, 1, 0, 0], "a capped agent only Waits"
-        env.step({"agent_0": MOVE, "agent_1": WAIT})
+        _, _, _, _, infos = env.step({"agent_0": MOVE, "agent_1": WAIT})
+        assert (infos["agent_0"]["stopped"], infos["agent_1"]["stopped"]) == ("capped", "arrived")
     assert agent.cell == stopped_at and not agent.arrived and agent.decisions == 2
     assert world.status() == (False, True), "no one can move any more: truncated"
 
@@ -317,7 +322,7 @@ def test_grid_mode_moves_by_direction():
     assert mask.tolist() == [1, 1, 1, 0, 0, 0, 1, 1, 1], "E NE N; W SW blocked by the edge; S SE; Wait"
     env.step({"agent_0": 7})  # SE
     agent = env.world.agents[0]
-    assert agent.cell == (1, 2) and agent.heading == 7 and agent.actions == ["SE"]
+    assert agent.cell == (1, 2) and agent.heading == 7 and env.world.records[0].actions == ["SE"]
 
 
 def test_grid_mode_is_shaped_by_the_cost_to_go():
@@ -349,13 +354,40 @@ def test_grid_mode_cost_ahead_follows_the_heading():
     assert observations["agent_0"]["observation"][env.layout.path].tolist() == pytest.approx([(3 + math.sqrt(2)) / 4, 2.0, 2.0]), "octile"
 
 
+def test_the_view_is_a_read_only_snapshot():
+    env = make_env("airport-test", rule_mask=False)
+    env.reset(seed=0, options={"case": 1})
+    view = env.view()
+    with pytest.raises(ValueError):
+        view.cells[0, 0] = 5
+    with pytest.raises(ValueError):
+        view.at_cell[0, 1] = 1
+    env.step({a: MOVE for a in env.agents})
+    assert view.tick == 0 and env.view().tick == 1
+    assert view.cells.tolist() == [list(a.start) for a in env.cases[1].agents], "a snapshot: it does not move on"
+    assert env.view().cells.tolist() == [list(a.cell) for a in env.world.agents]
+
+
+def test_a_tick_limit_stops_whoever_is_left():
+    env = make_env([head_on()], rule_mask=False, tick_limit=3)
+    env.reset(seed=0)
+    while env.agents:
+        _, _, _, truncations, infos = env.step({a: WAIT for a in env.agents})
+    assert all(truncations.values()) and [i["stopped"] for i in infos.values()] == ["tick limit"] * 2
+
+
 def test_the_same_seed_gives_the_same_episode():
     from mappohr.evaluate import evaluate
 
-    first = evaluate("random", load_cases("airport-test")[:3], seed=4)
-    again = evaluate("random", load_cases("airport-test")[:3], seed=4)
-    assert [r.row() for r in first.rows] != [] and [c["agents"][0]["states"] for c in first.cases] == \
-        [c["agents"][0]["states"] for c in again.cases]
+    cases = load_cases("airport-test")[:3]
+    first, again, other = (evaluate("random", cases, seed=s) for s in (4, 4, 5))
+
+    def runs(result):
+        return [[a["states"] for a in c["agents"]] for c in result.cases]
+    assert len(first.rows) == 3 and runs(first) == runs(again)
+    # Planning is measured time; everything else repeats exactly.
+    assert [(r.added, r.waiting, r.ticks) for r in first.rows] == [(r.added, r.waiting, r.ticks) for r in again.rows]
+    assert runs(other) != runs(first), "another seed, other random actions"
 
 
 def test_a_replan_sees_the_others_where_they_stood_when_the_actions_were_chosen():

@@ -168,7 +168,7 @@ def test_an_agent_may_pass_through_its_goal_and_the_ticks_there_count_as_waiting
     for action in (0, 0, 1, 0, 0):  # Move, Move (on the goal), Wait there, Move away, Move back
         env.step({"agent_0": action})
     world = env.world
-    assert world.agents[0].arrived and world.agents[0].arrival_tick == 5
+    assert world.agents[0].arrived and world.records[0].arrival_tick == 5
     metrics = case_metrics(world, "plan", offline=(2.5, 7))
     assert metrics.waiting == 1 and math.isclose(metrics.added, 2.0)
     assert metrics.planning == 2.5 and math.isclose(metrics.total, 3.0) and metrics.expansions == 7

@@ -96,14 +96,15 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
             "start": list(spec.start),
             "goal": list(spec.goal),
             "guide_path": [list(c) for c in world.data.guides[i]],
-            "states": agent.states,
-            "actions": agent.actions,
+            "states": record.states,
+            "actions": record.actions,
             "reached_goal": agent.arrived,
             "collided": agent.collided,
-            "arrival_tick": agent.arrival_tick,
-            "replans": agent.replans,
-            "replan_budget_hits": agent.budget_hits,
-        } for i, (spec, agent) in enumerate(zip(scenario.agents, world.agents))],
+            "stopped": agent.stop_reason or ("tick limit" if world.tick >= world.data.tick_limit else None),
+            "arrival_tick": record.arrival_tick,
+            "replans": record.replans,
+            "replan_budget_hits": record.budget_hits,
+        } for i, (spec, agent, record) in enumerate(zip(scenario.agents, world.agents, world.records))],
     }
 
 

@@ -225,6 +225,20 @@ class CollisionModel:
         dx, dy, m = b[0] - a[0], b[1] - a[1], self.reach
         return abs(dx) <= m and abs(dy) <= m and bool(self.offset_table[ha, hb, dy + m, dx + m])
 
+    def collisions(self, cells: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """(N, N) bool: agents i and j (at ``cells[i]``, ``headings[i]``) collide by the grid
+        test; the diagonal is False. One vectorized look-up for every pair."""
+        cells, headings = np.asarray(cells, np.int64).reshape(-1, 2), np.asarray(headings, np.int64)
+        m = self.reach
+        dx = cells[None, :, 0] - cells[:, None, 0]
+        dy = cells[None, :, 1] - cells[:, None, 1]
+        near = (np.abs(dx) <= m) & (np.abs(dy) <= m)
+        np.fill_diagonal(near, False)
+        i, j = np.nonzero(near)
+        out = np.zeros(near.shape, bool)
+        out[i, j] = self.offset_table[headings[i], headings[j], dy[i, j] + m, dx[i, j] + m]
+        return out
+
     def offsets(self, ha: int, hb: int) -> np.ndarray:
         """The (dx, dy) offsets ``p_b - p_a`` at which the agents collide, shape (k, 2)."""
         ys, xs = np.nonzero(self.offset_table[ha, hb])

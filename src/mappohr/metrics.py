@@ -46,18 +46,18 @@ def case_metrics(world: World, controller: str, offline: tuple[float, int] | Non
     node expansions): the seconds fill the planning column (times v) and stay out of Total, which
     is then Added + Waiting."""
     added = waiting = 0.0
-    for i, agent in enumerate(world.agents):
+    for i, (agent, record) in enumerate(zip(world.agents, world.records)):
         guide = world.data.guide_lengths[i]
         if agent.arrived and not agent.collided:
-            added += agent.travelled - guide
-            waiting += agent.waiting
+            added += record.travelled - guide
+            waiting += record.waiting
         else:
-            added += max(0.0, agent.travelled + _distance_left(world, i) - guide)
-            waiting += agent.waiting + max(0, world.data.tick_limit - world.tick)
+            added += max(0.0, record.travelled + _distance_left(world, i) - guide)
+            waiting += record.waiting + max(0, world.data.tick_limit - world.tick)
     success = all(a.arrived and not a.collided for a in world.agents)
-    expansions = sum(a.expansions for a in world.agents)
+    expansions = sum(r.expansions for r in world.records)
     if offline is None:
-        planning = sum(a.replan_time for a in world.agents) * world.settings.speed
+        planning = sum(r.replan_time for r in world.records) * world.settings.speed
         total = added + planning + waiting
     else:
         planning, total, expansions = offline[0] * world.settings.speed, added + waiting, offline[1]

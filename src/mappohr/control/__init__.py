@@ -2,7 +2,8 @@
 
 A controller has ``settings`` (the :class:`EnvSettings` fields it runs under, SPEC 6's table),
 ``reset(env, seed)`` at the start of each episode, and ``act(env, observations, infos)``
-returning an action per agent. Classic controllers may read ``env.world``; learned ones use
+returning an action per agent. Classic controllers may read ``env.view()``, a read-only
+snapshot of the tick; learned ones use
 only the observations; offline ones (``cbs``, ``pp``) solve the whole case at ``reset`` and keep
 the answer in ``solution``, whose seconds the metrics report apart.
 """

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..env.world import BACK, MOVE, REPLAN, WAIT
+from ..env.actions import BACK, MOVE, REPLAN, WAIT
 
 HORIZON = 3  # guide nodes the D* Lite baseline looks ahead for a conflict (tuned, see DStarController)
 
@@ -91,15 +91,14 @@ class DStarController:
 
     def act(self, env, observations, infos):
         """Move, Wait (yield) or Replan for every agent, from the environment's risk probes."""
-        world = env.world
-        if self.horizon > world.settings.lookahead:
+        view = env.view()
+        if self.horizon > view.lookahead:
             raise ValueError(f"the D* Lite baseline looks {self.horizon} nodes ahead, the environment's "
-                             f"risk probes only {world.settings.lookahead}")
-        active = np.array([a.active for a in world.agents])
-        failed = np.array([a.replan_failed for a in world.agents])
+                             f"risk probes only {view.lookahead}")
+        active, failed = view.active, view.replan_failed
         near, next_node = np.uint64((1 << self.horizon) - 1), np.uint64(1)
         # conflict[i, j]: one of i's next `horizon` guide nodes meets j at its cell or next node.
-        conflict = ((world.at_cell | world.at_next) & near) != 0
+        conflict = ((view.at_cell | view.at_next) & near) != 0
         conflict &= active[:, None] & active[None, :]
         first, second = np.nonzero(np.triu(conflict | conflict.T, 1))
         yielding = np.zeros(len(active), bool)
@@ -107,9 +106,9 @@ class DStarController:
         # Standing agents (stopped, or yielding this tick) are judged at their cells anywhere
         # within the look-ahead; moving ones at their cells and next nodes, within the horizon.
         standing, moving = ~active | yielding, active & ~yielding
-        next_at_risk = (((world.at_cell & next_node) != 0) & standing[None, :]).any(axis=1) | \
-            ((((world.at_cell | world.at_next) & next_node) != 0) & moving[None, :]).any(axis=1)
-        blocked_ahead = ((world.at_cell != 0) & standing[None, :]).any(axis=1) | \
+        next_at_risk = (((view.at_cell & next_node) != 0) & standing[None, :]).any(axis=1) | \
+            ((((view.at_cell | view.at_next) & next_node) != 0) & moving[None, :]).any(axis=1)
+        blocked_ahead = ((view.at_cell != 0) & standing[None, :]).any(axis=1) | \
             (conflict & moving[None, :]).any(axis=1)
         replan = next_at_risk | (blocked_ahead & ~failed)
         chosen = np.where(~active | yielding, WAIT, np.where(replan, REPLAN, MOVE))

@@ -12,7 +12,8 @@ with a failure's cost, never a plan that was not proved conflict-free.
 
 from __future__ import annotations
 
-from ..env.world import MOVE, WAIT
+from ..env.actions import MOVE, WAIT
+from ..planning import scenario_graph
 from ..planning.cbs import SOLVED, Problem, Solution, cbs, prioritized
 
 TIME_LIMIT = 60.0  # seconds per case
@@ -40,9 +41,10 @@ class OfflineController:
 
     def reset(self, env, seed):
         """Solve the case; on success, every agent's guide path becomes its plan's cells."""
-        world = env.world
-        problem = Problem(world.graph, tuple(a.start for a in world.scenario.agents), world.data.headings,
-                          tuple(a.goal for a in world.scenario.agents), world.data.tick_limit)
+        view = env.view()
+        agents = view.scenario.agents
+        problem = Problem(scenario_graph(view.scenario), tuple(a.start for a in agents), view.start_headings,
+                          tuple(a.goal for a in agents), view.tick_limit)
         self.solution = SOLVERS[self.name](problem, self.time_limit, seed)
         if self.solution.status == SOLVED:
             env.set_guides([p.moves() for p in self.solution.paths])
@@ -51,7 +53,7 @@ class OfflineController:
         """Move where the plan moves on this tick, else Wait."""
         if self.solution is None or self.solution.status != SOLVED:
             return {a: WAIT for a in env.agents}
-        t = env.world.tick
+        t = env.view().tick
         actions = {}
         for name, path in zip(env.agents, self.solution.paths):
             moves = t < path.arrival and (path.cells[t + 1] != path.cells[t]).any()

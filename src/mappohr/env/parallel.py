@@ -13,6 +13,9 @@ Conventions:
   mask forbids is replaced by Wait and flagged, ``infos[a]["forbidden"]``;
 - ``infos[a]["decision"]`` says whether the new tick is a decision for ``a`` (its mask leaves
   two or more actions): only then is a policy consulted and a training sample made;
+- ``infos[a]["stopped"]`` says why ``a`` no longer moves: ``"arrived"``, ``"collided"``,
+  ``"capped"`` (its decisions are used up), ``"tick limit"``; None while it goes on;
+- controllers read ``env.view()``, a read-only snapshot of the tick, never the world itself;
 - the episode ends for all agents at once (every agent stays in the world until then):
   terminated when all are at their goals, truncated at the tick limit or when no unfinished
   agent can move; after that ``env.agents`` is empty;
@@ -108,17 +111,28 @@ class MappohrEnv(ParallelEnv):
         truncations = {a: truncated for a in agents}
         infos = {a: {"decision": bool(self.masks[i].sum() >= 2) and not (terminated or truncated),
                      "forbidden": bool(result.forbidden[i]), "executed": int(result.executed[i]),
+                     "stopped": self._stop_reason(i, truncated),
                      "reward_components": result.components} for i, a in enumerate(agents)}
         observations = self._observations()
         if terminated or truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
+    def view(self):
+        """The read-only :class:`~mappohr.env.view.WorldView` of the current tick, for controllers."""
+        return self.world.view()
+
     def set_guides(self, paths) -> None:
         """Before the first tick: replace every agent's guide path (cells from start to goal),
         for a controller that plans offline and then plays its plan with Move and Wait."""
         self.world.set_guides(paths)
         self._refresh()
+
+    def _stop_reason(self, i: int, truncated: bool) -> str | None:
+        """Why agent i no longer moves: arrived, collided, capped, or (at a truncation while it
+        still could) the tick limit; None while it goes on."""
+        reason = self.world.agents[i].stop_reason
+        return reason if reason or not truncated else "tick limit"
 
     def _refresh(self) -> None:
         self.masks = action_masks(self.world)

@@ -29,11 +29,13 @@ from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
 from ..planning.graph import cost_to_go
 from ..planning.result import BUDGET
 from ..scenario import Scenario
+from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT
+from .recording import AgentRecord
+from .rewards import base_rewards, rule_rewards
 from .risk import probe_all
 from .settings import EnvSettings
+from .view import WorldView
 
-MOVE, WAIT, BACK, REPLAN = range(4)
-GUIDED_ACTIONS = ("Move", "Wait", "Back", "Replan")
 REPLAN_CHUNK = 100_000  # expansions between two looks at the wall clock
 LENGTH_TOLERANCE = 1e-9  # a guide path this much longer than the shortest way is the shortest way
 
@@ -115,22 +117,18 @@ class AgentState:
     decisions: int = 0
     last_action: int = -1           # executed; -1 before the first tick
     replanned_alone: bool = False   # rule 2 has made it replan
-    travelled: float = 0.0
-    waiting: int = 0
-    replan_time: float = 0.0
-    expansions: int = 0
-    replans: int = 0
-    budget_hits: int = 0
     replan_failed: bool = False     # its last Replan found no path, and it has not moved since
-    arrival_tick: int | None = None
     planner: DStarLite | None = None
-    states: list[list[int]] = field(default_factory=list)
-    actions: list[str] = field(default_factory=list)
 
     @property
     def active(self) -> bool:
         """Still able to move: not arrived, not collided, not capped."""
         return not (self.arrived or self.collided or self.capped)
+
+    @property
+    def stop_reason(self) -> str | None:
+        """Why it can no longer move (``arrived``, ``collided``, ``capped``), or None."""
+        return "collided" if self.collided else "arrived" if self.arrived else "capped" if self.capped else None
 
     @property
     def next_node(self) -> Cell | None:
@@ -173,10 +171,8 @@ class World:
             AgentState(cell=a.start, heading=h, goal=a.goal, path=GuidePath(guide))
             for a, guide, h in zip(self.scenario.agents, self.data.guides, self.data.headings)]
         for agent in self.agents:
-            agent.states.append([0, agent.cell[0], agent.cell[1], agent.heading])
             agent.arrived = agent.cell == agent.goal
-            if agent.arrived:
-                agent.arrival_tick = 0
+        self.records = [AgentRecord.starting(a.cell, a.heading, a.arrived) for a in self.agents]
         self.probe()
 
     def probe(self) -> None:
@@ -210,6 +206,15 @@ class World:
                   self.back_risk)
         # Agent i's next step (if it can take one) meets j at j's cell or next node.
         self.pair_risk = has_next[:, None] & (((self.at_cell | self.at_next) & np.uint64(1)) != 0)
+
+    def view(self) -> WorldView:
+        """The read-only snapshot of this tick that controllers read."""
+        agents = self.agents
+        return WorldView(
+            self.tick, self.data.tick_limit, self.scenario, self.data.headings,
+            np.array([a.cell for a in agents]).reshape(-1, 2), np.array([a.heading for a in agents]),
+            np.array([a.active for a in agents]), np.array([a.replan_failed for a in agents]),
+            self.settings.lookahead, self.at_cell.copy(), self.at_next.copy())
 
     def risk(self, i: int, k: int = 1) -> bool:
         """SPEC 4's ``risk(i, k)`` for k = 1..n."""
@@ -264,32 +269,33 @@ class World:
         allowed = masks.tolist()
         forbidden = [not (0 <= int(a) < self.n_actions and allowed[i][int(a)]) for i, a in enumerate(actions)]
         executed = [wait if bad else int(a) for a, bad in zip(actions, forbidden)]
-        before = [(a.cell, a.heading, a.arrived, self.distance_left(i)) for i, a in enumerate(self.agents)]
-        rule_terms = self._rule_rewards(executed) if self.settings.reward.rule_rewards else {}
+        before = [(a.cell, a.arrived, self.distance_left(i)) for i, a in enumerate(self.agents)]
+        guided = self.settings.mode == "guided"
+        rule_terms = rule_rewards(self.settings.reward, executed, np.array([a.active for a in self.agents]),
+                                  self.pair_risk) if self.settings.reward.rule_rewards and guided else {}
         self._remember_rule_two(executed)
         for i, agent in enumerate(self.agents):
             if sum(allowed[i]) >= 2:
                 agent.decisions += 1
         # Replans first: each sees the others where they stood when the actions were chosen.
-        for i in sorted(range(count), key=lambda i: executed[i] != REPLAN or self.settings.mode != "guided"):
+        for i in sorted(range(count), key=lambda i: executed[i] != REPLAN or not guided):
             self._execute(i, executed[i])
         self.tick += 1
         collided_now = self._collisions([b[0] for b in before])
         arrived_now = []
         for i, agent in enumerate(self.agents):
             if not agent.arrived and not agent.collided and self._at_end(agent):
-                agent.arrived, agent.arrival_tick = True, self.tick
+                agent.arrived, self.records[i].arrival_tick = True, self.tick
                 arrived_now.append(i)
-            if not before[i][2] and agent.cell == before[i][0]:
-                agent.waiting += 1
             # The cap's last decision is executed; from the next tick on the agent only Waits.
             cap = self.settings.cap
             if cap is not None and agent.active and agent.decisions >= cap:
                 agent.capped = True
             agent.last_action = executed[i]
-            agent.states.append([self.tick, agent.cell[0], agent.cell[1], agent.heading])
-            agent.actions.append(self._action_name(executed[i]))
-        base, components = self._base_rewards(before, collided_now, arrived_now)
+            self.records[i].tick(self.tick, before[i][0], agent.cell, agent.heading,
+                                 self._action_name(executed[i]), before[i][1])
+        base, components = base_rewards(self.settings.reward, before, [a.cell for a in self.agents],
+                                        collided_now, arrived_now)
         components.update(rule_terms)
         team = sum(base) / count + sum(rule_terms.values())
         self.probe()
@@ -316,7 +322,7 @@ class World:
                 raise ValueError("a guide path must run from the agent's start to its goal")
             agent.path, agent.k = GuidePath(cells), 0
             agent.arrived = len(cells) == 1
-            agent.arrival_tick = 0 if agent.arrived else None
+        self.records = [AgentRecord.starting(a.cell, a.heading, a.arrived) for a in self.agents]
         self.probe()
 
     def _action_name(self, action: int) -> str:
@@ -337,7 +343,6 @@ class World:
         elif action == BACK:
             target = agent.history.pop()
             agent.replan_failed = False
-            agent.travelled += math.dist(agent.cell, target)
             agent.cell = target  # the heading stays: the vehicle reverses
             if agent.k > 0 and agent.path.cell(agent.k - 1) == target:
                 agent.k -= 1
@@ -350,7 +355,6 @@ class World:
     def _move_to(agent: AgentState, target: Cell, heading: int) -> None:
         agent.replan_failed = False
         agent.history.append(agent.cell)
-        agent.travelled += math.dist(agent.cell, target)
         agent.cell, agent.heading = target, heading
 
     def replan(self, i: int) -> None:
@@ -370,67 +374,24 @@ class World:
             agent.planner.budget = chunk if budget is None else min(chunk, budget - spent)
             result = agent.planner.plan()
             spent, took = spent + result.expansions, took + result.time_s
-        agent.replans += 1
-        agent.expansions += spent
-        agent.replan_time += took
-        agent.budget_hits += result.status == BUDGET
+        self.records[i].replanned(spent, took, result.status == BUDGET)
         agent.replan_failed = not result.found
         if result.found:
             agent.path, agent.k = GuidePath(result.path), 0
 
     def _collisions(self, before: list[Cell]) -> list[int]:
         """Flag the agents that collide at the end of this tick (grid test, or a swap)."""
-        hit = set()
-        for i, a in enumerate(self.agents):
-            for j in range(i + 1, len(self.agents)):
-                b = self.agents[j]
-                swap = a.cell == before[j] and b.cell == before[i] and a.cell != b.cell
-                if swap or self.model.agents_collide(a.cell, a.heading, b.cell, b.heading):
-                    hit.update((i, j))
-        new = [i for i in sorted(hit) if not self.agents[i].collided]
+        cells = np.array([a.cell for a in self.agents]).reshape(-1, 2)
+        previous = np.array(before).reshape(-1, 2)
+        # moved_into[i, j]: i now stands where j stood; a swap is that both ways, between two cells.
+        moved_into = (cells[:, None, :] == previous[None, :, :]).all(axis=2)
+        same_cell = (cells[:, None, :] == cells[None, :, :]).all(axis=2)
+        swaps = moved_into & moved_into.T & ~same_cell
+        hit = (self.model.collisions(cells, [a.heading for a in self.agents]) | swaps).any(axis=1)
+        new = [i for i in np.flatnonzero(hit).tolist() if not self.agents[i].collided]
         for i in new:
             self.agents[i].collided = True
         return new
-
-    def _base_rewards(self, before, collided_now, arrived_now) -> tuple[list[float], dict]:
-        reward = self.settings.reward
-        base = [0.0] * len(self.agents)
-        step_term = 0.0
-        for i, agent in enumerate(self.agents):
-            if before[i][2]:
-                continue  # arrived before this tick: nothing more
-            if reward.preset == "paper":
-                term = -1.0 / max(before[i][3], 1.0)
-            else:  # "metric": -(step length) for a move, -1 for an idle tick
-                moved = math.dist(before[i][0], agent.cell)
-                term = -moved if moved else -1.0
-            base[i] += term
-            step_term += term
-        for i in collided_now:
-            base[i] += reward.collision
-        for i in arrived_now:
-            base[i] += reward.arrival
-        count = len(self.agents)
-        return base, {"step": step_term / count, "collision": reward.collision * len(collided_now) / count,
-                      "arrival": reward.arrival * len(arrived_now) / count}
-
-    def _rule_rewards(self, executed: list[int]) -> dict:
-        """SPEC 6's rule rewards, judged on the state the actions were chosen in."""
-        reward = self.settings.reward
-        if self.settings.mode != "guided":
-            return {}
-        unfinished = np.array([a.active for a in self.agents])
-        chosen = np.array(executed)[unfinished]
-        terms = {"all_wait": 0.0, "all_replan": 0.0, "replan_against_move": 0.0}
-        if unfinished.any() and (chosen == WAIT).all():
-            terms["all_wait"] = reward.all_wait
-        if unfinished.any() and (chosen == REPLAN).all():
-            terms["all_replan"] = reward.all_replan
-        # Ordered pairs (i Moves or Backs, j Replans) of unfinished agents at risk of each other.
-        movers, replanners = np.isin(chosen, (MOVE, BACK)), chosen == REPLAN
-        at_risk = (self.pair_risk | self.pair_risk.T)[np.ix_(unfinished, unfinished)]
-        terms["replan_against_move"] = reward.replan_against_move * int((at_risk & movers[:, None] & replanners).sum())
-        return terms
 
     # --- the end ---------------------------------------------------------------------------
 
