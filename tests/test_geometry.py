@@ -185,3 +185,18 @@ def test_dilate_marks_the_outside_as_blocked():
     blocked = np.zeros((4, 5), bool)
     out = dilate(blocked, np.array([[1, 0]]))
     assert out[:, -1].all() and not out[:, :-1].any()
+
+
+@pytest.mark.parametrize("footprint,d", [("aircraft", 1.0), ("square-3", 0.5), ("point", 0.0)])
+def test_pairwise_collisions_equal_the_single_test(footprint, d):
+    from mappohr import collision_model, load_map
+
+    model = collision_model(load_map("airport"), Footprint.preset(footprint), d)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        count = int(rng.integers(1, 12))
+        cells = rng.integers(0, 25, size=(count, 2))
+        headings = rng.integers(0, 8, size=count)
+        expected = [[i != j and model.agents_collide(tuple(cells[i]), headings[i], tuple(cells[j]), headings[j])
+                     for j in range(count)] for i in range(count)]
+        assert model.collisions(cells, headings).tolist() == expected

@@ -115,14 +115,17 @@ def observe(world: World) -> np.ndarray:
     out[:, layout.path] = world.guide_risk if world.settings.mode == "guided" else _cost_ahead(world)
     out[:, layout.updown] = world.updown
     cells = [a.cell for a in world.agents]
+    distances = _distances(cells)
+    np.fill_diagonal(distances, np.inf)
+    nearest = np.argsort(distances, axis=1, kind="stable")[:, :min(layout.k_nearest, count - 1)]  # ties: lower index
     for i, agent in enumerate(world.agents):
         row = out[i]
         x, y = agent.cell
         row[0] = (agent.goal[0] - x) / width
         row[1] = (agent.goal[1] - y) / height
         row[2] = min(PROGRESS_CLIP, _progress_left(world, i))
-        nearest = sorted((math.dist(cells[i], cells[j]), j) for j in range(count) if j != i)[:layout.k_nearest]
-        for slot, (distance, j) in enumerate(nearest):
+        for slot, j in enumerate(nearest[i].tolist()):
+            distance = distances[i, j]
             base = layout.neighbours.start + slot * layout.neighbour_size
             row[base] = (cells[j][0] - x) / width
             row[base + 1] = (cells[j][1] - y) / height
@@ -131,6 +134,12 @@ def observe(world: World) -> np.ndarray:
             if world.agents[j].last_action >= 0:
                 row[base + 4 + world.agents[j].last_action] = 1.0
     return out
+
+
+def _distances(cells) -> np.ndarray:
+    """(N, N) Euclidean distances between cells."""
+    offsets = np.asarray(cells, np.float64).reshape(-1, 1, 2) - np.asarray(cells, np.float64).reshape(1, -1, 2)
+    return np.sqrt((offsets ** 2).sum(axis=2))
 
 
 def _progress_left(world: World, i: int) -> float:
@@ -199,6 +208,5 @@ def critic_observation(observations: np.ndarray, world: World, i: int) -> np.nda
     one_hot = np.zeros(count, dtype=np.float32)
     one_hot[i] = 1.0
     diagonal = math.hypot(world.scenario.map.width, world.scenario.map.height)
-    me = world.agents[i].cell
-    distances = [math.dist(me, world.agents[j].cell) / diagonal for j in range(count) if j != i]
-    return np.concatenate([observations[order].ravel(), one_hot, np.array(distances, dtype=np.float32)])
+    distances = _distances([a.cell for a in world.agents])[i, order[1:]] / diagonal
+    return np.concatenate([observations[order].ravel(), one_hot, distances.astype(np.float32)])
