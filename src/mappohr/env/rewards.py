@@ -48,13 +48,15 @@ def rule_rewards(reward: RewardSettings, executed: list[int], unfinished: np.nda
     """The rule rewards, each given once to the team: every unfinished agent Waits; every one
     Replans; for every ordered pair of unfinished agents at risk of each other (``pair_risk``,
     either way) where one Moves or Backs and the other Replans."""
-    chosen = np.array(executed)[unfinished]
+    executed = np.asarray(executed)
     terms = {"all_wait": 0.0, "all_replan": 0.0, "replan_against_move": 0.0}
-    if unfinished.any() and (chosen == WAIT).all():
-        terms["all_wait"] = reward.all_wait
-    if unfinished.any() and (chosen == REPLAN).all():
-        terms["all_replan"] = reward.all_replan
-    movers, replanners = np.isin(chosen, (MOVE, BACK)), chosen == REPLAN
-    at_risk = (pair_risk | pair_risk.T)[np.ix_(unfinished, unfinished)]
-    terms["replan_against_move"] = reward.replan_against_move * int((at_risk & movers[:, None] & replanners).sum())
+    if unfinished.any():
+        chosen = executed[unfinished]
+        terms["all_wait"] = reward.all_wait if (chosen == WAIT).all() else 0.0
+        terms["all_replan"] = reward.all_replan if (chosen == REPLAN).all() else 0.0
+    movers = unfinished & ((executed == MOVE) | (executed == BACK))
+    replanners = unfinished & (executed == REPLAN)
+    if movers.any() and replanners.any():
+        pairs = (pair_risk | pair_risk.T) & movers[:, None] & replanners[None, :]
+        terms["replan_against_move"] = reward.replan_against_move * int(pairs.sum())
     return terms

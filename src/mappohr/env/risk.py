@@ -3,6 +3,9 @@ D* Lite baseline (SPEC 4): ``risk(a, k)`` is true when agent a, at its guide nod
 heading of that step, fails the grid test against another agent placed at its current cell or
 at its own next guide node.
 
+The end-of-tick collision test (:func:`collisions`) is here too: the same offset-table
+look-up, compiled for the same reason.
+
 One compiled call per tick computes every probe of every agent, because the environment must
 run at thousands of ticks per second (benchmarks/bench_env.py). The guide probes are kept per
 pair of agents, as bit sets over the look-ahead, so that a controller (the D* Lite baseline)
@@ -79,3 +82,19 @@ def probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, ba
                 if j != i and (_hit(table, reach, h, head[j], pos[j, 0] - bx, pos[j, 1] - by) or (
                         has_next[j] and _hit(table, reach, h, nxt[j, 2], nxt[j, 0] - bx, nxt[j, 1] - by))):
                     back_risk[i] = True
+
+
+@numba.njit(cache=True)
+def collisions(table, reach, pos, head, previous, hit):
+    """``hit[i]``: agent i collides at the end of the tick with another agent (grid test at
+    their cells and headings), or swapped cells with one (from ``previous``)."""
+    count = pos.shape[0]
+    for i in range(count):
+        hit[i] = False
+    for i in range(count):
+        for j in range(i + 1, count):
+            swap = pos[i, 0] == previous[j, 0] and pos[i, 1] == previous[j, 1] and \
+                pos[j, 0] == previous[i, 0] and pos[j, 1] == previous[i, 1] and \
+                not (pos[i, 0] == pos[j, 0] and pos[i, 1] == pos[j, 1])
+            if swap or _hit(table, reach, head[i], head[j], pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]):
+                hit[i] = hit[j] = True

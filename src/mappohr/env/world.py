@@ -32,7 +32,7 @@ from ..scenario import Scenario
 from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT
 from .recording import AgentRecord
 from .rewards import base_rewards, rule_rewards
-from .risk import probe_all
+from .risk import collisions, probe_all
 from .settings import EnvSettings
 from .view import WorldView
 
@@ -381,13 +381,11 @@ class World:
 
     def _collisions(self, before: list[Cell]) -> list[int]:
         """Flag the agents that collide at the end of this tick (grid test, or a swap)."""
-        cells = np.array([a.cell for a in self.agents]).reshape(-1, 2)
-        previous = np.array(before).reshape(-1, 2)
-        # moved_into[i, j]: i now stands where j stood; a swap is that both ways, between two cells.
-        moved_into = (cells[:, None, :] == previous[None, :, :]).all(axis=2)
-        same_cell = (cells[:, None, :] == cells[None, :, :]).all(axis=2)
-        swaps = moved_into & moved_into.T & ~same_cell
-        hit = (self.model.collisions(cells, [a.heading for a in self.agents]) | swaps).any(axis=1)
+        pos, head = self._probe_in[0], self._probe_in[1]
+        for i, agent in enumerate(self.agents):
+            pos[i], head[i] = agent.cell, agent.heading
+        hit = np.zeros(len(self.agents), bool)
+        collisions(self.model.offset_table, self.model.reach, pos, head, np.array(before, np.int64).reshape(-1, 2), hit)
         new = [i for i in np.flatnonzero(hit).tolist() if not self.agents[i].collided]
         for i in new:
             self.agents[i].collided = True
