@@ -150,6 +150,72 @@ def test_km_accumulates_over_repairs():
     assert again.length == pytest.approx(astar(graph, (3, 2), (11, 2), [(6, 3, 0)]).length)
 
 
+def test_km_advances_when_only_the_start_moves():
+    """No edge changes, yet the search runs from the new start: its keys need km advanced."""
+    graph = move_graph(collision_model(GridMap(np.zeros((4, 4), bool)), Footprint.preset("point"), 0.0), 8)
+    planner = DStarLite(graph, (0, 0), (2, 2))
+    planner.plan()
+    jumped = planner.replan((2, 0), [])
+    assert planner.changed_edges == 0 and planner.km == pytest.approx(2.0)
+    assert jumped.length == pytest.approx(2.0) == astar(graph, (2, 0), (2, 2)).length
+
+
+AIRPORT_ROUNDING_CASES = [  # (start, goal, others), then repairs (start, others); found by the repair property test
+    (((10, 9), (162, 77), [(161, 53, 7)]), [((17, 9), [(21, 7, 5)]), ((40, 9), [(155, 56, 1)])]),
+    (((162, 19), (133, 54), [(143, 57, 1), (161, 27, 3)]),
+     [((150, 7), [(143, 57, 1), (121, 98, 2)]), ((146, 11), [(137, 9, 3), (121, 98, 2)])]),
+]
+
+
+@pytest.mark.parametrize("chunk", [None, 7])
+@pytest.mark.parametrize("case", AIRPORT_ROUNDING_CASES)
+def test_keys_equal_up_to_rounding_do_not_end_the_search(case, chunk):
+    """A key one float rounding above the start's (equal) key used to end the search before the
+    path was found: "no path" where A* finds one. Also in budget chunks resumed with plan()."""
+    graph = move_graph(collision_model(load_map("airport"), Footprint.preset("aircraft"), 1.0), 8)
+    (start, goal, others), repairs = case
+    planner = DStarLite(graph, start, goal, others, budget=chunk)
+    result = planner.plan()
+    for start, others in repairs:
+        while result.status == "budget":
+            result = planner.plan()
+        result = planner.replan(start, others)
+    while result.status == "budget":
+        result = planner.plan()
+    expected = astar(graph, start, goal, others)
+    assert expected.found and result.found and result.length == pytest.approx(expected.length, abs=1e-9)
+
+
+def test_a_start_touching_another_agent_has_the_answer_of_astar():
+    """The start is held to the move rule: no move leaves it along a heading at which the
+    footprint collides there; colliding at every heading means no path, unless it is the goal."""
+    graph = move_graph(collision_model(GridMap(np.zeros((24, 40), bool)), Footprint.preset("aircraft"), 1.0), 8)
+    start, goal = (12, 12), (30, 12)
+    blocked = lambda others: graph.blocked_by(others)[:, start[1], start[0]] & ~graph.model.cspace[:, start[1], start[0]]
+    everywhere = [(14, 12, 0)]
+    assert blocked(everywhere).all()
+    near = [[(start[0] + dx, start[1] + dy, h)] for dx in range(-9, 10) for dy in range(-9, 10) for h in range(8)]
+    partly = next(o for o in near if 0 < blocked(o).sum() < 8 and astar(graph, start, goal, o).found)
+    planner = DStarLite(graph, start, goal)
+    assert planner.plan().found
+    for others in (everywhere, partly, [], everywhere):
+        expected = astar(graph, start, goal, others)
+        fresh = DStarLite(graph, start, goal, others).plan()
+        repaired = planner.replan(start, others)
+        for result in (fresh, repaired):
+            assert result.status == expected.status
+            assert result.length == pytest.approx(expected.length) if expected.found else math.isinf(result.length)
+        if others is everywhere:
+            assert expected.status == "no path"
+        else:
+            h = [(1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1)].index(
+                (repaired.path[1][0] - start[0], repaired.path[1][1] - start[1]))
+            assert not blocked(others)[h], "the first move leaves along a heading that is clear at the start"
+    at_goal = DStarLite(graph, start, start, everywhere)
+    for result in (astar(graph, start, start, everywhere), at_goal.plan(), at_goal.replan(start, everywhere)):
+        assert result.found and result.path == (start,) and result.length == 0.0
+
+
 def test_old_edge_cost_is_read_before_the_update():
     """An obstacle that leaves the shortest path makes it short again (a cost decrease)."""
     graph = corridor()

@@ -119,6 +119,11 @@ def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] 
 
     ``time_s`` is the search alone: the static graph is built once per map, footprint and
     safety distance, and the other agents are looked up edge by edge during the search.
+
+    A start where the footprint collides with another agent (or the map) is held to the move
+    rule like any other cell: no move leaves it along a heading at which the footprint there
+    collides, so a start that collides at every heading has no path, and a start that is the
+    goal has the one-cell path of length 0 (nothing has to move). D* Lite answers the same.
     """
     _load_compiled_code()
     height, width = graph.shape

@@ -5,13 +5,19 @@ kept apart), so that when other agents move and the agent has moved, only the ch
 are repaired. The guards against the known faults of public implementations, each with a
 regression test:
 
-- ``km`` accumulates ``h(s_last, s_start)`` at every change of edges; it is never reset;
+- ``km`` accumulates ``h(s_last, s_start)`` at every move of the start, whether edges changed
+  or not (the search always runs from the new start); it is never reset;
 - an edge's old cost is read from the old edges, before the update, and the new from the new;
 - reachability and cost are read from ``rhs(start)``: the search may stop with the start
-  locally overconsistent, ``g(start) = inf`` and ``rhs(start)`` finite.
+  locally overconsistent, ``g(start) = inf`` and ``rhs(start)`` finite;
+- keys, ``g`` and ``rhs`` are compared with one tolerance, ``EPS``, everywhere (below).
 
-Float costs are sums of 1 and sqrt(2); the equality tests of the algorithm
-(``rhs(s) = c(s, u) + g_old``) allow 1e-9, far below any difference of two path lengths.
+Every cost, heuristic value, ``km`` and key is ``a + b*sqrt(2)`` with integers a, b, summed in
+floats. Two different such values differ by more than 1e-5 while ``|b| < 10**4`` (the
+continued fraction of sqrt(2)); two float sums of the same value, of up to 10**4 terms below
+10**4, differ by less than 2e-8. So comparing with ``EPS = 1e-7`` orders them as exact
+arithmetic would. Exact float comparison did not: a key one rounding above the start's equal
+key ended the search early, and the path was lost.
 """
 
 from __future__ import annotations
@@ -25,15 +31,22 @@ import numba
 import numpy as np
 
 from .astar import UNLIMITED, heuristic
-from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
+from .graph import SQRT2, STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
 from .result import BUDGET, NO_PATH, OK, Cell, PlanResult
 
-EPS = 1e-9
+EPS = 1e-7  # see the module docstring
+
+
+@numba.njit(cache=True, inline="always")
+def _same(a, b):
+    """a = b up to EPS (inf = inf)."""
+    return a == b or abs(a - b) <= EPS
 
 
 @numba.njit(cache=True, inline="always")
 def _less(a1, a2, b1, b2):
-    return a1 < b1 or (a1 == b1 and a2 < b2)
+    """Key (a1, a2) < key (b1, b2), components equal up to EPS."""
+    return a1 < b1 - EPS or (a1 <= b1 + EPS and a2 < b2 - EPS)
 
 
 @numba.njit(cache=True)
@@ -103,7 +116,7 @@ def _key(g, rhs, s, start, width, km, octile):
 
 @numba.njit(cache=True)
 def _update_vertex(queue, g, rhs, u, start, width, km, octile):
-    if g[u] != rhs[u]:
+    if not _same(g[u], rhs[u]):
         a, b = _key(g, rhs, u, start, width, km, octile)
         _queue_set(queue, u, a, b)
     elif queue[1][u] >= 0:
@@ -132,7 +145,7 @@ def _compute(queue, g, rhs, graph, others, width, height, start, goal, km, octil
     while True:
         top1, top2 = (k1[heap[0]], k2[heap[0]]) if size[0] > 0 else (np.inf, np.inf)
         s1, s2 = _key(g, rhs, start, start, width, km, octile)
-        if not (_less(top1, top2, s1, s2) or rhs[start] > g[start]) or size[0] == 0:
+        if not (_less(top1, top2, s1, s2) or rhs[start] > g[start] + EPS) or size[0] == 0:
             return expansions, 0
         if expansions >= budget:
             return expansions, 2
@@ -143,7 +156,7 @@ def _compute(queue, g, rhs, graph, others, width, height, start, goal, km, octil
             continue
         expansions += 1
         ux, uy = u % width, u // width
-        overconsistent = g[u] > rhs[u]
+        overconsistent = g[u] > rhs[u]  # queued nodes are inconsistent by more than EPS
         g_old = g[u]
         if overconsistent:
             g[u] = rhs[u]
@@ -159,7 +172,7 @@ def _compute(queue, g, rhs, graph, others, width, height, start, goal, km, octil
                 continue
             if overconsistent:
                 rhs[s] = min(rhs[s], STEP_COST[k] + g[u])
-            elif abs(rhs[s] - (STEP_COST[k] + g_old)) <= EPS:
+            elif _same(rhs[s], STEP_COST[k] + g_old):
                 rhs[s] = _best_successor(graph, others, g, s, width)[0]
             _update_vertex(queue, g, rhs, s, start, width, km, octile)
         if not overconsistent:
@@ -194,7 +207,7 @@ def _repair(queue, g, rhs, graph, old_others, others, seen, width, height, start
                             g_v = g[u + STEPS[k, 1] * width + STEPS[k, 0]]
                             if now:  # the cost fell from inf to the step
                                 rhs[u] = min(rhs[u], STEP_COST[k] + g_v)
-                            elif rhs[u] == STEP_COST[k] + g_v or abs(rhs[u] - (STEP_COST[k] + g_v)) <= EPS:
+                            elif _same(rhs[u], STEP_COST[k] + g_v):
                                 rhs[u] = _best_successor(graph, others, g, u, width)[0]
                         _update_vertex(queue, g, rhs, u, start, width, km, octile)
     return changed
@@ -224,8 +237,16 @@ class DStarLite:
     >>> repaired = planner.replan(start=(21, 9), others=[(60, 9, 4)])
 
     ``others`` are the other agents ``(x, y, heading)``; each call replaces the previous ones
-    (they are not accumulated). ``budget`` bounds the node expansions of each call. ``time_s``
-    of a repair counts finding the changed edges as well as the search.
+    (they are not accumulated). ``budget`` bounds the node expansions of each call; after a
+    ``"budget"`` answer, ``plan()`` resumes the same search, and the final answer is the one an
+    unbudgeted call gives. ``time_s`` of a repair counts finding the changed edges as well as
+    the search. Every final answer (not ``"budget"``) has the status and length of a fresh
+    :func:`~mappohr.planning.astar.astar` from the current start.
+
+    A start where the footprint collides with another agent is held to the move rule like any
+    other cell, as by ``astar``: no move leaves it along a heading at which the footprint there
+    collides, so a start that collides at every heading has no path, and a start that is the
+    goal has the one-cell path of length 0 (nothing has to move).
     """
 
     def __init__(self, graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] = (),
@@ -239,6 +260,7 @@ class DStarLite:
         self.goal = goal[1] * width + goal[0]
         self.start = self.last = start[1] * width + start[0]
         self.km = 0.0
+        self._km_terms = [0, 0]  # km = terms[0] + terms[1] * sqrt(2), kept exact over long episodes
         self.g = np.full(n, np.inf)
         self.rhs = np.full(n, np.inf)
         self.queue = (np.empty(n, np.int64), np.full(n, -1, np.int64), np.zeros(n), np.zeros(n), np.zeros(1, np.int64))
@@ -253,6 +275,18 @@ class DStarLite:
     def _h(self, a: int, b: int) -> float:
         return self.graph.heuristic((a % self.width, a // self.width), (b % self.width, b // self.width))
 
+    def _advance_km(self) -> None:
+        """km += h(last, start), then last = start."""
+        (x0, y0), (x1, y1) = divmod(self.last, self.width)[::-1], divmod(self.start, self.width)[::-1]
+        dx, dy = abs(x0 - x1), abs(y0 - y1)
+        if self._octile:
+            self._km_terms[0] += abs(dx - dy)
+            self._km_terms[1] += min(dx, dy)
+        else:
+            self._km_terms[0] += dx + dy
+        self.km = self._km_terms[0] + self._km_terms[1] * SQRT2
+        self.last = self.start
+
     def plan(self) -> PlanResult:
         """The shortest path from the current start (the first plan, or a resumed one)."""
         return self._search(time.perf_counter())
@@ -262,11 +296,11 @@ class DStarLite:
         began = time.perf_counter()
         self.start = start[1] * self.width + start[0]
         old, self.others = self.others, obstacle_array(others)
-        km = self.km + self._h(self.last, self.start)  # accumulated, never reset
+        # On every start move, edges changed or not: the search below runs from the new start,
+        # and the queued keys are lower bounds of the new ones only with km advanced.
+        self._advance_km()
         self.changed_edges = _repair(self.queue, self.g, self.rhs, self._compiled, old, self.others, self._seen,
-                                     self.width, self.height, self.start, self.goal, km, self._octile)
-        if self.changed_edges:
-            self.km, self.last = km, self.start
+                                     self.width, self.height, self.start, self.goal, self.km, self._octile)
         return self._search(began)
 
     def _search(self, began: float) -> PlanResult:
