@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .world import BACK, MOVE, REPLAN, WAIT, World
+from .world import BACK, MOVE, REPLAN, WAIT, Team, World
 
 def validity_mask(world: World, i: int) -> np.ndarray:
     """Step 0 alone: the actions that are possible at all."""
@@ -41,15 +41,16 @@ def validity_mask(world: World, i: int) -> np.ndarray:
     return mask
 
 
-def rule_mask(world: World, i: int) -> np.ndarray:
-    """Steps 0 to 6 (guided mode; in grid mode the rules have no actions to act on)."""
+def rule_mask(world: World, i: int, team: Team | None = None) -> np.ndarray:
+    """Steps 0 to 6 (guided mode; in grid mode the rules have no actions to act on). ``team``
+    is ``world.team()``, passed in when masks are built for every agent at once."""
     mask = validity_mask(world, i)
     agent = world.agents[i]
     if world.settings.mode != "guided" or not agent.active:
         return mask
-    others = [a for j, a in enumerate(world.agents) if j != i]
+    team = team or world.team()
     # Step 2: alone on the field, take the shortest way, once.
-    if world.alone_off_the_shortest_way(i):
+    if world.alone_off_the_shortest_way(i, team):
         return _only(mask, REPLAN)
     # Step 3: nothing ahead within n nodes: follow the guide.
     risks = world.guide_risk[i]
@@ -62,8 +63,7 @@ def rule_mask(world: World, i: int) -> np.ndarray:
     if agent.last_action == BACK:
         mask[BACK] = 0
     # Step 6: if everyone else who could move waited, do not wait (or back) too.
-    movers = [a for a in others if a.active]
-    if movers and all(a.last_action == WAIT for a in movers):
+    if team.others_all_waited(agent):
         mask[WAIT] = mask[BACK] = 0
     if not mask.any():
         mask[WAIT] = 1
@@ -78,5 +78,7 @@ def _only(mask: np.ndarray, action: int) -> np.ndarray:
 
 def action_masks(world: World) -> np.ndarray:
     """(N, A) int8: every agent's mask under the world's settings (a capped agent has only Wait)."""
-    build = rule_mask if world.settings.rule_mask else validity_mask
-    return np.stack([build(world, i) for i in range(len(world.agents))])
+    if not world.settings.rule_mask:
+        return np.stack([validity_mask(world, i) for i in range(len(world.agents))])
+    team = world.team()
+    return np.stack([rule_mask(world, i, team) for i in range(len(world.agents))])

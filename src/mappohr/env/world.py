@@ -140,6 +140,25 @@ class AgentState:
         return float(self.path.cumulative[-1] - self.path.cumulative[self.k])
 
 
+@dataclass(frozen=True)
+class Team:
+    """How many agents there are, have arrived, can move, and can move but Waited last tick."""
+
+    size: int
+    arrived: int
+    active: int
+    active_waited: int
+
+    def others_arrived(self, agent: AgentState) -> bool:
+        """Every agent but ``agent`` is at its goal."""
+        return self.arrived - agent.arrived == self.size - 1
+
+    def others_all_waited(self, agent: AgentState) -> bool:
+        """Some other agent can move, and every such one Waited on the previous tick."""
+        movers = self.active - agent.active
+        return movers > 0 and self.active_waited - (agent.active and agent.last_action == WAIT) == movers
+
+
 @dataclass
 class TickResult:
     """What happened in one tick."""
@@ -232,13 +251,16 @@ class World:
         left = float(self.data.cost_to_go[i][agent.cell[1], agent.cell[0]])
         return left if math.isfinite(left) else 1.0  # no way home: every tick costs the most
 
-    def alone_off_the_shortest_way(self, i: int) -> bool:
+    def team(self) -> "Team":
+        """Counts over all agents that the rules compare each agent against (O(N), once a tick)."""
+        return Team(len(self.agents), sum(a.arrived for a in self.agents),
+                    sum(a.active for a in self.agents), sum(a.active and a.last_action == WAIT for a in self.agents))
+
+    def alone_off_the_shortest_way(self, i: int, team: "Team | None" = None) -> bool:
         """Rule 2's condition: every other agent is at its goal, my guide path is longer than the
         static shortest way from my cell, and I have not yet replanned for this reason."""
         agent = self.agents[i]
-        if agent.replanned_alone or not agent.active:
-            return False
-        if not all(a.arrived for j, a in enumerate(self.agents) if j != i):
+        if agent.replanned_alone or not agent.active or not (team or self.team()).others_arrived(agent):
             return False
         shortest = self.data.cost_to_go[i][agent.cell[1], agent.cell[0]]
         return agent.remaining_length() > shortest + LENGTH_TOLERANCE
@@ -304,8 +326,9 @@ class World:
     def _remember_rule_two(self, executed: list[int]) -> None:
         """An agent that Replans under rule 2's condition has replanned for that reason, once."""
         if self.settings.rule_mask and self.settings.mode == "guided":
+            team = self.team()
             for i, agent in enumerate(self.agents):
-                if executed[i] == REPLAN and self.alone_off_the_shortest_way(i):
+                if executed[i] == REPLAN and self.alone_off_the_shortest_way(i, team):
                     agent.replanned_alone = True
 
     def _at_end(self, agent: AgentState) -> bool:
