@@ -26,6 +26,7 @@ and its distances to the others over the map diagonal (145 for two aircraft, gui
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -47,32 +48,32 @@ class ObservationLayout:
     k_nearest: int     # K neighbours
     lookahead: int     # n
 
-    @property
+    @functools.cached_property
     def neighbour_size(self) -> int:
         """Features per neighbour: dx, dy, distance, collision possible, last action."""
         return 4 + self.n_actions
 
-    @property
+    @functools.cached_property
     def goal(self) -> slice:
         """``o_g``."""
         return slice(0, 3)
 
-    @property
+    @functools.cached_property
     def neighbours(self) -> slice:
         """``o_d``: K blocks of :attr:`neighbour_size`."""
         return slice(3, 3 + self.k_nearest * self.neighbour_size)
 
-    @property
+    @functools.cached_property
     def path(self) -> slice:
         """``o_p``."""
         return slice(self.neighbours.stop, self.neighbours.stop + self.lookahead)
 
-    @property
+    @functools.cached_property
     def updown(self) -> slice:
         """``o_n``: n up, then n down."""
         return slice(self.path.stop, self.path.stop + 2 * self.lookahead)
 
-    @property
+    @functools.cached_property
     def size(self) -> int:
         """Length of one agent's vector."""
         return self.updown.stop
@@ -102,7 +103,12 @@ class ObservationLayout:
 def layout_of(world: World) -> ObservationLayout:
     """The layout of the observations of ``world``."""
     settings = world.settings
-    return ObservationLayout(settings.mode, world.n_actions, settings.k_nearest, settings.lookahead)
+    return _layout(settings.mode, world.n_actions, settings.k_nearest, settings.lookahead)
+
+
+@functools.lru_cache(maxsize=None)
+def _layout(mode: str, n_actions: int, k_nearest: int, lookahead: int) -> ObservationLayout:
+    return ObservationLayout(mode, n_actions, k_nearest, lookahead)  # one object, its slices computed once
 
 
 def observe(world: World) -> np.ndarray:

@@ -253,8 +253,13 @@ class World:
 
     def team(self) -> "Team":
         """Counts over all agents that the rules compare each agent against (O(N), once a tick)."""
-        return Team(len(self.agents), sum(a.arrived for a in self.agents),
-                    sum(a.active for a in self.agents), sum(a.active and a.last_action == WAIT for a in self.agents))
+        arrived = active = waited = 0
+        for a in self.agents:
+            arrived += a.arrived
+            if a.active:
+                active += 1
+                waited += a.last_action == WAIT
+        return Team(len(self.agents), arrived, active, waited)
 
     def alone_off_the_shortest_way(self, i: int, team: "Team | None" = None) -> bool:
         """Rule 2's condition: every other agent is at its goal, my guide path is longer than the
