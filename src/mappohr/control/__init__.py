@@ -5,8 +5,11 @@ A controller has ``settings`` (the :class:`EnvSettings` fields it runs under, SP
 returning an action per agent. Classic controllers may read ``env.world``; learned ones use
 only the observations; offline ones (``cbs``, ``pp``) solve the whole case at ``reset`` and keep
 the answer in ``solution``, whose seconds the metrics report apart.
+
+Every controller by name, with its settings and options, is in :mod:`.registry`.
 """
 
-from .base import CONTROLLERS, Controller, make_controller
+from .base import Controller
+from .registry import CONTROLLERS, ControllerSpec, Options, controller_spec, make_controller, register
 
-__all__ = ["CONTROLLERS", "Controller", "make_controller"]
+__all__ = ["CONTROLLERS", "Controller", "ControllerSpec", "Options", "controller_spec", "make_controller", "register"]

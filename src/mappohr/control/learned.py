@@ -2,20 +2,15 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from ..learn.checkpoint import check_layout, env_layout, read
-from ..learn.config import ALGOS, env_settings
+from ..learn.config import ALGOS, MADDPG_VARIANT, env_settings
 from ..learn.networks import RecurrentMLP, masked_logits
-
-
-def shipped_policy(name: str) -> Path:
-    """The policy file shipped with the package for a learned controller."""
-    return Path(str(resources.files("mappohr") / "data" / "policies" / f"{name}.pt"))
+from ..learn.registry import shipped_policy
 
 
 class LearnedController:
@@ -83,7 +78,7 @@ class MADDPGController:
         if data["settings"]["algo"] != "maddpg":
             raise ValueError(f"{path}: a {data['settings']['algo']} checkpoint, not maddpg")
         self.path, self.layout = path, data["layout"]
-        self.settings = env_settings("mappo")
+        self.settings = MADDPG_VARIANT.env_settings()
         self.actors = torch.nn.ModuleList(mlp(self.layout["observation"], self.layout["actions"], self.layout["hidden"])
                                           for _ in range(self.layout["agents"]))
         self.actors.load_state_dict(data["actors"] if "actors" in data else data["learner"]["actors"])

@@ -1,7 +1,8 @@
 """Offline controllers: plan every agent's timed path before the first tick, then play the plan.
 
-``cbs`` is the optimum (the lower bound of SPEC 9 for every run without Back), ``pp``
-prioritized planning, a fast suboptimal classical baseline; both are in
+One class plays any solver ``solve(problem, time_limit, seed) -> Solution`` (the registry of
+:mod:`.registry` names them): ``cbs`` is the optimum (the lower bound of SPEC 9 for every run
+without Back), ``pp`` prioritized planning, a fast suboptimal classical baseline; both are in
 :mod:`mappohr.planning.cbs`. They run without the rule mask, with the tick limit only: the
 environment checks the plan's collisions like anyone else's. Each agent's guide path becomes
 its plan's cells and the controller chooses Move when the plan moves on this tick, Wait when it
@@ -12,25 +13,19 @@ with a failure's cost, never a plan that was not proved conflict-free.
 
 from __future__ import annotations
 
-from ..env.world import MOVE, WAIT
-from ..planning.cbs import SOLVED, Problem, Solution, cbs, prioritized
+from typing import Callable
 
-TIME_LIMIT = 60.0  # seconds per case
-SOLVERS = {
-    "cbs": lambda problem, time_limit, seed: cbs(problem, time_limit),
-    "pp": lambda problem, time_limit, seed: prioritized(problem, time_limit, seed=seed or 0),
-}
+from ..env.world import MOVE, WAIT
+from ..planning.cbs import SOLVED, Problem, Solution
 
 
 class OfflineController:
-    """Solve at reset with the named solver (``cbs`` or ``pp``), then Move or Wait by the plan."""
+    """Solve at reset with ``solve`` within ``time_limit`` seconds, then Move or Wait by the plan."""
 
     settings = {"mode": "guided", "rule_mask": False, "decision_cap": None}
 
-    def __init__(self, name: str, time_limit: float = TIME_LIMIT):
-        if name not in SOLVERS:
-            raise ValueError(f"unknown offline solver {name!r}: expected one of {', '.join(SOLVERS)}")
-        self.name, self.time_limit = name, time_limit
+    def __init__(self, name: str, solve: Callable[[Problem, float, int | None], Solution], time_limit: float):
+        self.name, self.solve, self.time_limit = name, solve, time_limit
         self.solution: Solution | None = None
 
     @property
@@ -43,7 +38,7 @@ class OfflineController:
         world = env.world
         problem = Problem(world.graph, tuple(a.start for a in world.scenario.agents), world.data.headings,
                           tuple(a.goal for a in world.scenario.agents), world.data.tick_limit)
-        self.solution = SOLVERS[self.name](problem, self.time_limit, seed)
+        self.solution = self.solve(problem, self.time_limit, seed)
         if self.solution.status == SOLVED:
             env.set_guides([p.moves() for p in self.solution.paths])
 

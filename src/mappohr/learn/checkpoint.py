@@ -2,7 +2,9 @@
 
 A training checkpoint holds the actor, the critic, both optimisers, the value normalisation,
 the settings, the policy layout (what the actor reads and writes), the number of agents,
-versions, the counters and the random states, so that ``--resume`` continues the same run.
+versions, the counters and the random states, so that ``--resume`` continues the same run;
+MADDPG's the same with its actors, critics, their targets and optimisers. This module knows
+no learner: each passes its own state by name and picks it up again.
 A shipped policy keeps only what evaluation needs: the actor, its layout and the settings.
 Files are written to a temporary name and renamed, so a crash never leaves half a file.
 """
@@ -10,6 +12,7 @@ Files are written to a temporary name and renamed, so a crash never leaves half 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +21,8 @@ import torch
 from ..files import atomic_write
 
 PREFIX = "checkpoint-"
+# What a shipped policy keeps: the actor (MAPPO's, shared) or the actors (MADDPG's, one per agent).
+POLICY_KEYS = ("actor", "actors", "layout", "settings", "versions", "progress")
 
 
 def env_layout(env) -> dict:
@@ -48,25 +53,56 @@ def _atomic_save(data: dict, path: Path) -> Path:
     return atomic_write(path, lambda tmp: torch.save(data, tmp))
 
 
-def save_checkpoint(out: Path, learner, layout: dict, settings, state, rng: np.random.Generator,
+# What save_checkpoint writes beside the learner's own state; a learner may not use these names.
+RESERVED = ("settings", "layout", "agents", "progress", "random", "versions")
+
+
+def save_checkpoint(out: Path, state: dict, settings, layout: dict, progress: dict, rng: np.random.Generator,
                     generator: torch.Generator) -> Path:
-    """``out/checkpoint-<ticks, 10 digits>.pt`` with everything a resume needs."""
+    """``out/checkpoint-<ticks, 10 digits>.pt`` with everything a resume needs: the learner's
+    ``state`` (its weights and optimiser states, by name), the settings, the layout, the counters
+    ``progress`` (``ticks`` among them), versions and every random state (numpy's generator, the
+    run's torch generator and torch's global one)."""
     from .. import __version__
 
+    clash = set(state) & set(RESERVED)
+    if clash:
+        raise ValueError(f"a learner's state may not use the names {sorted(clash)}")
     data = {
-        "actor": learner.actor.state_dict(), "critic": learner.critic.state_dict(),
-        "value_norm": learner.value_norm.state_dict(),
-        "actor_optimizer": learner.actor_optimizer.state_dict(),
-        "critic_optimizer": learner.critic_optimizer.state_dict(),
+        **state,
         "settings": settings.to_dict(), "layout": layout, "agents": layout["agents"],
-        "critic_input": learner.critic.inputs,
-        "progress": {"ticks": state.ticks, "decisions": state.decisions, "episodes": state.episodes,
-                     "updates": state.updates},
+        "progress": dict(progress),
         "random": {"numpy": _plain(rng.bit_generator.state), "torch": generator.get_state(),
                    "torch_global": torch.get_rng_state()},
         "versions": {"mappohr": __version__, "torch": str(torch.__version__)},
     }
-    return _atomic_save(data, out / f"{PREFIX}{state.ticks:010d}.pt")
+    return _atomic_save(data, Path(out) / f"{PREFIX}{progress['ticks']:010d}.pt")
+
+
+@dataclass
+class Restored:
+    """What a resume takes back from a checkpoint (torch's global random state is already set)."""
+
+    state: dict                 # the whole checkpoint: the learner picks its weights from it
+    progress: dict              # the counters
+    rng: np.random.Generator
+    generator: torch.Generator
+
+
+def load_checkpoint(path: str | os.PathLike, layout: dict, algo: str) -> Restored:
+    """Read a training checkpoint to resume from: it must fit ``layout`` and have been trained as
+    ``algo``. Sets torch's global random state; returns the rest for the learner to restore."""
+    data = read(path)
+    check_layout(data["layout"], layout, path)
+    if data["settings"]["algo"] != algo:
+        raise ValueError(f"{path}: trained as {data['settings']['algo']}, not {algo}")
+    rng = np.random.default_rng()
+    rng.bit_generator.state = data["random"]["numpy"]
+    generator = torch.Generator()
+    generator.set_state(data["random"]["torch"])
+    if "torch_global" in data["random"]:  # older MADDPG checkpoints lack it
+        torch.set_rng_state(data["random"]["torch_global"])
+    return Restored(data, dict(data["progress"]), rng, generator)
 
 
 def _plain(value):
@@ -92,31 +128,10 @@ def read(path: str | os.PathLike) -> dict:
         raise ValueError(f"{path}: not a mappohr checkpoint ({type(err).__name__}: {err})") from None
 
 
-def load_checkpoint(path: Path, learner, layout: dict, settings):
-    """Restore a training run; returns (progress, numpy generator, torch generator)."""
-    from .mappo import Progress
-
-    data = read(path)
-    check_layout(data["layout"], layout, path)
-    if data["settings"]["algo"] != settings.algo:
-        raise ValueError(f"{path}: trained as {data['settings']['algo']}, not {settings.algo}")
-    learner.actor.load_state_dict(data["actor"])
-    learner.critic.load_state_dict(data["critic"])
-    learner.value_norm.load_state_dict(data["value_norm"])
-    learner.actor_optimizer.load_state_dict(data["actor_optimizer"])
-    learner.critic_optimizer.load_state_dict(data["critic_optimizer"])
-    rng = np.random.default_rng()
-    rng.bit_generator.state = data["random"]["numpy"]
-    generator = torch.Generator()
-    generator.set_state(data["random"]["torch"])
-    torch.set_rng_state(data["random"]["torch_global"])
-    return Progress(**data["progress"]), rng, generator
-
-
 def export_policy(checkpoint: str | os.PathLike, path: str | os.PathLike) -> Path:
     """A small file with only what evaluation needs: the actor, its layout, the settings."""
     data = read(checkpoint)
-    keep = {k: data[k] for k in ("actor", "layout", "settings", "versions", "progress") if k in data}
-    if "learner" in data:  # MADDPG: an actor per agent
+    keep = {k: data[k] for k in POLICY_KEYS if k in data}
+    if "learner" in data:  # an older MADDPG checkpoint kept its weights one level down
         keep["actors"] = data["learner"]["actors"]
     return _atomic_save(keep, Path(path))

@@ -1,4 +1,4 @@
-"""Training settings, presets and the paper's variants (SPEC 8).
+"""Training settings, presets and the paper's variants (``docs/model.md``, learning).
 
 Variants differ in what the environment gives them and in the critic's input:
 
@@ -16,8 +16,42 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
 
-ALGOS = ("mappohr", "mappoh", "mappo", "ppohr")
-PRESETS = ("paper", "fast")
+DECISION_CAP = 60  # the paper's cap on an agent's decisions, with the rule mask only
+
+
+@dataclass(frozen=True)
+class Variant:
+    """What the environment gives a learner and what its critic sees: one row of the table above."""
+
+    mode: str           # "guided": Move, Wait, Back, Replan; "grid": the moves and Wait
+    rules: bool         # the rule mask, the rule rewards and the decision cap
+    centralized: bool   # the critic sees every agent; else only its own agent's observation
+    help: str           # one line for --help
+
+    def env_settings(self, reward: str = "paper", tick_limit: int | None = None) -> dict:
+        """The ``make_env`` fields this variant trains and is evaluated under."""
+        return {
+            "mode": self.mode,
+            "rule_mask": self.rules,
+            "decision_cap": DECISION_CAP if self.rules else None,
+            "reward": {"preset": reward, "rule_rewards": self.rules and reward == "paper"},
+            "tick_limit": tick_limit,
+        }
+
+
+# MAPPO's variants: adding one here makes it a learner (mappohr train --algo) and a controller.
+VARIANTS = {
+    "mappohr": Variant("guided", True, True, "the paper's method: MAPPO on the guide path with the rule mask "
+                                             "and rule rewards"),
+    "mappoh": Variant("guided", False, True, "MAPPOHR without the rules: validity mask only, no rule rewards"),
+    "mappo": Variant("grid", False, True, "plain MAPPO: grid moves, validity mask only, no guide path"),
+    "ppohr": Variant("guided", True, False, "MAPPOHR with independent critics (each sees its own agent only)"),
+}
+ALGOS = tuple(VARIANTS)
+PRESETS = ("fast", "paper")  # the first is the default
+# MADDPG's environment: grid moves and Wait, validity only (the paper's comparison learner).
+MADDPG_VARIANT = Variant("grid", False, True, "MADDPG (Lowe et al. 2017): grid moves, Gumbel-softmax actors, "
+                                              "centralized critics")
 
 
 @dataclass(frozen=True)
@@ -82,7 +116,7 @@ class TrainSettings:
     @property
     def centralized(self) -> bool:
         """Whether the critic sees every agent (all but PPOHR)."""
-        return self.algo != "ppohr"
+        return VARIANTS[self.algo].centralized
 
     def to_dict(self) -> dict:
         """Plain data, for checkpoints."""
@@ -90,12 +124,57 @@ class TrainSettings:
 
 
 def env_settings(algo: str, reward: str = "paper", tick_limit: int | None = None) -> dict:
-    """The environment each variant trains and is evaluated in (SPEC 6's table)."""
-    rules = algo in ("mappohr", "ppohr")
-    return {
-        "mode": "grid" if algo == "mappo" else "guided",
-        "rule_mask": rules,
-        "decision_cap": 60 if rules else None,
-        "reward": {"preset": reward, "rule_rewards": rules and reward == "paper"},
-        "tick_limit": tick_limit,
-    }
+    """The environment a MAPPO variant trains and is evaluated in."""
+    return VARIANTS[algo].env_settings(reward, tick_limit)
+
+
+@dataclass(frozen=True)
+class MADDPGSettings:
+    """The hyper-parameters of MADDPG (Lowe et al.'s values where they apply); one preset, ``fast``."""
+
+    algo: str = "maddpg"
+    preset: str = "fast"
+    steps: int = 300_000
+    seed: int = 0
+    num_envs: int = 4
+    buffer: int = 200_000
+    batch: int = 512
+    lr: float = 1e-3
+    gamma: float = 0.99
+    tau: float = 0.01
+    hidden: int = 128
+    warmup: int = 2_000          # uniformly random actions for the first ticks; learning waits for this many transitions
+    update_every: int = 64       # ticks between two rounds of updates
+    updates_per_round: int = 4
+    temperature: float = 1.0     # Gumbel-softmax
+    logit_penalty: float = 1e-3  # keeps the actor's logits small, as in the original
+    max_grad_norm: float = 0.5
+    log_every: int = 4096        # ticks between two log rows
+    save_every: int = 10         # log rows between two checkpoints
+    reward: str = "paper"
+    tick_limit: int | None = None
+
+    def __post_init__(self):
+        if self.algo != "maddpg":
+            raise ValueError(f"MADDPGSettings are for maddpg, not {self.algo!r}")
+        if self.preset != "fast":
+            raise ValueError(f"maddpg has one preset, fast (not {self.preset!r})")
+        if min(self.num_envs, self.batch, self.buffer, self.update_every, self.updates_per_round) < 1:
+            raise ValueError("num_envs, batch, buffer, update_every and updates_per_round must be at least 1")
+
+    @staticmethod
+    def preset_settings(preset: str = "fast", **overrides) -> "MADDPGSettings":
+        """The ``fast`` preset with ``overrides`` (None leaves a default)."""
+        known = {f.name for f in fields(MADDPGSettings)}
+        unknown = set(overrides) - known
+        if unknown:
+            raise ValueError(f"unknown MADDPG settings: {sorted(unknown)}")
+        return MADDPGSettings(preset=preset, **{k: v for k, v in overrides.items() if v is not None})
+
+    def env_settings(self) -> dict:
+        """Grid actions, validity only, no rule rewards."""
+        return MADDPG_VARIANT.env_settings(self.reward, self.tick_limit)
+
+    def to_dict(self) -> dict:
+        """Plain data, for checkpoints."""
+        return asdict(self)

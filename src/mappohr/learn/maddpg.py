@@ -11,15 +11,20 @@ comparison learner, readable top to bottom.
 - MLPs of two ReLU layers (hidden 128), as in the original; Adam.
 
 Training steps count environment ticks, as for MAPPO; the same progress bar, log columns,
-TensorBoard scalars and checkpoints. A resumed run restarts its replay buffer empty (the
-buffer is not saved: it would be tens of megabytes).
+TensorBoard scalars and checkpoints (through :mod:`.checkpoint`: every network, optimiser,
+counter and random state, torch's global one included).
+
+What a resume cannot restore: the replay buffer (not saved: full, it holds hundreds of
+megabytes) and the episodes in progress (every environment starts a new one). So a resumed
+run is not the uninterrupted run's continuation, tick for tick; it continues from the same
+networks, optimisers, counters and random states, and learns again once its new buffer holds
+``warmup`` transitions (updates on a nearly empty buffer would overfit a handful of ticks).
 """
 
 from __future__ import annotations
 
 import os
 import time
-from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,45 +34,10 @@ from torch import nn
 from ..env import make_env
 from ..metrics import case_metrics
 from ..scenario import Scenario
-from .checkpoint import PREFIX, _atomic_save, _plain, check_layout, latest_checkpoint, policy_layout, read
-from .config import env_settings
+from .checkpoint import latest_checkpoint, load_checkpoint, policy_layout, save_checkpoint
+from .config import MADDPGSettings
 from .networks import masked_logits
 from .runlog import RunLog, interruptible, log_row
-
-
-@dataclass(frozen=True)
-class MADDPGSettings:
-    """The hyper-parameters of MADDPG (Lowe et al.'s values where they apply)."""
-
-    algo: str = "maddpg"
-    preset: str = "fast"
-    steps: int = 300_000
-    seed: int = 0
-    num_envs: int = 4
-    buffer: int = 200_000
-    batch: int = 512
-    lr: float = 1e-3
-    gamma: float = 0.99
-    tau: float = 0.01
-    hidden: int = 128
-    warmup: int = 2_000          # ticks of uniformly random actions before learning
-    update_every: int = 64       # ticks between two rounds of updates
-    updates_per_round: int = 4
-    temperature: float = 1.0     # Gumbel-softmax
-    logit_penalty: float = 1e-3  # keeps the actor's logits small, as in the original
-    max_grad_norm: float = 0.5
-    log_every: int = 4096        # ticks between two log rows
-    save_every: int = 10         # log rows between two checkpoints
-    reward: str = "paper"
-    tick_limit: int | None = None
-
-    def env_settings(self) -> dict:
-        """Grid actions, validity only, no rule rewards."""
-        return env_settings("mappo", self.reward, self.tick_limit)
-
-    def to_dict(self) -> dict:
-        """Plain data, for checkpoints."""
-        return asdict(self)
 
 
 def mlp(inputs: int, outputs: int, hidden: int) -> nn.Sequential:
@@ -190,7 +160,8 @@ class MADDPG:
                 "critic_optimizers": [o.state_dict() for o in self.critic_optimizers]}
 
     def load(self, data: dict) -> None:
-        """The inverse of :meth:`state`."""
+        """The inverse of :meth:`state` (``data`` may hold more: a whole checkpoint)."""
+        data = data.get("learner", data)  # older checkpoints kept the state one level down
         for key in ("actors", "critics", "target_actors", "target_critics"):
             getattr(self, key).load_state_dict(data[key])
         for optimizer, state in zip(self.actor_optimizers + self.critic_optimizers,
@@ -214,14 +185,11 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
     counters = {"ticks": 0, "decisions": 0, "episodes": 0, "updates": 0}
     if resume and (last := latest_checkpoint(out)) is not None:
-        data = read(last)
-        check_layout(data["layout"], layout, last)
-        learner.load(data["learner"])
-        counters = dict(data["progress"])
-        rng.bit_generator.state = data["random"]["numpy"]
-        generator.set_state(data["random"]["torch"])
+        restored = load_checkpoint(last, layout, settings.algo)
+        learner.load(restored.state)
+        counters, rng, generator = restored.progress, restored.rng, restored.generator
     buffer = ReplayBuffer(settings.buffer, agents, observation, actions)
-    save = lambda: _save(out, learner, layout, settings, counters, rng, generator)
+    save = lambda: save_checkpoint(out, learner.state(), settings, layout, counters, rng, generator)
     states = [_reset(env, rng) for env in envs]
     returns, components = [0.0] * len(envs), [{} for _ in envs]
     finished, stats, rows, began, ticks_at = [], {}, 0, time.perf_counter(), counters["ticks"]
@@ -254,7 +222,9 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
                     returns[e], components[e] = 0.0, {}
                     next_state = _reset(env, rng)
                 states[e] = next_state
-            if counters["ticks"] >= settings.warmup and counters["ticks"] % settings.update_every < len(envs):
+            # The buffer's size, not the tick count: a resumed run's buffer starts empty again.
+            learning = buffer.size >= min(settings.warmup, settings.buffer)
+            if learning and counters["ticks"] % settings.update_every < len(envs):
                 for _ in range(settings.updates_per_round):
                     stats = learner.update(buffer.sample(settings.batch, rng), generator)
                     counters["updates"] += 1
@@ -273,14 +243,3 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
 def _reset(env, rng) -> tuple[np.ndarray, np.ndarray]:
     env.reset(seed=int(rng.integers(2**31)))
     return env.vectors.copy(), env.masks.astype(np.float32)
-
-
-def _save(out: Path, learner: MADDPG, layout: dict, settings: MADDPGSettings, counters: dict,
-          rng: np.random.Generator, generator: torch.Generator) -> Path:
-    from .. import __version__
-
-    data = {"learner": learner.state(), "settings": settings.to_dict(), "layout": layout,
-            "agents": layout["agents"], "progress": dict(counters),
-            "random": {"numpy": _plain(rng.bit_generator.state), "torch": generator.get_state()},
-            "versions": {"mappohr": __version__, "torch": str(torch.__version__)}}
-    return _atomic_save(data, out / f"{PREFIX}{counters['ticks']:010d}.pt")

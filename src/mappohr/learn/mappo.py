@@ -77,6 +77,20 @@ class Learner:
             (lambda p: torch.optim.RMSprop(p, lr=settings.lr, eps=1e-5, alpha=0.99))
         return Learner(actor, critic, ValueNorm(), make(actor.parameters()), make(critic.parameters()))
 
+    def state(self) -> dict:
+        """Weights, value normalisation and optimiser states, by their checkpoint names."""
+        return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                "value_norm": self.value_norm.state_dict(), "actor_optimizer": self.actor_optimizer.state_dict(),
+                "critic_optimizer": self.critic_optimizer.state_dict(), "critic_input": self.critic.inputs}
+
+    def load(self, data: dict) -> None:
+        """The inverse of :meth:`state` (``data`` may hold more: a whole checkpoint)."""
+        self.actor.load_state_dict(data["actor"])
+        self.critic.load_state_dict(data["critic"])
+        self.value_norm.load_state_dict(data["value_norm"])
+        self.actor_optimizer.load_state_dict(data["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(data["critic_optimizer"])
+
 
 @dataclass
 class Progress:
@@ -336,8 +350,10 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
     state = Progress()
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
     if resume and (last := latest_checkpoint(out)) is not None:
-        state, rng, generator = load_checkpoint(last, learner, layout, settings)
-    save = lambda: save_checkpoint(out, learner, layout, settings, state, rng, generator)
+        restored = load_checkpoint(last, layout, settings.algo)
+        learner.load(restored.state)
+        state, rng, generator = Progress(**restored.progress), restored.rng, restored.generator
+    save = lambda: save_checkpoint(out, learner.state(), settings, layout, vars(state), rng, generator)
     with RunLog(out, settings.steps, state.ticks, settings.algo, resume, progress_bar) as log, \
             interruptible() as interrupt:
         while state.ticks < settings.steps and not interrupt["stop"]:

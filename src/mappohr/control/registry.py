@@ -1,0 +1,186 @@
+"""The registry of controllers: every name ``mappohr evaluate --controller`` (and ``compare``,
+the tools, the coming ``benchmark``) knows, with what it runs under and what it takes.
+
+A registration is a :class:`ControllerSpec`: the name, a help line, the environment it runs in
+(``make_env`` fields: action mode, mask, decision cap; the table of ``docs/model.md``), a
+factory, and which of ``--checkpoint``, ``--time-limit`` and ``--sample`` it takes. Adding a
+controller is its module and one :func:`register` call below; nothing else lists names. Every
+learner of :mod:`mappohr.learn.registry` is a controller of the same name, playing its
+checkpoint (or the shipped policy).
+
+Factories import their module when called, so listing the controllers (``--help``) loads
+neither torch nor the planners.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Callable, Mapping
+
+from ..learn.registry import LEARNERS, LearnerSpec, shipped_policy
+from .base import Controller
+
+# The environments of the table in docs/model.md (every controller has the tick limit too).
+VALIDITY = MappingProxyType({"mode": "guided", "rule_mask": False, "decision_cap": None})
+RULES = MappingProxyType({"mode": "guided", "rule_mask": True, "decision_cap": 60})
+PLAN = VALIDITY  # an offline plan is played as given: the environment only checks it
+PLAN_TIME_LIMIT = 60.0  # seconds per case for the offline solvers, unless --time-limit
+
+
+@dataclass(frozen=True)
+class Options:
+    """What a caller may ask of a controller beside its name (None: the default)."""
+
+    checkpoint: str | None = None   # a learned controller's policy file
+    time_limit: float | None = None  # seconds per case for one that plans within a limit
+    sample: bool = False            # a stochastic policy draws its actions instead of the greedy ones
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One controller: what ``--controller NAME`` builds and how."""
+
+    name: str
+    help: str                           # one line for --help
+    settings: Mapping[str, object]      # the make_env fields it runs under
+    make: Callable[[Options], Controller]
+    takes_checkpoint: bool = False
+    time_limit: float | None = None     # its default seconds per case; None: takes no --time-limit
+    sampleable: bool = False
+    learner: str | None = None          # the learner whose checkpoints it plays
+
+    @property
+    def takes_time_limit(self) -> bool:
+        """Whether it plans within a time limit (``--time-limit``)."""
+        return self.time_limit is not None
+
+    def environment(self) -> str:
+        """Its action mode, mask and cap in a few words, for --help."""
+        mask = f"rule mask, cap {self.settings['decision_cap']}" if self.settings["rule_mask"] else "validity only"
+        return f"{self.settings['mode']}, {mask}"
+
+    def build(self, options: Options = Options()) -> Controller:
+        """The controller, after checking that it takes what ``options`` asks."""
+        for asked, allowed, flag, names in (
+                (options.checkpoint is not None, self.takes_checkpoint, "--checkpoint", _names("takes_checkpoint")),
+                (options.time_limit is not None, self.takes_time_limit, "--time-limit", _names("takes_time_limit")),
+                (options.sample, self.sampleable, "--sample", _names("sampleable"))):
+            if asked and not allowed:
+                raise ValueError(f"controller {self.name!r} takes no {flag} (only {', '.join(names) or 'none'} do)")
+        if options.time_limit is not None and not options.time_limit > 0:
+            raise ValueError(f"--time-limit must be a number of seconds > 0, got {options.time_limit:g}")
+        controller = self.make(options)
+        # One truth for the environment: the registration's; a class that says otherwise is a bug.
+        if dict(controller.settings) != dict(self.settings):
+            raise TypeError(f"controller {self.name!r} runs under {dict(controller.settings)}, "
+                            f"its registration says {dict(self.settings)}")
+        return controller
+
+
+CONTROLLERS: dict[str, ControllerSpec] = {}
+
+
+def register(spec: ControllerSpec) -> ControllerSpec:
+    """Add a controller; a name is registered once."""
+    if spec.name in CONTROLLERS:
+        raise ValueError(f"controller {spec.name!r} is registered already")
+    CONTROLLERS[spec.name] = spec
+    return spec
+
+
+def controller_spec(name: str) -> ControllerSpec:
+    """The registration of ``name``; an unknown name fails naming the known ones."""
+    try:
+        return CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}") from None
+
+
+def make_controller(name: str, checkpoint: str | None = None, time_limit: float | None = None,
+                    sample: bool = False) -> Controller:
+    """A controller by name: a learned one loads ``checkpoint`` (or the shipped policy) and acts
+    greedily unless ``sample``; an offline one plans within ``time_limit`` seconds per case."""
+    return controller_spec(name).build(Options(checkpoint, time_limit, sample))
+
+
+def learned_controller(algo: str) -> ControllerSpec:
+    """The controller that plays the checkpoints of learner ``algo``."""
+    for spec in CONTROLLERS.values():
+        if spec.learner == algo:
+            return spec
+    raise ValueError(f"no controller plays {algo!r} checkpoints: expected one of "
+                     f"{', '.join(s.learner for s in CONTROLLERS.values() if s.learner)}")
+
+
+def _names(flag: str) -> list[str]:
+    return [spec.name for spec in CONTROLLERS.values() if getattr(spec, flag)]
+
+
+# --- the built-in controllers -----------------------------------------------------------------
+
+def _classic(cls_name: str) -> Callable[[Options], Controller]:
+    def make(options: Options) -> Controller:
+        from . import classic
+        return getattr(classic, cls_name)()
+    return make
+
+
+def _plan_first(name: str, solve: Callable) -> Callable[[Options], Controller]:
+    """An offline solver ``solve(problem, time_limit, seed) -> Solution``, played by OfflineController."""
+    def make(options: Options) -> Controller:
+        from .offline import OfflineController
+        return OfflineController(name, solve, PLAN_TIME_LIMIT if options.time_limit is None else options.time_limit)
+    return make
+
+
+def _cbs(problem, time_limit, seed):
+    from ..planning.cbs import cbs
+    return cbs(problem, time_limit)
+
+
+def _pp(problem, time_limit, seed):
+    from ..planning.cbs import prioritized
+    return prioritized(problem, time_limit, seed=seed or 0)
+
+
+def _mappo_policy(name: str) -> Callable[[Options], Controller]:
+    def make(options: Options) -> Controller:
+        from .learned import LearnedController  # torch: only when a learned controller is built
+        return LearnedController(name, options.checkpoint, options.sample)
+    return make
+
+
+def _maddpg_policy(name: str) -> Callable[[Options], Controller]:
+    def make(options: Options) -> Controller:
+        from .learned import MADDPGController
+        return MADDPGController(options.checkpoint)
+    return make
+
+
+# How each family of learners' policies is played, and whether the player can sample: MAPPO's
+# actors are stochastic, MADDPG's deterministic.
+PLAYERS = {"mappo": (_mappo_policy, True), "maddpg": (_maddpg_policy, False)}
+
+
+def _learned(learner: LearnerSpec) -> ControllerSpec:
+    player, sampleable = PLAYERS[learner.family]
+    shipped = "the shipped policy unless --checkpoint" if shipped_policy(learner.name).exists() else "needs --checkpoint"
+    return ControllerSpec(learner.name, f"{learner.help} ({shipped})", MappingProxyType(learner.variant.env_settings()),
+                          player(learner.name), takes_checkpoint=True, sampleable=sampleable, learner=learner.name)
+
+
+register(ControllerSpec("follow", "always Move along the guide path: shows where the guide paths conflict",
+                        VALIDITY, _classic("FollowController")))
+register(ControllerSpec("dstar", "the paper's D* Lite baseline: follow the guide path, Replan at a risk, "
+                                 "the higher index yields", VALIDITY, _classic("DStarController")))
+register(ControllerSpec("rules", "the rule mask, then the first allowed of Move, Wait, Replan, Back",
+                        RULES, _classic("RulesController")))
+register(ControllerSpec("random", "a uniformly random allowed action, seeded: the floor",
+                        VALIDITY, _classic("RandomController")))
+register(ControllerSpec("cbs", "conflict-based search: the optimal plan, solved before the first tick, then played",
+                        PLAN, _plan_first("cbs", _cbs), time_limit=PLAN_TIME_LIMIT))
+register(ControllerSpec("pp", "prioritized planning: a fast suboptimal plan, solved first, then played",
+                        PLAN, _plan_first("pp", _pp), time_limit=PLAN_TIME_LIMIT))
+for _learner in LEARNERS.values():
+    register(_learned(_learner))
