@@ -17,6 +17,7 @@ from collections import Counter
 from pathlib import Path
 
 from mappohr import load_cases
+from mappohr.control.registry import learned_controller
 from mappohr.evaluate import evaluate
 from mappohr.learn.checkpoint import latest_checkpoint, read
 
@@ -39,8 +40,9 @@ def main() -> None:
             if data is None or data["progress"]["ticks"] < data["settings"]["steps"]:
                 print(f"{run}: skipped, not finished")
                 continue
-            result = evaluate(data["settings"]["algo"], cases, checkpoint=str(checkpoint))
-        except ValueError as error:  # an unreadable checkpoint, or one that does not fit
+            controller = learned_controller(data["settings"]["algo"]).name
+            result = evaluate(controller, cases, checkpoint=str(checkpoint))
+        except ValueError as error:  # an unreadable checkpoint, one that does not fit, or of no known learner
             print(f"{run}: skipped, {error}")
             continue
         failed = [label for label, row in zip(labels, result.rows) if not row.success]

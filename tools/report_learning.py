@@ -31,11 +31,14 @@ from pathlib import Path
 
 from mappohr import load_cases, load_map, save_map
 from mappohr.cases import generate_cases, write_cases
+from mappohr.compare import BASELINES
+from mappohr.control.registry import learned_controller
 from mappohr.evaluate import evaluate
 from mappohr.files import atomic_write_text
 from mappohr.learn.checkpoint import export_policy
 from mappohr.learn.config import TrainSettings
 from mappohr.learn.mappo import train
+from mappohr.learn.registry import LEARNERS
 from mappohr.maps import make_airport
 
 TRAIN_LAYOUTS = (11, 12)
@@ -110,7 +113,9 @@ def summary(result) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", default="mappohr")
+    # TrainSettings are MAPPO's: the tool trains MAPPO's variants.
+    parser.add_argument("--algo", default="mappohr",
+                        choices=[name for name, spec in LEARNERS.items() if spec.family == "mappo"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--steps", type=int, default=2_000_000)
     parser.add_argument("--out", default="runs/report")
@@ -139,11 +144,12 @@ def main() -> None:
 
     report = {"algo": args.algo, "steps": args.steps, "settings": overrides,
               "training_cases": training_cases, "seeds": [], "baselines": {}}
-    for name in ("dstar", "rules", "random"):
+    for name in BASELINES:
         report["baselines"][name] = {key: summary(evaluate(name, cases)) for key, cases in suites.items()}
+    controller = learned_controller(args.algo).name
     for run in runs:
         report["seeds"].append({"seed": run["seed"], "checkpoint": run["checkpoint"], "train_seconds": run["seconds"],
-                                **{key: summary(evaluate(args.algo, cases, checkpoint=run["checkpoint"]))
+                                **{key: summary(evaluate(controller, cases, checkpoint=run["checkpoint"]))
                                    for key, cases in {"airport-train": "airport-train", **suites}.items()}})
     # The median seed by the training cases (never by the test suite or the unseen layouts).
     ranked = sorted(report["seeds"], key=lambda r: (-r["airport-train"]["success"], r["airport-train"]["total"]))

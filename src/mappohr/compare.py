@@ -5,24 +5,26 @@ seeded, so the same seeds give the same curves) into ``OUT/<variant>-<seed>``; a
 is reused. The figure plots, against environment ticks, each variant's training return (mean
 over seeds, the band from the lowest to the highest seed), and, because returns of different
 reward functions do not compare, its success rate and Total on the training episodes. The
-table gives each variant's final greedy metrics on the test suite, the median over seeds,
-beside ``dstar``, ``rules`` and ``random``.
+table gives each variant's final greedy metrics on the test suite beside ``dstar``, ``rules``
+and ``random``. A row is one run, so that its Added + Planning + Waiting is its Total and its
+success count is that run's: for a learner, the seed of median Total (see :func:`median_run`),
+named in the ``seed`` column; every seed's figures are in ``comparison.json`` beside it.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import statistics
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
-from .evaluate import evaluate
-from .learn import ALGORITHMS, train_algo
+from .control.registry import controller_spec, learned_controller
+from .evaluate import Evaluation, evaluate
 from .files import atomic_write_text
+from .learn import LEARNERS, train_algo
 from .scenario import load_cases
 
 BASELINES = ("dstar", "rules", "random")
@@ -39,31 +41,52 @@ def _train_one(algo: str, seed: int, steps: int, cases: list[str], out: str) -> 
     return str(checkpoint)
 
 
-def _summary(result) -> dict:
+def summary(result: Evaluation, seed: int | None = None) -> dict:
+    """One run's figures on the test suite: the training ``seed`` (None for a baseline), the
+    number of cases, the successes and the sums of Added, Planning, Waiting and Total."""
     rows = result.rows
-    return {"success": sum(r.success for r in rows), **{k: sum(getattr(r, k) for r in rows) for k in METRICS[1:]}}
+    return {"seed": seed, "cases": len(rows), "success": sum(r.success for r in rows),
+            **{k: sum(getattr(r, k) for r in rows) for k in METRICS[1:]}}
+
+
+def median_run(runs: Sequence[dict]) -> dict:
+    """The run of median Total: ranked by (Total, seed), the middle one; of an even count the
+    lower of the two middle ones (an average of two runs would be no run at all)."""
+    if not runs:
+        raise ValueError("no runs to take the median of")
+    ranked = sorted(runs, key=lambda run: (run["total"], run["seed"]))
+    return ranked[(len(ranked) - 1) // 2]
+
+
+def comparison_table(per_seed: Mapping[str, Sequence[dict]], baselines: Mapping[str, dict], **about) -> dict:
+    """The table as plain data from :func:`summary` figures: a learner's row is its
+    :func:`median_run`, with every seed's figures in ``per_seed``; a baseline's row is its one
+    run. ``about`` (steps, seeds, cases) is kept beside the rows."""
+    rows = {algo: {**median_run(runs), "per_seed": list(runs)} for algo, runs in per_seed.items()}
+    rows.update({name: {**run, "seed": None} for name, run in baselines.items()})
+    return {**about, "rows": rows}
 
 
 def compare(algos: Sequence[str], cases: Sequence[str], steps: int, seeds: int, out: str | os.PathLike,
             test_cases: str = "airport-test", workers: int = 2) -> dict:
     """Train, draw and tabulate; returns the table as plain data (also in ``OUT/comparison.json``)."""
-    unknown = [a for a in algos if a not in ALGORITHMS]
+    unknown = [a for a in algos if a not in LEARNERS]
     if unknown:
-        raise ValueError(f"unknown algorithms {unknown}: expected some of {', '.join(ALGORITHMS)}")
+        raise ValueError(f"unknown algorithms {unknown}: expected some of {', '.join(LEARNERS)}")
+    if seeds < 1 or steps < 1 or workers < 1:
+        raise ValueError("--steps, --seeds and --workers must be at least 1")
+    for name in BASELINES:
+        controller_spec(name)  # a renamed baseline fails here, before hours of training
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(algo, seed) for algo in algos for seed in range(seeds)]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         checkpoints = list(pool.map(_train_one, [a for a, _ in jobs], [s for _, s in jobs], [steps] * len(jobs),
                                     [list(cases)] * len(jobs), [str(out / f"{a}-{s}") for a, s in jobs]))
-    table = {"steps": steps, "seeds": seeds, "cases": list(cases), "test_cases": test_cases, "rows": {}}
-    for algo in algos:
-        per_seed = [_summary(evaluate(algo, test_cases, checkpoint=c))
-                    for (a, _), c in zip(jobs, checkpoints) if a == algo]
-        table["rows"][algo] = {k: statistics.median(r[k] for r in per_seed) for k in METRICS}
-        table["rows"][algo]["per_seed"] = per_seed
-    for name in BASELINES:
-        table["rows"][name] = _summary(evaluate(name, test_cases))
+    per_seed = {algo: [summary(evaluate(learned_controller(algo).name, test_cases, checkpoint=c), seed)
+                       for (a, seed), c in zip(jobs, checkpoints) if a == algo] for algo in algos}
+    baselines = {name: summary(evaluate(name, test_cases)) for name in BASELINES}
+    table = comparison_table(per_seed, baselines, steps=steps, seeds=seeds, cases=list(cases), test_cases=test_cases)
     figure(algos, [out / f"{a}-{s}" for a, s in jobs], seeds, out / "comparison.png")
     atomic_write_text(out / "comparison.json", json.dumps(table, indent=1))
     atomic_write_text(out / "comparison.md", markdown(table))
@@ -71,11 +94,14 @@ def compare(algos: Sequence[str], cases: Sequence[str], steps: int, seeds: int, 
 
 
 def markdown(table: dict) -> str:
-    """The table as Markdown (medians over seeds for the learners)."""
-    lines = [f"| planner | success | Added | Planning | Waiting | Total |", "|---|---|---|---|---|---|"]
+    """The table as Markdown: one run per row, its seed named (``-`` for a baseline)."""
+    lines = ["| planner | seed | success | Added | Planning | Waiting | Total |", "|---|---|---|---|---|---|---|"]
     for name, r in table["rows"].items():
-        lines.append(f"| {name} | {r['success']:g}/10 | {r['added']:.1f} | {r['planning']:.2f} | {r['waiting']:.0f} | "
-                     f"{r['total']:.1f} |")
+        seed = "-" if r["seed"] is None else r["seed"]
+        lines.append(f"| {name} | {seed} | {r['success']}/{r['cases']} | {r['added']:.2f} | {r['planning']:.2f} | "
+                     f"{r['waiting']:.0f} | {r['total']:.2f} |")
+    lines += ["", "A learner's row is its seed of median Total (of an even count of seeds, the lower middle one); "
+                  "a baseline's, its one run. Total = Added + Planning + Waiting, summed over the test cases."]
     return "\n".join(lines) + "\n"
 
 

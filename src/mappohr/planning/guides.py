@@ -39,3 +39,14 @@ def start_heading(agent: AgentSpec, path) -> int:
     if len(path) >= 2:
         return heading_of(path[1][0] - path[0][0], path[1][1] - path[0][1])
     return 0
+
+
+def guide_report(scenario: Scenario, planner: str = "astar", budget: int | None = None) -> dict:
+    """A scenario's guide paths as plain data (what ``mappohr plan --json`` prints): per agent
+    its start, goal, status, length (None when not found), path, expansions and seconds."""
+    results = guide_paths(scenario, planner, budget)
+    return {"name": scenario.name, "agents": [
+        {"id": i, "start": list(a.start), "goal": list(a.goal), "status": r.status,
+         "length": r.length if r.found else None, "path": [list(c) for c in r.path],
+         "expansions": r.expansions, "time_s": r.time_s}
+        for i, (a, r) in enumerate(zip(scenario.agents, results))]}

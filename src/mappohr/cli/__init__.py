@@ -1,0 +1,52 @@
+"""The ``mappohr`` command line: argument parsing and printing only, one module per command.
+
+Each module of this package defines one :class:`~.command.Command` as ``COMMAND`` (its name,
+help line, description, arguments, and a ``run`` that calls one function of the library and
+prints); adding a command is its module and its place in :data:`COMMANDS`. Bad input prints
+one line per problem on stderr and exits 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import InputError
+from ..scenario import builtin_suites
+from . import animate, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train, validate
+from .command import Command
+
+COMMANDS: tuple[Command, ...] = tuple(module.COMMAND for module in (
+    check, plan, cases, evaluate, validate, train, demo, compare, plot, animate, plot_map, plot_training))
+
+DESCRIPTION = """\
+Plan the paths of several large robots (aircraft, AGVs) that move at the same time.
+
+Scenarios are TOML files (see the README), folders of them, or built-in suites:
+  {suites}
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command."""
+    parser = argparse.ArgumentParser(
+        prog="mappohr", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=DESCRIPTION.format(suites=", ".join(builtin_suites()) or "(none)"))
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for command in COMMANDS:
+        command.add_to(commands)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``mappohr`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except InputError as err:
+        for line in err.problems:
+            print(line, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as err:
+        print(f"interrupted{': ' + str(err) if str(err) else ''}", file=sys.stderr)
+        return 130

@@ -1,0 +1,31 @@
+"""``mappohr animate``: animate one case of a trajectories file."""
+
+from __future__ import annotations
+
+from .command import Command, trajectories_problem
+
+
+def arguments(parser) -> None:
+    """TRAJECTORIES, --case, --out, --fps."""
+    parser.add_argument("trajectories", metavar="TRAJECTORIES")
+    parser.add_argument("--case", required=True, metavar="N", help="a 0-based index or a case name")
+    parser.add_argument("--out", required=True, metavar="FILE", help="a .gif (or .mp4) file")
+    parser.add_argument("--fps", type=int, default=12, help="frames (ticks) per second (default 12)")
+
+
+def run(args) -> int:
+    """Animate; print the file."""
+    from ..plots import animate_case, load_trajectories, pick_case
+
+    try:
+        cases, base = load_trajectories(args.trajectories)
+        print(animate_case(pick_case(cases, args.case), base, args.out, fps=args.fps))
+    except (OSError, ValueError, KeyError) as err:
+        raise trajectories_problem(args.trajectories, err) from None
+    return 0
+
+
+COMMAND = Command(
+    "animate", "animate one case of a trajectories file (GIF, or MP4 with ffmpeg)",
+    "The agents' polygons and safety zones moving one frame per tick over the map, with a tick counter and each "
+    "agent's current action.", arguments, run)

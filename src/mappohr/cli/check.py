@@ -1,0 +1,38 @@
+"""``mappohr check``: validate scenarios and describe them."""
+
+from __future__ import annotations
+
+from ..errors import InputError
+from ..scenario import load_cases
+from .command import Command
+
+
+def arguments(parser) -> None:
+    """SCENARIO..."""
+    parser.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="a .toml file, a folder, or a suite name")
+
+
+def run(args) -> int:
+    """Describe the valid scenarios, report every problem of the others."""
+    problems: list[str] = []
+    count = 0
+    for spec in args.scenarios:
+        try:
+            scenarios = load_cases(spec)
+        except InputError as err:
+            problems.extend(err.problems)
+            continue
+        for scenario in scenarios:
+            print("\n".join(scenario.describe()))
+            count += 1
+    if problems:
+        raise InputError(problems)
+    print(f"{count} scenario{'s' if count != 1 else ''} valid")
+    return 0
+
+
+COMMAND = Command(
+    "check", "validate scenarios and describe them",
+    "Validate each scenario (file, folder of *.toml, or built-in suite) and describe it: map size, free cells, "
+    "footprint, where it fits, the agents. Exit 0 when all are valid; otherwise one line per problem on stderr "
+    "and exit 2.", arguments, run)

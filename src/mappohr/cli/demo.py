@@ -1,0 +1,24 @@
+"""``mappohr demo``: D* Lite against the shipped MAPPOHR on airport-test (:mod:`mappohr.demo`)."""
+
+from __future__ import annotations
+
+from .command import Command
+
+
+def arguments(parser) -> None:
+    """--out."""
+    parser.add_argument("--out", default="runs/demo", metavar="DIR", help="default runs/demo")
+
+
+def run(args) -> int:
+    """Run the demo, print its report."""
+    from ..demo import run_demo
+
+    print(run_demo(args.out).report())
+    return 0
+
+
+COMMAND = Command(
+    "demo", "D* Lite against the shipped MAPPOHR on airport-test, like the paper's Tables 1 and 2",
+    "Run the D* Lite baseline and the shipped MAPPOHR policy on airport-test; print both tables and a summary "
+    "side by side; write results, trajectories, a picture per case and one animation to --out.", arguments, run)

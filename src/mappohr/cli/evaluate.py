@@ -1,0 +1,62 @@
+"""``mappohr evaluate``: run a controller over a suite; every controller it knows comes from the
+registry of :mod:`mappohr.control.registry`."""
+
+from __future__ import annotations
+
+from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT
+from ..errors import InputError
+from .command import Command
+
+
+def _taking(flag: str) -> str:
+    return ", ".join(spec.name for spec in CONTROLLERS.values() if getattr(spec, flag))
+
+
+def arguments(parser) -> None:
+    """The controller, the cases, its options, the output folder and the seed."""
+    parser.add_argument("--controller", required=True, metavar="NAME",
+                        help=f"one of {', '.join(CONTROLLERS)} (each described below)")
+    parser.add_argument("--cases", required=True, metavar="CASES", help="a suite name, a folder or a file")
+    parser.add_argument("--checkpoint", metavar="FILE",
+                        help=f"the policy of a learned controller ({_taking('takes_checkpoint')}); "
+                             "default: the shipped one, where there is one")
+    parser.add_argument("--time-limit", type=float, metavar="SECONDS",
+                        help=f"per case, for {_taking('takes_time_limit')} (default {PLAN_TIME_LIMIT:g}): "
+                             "past it the case counts as failed")
+    parser.add_argument("--sample", action="store_true",
+                        help=f"{_taking('sampleable')}: draw each decision from the policy, seeded by --seed, "
+                             "instead of the greedy action the evaluation is defined with")
+    parser.add_argument("--out", metavar="DIR", help="where to write the files (default runs/evaluate-NAME)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
+
+
+def controllers() -> str:
+    """The list of controllers for the end of --help: name, environment, help line."""
+    width = max(len(name) for name in CONTROLLERS)
+    environment = max(len(spec.environment()) for spec in CONTROLLERS.values())
+    return "controllers (name, the environment it runs in, what it does):\n" + "\n".join(
+        f"  {spec.name:<{width}}  {spec.environment():<{environment}}  {spec.help}" for spec in CONTROLLERS.values())
+
+
+def run(args) -> int:
+    """The table on stdout, the files in --out."""
+    from ..evaluate import evaluate
+
+    try:
+        result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True,
+                          time_limit=args.time_limit, sample=args.sample)
+    except InputError:
+        raise
+    except ValueError as err:  # an unknown controller, an option it does not take, a checkpoint that does not fit
+        raise InputError.one("--controller", "", str(err)) from None
+    print(result.table())
+    results, trajectories = result.write(args.out or f"runs/evaluate-{result.controller}")
+    print(f"{result.successes} of {len(result.rows)} cases solved; wrote {results} and {trajectories}")
+    return 0
+
+
+COMMAND = Command(
+    "evaluate", "run a controller over a suite: the paper's table, results.csv, trajectories.json",
+    "Run a controller on every case and print the paper's table (Case, Added, Planning, Waiting, Total, "
+    "Success, Expansions, then Total and Mean rows); write results.csv and trajectories.json to --out. "
+    "Exit 0 when it ran, whatever the successes.", arguments, run, epilog=controllers)
