@@ -72,3 +72,72 @@ def test_compare_trains_every_variant_and_draws_the_figure(tmp_path, capsys):
     for run in ("mappohr-0", "mappohr-1", "maddpg-0", "maddpg-1"):
         assert (out / run / "done.json").exists()
     assert main(["compare", "--algos", "mappohr,nope", "--steps", "10", "--out", str(out)]) == 2
+
+
+def differences(a, b, path="") -> list[str]:
+    """Where two checkpoint values differ: tensors, dicts, lists and plain values, recursively."""
+    if isinstance(a, torch.Tensor):
+        return [] if isinstance(b, torch.Tensor) and torch.equal(a, b) else [path]
+    if isinstance(a, dict):
+        if not isinstance(b, dict) or set(a) != set(b):
+            return [path]
+        return [d for k in a for d in differences(a[k], b[k], f"{path}/{k}")]
+    if isinstance(a, (list, tuple)):
+        if not isinstance(b, (list, tuple)) or len(a) != len(b):
+            return [path]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in differences(x, y, f"{path}/{i}")]
+    return [] if a == b else [path]
+
+
+SHORT = MADDPGSettings(steps=1000, num_envs=2, warmup=300, update_every=100, batch=32, log_every=500, seed=2)
+
+
+@pytest.fixture(scope="module")
+def maddpg_run(tmp_path_factory):
+    """A short MADDPG run that has learned (updates, optimiser steps) and saved its last checkpoint."""
+    out = tmp_path_factory.mktemp("maddpg")
+    checkpoint = train_maddpg(SHORT, load_cases("airport-train")[:2], out, progress_bar=False)
+    return out, read(checkpoint)
+
+
+def test_maddpg_resume_restores_every_weight_optimiser_counter_and_random_state(maddpg_run, tmp_path):
+    """What a resume can restore it restores exactly. A learner made with another seed (other
+    weights, other generators, another global torch state) takes the checkpoint and, saved at
+    once, gives the same file back but for its settings. The replay buffer and the episodes in
+    progress are not saved: a resumed run is not tick for tick the uninterrupted one (see
+    maddpg's docstring), so continuation is not what is tested here."""
+    from dataclasses import replace
+
+    from mappohr.env import make_env
+    from mappohr.learn.checkpoint import policy_layout, save_checkpoint
+    from mappohr.learn.maddpg import restore
+
+    out, original = maddpg_run
+    assert original["progress"]["updates"] > 0 and original["actor_optimizers"][0]["state"], "it has learned"
+    other = replace(SHORT, seed=7)
+    env = make_env(load_cases("airport-train")[:2], **other.env_settings())
+    torch.manual_seed(other.seed)
+    learner = MADDPG(other, 2, env.observation_space(env.possible_agents[0])["observation"].shape[0], env.n_actions)
+    assert differences(learner.state()["actors"], original["actors"]), "another seed, other weights"
+    counters, rng, generator = restore(out, learner, policy_layout(env, other), other, resume=True)
+    assert torch.equal(torch.get_rng_state(), original["random"]["torch_global"])
+    again = read(save_checkpoint(tmp_path, learner.state(), other, policy_layout(env, other), counters, rng, generator))
+    assert differences(original, again) == ["/settings/seed"]
+    assert set(original) >= {"actors", "critics", "target_actors", "target_critics", "actor_optimizers",
+                             "critic_optimizers", "progress", "random", "layout", "versions"}
+    assert set(original["random"]) == {"numpy", "torch", "torch_global"}
+
+
+def test_a_resumed_maddpg_learns_again_only_once_its_buffer_refills(maddpg_run, tmp_path):
+    from dataclasses import replace
+    import shutil
+
+    out, original = maddpg_run
+    run = shutil.copytree(out, tmp_path / "run")
+    cases = load_cases("airport-train")[:2]
+    # 200 new transitions, fewer than the 300 of warmup: no update from a nearly empty buffer.
+    short = read(train_maddpg(replace(SHORT, steps=1200), cases, run, resume=True, progress_bar=False))
+    assert short["progress"]["ticks"] == 1200 and short["progress"]["updates"] == original["progress"]["updates"]
+    # Resumed again (a new empty buffer), it holds 300 at tick 1500: rounds at 1500 and 1600.
+    longer = read(train_maddpg(replace(SHORT, steps=1600), cases, run, resume=True, progress_bar=False))
+    assert longer["progress"]["updates"] == short["progress"]["updates"] + 2 * SHORT.updates_per_round

@@ -182,12 +182,7 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
     observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
     learner = MADDPG(settings, agents, observation, actions)
     layout = policy_layout(probe, settings)
-    rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
-    counters = {"ticks": 0, "decisions": 0, "episodes": 0, "updates": 0}
-    if resume and (last := latest_checkpoint(out)) is not None:
-        restored = load_checkpoint(last, layout, settings.algo)
-        learner.load(restored.state)
-        counters, rng, generator = restored.progress, restored.rng, restored.generator
+    counters, rng, generator = restore(out, learner, layout, settings, resume)
     buffer = ReplayBuffer(settings.buffer, agents, observation, actions)
     save = lambda: save_checkpoint(out, learner.state(), settings, layout, counters, rng, generator)
     states = [_reset(env, rng) for env in envs]
@@ -238,6 +233,19 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
     if interrupt["stop"]:
         raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
     return checkpoint
+
+
+def restore(out: Path, learner: MADDPG, layout: dict, settings: MADDPGSettings,
+            resume: bool) -> tuple[dict, np.random.Generator, torch.Generator]:
+    """The counters and generators a run starts from: fresh from the seed; or, resuming, those of
+    the last checkpoint in ``out``, whose weights and optimiser states go into ``learner`` and
+    whose global torch random state is set."""
+    if resume and (last := latest_checkpoint(out)) is not None:
+        restored = load_checkpoint(last, layout, settings.algo)
+        learner.load(restored.state)
+        return restored.progress, restored.rng, restored.generator
+    counters = {"ticks": 0, "decisions": 0, "episodes": 0, "updates": 0}
+    return counters, np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
 
 
 def _reset(env, rng) -> tuple[np.ndarray, np.ndarray]:
