@@ -1,4 +1,4 @@
-"""MADDPG and the learning comparison."""
+"""MADDPG and the learning comparison: its resume, its table of one run per row."""
 
 import json
 
@@ -9,6 +9,7 @@ from PIL import Image
 
 from mappohr import load_cases
 from mappohr.cli import main
+from mappohr.compare import comparison_table, markdown, median_run
 from mappohr.evaluate import evaluate
 from mappohr.learn.checkpoint import latest_checkpoint, read
 from mappohr.learn.maddpg import MADDPG, MADDPGSettings, ReplayBuffer, gumbel_one_hot, train_maddpg
@@ -61,18 +62,75 @@ def test_maddpg_trains_checkpoints_resumes_and_evaluates(tmp_path):
 
 def test_compare_trains_every_variant_and_draws_the_figure(tmp_path, capsys):
     out = tmp_path / "cmp"
-    assert main(["compare", "--algos", "mappohr,maddpg", "--steps", "1500", "--seeds", "2", "--out", str(out),
-                 "--test-cases", "airport-examples"]) == 0
+    argv = ["compare", "--algos", "mappohr,maddpg", "--steps", "1500", "--seeds", "2", "--out", str(out),
+            "--test-cases", "airport-examples"]
+    assert main(argv) == 0
     printed = capsys.readouterr().out
-    assert "| mappohr |" in printed and "| maddpg |" in printed and "| dstar |" in printed
     table = json.loads((out / "comparison.json").read_text())
-    assert set(table["rows"]) == {"mappohr", "maddpg", "dstar", "rules", "random"}
-    assert len(table["rows"]["mappohr"]["per_seed"]) == 2
+    assert (out / "comparison.md").read_text() == markdown(table) and markdown(table) in printed
+    assert list(table["rows"]) == ["mappohr", "maddpg", "dstar", "rules", "random"]
+    for name, row in table["rows"].items():
+        assert row["added"] + row["planning"] + row["waiting"] == pytest.approx(row["total"]), name
+        assert row["cases"] == 2
+    # A learner's row is the run of its lower-middle seed by Total, figures and all.
+    for algo in ("mappohr", "maddpg"):
+        row = table["rows"][algo]
+        assert [r["seed"] for r in row["per_seed"]] == [0, 1]
+        chosen = next(r for r in row["per_seed"] if r["seed"] == row["seed"])
+        assert {k: row[k] for k in chosen} == chosen
+        assert chosen["total"] == min(r["total"] for r in row["per_seed"])
+        # ... and that seed's checkpoint, evaluated again, gives its figures (Planning is wall time).
+        checkpoint = json.loads((out / f"{algo}-{row['seed']}" / "done.json").read_text())["checkpoint"]
+        again = evaluate(algo, "airport-examples", checkpoint=checkpoint)
+        assert (again.successes, sum(r.added for r in again.rows), sum(r.waiting for r in again.rows)) == \
+            (row["success"], pytest.approx(row["added"]), row["waiting"])
+    dstar = evaluate("dstar", "airport-examples")
+    assert table["rows"]["dstar"]["seed"] is None and table["rows"]["dstar"]["success"] == dstar.successes == 2
+    assert table["rows"]["dstar"]["waiting"] == sum(r.waiting for r in dstar.rows)
+    assert "| dstar | - | 2/2 |" in printed
     assert Image.open(out / "comparison.png").size == (1600, 450)
-    for run in ("mappohr-0", "mappohr-1", "maddpg-0", "maddpg-1"):
-        assert (out / run / "done.json").exists()
+    # Finished runs are reused: the same checkpoints, no training.
+    checkpoints = sorted(p.name for p in out.glob("*/checkpoint-*.pt"))
+    assert len(checkpoints) == 4 and main(argv) == 0
+    assert sorted(p.name for p in out.glob("*/checkpoint-*.pt")) == checkpoints
     assert main(["compare", "--algos", "mappohr,nope", "--steps", "10", "--out", str(out)]) == 2
 
+
+# Per-seed figures where each column's median comes from another seed than the median Total.
+RUNS = [
+    {"seed": 0, "cases": 10, "success": 5, "added": 10.0, "planning": 1.0, "waiting": 100.0, "total": 111.0},
+    {"seed": 1, "cases": 10, "success": 9, "added": 30.0, "planning": 0.5, "waiting": 20.0, "total": 50.5},
+    {"seed": 2, "cases": 10, "success": 7, "added": 20.0, "planning": 2.0, "waiting": 60.0, "total": 82.0},
+]
+
+
+def test_a_row_is_one_run_the_seed_of_median_total():
+    baseline = {"seed": None, "cases": 10, "success": 10, "added": 4.0, "planning": 0.25, "waiting": 6.0, "total": 10.25}
+    table = comparison_table({"mappohr": RUNS}, {"dstar": baseline}, steps=100)
+    row = table["rows"]["mappohr"]
+    assert row["seed"] == 2 and row["success"] == 7 and row["total"] == 82.0
+    assert (row["added"], row["planning"], row["waiting"]) == (20.0, 2.0, 60.0)
+    assert row["per_seed"] == RUNS and table["steps"] == 100
+    assert table["rows"]["dstar"] == {**baseline, "seed": None}
+    for name, r in table["rows"].items():
+        assert r["added"] + r["planning"] + r["waiting"] == pytest.approx(r["total"]), name
+    lines = markdown(table).splitlines()
+    assert lines[0] == "| planner | seed | success | Added | Planning | Waiting | Total |"
+    assert lines[2] == "| mappohr | 2 | 7/10 | 20.00 | 2.00 | 60 | 82.00 |"
+    assert lines[3] == "| dstar | - | 10/10 | 4.00 | 0.25 | 6 | 10.25 |"
+    for line in lines[2:4]:  # the printed figures add up too, to their rounding
+        added, planning, waiting, total = (float(x) for x in line.strip("|").split("|")[3:])
+        assert added + planning + waiting == pytest.approx(total, abs=0.02)
+
+
+def test_of_an_even_count_of_seeds_the_lower_middle_run_is_taken():
+    four = RUNS + [{**RUNS[0], "seed": 3, "total": 60.0}]
+    assert median_run(four)["seed"] == 3  # Totals 50.5, 60, 82, 111: the lower middle is 60
+    assert median_run(four[:2])["seed"] == 1
+    tied = [{**RUNS[0], "seed": s, "total": 5.0} for s in (4, 1, 3)]
+    assert median_run(tied)["seed"] == 3, "a tie in Total goes by seed"
+    with pytest.raises(ValueError, match="no runs"):
+        median_run([])
 
 def differences(a, b, path="") -> list[str]:
     """Where two checkpoint values differ: tensors, dicts, lists and plain values, recursively."""
