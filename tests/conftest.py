@@ -1,4 +1,4 @@
-"""Shared test helpers: the ../shared data folder (skipped with a reason where absent)."""
+"""Shared test helpers: the ../shared data folder (skipped with a reason where absent); checkpoint comparison."""
 
 import os
 from pathlib import Path
@@ -22,3 +22,20 @@ def shared_data(*parts: str) -> Path:
     if not path.exists():
         pytest.skip(f"{path} is not here: the shared benchmark data comes with the development checkout only")
     return path
+
+
+def differences(a, b, path="") -> list[str]:
+    """Where two checkpoint values differ: tensors, dicts, lists and plain values, recursively."""
+    import torch  # here: most tests never load torch
+
+    if isinstance(a, torch.Tensor):
+        return [] if isinstance(b, torch.Tensor) and torch.equal(a, b) else [path]
+    if isinstance(a, dict):
+        if not isinstance(b, dict) or set(a) != set(b):
+            return [path]
+        return [d for k in a for d in differences(a[k], b[k], f"{path}/{k}")]
+    if isinstance(a, (list, tuple)):
+        if not isinstance(b, (list, tuple)) or len(a) != len(b):
+            return [path]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in differences(x, y, f"{path}/{i}")]
+    return [] if a == b else [path]

@@ -7,6 +7,8 @@ import pytest
 import torch
 from PIL import Image
 
+from conftest import differences
+
 from mappohr import load_cases
 from mappohr.cli import main
 from mappohr.compare import comparison_table, markdown, median_run
@@ -131,21 +133,6 @@ def test_of_an_even_count_of_seeds_the_lower_middle_run_is_taken():
     assert median_run(tied)["seed"] == 3, "a tie in Total goes by seed"
     with pytest.raises(ValueError, match="no runs"):
         median_run([])
-
-def differences(a, b, path="") -> list[str]:
-    """Where two checkpoint values differ: tensors, dicts, lists and plain values, recursively."""
-    if isinstance(a, torch.Tensor):
-        return [] if isinstance(b, torch.Tensor) and torch.equal(a, b) else [path]
-    if isinstance(a, dict):
-        if not isinstance(b, dict) or set(a) != set(b):
-            return [path]
-        return [d for k in a for d in differences(a[k], b[k], f"{path}/{k}")]
-    if isinstance(a, (list, tuple)):
-        if not isinstance(b, (list, tuple)) or len(a) != len(b):
-            return [path]
-        return [d for i, (x, y) in enumerate(zip(a, b)) for d in differences(x, y, f"{path}/{i}")]
-    return [] if a == b else [path]
-
 
 SHORT = MADDPGSettings(steps=1000, num_envs=2, warmup=300, update_every=100, batch=32, log_every=500, seed=2)
 

@@ -4,6 +4,7 @@ import csv
 import math
 import subprocess
 import sys
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -17,6 +18,8 @@ from mappohr.learn.config import TrainSettings
 from mappohr.learn.mappo import EnvSlot, Learner, Progress, Sample, advantages, chunked, collect, critic_inputs, train
 from mappohr.learn.networks import masked_logits
 from mappohr.env import make_env
+
+from conftest import differences
 
 
 def sample(value, reward=0.0, discount=1.0, last=False, bootstrap=0.0):
@@ -121,6 +124,20 @@ def test_checkpoints_round_trip_and_resume(tmp_path):
     assert [int(r["ticks"]) for r in rows] == sorted(int(r["ticks"]) for r in rows) and len(rows) >= 4
     assert list(rows[0])[:5] == ["ticks", "decisions", "episodes", "return", "success"]
     assert (tmp_path / "tensorboard").is_dir()
+
+
+def test_a_resumed_mappo_run_is_the_uninterrupted_one(tmp_path):
+    """MAPPO collects whole episodes for each update and saves between updates, so a run resumed
+    from its checkpoint continues tick for tick: the same file as one run straight through."""
+    cases = load_cases("airport-train")[:2]
+    settings = TrainSettings(steps=1200, num_envs=2, ticks_per_update=500, save_every=1, seed=3)
+    straight = read(train(settings, cases, tmp_path / "straight", progress_bar=False))
+    halfway = read(train(replace(settings, steps=600), cases, tmp_path / "resumed", progress_bar=False))
+    assert 600 <= halfway["progress"]["ticks"] < straight["progress"]["ticks"]
+    torch.manual_seed(123)  # what the resumed process did before must not matter
+    resumed = read(train(settings, cases, tmp_path / "resumed", resume=True, progress_bar=False))
+    assert resumed["progress"]["updates"] == straight["progress"]["updates"] >= 2
+    assert differences(straight, resumed) == []
 
 
 def test_a_checkpoint_that_does_not_fit_says_what_differs():
