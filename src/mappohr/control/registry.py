@@ -163,7 +163,9 @@ def _maddpg_policy(name: str) -> Callable[[Options], Controller]:
 PLAYERS = {"mappo": (_mappo_policy, True), "maddpg": (_maddpg_policy, False)}
 
 
-def _learned(learner: LearnerSpec) -> ControllerSpec:
+def playing(learner: LearnerSpec) -> ControllerSpec:
+    """The registration of the controller that plays a learner's checkpoints (same name). The
+    built-in learners get theirs below; one registered later needs ``register(playing(spec))``."""
     player, sampleable = PLAYERS[learner.family]
     shipped = "the shipped policy unless --checkpoint" if shipped_policy(learner.name).exists() else "needs --checkpoint"
     return ControllerSpec(learner.name, f"{learner.help} ({shipped})", MappingProxyType(learner.variant.env_settings()),
@@ -183,4 +185,4 @@ register(ControllerSpec("cbs", "conflict-based search: the optimal plan, solved 
 register(ControllerSpec("pp", "prioritized planning: a fast suboptimal plan, solved first, then played",
                         PLAN, _plan_first("pp", _pp), time_limit=PLAN_TIME_LIMIT))
 for _learner in LEARNERS.values():
-    register(_learned(_learner))
+    register(playing(_learner))
