@@ -146,6 +146,22 @@ def test_a_checkpoint_that_does_not_fit_says_what_differs():
                      {"observation": 76, "actions": 9, "mode": "grid", "k_nearest": 1, "lookahead": 20}, "x.pt")
 
 
+def test_the_agent_count_is_checked_where_it_matters(tmp_path):
+    from mappohr.cases import generate_cases
+    from mappohr.evaluate import evaluate
+    from mappohr import load_map
+
+    two = load_cases("airport-train")[:2]
+    four = generate_cases(load_map("airport"), 4, 1, 0.0, seed=3)
+    settings = TrainSettings(steps=0, num_envs=1)
+    checkpoint = train(settings, two, tmp_path / "run", progress_bar=False)
+    assert read(checkpoint)["layout"]["agents"] == 2
+    with pytest.raises(ValueError, match="agents: checkpoint 2, environment 4"):
+        train(replace(settings, steps=1000), four, tmp_path / "run", resume=True, progress_bar=False)
+    result = evaluate("mappohr", four, checkpoint=str(checkpoint))
+    assert len(result.rows) == 1, "the shared actor plays any number of agents"
+
+
 def test_training_runs_are_reproducible_by_seed(tmp_path):
     cases = load_cases("airport-train")[:2]
     settings = TrainSettings(steps=1200, num_envs=2, ticks_per_update=600, seed=9)
@@ -242,3 +258,14 @@ def test_demo_runs_from_any_folder_with_the_shipped_policy(tmp_path, monkeypatch
     for name in ("dstar", "mappohr"):
         reports = validate_file(tmp_path / "demo" / name / "trajectories.json")
         assert not any(r.refuted for r in reports), "every claimed success is confirmed by exact geometry"
+    # The README's figures: Added and Waiting repeat exactly; Planning is measured time (a few ms).
+    readme = {"dstar": (408.91, 46), "mappohr": (288.38, 89)}
+    for name, (added, waiting) in readme.items():
+        with open(tmp_path / "demo" / name / "results.csv") as f:
+            rows = list(csv.DictReader(f))
+        assert sum(int(r["success"]) for r in rows) == 10
+        assert sum(float(r["added"]) for r in rows) == pytest.approx(added, abs=0.01)
+        assert sum(float(r["waiting"]) for r in rows) == waiting
+        planning = sum(float(r["planning"]) for r in rows)
+        assert sum(float(r["total"]) for r in rows) == pytest.approx(added + waiting + planning, abs=0.01)
+        assert planning < 1.0
