@@ -2,7 +2,7 @@
 
 A case *conflicts* when, every agent following its own guide path one cell per tick (and
 staying at its goal after arrival), two agents collide at the end of some tick (the grid test
-of SPEC 3, at the headings of their last steps) or swap cells. Guide paths come from the same
+of docs/model.md#collision-model, at the headings of their last steps) or swap cells. Guide paths come from the same
 A* as everywhere else, so the tie-breaking agrees with what the environment will follow.
 
 Starts and goals are drawn where the footprint can move, pairwise clear of each other at

@@ -1,6 +1,6 @@
 """Run a controller over a suite: the paper's table, ``results.csv`` and ``trajectories.json``.
 
-Both files follow SPEC 10 and are written atomically. Every episode is seeded: case i runs
+Both files follow docs/model.md#file-formats and are written atomically. Every episode is seeded: case i runs
 with seed ``seed + i``, so the same seed gives the same results.
 """
 
@@ -77,7 +77,7 @@ def run_episode(env, controller: Controller, case: int, seed: int) -> World:
 
 
 def trajectory(world: World, metrics: CaseMetrics) -> dict:
-    """One case of ``trajectories.json`` (SPEC 10)."""
+    """One case of ``trajectories.json`` (docs/model.md#file-formats)."""
     scenario = world.scenario
     footprint = scenario.footprint
     return {

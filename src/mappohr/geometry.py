@@ -1,4 +1,4 @@
-"""Footprints, their rasters, and the collision model as table look-ups (SPEC 3).
+"""Footprints, their rasters, and the collision model as table look-ups (docs/model.md#collision-model).
 
 A :class:`Footprint` is a convex polygon in the body frame: unit one cell, origin at the
 centre of the agent's reference cell, x forward (the nose), y toward the right wing (down on

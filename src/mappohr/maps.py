@@ -1,7 +1,7 @@
 """Grid maps: the MovingAI ``.map`` format and the built-in maps.
 
 A map is ``H`` rows by ``W`` columns of cells, free or blocked; cell ``(x, y)`` is column x,
-row y, origin top-left, y down (SPEC 2). ``GridMap.blocked[y, x]`` is True for a blocked cell.
+row y, origin top-left, y down (docs/model.md#conventions). ``GridMap.blocked[y, x]`` is True for a blocked cell.
 
 The format (MovingAI)::
 

@@ -1,4 +1,4 @@
-"""The metrics of SPEC 9, per case and summed over its agents.
+"""The metrics (docs/model.md#metrics), per case and summed over its agents.
 
 - Added: travelled length minus the global guide length; for an agent that did not arrive,
   travelled length plus the static shortest distance from where it stopped, minus the guide

@@ -1,6 +1,6 @@
 """Scenarios (one case: a map, a footprint, agents with start and goal) and suites of them.
 
-The TOML format (SPEC 10)::
+The TOML format (docs/model.md#file-formats)::
 
     name = "apron-crossing"          # optional, default: the file's stem
     map = "airport"                  # a built-in map name, or a path relative to this file

@@ -2,7 +2,7 @@
 
 It shares only the file formats with the rest of mappohr (it imports nothing of the package):
 the map is read from its ``.map`` file, the polygons are rotated here, and every tick is checked
-against SPEC 3's exact semantics, not the grid code:
+against the exact semantics (docs/model.md#collision-model), not the grid code:
 
 - states: one per tick from t = 0, inside the map, the first at the start; one action per tick;
 - moves: at most one cell in x and y per tick; a forward move (Move or a direction) sets the
@@ -15,7 +15,7 @@ against SPEC 3's exact semantics, not the grid code:
 - goals: an agent said to have reached its goal ends there; a claimed success needs all of
   that, for every agent, with no collision.
 
-Distances within 1e-9 of d count as equal to d (no collision), as in SPEC 3.
+Distances within 1e-9 of d count as equal to d (no collision), as in docs/model.md#collision-model.
 """
 
 from __future__ import annotations

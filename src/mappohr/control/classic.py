@@ -1,4 +1,7 @@
-"""Classic controllers: follow, the paper's D* Lite baseline, rules, random (SPEC 6 and 8)."""
+"""Classic controllers: follow, the paper's D* Lite baseline, rules, random.
+
+Each runs under the settings of docs/model.md#controllers-and-their-settings.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +11,7 @@ from ..env.actions import BACK, MOVE, REPLAN, WAIT
 
 HORIZON = 3  # guide nodes the D* Lite baseline looks ahead for a conflict (tuned, see DStarController)
 
-# The settings each controller runs under (SPEC 6's table); every one has the tick limit.
+# The settings each controller runs under (docs/model.md#controllers-and-their-settings); every one has the tick limit.
 VALIDITY_ONLY = {"mode": "guided", "rule_mask": False, "decision_cap": None}
 RULES = {"mode": "guided", "rule_mask": True, "decision_cap": 60}
 
@@ -58,7 +61,7 @@ class RandomController:
 
 
 class DStarController:
-    """The paper's D* Lite baseline at its best (SPEC 8).
+    """The paper's D* Lite baseline at its best (docs/model.md#the-d-lite-baseline).
 
     Follow the guide path and Replan when it is at risk; when two agents are at risk of each
     other, the one with the higher index Waits (a fixed priority, so that they do not both

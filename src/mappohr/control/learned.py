@@ -14,7 +14,7 @@ from ..learn.registry import shipped_policy
 
 
 class LearnedController:
-    """The shared actor, its GRU state advancing only at the agent's decisions. Greedy, as SPEC 8
+    """The shared actor, its GRU state advancing only at the agent's decisions. Greedy, as docs/model.md#learning
     evaluates; with ``sample`` it draws each decision from the policy instead, seeded by the
     episode's seed (named ``<name>-sampled`` in results)."""
 

@@ -1,7 +1,7 @@
 """Offline controllers: plan every agent's timed path before the first tick, then play the plan.
 
 One class plays any solver ``solve(problem, time_limit, seed) -> Solution`` (the registry of
-:mod:`.registry` names them): ``cbs`` is the optimum (the lower bound of SPEC 9 for every run
+:mod:`.registry` names them): ``cbs`` is the optimum (the lower bound of docs/model.md#metrics for every run
 without Back), ``pp`` prioritized planning, a fast suboptimal classical baseline; both are in
 :mod:`mappohr.planning.cbs`. They run without the rule mask, with the tick limit only: the
 environment checks the plan's collisions like anyone else's. Each agent's guide path becomes

@@ -1,4 +1,4 @@
-"""The observation of SPEC 5 and the critic input of SPEC 8.
+"""The observation (docs/model.md#observation) and the critic input (docs/model.md#learning).
 
 Layout of one agent's vector (float32, every feature bounded; ``A`` actions, ``K`` neighbours,
 ``n`` look-ahead):
@@ -208,7 +208,7 @@ def _next_placement(agent) -> tuple[tuple[int, int], int]:
 
 
 def critic_observation(observations: np.ndarray, world: World, i: int) -> np.ndarray:
-    """SPEC 8's critic input for agent i, from every agent's observation."""
+    """The critic input for agent i, from every agent's observation."""
     count = len(world.agents)
     order = [i] + [j for j in range(count) if j != i]
     one_hot = np.zeros(count, dtype=np.float32)

@@ -1,4 +1,4 @@
-"""The PettingZoo ``ParallelEnv`` of MAPPOHR (SPEC 11).
+"""The PettingZoo ``ParallelEnv`` of MAPPOHR (docs/model.md#the-episode).
 
 >>> env = make_env("airport-train")                  # MAPPOHR's settings
 >>> observations, infos = env.reset(seed=0, options={"case": 3})
@@ -19,10 +19,10 @@ Conventions:
 - the episode ends for all agents at once (every agent stays in the world until then):
   terminated when all are at their goals, truncated at the tick limit or when no unfinished
   agent can move; after that ``env.agents`` is empty;
-- every agent receives the team reward (SPEC 7);
+- every agent receives the team reward (docs/model.md#rewards);
 - ``reset(options={"case": i})`` picks case i, otherwise a case is drawn with the seeded
   generator; unknown options are ignored;
-- ``state()`` is every observation in agent order; ``critic_observation(a)`` SPEC 8's critic input.
+- ``state()`` is every observation in agent order; ``critic_observation(a)`` the critic input (docs/model.md#learning).
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ class MappohrEnv(ParallelEnv):
         return self.vectors.ravel().copy()
 
     def critic_observation(self, agent: str) -> np.ndarray:
-        """SPEC 8's critic input for ``agent``."""
+        """The critic input for ``agent``."""
         return critic_observation(self.vectors, self.world, self.possible_agents.index(agent))
 
     def close(self) -> None:

@@ -1,5 +1,5 @@
 """Collision risk, the one test behind the observation, the rules, the rule rewards and the
-D* Lite baseline (SPEC 4): ``risk(a, k)`` is true when agent a, at its guide node k at the
+D* Lite baseline (docs/model.md#collision-risk): ``risk(a, k)`` is true when agent a, at its guide node k at the
 heading of that step, fails the grid test against another agent placed at its current cell or
 at its own next guide node.
 

@@ -1,4 +1,6 @@
-"""The action mask: validity, then the paper's domain rules (SPEC 6), step by step in order.
+"""The action mask: validity, then the paper's domain rules, step by step in order.
+
+See docs/model.md#rules-and-the-action-mask.
 
 Each step can only remove actions; an empty result becomes {Wait}. Building a mask changes
 nothing: what the rules remember (rule 2's once-only Replan, the decision count and the cap) is

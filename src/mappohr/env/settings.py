@@ -1,4 +1,4 @@
-"""Settings of the environment, with the paper's defaults (SPEC 4 to 7).
+"""Settings of the environment, with the paper's defaults (docs/model.md#controllers-and-their-settings).
 
 Every value is a field; presets are constructors. ``EnvSettings()`` is MAPPOHR's setting:
 guided actions, the full rule mask, the 60-decision cap, K = 1 and n = 20 (71 features for two
@@ -16,7 +16,7 @@ MAX_LOOKAHEAD = 64  # the risk probes of one pair of agents are the bits of one 
 
 @dataclass(frozen=True)
 class RewardSettings:
-    """Per-agent reward terms of SPEC 7; the team reward is their mean over the agents."""
+    """Per-agent reward terms (docs/model.md#rewards); the team reward is their mean over the agents."""
 
     preset: str = "paper"        # "paper": -1/L per tick before arrival; "metric": -(Added + Waiting)
     arrival: float = 200.0       # R1, once on arrival
@@ -42,7 +42,7 @@ class EnvSettings:
     """Everything that shapes an episode; ``make_env(cases, **fields)`` sets them by name."""
 
     mode: str = "guided"            # "guided": Move, Wait, Back, Replan; "grid": 8 (or 4) moves and Wait
-    rule_mask: bool = True          # SPEC 6 steps 1 to 6 on top of validity (step 0, always on)
+    rule_mask: bool = True          # rule steps 1 to 6 on top of validity (step 0, always on)
     decision_cap: int | None = 60   # per agent, only with the rule mask (None: no cap)
     k_nearest: int = 1              # K other agents in the observation
     lookahead: int = 20             # n steps along the guide path, and up and down

@@ -1,6 +1,6 @@
 """The world: agents moving tick by tick on one case, and the one place that decides collisions.
 
-Each tick every agent executes one action (SPEC 4):
+Each tick every agent executes one action (docs/model.md#actions):
 
 - guided mode: ``Move`` to the next node of its guide path (heading := direction of motion),
   ``Wait``, ``Back`` (pop the history stack and reverse into that cell, keeping the heading;
@@ -236,7 +236,7 @@ class World:
             self.settings.lookahead, self.at_cell.copy(), self.at_next.copy())
 
     def risk(self, i: int, k: int = 1) -> bool:
-        """SPEC 4's ``risk(i, k)`` for k = 1..n."""
+        """``risk(i, k)`` for k = 1..n (docs/model.md#collision-risk)."""
         return bool(self.guide_risk[i, k - 1])
 
     def at_risk_of_each_other(self, i: int, j: int) -> bool:
@@ -422,7 +422,7 @@ class World:
     # --- the end ---------------------------------------------------------------------------
 
     def status(self) -> tuple[bool, bool]:
-        """(terminated, truncated) for the episode as a whole (SPEC 7)."""
+        """(terminated, truncated) for the episode as a whole (docs/model.md#the-episode)."""
         if all(a.arrived and not a.collided for a in self.agents):
             return True, False
         if self.settings.collision == "end" and any(a.collided for a in self.agents):

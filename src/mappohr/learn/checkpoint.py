@@ -1,4 +1,4 @@
-"""Checkpoints (SPEC 10): PyTorch files of weights and plain data, ``torch.load(weights_only=True)``.
+"""Checkpoints (docs/model.md#file-formats): PyTorch files of weights and plain data, ``torch.load(weights_only=True)``.
 
 A training checkpoint holds the actor, the critic, both optimisers, the value normalisation,
 the settings, the policy layout (what the actor reads and writes), the number of agents,

@@ -5,7 +5,7 @@ Variants differ in what the environment gives them and in the critic's input:
 =========  ==========  =========  ============  ============  =======================
 variant    actions     rule mask  rule rewards  decision cap  critic input
 =========  ==========  =========  ============  ============  =======================
-mappohr    guided      yes        yes           60            centralized (SPEC 8)
+mappohr    guided      yes        yes           60            centralized
 mappoh     guided      no         no            none          centralized
 mappo      grid        no         no            none          centralized
 ppohr      guided      yes        yes           60            own observation only
@@ -80,7 +80,7 @@ class TrainSettings:
     hidden: int = 128
     save_every: int = 10            # updates between checkpoints
     tick_limit: int | None = None   # None: the environment's default
-    reward: str = "paper"           # "paper" or "metric" (SPEC 7)
+    reward: str = "paper"           # "paper" or "metric" (docs/model.md#rewards)
 
     def __post_init__(self):
         if self.algo not in ALGOS:

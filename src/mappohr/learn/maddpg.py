@@ -1,7 +1,7 @@
 """MADDPG (Lowe et al. 2017), as Shang et al. (2022) use it for multi-robot paths: the paper's
 comparison learner, readable top to bottom.
 
-- Grid actions: the eight move directions and Wait (SPEC 8), validity mask only.
+- Grid actions: the eight move directions and Wait (docs/model.md#learning), validity mask only.
 - A deterministic actor per agent, its discrete action drawn through Gumbel-softmax (a
   straight-through one-hot, so that the critic's gradient reaches the actor); forbidden actions
   masked out of the logits.

@@ -1,4 +1,4 @@
-"""MAPPO for MAPPOHR and its ablations, readable top to bottom (SPEC 8).
+"""MAPPO for MAPPOHR and its ablations, readable top to bottom (docs/model.md#learning).
 
 One actor shared by every agent; one critic, also shared, fed each agent's own critic input
 (all observations, the agent's index, its distances to the others; PPOHR: its own observation

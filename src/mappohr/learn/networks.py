@@ -1,4 +1,4 @@
-"""The networks of MAPPO as its official implementation builds them (SPEC 8).
+"""The networks of MAPPO as its official implementation builds them (docs/model.md#learning).
 
 Actor and critic alike: input LayerNorm, two ReLU layers of 128, one GRU layer of 128, a linear
 head. Orthogonal initialisation: gain sqrt(2) for hidden layers, 0.01 for the policy head (a

@@ -1,4 +1,4 @@
-"""A* over the directed move graph (SPEC 3), compiled with numba.
+"""A* over the directed move graph (docs/model.md#moves-and-headings), compiled with numba.
 
 Octile heuristic (Manhattan with 4-connectivity), Euclidean step costs, deterministic
 tie-breaking: lowest f, then lowest h (the node nearer the goal), remaining ties in the

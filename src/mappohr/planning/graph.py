@@ -1,4 +1,4 @@
-"""The move graph of SPEC 3: which one-tick moves a footprint can make, with or without others.
+"""The move graph (docs/model.md#moves-and-headings): which one-tick moves a footprint can make, with or without others.
 
 A move from cell u along heading h (step ``(dx, dy)``) is valid when the footprint, at heading
 h, is admissible at u and at v = u + (dx, dy); a diagonal move also needs u + (dx, 0) and

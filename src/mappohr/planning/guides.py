@@ -1,4 +1,7 @@
-"""Global guide paths: each agent's shortest path on the static map, ignoring the others (SPEC 4)."""
+"""Global guide paths: each agent's shortest path on the static map, ignoring the others.
+
+See docs/model.md#the-two-planning-layers.
+"""
 
 from __future__ import annotations
 
