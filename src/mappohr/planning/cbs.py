@@ -19,8 +19,10 @@ guide lengths: the lowest Added + Waiting any controller can reach without Back.
   it (and their rest at their goals); orders after the first are drawn from a seeded generator
   until one succeeds or the time runs out.
 
-Both stop at a wall-clock limit (looked at between low-level searches, each bounded by a node
-budget) and then report failure, never a solution they have not proved conflict-free.
+Both stop at a wall-clock limit and then report failure (``timeout``), never a solution they
+have not proved conflict-free. The limit is looked at between CBS nodes and inside every
+low-level search (every few hundred expansions, :mod:`.spacetime`), so that it holds to a few
+milliseconds plus the set-up of one search; a node budget per search bounds memory too.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from __future__ import annotations
 import collections
 import heapq
 import itertools
+import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Sequence
@@ -35,7 +38,7 @@ from typing import Sequence
 import numpy as np
 
 from .graph import MoveGraph
-from .spacetime import BUDGET, OK, Constraints, TimedPath, plan_pair, plan_timed
+from .spacetime import BUDGET, OK, OUT_OF_TIME, Constraints, TimedPath, plan_pair, plan_timed
 
 SOLVED, TIMEOUT, INFEASIBLE = "solved", "timeout", "infeasible"
 Cell = tuple[int, int]
@@ -51,26 +54,29 @@ class Problem:
     goals: tuple[Cell, ...]
     tick_limit: int = 10_000
 
-    def plan(self, group: tuple[int, ...], constraints: Sequence[Constraints],
-             budget: int) -> tuple[list[TimedPath] | None, int]:
+    def plan(self, group: tuple[int, ...], constraints: Sequence[Constraints], budget: int,
+             stop_at: float = math.inf) -> tuple[list[TimedPath] | None, int]:
         """The cheapest timed paths of one agent, or of two together (a meta-agent), each under
         its constraints (``constraints[i]`` for agent i): (paths or None, expansions). Raises
-        :class:`OutOfBudget` when the search spends ``budget`` expansions without an answer."""
+        :class:`OutOfBudget` when the search spends ``budget`` expansions without an answer, or
+        ``time.perf_counter()`` passes ``stop_at`` first."""
         pick = lambda values: tuple(values[i] for i in group)  # noqa: E731
         if len(group) == 1:
             path, status, expansions = plan_timed(self.graph, *pick(self.starts), *pick(self.headings),
-                                                  *pick(self.goals), *pick(constraints), self.tick_limit, budget)
+                                                  *pick(self.goals), *pick(constraints), self.tick_limit, budget,
+                                                  stop_at)
             paths = [path]
         else:
             paths, status, expansions = plan_pair(self.graph, pick(self.starts), pick(self.headings),
-                                                  pick(self.goals), pick(constraints), self.tick_limit, budget)
-        if status == BUDGET:
+                                                  pick(self.goals), pick(constraints), self.tick_limit, budget,
+                                                  stop_at)
+        if status in (BUDGET, OUT_OF_TIME):
             raise OutOfBudget(expansions)
         return (paths if status == OK else None), expansions
 
 
 class OutOfBudget(Exception):
-    """A low-level search spent its whole budget: the solver stops, undecided."""
+    """A low-level search spent its whole budget or ran out of time: the solver stops, undecided."""
 
 
 @dataclass
@@ -82,6 +88,7 @@ class Solution:
     seconds: float
     expansions: int  # low-level node expansions
     nodes: int = 0   # CBS nodes expanded (PP: orders tried)
+    merged: tuple[tuple[int, int], ...] = ()  # CBS: the pairs planned jointly
 
     @property
     def cost(self) -> float:
@@ -141,73 +148,88 @@ def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, mer
     Two agents that have conflicted ``merge_after`` times are merged into a meta-agent, planned
     by a joint search of the pair, and the search restarts from the root (MA-CBS with merge
     and restart, Sharon et al. 2012, Boyarski et al. 2015): splitting state by state is hopeless
-    when two large agents graze each other over many ticks, and a joint search is not. Agents
-    are merged in pairs at most.
+    when two large agents graze each other over many ticks, and a joint search is not.
+
+    Agents are merged in pairs at most. A conflict that involves an agent already in a pair
+    is counted but never merges: a merged pair and a third agent (or two pairs) keep being
+    split by plain CBS constraints, which stays optimal and complete, only slower. A joint
+    search of three aircraft has about 1,000 successors per state and would not beat splitting.
+    ``Solution.merged`` lists the pairs merged on the way.
     """
     started = time.perf_counter()
     groups = tuple((i,) for i in range(len(problem.starts)))
-    expansions = expanded = 0
+    tally = _Tally()
     while True:
-        try:
-            outcome, spent, nodes = _search(problem, groups, started, time_limit, budget, merge_after)
-        except OutOfBudget as stop:
-            return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0], expanded)
-        expansions, expanded = expansions + spent, expanded + nodes
+        outcome = _search(problem, groups, started, time_limit, budget, merge_after, tally)
         if isinstance(outcome, Solution):
-            outcome.expansions, outcome.nodes = expansions, expanded
+            outcome.expansions, outcome.nodes = tally.expansions, tally.nodes
+            outcome.merged = tuple(g for g in groups if len(g) > 1)
             return outcome
         a, b = outcome  # merge and restart
         groups = tuple(g for g in groups if a not in g and b not in g) + ((a, b),)
 
 
-def _search(problem: Problem, groups, started: float, time_limit: float, budget: int, merge_after: int):
-    """One CBS over ``groups``: (a Solution, or a pair of agents to merge; expansions; nodes)."""
+@dataclass
+class _Tally:
+    """Work done across restarts, kept up to date so that a timeout reports it too."""
+
+    expansions: int = 0  # low-level
+    nodes: int = 0       # CBS nodes expanded
+
+
+def _search(problem: Problem, groups, started: float, time_limit: float, budget: int, merge_after: int,
+            tally: _Tally):
+    """One CBS over ``groups``: a Solution, or a pair of agents to merge."""
     count = len(problem.starts)
     unconstrained = tuple(Constraints() for _ in range(count))
     deadline = started + time_limit
-    root, expansions = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget, deadline)
-    if root is None:
-        return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, 0
-    counter = itertools.count()
-    frontier = [_node(next(counter), unconstrained, root, problem.graph)]
-    together = collections.Counter()
-    expanded = 0
-    while frontier:
-        if time.perf_counter() > deadline:
-            return Solution(TIMEOUT, None, time.perf_counter() - started, 0), expansions, expanded
-        node = heapq.heappop(frontier)
-        if not node.found:
-            return Solution(SOLVED, list(node.paths), time.perf_counter() - started, 0), expansions, expanded
-        expanded += 1
-        conflict = node.found[0]
-        pair = (conflict.i, conflict.j)
-        together[pair] += 1
-        if together[pair] >= merge_after and (conflict.i,) in groups and (conflict.j,) in groups:
-            return pair, expansions, expanded
-        for constraints, replan in _split(problem.graph.model, node, conflict):
-            paths, spent = _replanned(problem, groups, node.paths, constraints, replan, budget, deadline)
-            expansions += spent
-            if paths is not None:
-                heapq.heappush(frontier, _node(next(counter), constraints, paths, problem.graph))
-    return Solution(INFEASIBLE, None, time.perf_counter() - started, 0), expansions, expanded
+    finished = lambda status, paths=None: Solution(status, paths, time.perf_counter() - started, 0)  # noqa: E731
+    try:
+        root = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget, deadline, tally)
+        if root is None:
+            return finished(INFEASIBLE)
+        counter = itertools.count()
+        frontier = [_node(next(counter), unconstrained, root, problem.graph)]
+        together = collections.Counter()
+        while frontier:
+            if time.perf_counter() > deadline:
+                return finished(TIMEOUT)
+            node = heapq.heappop(frontier)
+            if not node.found:
+                return finished(SOLVED, list(node.paths))
+            tally.nodes += 1
+            conflict = node.found[0]
+            pair = (conflict.i, conflict.j)
+            together[pair] += 1
+            if together[pair] >= merge_after and (conflict.i,) in groups and (conflict.j,) in groups:
+                return pair
+            for constraints, replan in _split(problem.graph.model, node, conflict):
+                paths = _replanned(problem, groups, node.paths, constraints, replan, budget, deadline, tally)
+                if paths is not None:
+                    heapq.heappush(frontier, _node(next(counter), constraints, paths, problem.graph))
+    except OutOfBudget:
+        return finished(TIMEOUT)
+    return finished(INFEASIBLE)
 
 
-PAIR_RATE = 50_000  # joint expansions per second, measured here: the pair search cannot see the clock
-
-
-def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int, deadline: float):
-    """``paths`` with the groups of ``agents`` replanned under ``constraints``: (paths or None,
-    expansions). A pair gets the expansions it can make before ``deadline`` at ``PAIR_RATE``."""
-    paths, spent = list(paths), 0
+def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int, deadline: float, tally: _Tally):
+    """``paths`` with the groups of ``agents`` replanned under ``constraints`` (None: one has no
+    path). Raises :class:`OutOfBudget` past ``deadline`` or when a search spends ``budget``."""
+    paths = list(paths)
     for group in (g for g in groups if any(a in g for a in agents)):
-        allowed = budget if len(group) == 1 else max(1, min(budget, int((deadline - time.perf_counter()) * PAIR_RATE)))
-        planned, expansions = problem.plan(group, constraints, allowed)
-        spent += expansions
+        if time.perf_counter() > deadline:  # the searches look too, but only once they run
+            raise OutOfBudget(0)
+        try:
+            planned, expansions = problem.plan(group, constraints, budget, deadline)
+        except OutOfBudget as stop:
+            tally.expansions += stop.args[0]
+            raise
+        tally.expansions += expansions
         if planned is None:
-            return None, spent
+            return None
         for a, path in zip(group, planned):
             paths[a] = path
-    return paths, spent
+    return paths
 
 
 def _split(model, node: _Node, conflict: Conflict):
@@ -273,7 +295,7 @@ def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_
             if time.perf_counter() - started > time_limit:
                 return Solution(TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
             try:
-                planned, spent = problem.plan((a,), {a: reservations(paths.values())}, budget)
+                planned, spent = problem.plan((a,), {a: reservations(paths.values())}, budget, started + time_limit)
             except OutOfBudget as stop:
                 return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0], attempt + 1)
             expansions += spent

@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import functools
 import heapq
+import math
+import time
 from dataclasses import dataclass
 
 import numba
@@ -46,7 +48,10 @@ import numpy as np
 from ..geometry import DIRECTIONS, heading_of
 from .graph import STEP_COST, STEPS, MoveGraph, clear_of, cost_to_go, distances_to, shifted
 
-OK, NO_PATH, BUDGET = 0, 1, 2
+OK, NO_PATH, BUDGET, OUT_OF_TIME = 0, 1, 2, 3
+# The searches look at the clock every this many expansions: about 0.3 ms apart for one agent,
+# a few ms for a pair, against a clock call of about 1 us.
+CLOCK_EVERY = 256
 Cell = tuple[int, int]
 State = tuple[int, int, int, int]  # t, x, y, heading
 
@@ -92,6 +97,14 @@ class TimedPath:
         keep = np.ones(len(self.cells), dtype=bool)
         keep[1:] = np.any(self.cells[1:] != self.cells[:-1], axis=1)
         return [(int(x), int(y)) for x, y in self.cells[keep]]
+
+
+@numba.njit(cache=True)
+def _now():
+    """time.perf_counter() from compiled code (an object-mode call, about 1 us)."""
+    with numba.objmode(now="float64"):
+        now = time.perf_counter()
+    return now
 
 
 @numba.njit(cache=True, inline="always")
@@ -223,8 +236,9 @@ def _options(m, static, table, reach, width, headings, turns, c, h, t, window, r
 
 
 @numba.njit(cache=True)
-def _search(static, table, reach, width, headings, turns, window, tick_limit, m, budget):
-    """One agent. Returns (status, node ids per tick, headings per tick, cost, expansions)."""
+def _search(static, table, reach, width, headings, turns, window, tick_limit, m, budget, stop_at):
+    """One agent. Returns (status, node ids per tick, headings per tick, cost, expansions);
+    OUT_OF_TIME once time.perf_counter() passes ``stop_at``."""
     empty = np.zeros(0, dtype=np.int64)
     # Unpacked once: reading the tuple inside the loop is twice as slow.
     (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting, landmarks, landmark_next,
@@ -273,6 +287,8 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
         expansions += 1
         if expansions > budget:
             return BUDGET, empty, empty, 0.0, expansions
+        if expansions % CLOCK_EVERY == 0 and _now() > stop_at:
+            return OUT_OF_TIME, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
         if t + 1 > deadline:
@@ -319,12 +335,12 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
 
 
 @numba.njit(cache=True)
-def _search_pair(static, table, reach, width, headings, turns, window, tick_limit, m1, m2, budget):
+def _search_pair(static, table, reach, width, headings, turns, window, tick_limit, m1, m2, budget, stop_at):
     """Two agents at once (a CBS meta-agent): the cheapest pair of timed paths that do not
     conflict with each other, each under its own constraints. The state is both agents' cells,
     headings and whether they rest; the tick is part of it inside the window only (after it
     nothing depends on time). Returns (status, nodes 1, headings 1, nodes 2, headings 2, cost,
-    expansions)."""
+    expansions); OUT_OF_TIME once time.perf_counter() passes ``stop_at``."""
     empty = np.zeros(0, dtype=np.int64)
     size = static.shape[0] * 16
     span = window + 2
@@ -363,6 +379,8 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
         expansions += 1
         if expansions > budget:
             return BUDGET, empty, empty, empty, empty, 0.0, expansions
+        if expansions % CLOCK_EVERY == 0 and _now() > stop_at:
+            return OUT_OF_TIME, empty, empty, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
         first = _options(m1, static, table, reach, width, headings, turns, c1, h1, t, window, r1)
@@ -451,24 +469,29 @@ def _timed_path(graph: MoveGraph, nodes, headings, heading: int, cost: float) ->
 
 
 def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints = Constraints(),
-               tick_limit: int = 10_000, budget: int = 5_000_000) -> tuple[TimedPath | None, int, int]:
-    """The cheapest timed path under ``constraints``: (path or None, status, expansions)."""
+               tick_limit: int = 10_000, budget: int = 5_000_000,
+               stop_at: float = math.inf) -> tuple[TimedPath | None, int, int]:
+    """The cheapest timed path under ``constraints``: (path or None, status, expansions). The
+    search gives up with BUDGET after ``budget`` expansions, with OUT_OF_TIME once
+    ``time.perf_counter()`` passes ``stop_at``."""
     window = constraints.window()
     member = _member(graph, start, heading, goal, constraints, window)
     if member is None:
         return None, NO_PATH, 0
     static, table, reach, headings = graph.compiled
     status, nodes, hs, cost, expansions = _search(static, table, reach, graph.shape[1], headings,
-                                                  graph.model.footprint.turns, window, tick_limit, member, budget)
+                                                  graph.model.footprint.turns, window, tick_limit, member, budget,
+                                                  float(stop_at))
     if status != OK:
         return None, status, expansions
     return _timed_path(graph, nodes, hs, heading, cost), OK, expansions
 
 
 def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit: int = 10_000,
-              budget: int = 5_000_000) -> tuple[list[TimedPath] | None, int, int]:
+              budget: int = 5_000_000, stop_at: float = math.inf) -> tuple[list[TimedPath] | None, int, int]:
     """Two agents planned together, conflict-free with each other, each under its constraints:
-    (the two paths or None, status, expansions). Optimal for the sum of their costs."""
+    (the two paths or None, status, expansions). Optimal for the sum of their costs. ``budget``
+    and ``stop_at`` as in :func:`plan_timed`."""
     window = max(c.window() for c in constraints)
     members = [_member(graph, s, h, g, c, window) for s, h, g, c in zip(starts, headings, goals, constraints)]
     if any(m is None for m in members):
@@ -476,7 +499,7 @@ def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit
     static, table, reach, moves = graph.compiled
     status, n1, h1, n2, h2, cost, expansions = _search_pair(
         static, table, reach, graph.shape[1], moves, graph.model.footprint.turns, window, tick_limit,
-        members[0], members[1], budget)
+        members[0], members[1], budget, float(stop_at))
     if status != OK:
         return None, status, expansions
     paths = [_timed_path(graph, n1, h1, headings[0], 0.0), _timed_path(graph, n2, h2, headings[1], 0.0)]
