@@ -2,13 +2,14 @@
 the environment plays without a collision, and the offline controllers in evaluate."""
 
 import math
+import time
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mappohr import Footprint, GridMap, make_env
+from mappohr import Footprint, GridMap, load_map, make_env
 from mappohr.evaluate import evaluate
 from mappohr.geometry import collision_model
 from mappohr.metrics import case_metrics
@@ -236,3 +237,41 @@ def test_a_solver_that_runs_out_of_time_fails_the_case_instead_of_guessing():
     row, record = result.rows[0], result.cases[0]
     assert record["solver"]["status"] == "timeout" and row.success == 0
     assert row.waiting >= record["tick_limit"]  # everyone waited to the tick limit
+
+
+# --- the time limit --------------------------------------------------------------------------
+
+def hard_airport_problem() -> Problem:
+    """Four aircraft on the airport (generate_cases(airport, 4, 5, 1.0, seed=44)[0], written out
+    so that the test does not move with the generator): CBS does not solve it in 40 s here."""
+    from mappohr.env.world import case_data
+    from mappohr.planning import scenario_graph
+
+    agents = (AgentSpec((156, 10), (26, 56), 5), AgentSpec((83, 79), (119, 61), 1),
+              AgentSpec((42, 47), (64, 100), 7), AgentSpec((118, 7), (36, 57), 5))
+    scenario = Scenario("hard", load_map("airport"), agents, Footprint.preset("aircraft"), 1.0, 8)
+    data = case_data(scenario)
+    return Problem(scenario_graph(scenario), tuple(a.start for a in agents), data.headings,
+                   tuple(a.goal for a in agents), data.tick_limit)
+
+
+@pytest.mark.parametrize("merge_after", [64, 1])  # 1: a pair search runs from the first conflict on
+def test_the_time_limit_holds_inside_the_low_level_searches(merge_after):
+    from mappohr.planning.graph import tiny_graph
+    from mappohr.planning.spacetime import _now
+
+    problem = hard_airport_problem()
+    # Load the compiled searches and the clock first: the contract is on the solve, not on start-up.
+    tiny = tiny_graph()
+    plan_timed(tiny, (0, 0), 0, (2, 2))
+    plan_pair(tiny, ((0, 0), (2, 0)), (0, 0), ((2, 2), (0, 2)), [Constraints()] * 2)
+    _now()
+    limit = 2.0
+    began = time.perf_counter()
+    solution = cbs(problem, time_limit=limit, merge_after=merge_after)
+    elapsed = time.perf_counter() - began
+    assert solution.status == "timeout" and solution.paths is None
+    # Not before the limit (a search stopped by an estimated budget would), nor 10% after it
+    # (a search that cannot see the clock would run on); 0.3 s for Python between searches.
+    assert limit <= elapsed < limit * 1.1 + 0.3, elapsed
+    assert solution.nodes > 0 or solution.expansions > 0  # the work is reported on a timeout too
