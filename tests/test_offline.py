@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from mappohr import Footprint, GridMap, load_map, make_env
@@ -19,7 +19,7 @@ from mappohr.planning.spacetime import Constraints, path_cost, plan_pair, plan_t
 from mappohr.scenario import AgentSpec, Scenario, load_cases
 from mappohr.validate import validate_file
 
-from oracle import joint_optimum
+from oracle import TurningModel, check_turning_plan, joint_optimum, joint_optimum_turning
 
 
 def open_graph(width=6, height=5, footprint="point", d=0.0, connectivity=4, blocked=()):
@@ -137,6 +137,98 @@ def test_cbs_and_the_pair_search_cost_the_joint_space_optimum_and_never_more_tha
     if pp.status == SOLVED:
         assert_valid_plan(graph, problem, pp)
         assert solution.cost <= pp.cost + 1e-9
+
+
+# Shapes that turn, against the joint search over (cell, heading, at rest) of oracle.py.
+# "tri" is asymmetric both ways (nose along +x, one wing along +y): 3 cells at heading 0, 7 on
+# the diagonals; "arrow" is asymmetric nose to tail only.
+TRI = Footprint([(-0.5, -0.5), (1.5, -0.5), (-0.5, 1.5)])
+ARROW = Footprint([(-0.5, -0.5), (1.5, 0.0), (-0.5, 0.5)])
+
+
+def turning_graph(blocked, footprint, d, connectivity):
+    return move_graph(collision_model(GridMap(np.asarray(blocked, dtype=bool)), footprint, d), connectivity)
+
+
+def check_against_oracle(oracle, problem, paths, best):
+    """The plan is valid by the oracle's own rules, and it costs the optimum and what it says."""
+    total = check_turning_plan(oracle, [(p.cells, p.headings) for p in paths], problem.starts, problem.headings,
+                               problem.goals)
+    assert math.isclose(total, best, abs_tol=1e-9) and math.isclose(sum(p.cost for p in paths), best, abs_tol=1e-9)
+
+
+@st.composite
+def turning_problems(draw):
+    footprint, d, size = draw(st.sampled_from([(TRI, 0.0, (5, 4)), (ARROW, 0.0, (5, 4)), (TRI, 0.5, (8, 6))]))
+    connectivity = draw(st.sampled_from([8, 8, 8, 4]))
+    width, height = draw(st.integers(size[0], size[0] + 2)), draw(st.integers(size[1], size[1] + 1))
+    blocked = np.zeros((height, width), dtype=bool)
+    for x, y in draw(st.lists(st.tuples(st.integers(0, width - 1), st.integers(0, height - 1)), max_size=3)):
+        blocked[y, x] = True
+    oracle = TurningModel(blocked, footprint, d, connectivity)
+    graph = turning_graph(blocked, footprint, d, connectivity)
+    fitting = [((x, y), h) for y in range(height) for x in range(width) for h in range(8) if oracle.fits((x, y), h)]
+    if not fitting:
+        return None
+    # Each choice among the ones left valid, not drawn and filtered: hypothesis draws near
+    # neighbours, which collide.
+    s0, h0 = draw(st.sampled_from(fitting))
+    clear = [(c, h) for c, h in fitting if c != s0 and not oracle.collide(s0, h0, c, h)]
+    if not clear:
+        return None
+    s1, h1 = draw(st.sampled_from(clear))
+    if draw(st.sampled_from([False, False, False, True])):  # change places: the two must get past each other, turning on the way
+        event("places changed")
+        return oracle, Problem(graph, (s0, s1), (h0, h1), (s1, s0), tick_limit=60)
+    cells = sorted({c for c, _ in fitting})
+    reachable = lambda s: [g for g in cells if g != s and math.isfinite(cost_to_go(graph, g)[s[1], s[0]])]  # noqa: E731
+    first = reachable(s0)
+    if not first:
+        return None
+    g0 = draw(st.sampled_from(first))
+    at_g0 = [h for c, h in fitting if c == g0]
+    second = [g for g in reachable(s1) if any(not oracle.collide(g0, h, c, k) for h in at_g0 for c, k in fitting if c == g)]
+    if not second:
+        return None
+    goals = (g0, draw(st.sampled_from(second)))
+    return oracle, Problem(graph, (s0, s1), (h0, h1), goals, tick_limit=60)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(turning_problems())
+def test_cbs_and_the_pair_search_match_the_joint_optimum_with_turning_asymmetric_shapes(case):
+    event("drawn" if case else "no valid placement")
+    if case is None:
+        return
+    oracle, problem = case
+    best = joint_optimum_turning(oracle, problem.starts, problem.headings, problem.goals)
+    if not math.isfinite(best):
+        event("no joint solution")
+        assert cbs(problem, time_limit=0.2).status != SOLVED
+        return
+    for merge_after in (64, 1):
+        solution = cbs(problem, time_limit=20, merge_after=merge_after)
+        assert solution.status == SOLVED
+        check_against_oracle(oracle, problem, solution.paths, best)
+    event(f"CBS nodes: {'0' if solution.nodes == 0 else '1-9' if solution.nodes < 10 else '10+'}")
+    pair, _, _ = plan_pair(problem.graph, problem.starts, problem.headings, problem.goals, [Constraints()] * 2, 60)
+    check_against_oracle(oracle, problem, pair, best)
+
+
+def test_two_aircraft_dodge_each_other_on_a_small_map_at_the_joint_optimum():
+    # 14 x 14, no obstacles: their wings overlap on row 6 or 7 if both keep their rows, so
+    # both step aside diagonally on the way (two oracle seconds; the joint space is large).
+    aircraft = Footprint.preset("aircraft")
+    blocked = np.zeros((14, 14), dtype=bool)
+    oracle = TurningModel(blocked, aircraft, 0.0, 8)
+    problem = Problem(turning_graph(blocked, aircraft, 0.0, 8), ((3, 4), (10, 9)), (0, 4), ((10, 4), (3, 9)), 60)
+    best = joint_optimum_turning(oracle, problem.starts, problem.headings, problem.goals)
+    assert math.isclose(best, 10 + 4 * math.sqrt(2))  # 14 moves of which 4 diagonal, no wait
+    solution = cbs(problem, time_limit=60)
+    assert solution.status == SOLVED and solution.nodes > 0  # they do conflict on their straight lines
+    check_against_oracle(oracle, problem, solution.paths, best)
+    pair, _, _ = plan_pair(problem.graph, problem.starts, problem.headings, problem.goals, [Constraints()] * 2, 60)
+    check_against_oracle(oracle, problem, pair, best)
 
 
 def test_a_target_conflict_makes_the_first_to_arrive_wait_or_step_aside():
