@@ -250,6 +250,24 @@ def test_three_agents_match_the_joint_space_optimum(merge_after):
     assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
 
 
+def test_a_merged_pair_that_keeps_conflicting_with_a_third_agent_is_split_not_merged_again():
+    # Merging stops at pairs (cbs's docstring): with merge_after=1 the first conflict merges a
+    # pair; the pair's joint plan still conflicts with the third agent, and that conflict is
+    # split by CBS constraints instead of growing a group of three. The answer stays optimal.
+    graph = open_graph(4, 4, blocked=[(1, 1), (2, 2)])
+    problem = Problem(graph, ((0, 0), (3, 3), (3, 0)), (0, 0, 0), ((3, 3), (0, 0), (0, 3)), tick_limit=40)
+    solution = cbs(problem, time_limit=30, merge_after=1)
+    assert_valid_plan(graph, problem, solution)
+    assert len(solution.merged) == 1 and len(solution.merged[0]) == 2
+    pair = solution.merged[0]
+    (third,) = set(range(3)) - set(pair)
+    pick = lambda values, group: tuple(values[a] for a in group)  # noqa: E731
+    joint, _, _ = plan_pair(graph, pick(problem.starts, pair), (0, 0), pick(problem.goals, pair), [Constraints()] * 2)
+    alone, _, _ = plan_timed(graph, problem.starts[third], 0, problem.goals[third])
+    assert conflicts(graph, joint + [alone])  # the premise: the merged pair does meet the third agent
+    assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
+
+
 # --- in the environment ----------------------------------------------------------------------
 
 def test_an_agent_may_pass_through_its_goal_and_the_ticks_there_count_as_waiting():
