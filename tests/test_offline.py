@@ -367,15 +367,10 @@ def hard_airport_problem() -> Problem:
 
 @pytest.mark.parametrize("merge_after", [64, 1])  # 1: a pair search runs from the first conflict on
 def test_the_time_limit_holds_inside_the_low_level_searches(merge_after):
-    from mappohr.planning.graph import tiny_graph
-    from mappohr.planning.spacetime import _now
+    from mappohr.planning.spacetime import load_compiled_code
 
     problem = hard_airport_problem()
-    # Load the compiled searches and the clock first: the contract is on the solve, not on start-up.
-    tiny = tiny_graph()
-    plan_timed(tiny, (0, 0), 0, (2, 2))
-    plan_pair(tiny, ((0, 0), (2, 0)), (0, 0), ((2, 2), (0, 2)), [Constraints()] * 2)
-    _now()
+    load_compiled_code()  # the contract is on the solve, not on loading compiled code (cbs does it untimed too)
     limit = 2.0
     began = time.perf_counter()
     solution = cbs(problem, time_limit=limit, merge_after=merge_after)

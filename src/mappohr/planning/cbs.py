@@ -13,8 +13,9 @@ guide lengths: the lowest Added + Waiting any controller can reach without Back.
   the solutions in two, so none is explored twice. When one of the two rests at its goal, the
   split is on whether it rests there by that tick (then it is an obstacle there for ever) or
   not (target reasoning, Li et al. 2020). Swaps split the classic way. Two agents that keep
-  conflicting are merged and planned by a joint search (MA-CBS). Nodes are taken cheapest first
-  (ties: fewer conflicts), so the first conflict-free node is optimal for the sum of costs.
+  conflicting are merged and planned by a joint search (MA-CBS; pairs at most, see
+  :func:`cbs`). Nodes are taken cheapest first (ties: fewer conflicts), so the first
+  conflict-free node is optimal for the sum of costs.
 - :func:`prioritized`: each agent in turn, cheapest around the reserved paths of those before
   it (and their rest at their goals); orders after the first are drawn from a seeded generator
   until one succeeds or the time runs out.
@@ -38,7 +39,7 @@ from typing import Sequence
 import numpy as np
 
 from .graph import MoveGraph
-from .spacetime import BUDGET, OK, OUT_OF_TIME, Constraints, TimedPath, plan_pair, plan_timed
+from .spacetime import BUDGET, OK, OUT_OF_TIME, Constraints, TimedPath, load_compiled_code, plan_pair, plan_timed
 
 SOLVED, TIMEOUT, INFEASIBLE = "solved", "timeout", "infeasible"
 Cell = tuple[int, int]
@@ -156,6 +157,7 @@ def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, mer
     search of three aircraft has about 1,000 successors per state and would not beat splitting.
     ``Solution.merged`` lists the pairs merged on the way.
     """
+    load_compiled_code()  # once per process, before the clock starts
     started = time.perf_counter()
     groups = tuple((i,) for i in range(len(problem.starts)))
     tally = _Tally()
@@ -284,6 +286,7 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
 def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, seed: int = 0,
                 orders: int = 20) -> Solution:
     """Prioritized planning: agents in index order, then seeded random orders, until one works."""
+    load_compiled_code()  # once per process, before the clock starts
     started = time.perf_counter()
     count = len(problem.starts)
     rng = np.random.default_rng(seed)

@@ -31,7 +31,10 @@ other: the joint search of a CBS meta-agent.
 Footprints that do not turn collide the same at every heading, so the search drops the heading
 from the state for them (8 times fewer states); the path gets its real headings back afterwards.
 
-numba, like the other searches: CBS calls this thousands of times per case.
+numba, like the other searches: CBS calls this thousands of times per case. Both searches
+look at the wall clock every ``CLOCK_EVERY`` expansions (an object-mode call to
+``time.perf_counter``) and give up with ``OUT_OF_TIME`` past ``stop_at``, so that a solver's
+time limit holds inside a long search too.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ import numba
 import numpy as np
 
 from ..geometry import DIRECTIONS, heading_of
-from .graph import STEP_COST, STEPS, MoveGraph, clear_of, cost_to_go, distances_to, shifted
+from .graph import STEP_COST, STEPS, MoveGraph, clear_of, cost_to_go, distances_to, shifted, tiny_graph
 
 OK, NO_PATH, BUDGET, OUT_OF_TIME = 0, 1, 2, 3
 # The searches look at the clock every this many expansions: about 0.3 ms apart for one agent,
@@ -505,6 +508,16 @@ def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit
     paths = [_timed_path(graph, n1, h1, headings[0], 0.0), _timed_path(graph, n2, h2, headings[1], 0.0)]
     paths = [TimedPath(p.cells, p.headings, path_cost(p.cells)) for p in paths]
     return paths, OK, expansions
+
+
+@functools.cache
+def load_compiled_code() -> None:
+    """Compile (or load from numba's cache) both searches and their clock once per process, so
+    that no solver's time limit pays for it (the solvers call this before they start the clock)."""
+    graph = tiny_graph()
+    plan_timed(graph, (0, 0), 0, (2, 2))
+    plan_pair(graph, ((0, 0), (2, 0)), (0, 0), ((2, 2), (0, 2)), [Constraints()] * 2)
+    _now()  # its object-mode call is compiled on first use, not cached (about 40 ms)
 
 
 def _rest_rules(constraints: Constraints, canon, turns: bool):
