@@ -153,9 +153,9 @@ def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, mer
 
     Agents are merged in pairs at most. A conflict that involves an agent already in a pair
     is counted but never merges: a merged pair and a third agent (or two pairs) keep being
-    split by plain CBS constraints, which stays optimal and complete, only slower. A joint
-    search of three aircraft has about 1,000 successors per state and would not beat splitting.
-    ``Solution.merged`` lists the pairs merged on the way.
+    split by plain CBS constraints, which stays optimal, only slower. Groups of three would
+    need a joint search of N agents (about 1,000 joint moves per state for three, against 100
+    for a pair), which is not built. ``Solution.merged`` lists the pairs merged on the way.
     """
     load_compiled_code()  # once per process, before the clock starts
     started = time.perf_counter()
