@@ -14,7 +14,7 @@ from mappohr.geometry import DIRECTIONS
 
 
 def oracle_edges(model, connectivity, others=()):
-    """{(u, v): cost} of SPEC 3's moves, written from the definition with plain loops."""
+    """{(u, v): cost} of the model's moves, written from the definition with plain loops."""
     _, height, width = model.cspace.shape
     headings = range(8) if connectivity == 8 else (0, 2, 4, 6)
 
@@ -51,7 +51,7 @@ def check_path(path, start, goal, edges, length):
 
 
 def joint_optimum(model, connectivity, starts, goals, limit=1e9):
-    """The optimal sum of costs of SPEC 9 (moves' length + idle ticks before the final arrival)
+    """The optimal sum of costs (Added + Waiting) (moves' length + idle ticks before the final arrival)
     by Dijkstra over the joint states of every agent, written from the definitions: each tick
     every agent waits (1), moves (its length) or, at its goal, rests there for good (0); no two
     agents may collide (grid test) at the end of a tick or swap cells. For footprints that do

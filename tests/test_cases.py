@@ -17,7 +17,7 @@ def as_set(cells, at=(0, 0)):
 
 
 def conflicts_by_rasters(scenario):
-    """Guide-following re-simulated with the raster sets of SPEC 3 (not the offset table)."""
+    """Guide-following re-simulated with the raster sets of the collision model (not the offset table)."""
     paths = [g.path for g in guide_paths(scenario)]
     fp, d = scenario.footprint, scenario.safety_distance
     headings = [start_heading(a, p) for a, p in zip(scenario.agents, paths)]

@@ -101,7 +101,7 @@ headings = st.integers(0, 7)
 
 
 def exact_collision(a: shapely.Polygon, b: shapely.Geometry, d: float) -> bool:
-    """SPEC 3's exact semantics: closer than d (ties within TOLERANCE are not), or overlap at d = 0."""
+    """The exact semantics: closer than d (ties within TOLERANCE are not), or overlap at d = 0."""
     if d > 0:
         return shapely.distance(a, b) < d - TOLERANCE
     return shapely.area(shapely.intersection(a, b)) > TOLERANCE
@@ -110,7 +110,7 @@ def exact_collision(a: shapely.Polygon, b: shapely.Geometry, d: float) -> bool:
 # --- The grid test never misses an exact collision -----------------------------------------
 
 def grid_test(fa, ha, fb, hb, d, dx, dy) -> bool:
-    """SPEC 3's grid test written as sets: R(A, d) meets R(B, 0), or R(B, d) meets R(A, 0)."""
+    """The grid test written as sets: R(A, d) meets R(B, 0), or R(B, d) meets R(A, 0)."""
     b_body, b_grown = as_set(fb.cells(hb, 0.0) + (dx, dy)), as_set(fb.cells(hb, d) + (dx, dy))
     return bool(as_set(fa.cells(ha, d)) & b_body) or bool(as_set(fa.cells(ha, 0.0)) & b_grown)
 

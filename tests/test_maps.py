@@ -74,7 +74,7 @@ def test_shipped_airport_is_what_the_seeded_function_makes():
 
 
 def reachable(model, start, blocked_extra=None):
-    """Cells reachable from start by SPEC 3's moves (8-connected), forward and backward."""
+    """Cells reachable from start by the model's moves (8-connected), forward and backward."""
     admissible = ~model.cspace
     if blocked_extra is not None:
         admissible = admissible & ~blocked_extra

@@ -1,10 +1,10 @@
 """Offline solvers with full knowledge of every agent: CBS (optimal) and prioritized planning.
 
-Both plan timed paths (:mod:`.spacetime`) whose conflicts are SPEC 3's: at the end of a tick
-two agents collide by the grid test, or they swapped cells. An agent that has arrived rests at
-its goal for ever and is still an obstacle. The cost of a solution is the sum over agents of
-moves' lengths and idle ticks before the final arrival, i.e. SPEC 9's Added + Waiting plus the
-guide lengths: the lowest Added + Waiting any controller can reach without Back.
+Both plan timed paths (:mod:`.spacetime`) whose conflicts are those of the collision model: at
+the end of a tick two agents collide by the grid test, or they swapped cells. An agent that has
+arrived rests at its goal for ever and is still an obstacle. The cost of a solution is the sum
+over agents of moves' lengths and idle ticks before the final arrival, i.e. Added + Waiting
+(docs/model.md#metrics) plus the guide lengths: the lowest Added + Waiting any controller can reach without Back.
 
 - :func:`cbs`: Conflict-Based Search (Sharon et al. 2015) with disjoint splitting (Li et al.
   2019): at the earliest conflict, one child requires agent i to be in its state at that tick

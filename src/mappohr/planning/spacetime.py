@@ -1,10 +1,10 @@
 """Space-time A*: one agent's cheapest timed path around constraints, the low level of CBS and PP.
 
-A state is (cell, heading, tick); each tick the agent makes one move of SPEC 3 (heading := its
-direction) or stays (heading kept). Costs are SPEC 9's Added + Waiting: a move costs its
-length, a tick without moving costs 1 until the final arrival, and nothing after it. The final
-arrival is a choice: the agent may pass through its goal and leave again (those ticks count);
-it *rests* when it stays at its goal for ever.
+A state is (cell, heading, tick); each tick the agent makes one move (heading := its direction;
+docs/model.md#moves-and-headings) or stays (heading kept). Costs are Added + Waiting
+(docs/model.md#metrics): a move costs its length, a tick without moving costs 1 until the final
+arrival, and nothing after it. The final arrival is a choice: the agent may pass through its goal
+and leave again (those ticks count); it *rests* when it stays at its goal for ever.
 
 Constraints, all on one agent (:class:`Constraints`), name the tick ``t`` at whose end they hold:
 
@@ -573,7 +573,7 @@ def _headings_of_moves(cells: np.ndarray, start: int) -> np.ndarray:
 
 
 def path_cost(cells: np.ndarray) -> float:
-    """Moves' length plus idle ticks up to the last state (SPEC 9's cost of a timed path)."""
+    """Moves' length plus idle ticks up to the last state (Added + Waiting of a timed path)."""
     steps = np.diff(np.asarray(cells), axis=0)
     lengths = np.hypot(steps[:, 0], steps[:, 1])
     return float(lengths.sum() + np.count_nonzero(lengths == 0))
