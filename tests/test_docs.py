@@ -74,7 +74,6 @@ def test_every_link_into_the_model_resolves():
     assert not broken, "links to no heading of docs/model.md:\n" + "\n".join(broken)
 
 
-@pytest.mark.xfail(strict=False, reason="references being replaced")
 def test_no_reference_to_the_internal_spec():
     pattern = re.compile(r"\bSPEC\b")
     hits = []
