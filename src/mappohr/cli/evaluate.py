@@ -3,13 +3,13 @@ registry of :mod:`mappohr.control.registry`."""
 
 from __future__ import annotations
 
-from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT
+from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT, controllers_taking
 from ..errors import InputError
 from .command import Command
 
 
 def _taking(flag: str) -> str:
-    return ", ".join(spec.name for spec in CONTROLLERS.values() if getattr(spec, flag))
+    return ", ".join(controllers_taking(flag))
 
 
 def arguments(parser) -> None:

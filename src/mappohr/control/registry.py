@@ -19,6 +19,7 @@ from types import MappingProxyType
 from typing import Callable, Mapping
 
 from ..learn.registry import LEARNERS, LearnerSpec, shipped_policy
+from ..registry import Registry
 from .base import Controller
 
 # The environments of the table in docs/model.md (every controller has the tick limit too).
@@ -62,12 +63,12 @@ class ControllerSpec:
 
     def build(self, options: Options = Options()) -> Controller:
         """The controller, after checking that it takes what ``options`` asks."""
-        for asked, allowed, flag, names in (
-                (options.checkpoint is not None, self.takes_checkpoint, "--checkpoint", _names("takes_checkpoint")),
-                (options.time_limit is not None, self.takes_time_limit, "--time-limit", _names("takes_time_limit")),
-                (options.sample, self.sampleable, "--sample", _names("sampleable"))):
-            if asked and not allowed:
-                raise ValueError(f"controller {self.name!r} takes no {flag} (only {', '.join(names) or 'none'} do)")
+        for asked, property_, flag in ((options.checkpoint is not None, "takes_checkpoint", "--checkpoint"),
+                                       (options.time_limit is not None, "takes_time_limit", "--time-limit"),
+                                       (options.sample, "sampleable", "--sample")):
+            if asked and not getattr(self, property_):
+                names = ", ".join(controllers_taking(property_)) or "none"
+                raise ValueError(f"controller {self.name!r} takes no {flag} (only {names} do)")
         if options.time_limit is not None and not options.time_limit > 0:
             raise ValueError(f"--time-limit must be a number of seconds > 0, got {options.time_limit:g}")
         controller = self.make(options)
@@ -78,23 +79,13 @@ class ControllerSpec:
         return controller
 
 
-CONTROLLERS: dict[str, ControllerSpec] = {}
-
-
-def register(spec: ControllerSpec) -> ControllerSpec:
-    """Add a controller; a name is registered once."""
-    if spec.name in CONTROLLERS:
-        raise ValueError(f"controller {spec.name!r} is registered already")
-    CONTROLLERS[spec.name] = spec
-    return spec
+CONTROLLERS: Registry[ControllerSpec] = Registry("controller")
+register = CONTROLLERS.register
 
 
 def controller_spec(name: str) -> ControllerSpec:
     """The registration of ``name``; an unknown name fails naming the known ones."""
-    try:
-        return CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}") from None
+    return CONTROLLERS[name]
 
 
 def make_controller(name: str, checkpoint: str | None = None, time_limit: float | None = None,
@@ -113,8 +104,9 @@ def learned_controller(algo: str) -> ControllerSpec:
                      f"{', '.join(s.learner for s in CONTROLLERS.values() if s.learner)}")
 
 
-def _names(flag: str) -> list[str]:
-    return [spec.name for spec in CONTROLLERS.values() if getattr(spec, flag)]
+def controllers_taking(flag: str) -> list[str]:
+    """The controllers whose registration has ``flag`` set (those taking an option)."""
+    return CONTROLLERS.names(lambda spec: getattr(spec, flag))
 
 
 # --- the built-in controllers -----------------------------------------------------------------

@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Callable
 
+from ..registry import Registry
 from .config import MADDPG_VARIANT, PRESETS, VARIANTS, MADDPGSettings, TrainSettings, Variant
 
 # Which kind of policy a learner writes; control/registry.py maps each to the controller that plays it.
@@ -40,23 +41,13 @@ class LearnerSpec:
             raise ValueError(f"learner {self.name!r}: family {self.family!r} is not one of {', '.join(FAMILIES)}")
 
 
-LEARNERS: dict[str, LearnerSpec] = {}
-
-
-def register_learner(spec: LearnerSpec) -> LearnerSpec:
-    """Add a learner; a name is registered once."""
-    if spec.name in LEARNERS:
-        raise ValueError(f"learner {spec.name!r} is registered already")
-    LEARNERS[spec.name] = spec
-    return spec
+LEARNERS: Registry[LearnerSpec] = Registry("algorithm")
+register_learner = LEARNERS.register
 
 
 def learner(name: str) -> LearnerSpec:
     """The registration of ``name``; an unknown name fails naming the known ones."""
-    try:
-        return LEARNERS[name]
-    except KeyError:
-        raise ValueError(f"unknown algorithm {name!r}: expected one of {', '.join(LEARNERS)}") from None
+    return LEARNERS[name]
 
 
 def shipped_policy(name: str) -> Path:
