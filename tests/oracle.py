@@ -51,13 +51,11 @@ def check_path(path, start, goal, edges, length):
 
 
 def joint_optimum(model, connectivity, starts, goals, limit=1e9):
-    """The optimal sum of costs (Added + Waiting) (moves' length + idle ticks before the final arrival)
+    """The optimal sum of costs, Added + Waiting (moves' length + idle ticks before the final arrival),
     by Dijkstra over the joint states of every agent, written from the definitions: each tick
     every agent waits (1), moves (its length) or, at its goal, rests there for good (0); no two
     agents may collide (grid test) at the end of a tick or swap cells. For footprints that do
     not turn (the heading never matters). inf when there is no solution."""
-    import heapq
-    import itertools
 
     edges = oracle_edges(model, connectivity)
     moves = {}
@@ -80,7 +78,15 @@ def joint_optimum(model, connectivity, starts, goals, limit=1e9):
                 return True
         return False
 
-    start = tuple((s, False) for s in starts)
+    return _joint_dijkstra([tuple(c) for c in starts], lambda i, cell, rested: options(cell, rested, goals[i]),
+                           clash, limit)
+
+
+def _joint_dijkstra(starts, options, clash, limit):
+    """Dijkstra over joint states, one (place, at rest) per agent: ``options(i, place, rested)``
+    lists agent i's (place, rested, cost) for the next tick, ``clash(before, after)`` forbids a
+    joint step by the places before and after it. The cost once every agent rests, or inf."""
+    start = tuple((place, False) for place in starts)
     best = {start: 0.0}
     queue = [(0.0, start)]
     while queue:
@@ -89,12 +95,11 @@ def joint_optimum(model, connectivity, starts, goals, limit=1e9):
             continue
         if all(rested for _, rested in state):
             return cost
-        before = [c for c, _ in state]
-        for joint in itertools.product(*(options(c, r, g) for (c, r), g in zip(state, goals))):
-            after = [c for c, _, _ in joint]
-            if clash(before, after):
+        before = [place for place, _ in state]
+        for joint in itertools.product(*(options(i, place, rested) for i, (place, rested) in enumerate(state))):
+            if clash(before, [place for place, _, _ in joint]):
                 continue
-            nxt = tuple((c, r) for c, r, _ in joint)
+            nxt = tuple((place, rested) for place, rested, _ in joint)
             total = cost + sum(k for _, _, k in joint)
             if total < best.get(nxt, math.inf) - 1e-12:
                 best[nxt] = total
@@ -157,12 +162,14 @@ def joint_optimum_turning(model, starts, headings, goals, limit=1e9):
     no two agents may collide at the end of a tick at their headings (``model.collide``) or swap
     cells. ``model`` is a :class:`TurningModel`. inf when there is no solution."""
 
-    def options(cell, h, rested, goal):
+    goals = [tuple(g) for g in goals]
+
+    def options(i, place, rested):
         if rested:
-            return [(cell, h, True, 0.0)]
-        out = [(cell, h, False, 1.0)] + [(v, hv, False, cost) for v, hv, cost in model.moves(cell)]
-        if cell == goal:
-            out.append((cell, h, True, 0.0))
+            return [(place, True, 0.0)]
+        out = [(place, False, 1.0)] + [((v, hv), False, cost) for v, hv, cost in model.moves(place[0])]
+        if place[0] == goals[i]:
+            out.append((place, True, 0.0))
         return out
 
     def clash(before, after):
@@ -170,30 +177,11 @@ def joint_optimum_turning(model, starts, headings, goals, limit=1e9):
             (ci, hi), (cj, hj) = after[i], after[j]
             if model.collide(ci, hi, cj, hj):
                 return True
-            if ci == before[j] and cj == before[i] and ci != cj:
+            if ci == before[j][0] and cj == before[i][0] and ci != cj:
                 return True
         return False
 
-    start = tuple((tuple(s), h, False) for s, h in zip(starts, headings))
-    goals = [tuple(g) for g in goals]
-    best = {start: 0.0}
-    queue = [(0.0, start)]
-    while queue:
-        cost, state = heapq.heappop(queue)
-        if cost > best[state] or cost > limit:
-            continue
-        if all(rested for _, _, rested in state):
-            return cost
-        before = [c for c, _, _ in state]
-        for joint in itertools.product(*(options(*s, g) for s, g in zip(state, goals))):
-            if clash(before, [(c, h) for c, h, _, _ in joint]):
-                continue
-            nxt = tuple((c, h, r) for c, h, r, _ in joint)
-            total = cost + sum(k for *_, k in joint)
-            if total < best.get(nxt, math.inf) - 1e-12:
-                best[nxt] = total
-                heapq.heappush(queue, (total, nxt))
-    return math.inf
+    return _joint_dijkstra([(tuple(c), h) for c, h in zip(starts, headings)], options, clash, limit)
 
 
 def check_turning_plan(model, paths, starts, headings, goals):
