@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import fields
@@ -154,10 +153,9 @@ def main() -> None:
     # The median seed by the training cases (never by the test suite or the unseen layouts).
     ranked = sorted(report["seeds"], key=lambda r: (-r["airport-train"]["success"], r["airport-train"]["total"]))
     median = ranked[len(ranked) // 2]
+    # One run stands for the learner: the median seed, on every suite (a median of each column
+    # apart would mix seeds, and its figures would not add up).
     report["median_seed"] = median["seed"]
-    for key in SUITES:
-        report[f"median_{key}"] = {"cases": report["seeds"][0][key]["cases"],
-                                   **{k: statistics.median(r[key][k] for r in report["seeds"]) for k in ("success", "total")}}
 
     print(f"{args.algo}, {args.steps} ticks per seed, {overrides}, trained on {', '.join(training_cases)}")
     print(f"{'':<24}" + "".join(f"{key:>24}" for key in SUITES) + f"{'train s':>9}")
@@ -165,7 +163,6 @@ def main() -> None:
     line = lambda name, r, s="": print(f"{name:<24}" + "".join(f"{cell(r[key]):>24}" for key in SUITES) + f"{s:>9}")
     for r in report["seeds"]:
         line(f"{args.algo} seed {r['seed']}" + (" (median)" if r is median else ""), r, f"{r['train_seconds']:.0f}")
-    line("median over seeds", {key: report[f"median_{key}"] for key in SUITES})
     for name, r in report["baselines"].items():
         line(name, r)
     atomic_write_text(out / "report.json", json.dumps(report, indent=1))
