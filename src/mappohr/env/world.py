@@ -11,8 +11,9 @@ Each tick every agent executes one action (docs/model.md#actions):
 
 At the end of the tick two agents collide when the grid test fails or they swapped cells. With
 ``collision = "freeze"`` the colliders keep only Wait and stay as obstacles; an arrival at the
-goal is final. The world records what metrics and trajectories need; rewards are computed here
-because they are a function of what happened in the tick.
+goal is final. The world holds the dynamics only: the tick's rewards come from
+:mod:`.rewards`, and what metrics and trajectories need is written down by :mod:`.recording`.
+Controllers read :meth:`World.view`, never the world itself.
 """
 
 from __future__ import annotations
@@ -292,12 +293,12 @@ class World:
     def step(self, actions, masks: np.ndarray) -> TickResult:
         """Execute one tick: forbidden actions become Wait, then moves, collisions, arrivals."""
         count = len(self.agents)
-        wait = WAIT if self.settings.mode == "guided" else self.n_actions - 1
+        guided = self.settings.mode == "guided"
+        wait = WAIT if guided else self.n_actions - 1
         allowed = masks.tolist()
         forbidden = [not (0 <= int(a) < self.n_actions and allowed[i][int(a)]) for i, a in enumerate(actions)]
         executed = [wait if bad else int(a) for a, bad in zip(actions, forbidden)]
         before = [(a.cell, a.arrived, self.distance_left(i)) for i, a in enumerate(self.agents)]
-        guided = self.settings.mode == "guided"
         rule_terms = rule_rewards(self.settings.reward, executed, np.array([a.active for a in self.agents]),
                                   self.pair_risk) if self.settings.reward.rule_rewards and guided else {}
         self._remember_rule_two(executed)
