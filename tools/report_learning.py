@@ -1,7 +1,7 @@
 """Train a learned planner on several seeds, measure it against the baselines, ship the median seed.
 
     python tools/report_learning.py --algo mappohr --seeds 0 1 2 --steps 2000000 --out runs/report \
-        [--anneal] [--set KEY=VALUE ...] [--train-layouts SEED ...] [--ship]
+        [--anneal] [--set KEY=VALUE ...] [--train-layouts SEED ...] [--with-shipped] [--ship]
 
 1. Data, made once in ``OUT/data`` by seeded functions: training layouts (the airport made
    with other seeds, 40 generated cases each, used for training beside ``airport-train``),
@@ -10,7 +10,8 @@
 2. Training, two seeds at a time (one torch thread each), ``OUT/<algo>-<seed>``; a finished
    run is reused. Each run's wall time is recorded.
 3. Evaluation (greedy) of every seed on the validation cases, ``airport-test`` and the unseen
-   layouts, beside ``dstar`` (the paper's baseline), ``rules`` and ``random`` (floors).
+   layouts, beside ``dstar`` (the paper's baseline), ``rules`` and ``random`` (floors), and
+   with ``--with-shipped`` the policy the package ships now (the one ``--ship`` would replace).
 4. The median seed, ranked by success and then Total on ``airport-train`` (never by the test
    suite or the unseen layouts), is the one shipped with ``--ship`` (as
    ``src/mappohr/data/policies/<algo>.pt``). Settings are chosen on the validation figures,
@@ -120,6 +121,8 @@ def main() -> None:
     parser.add_argument("--out", default="runs/report")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ship", action="store_true", help="export the median seed's policy into the package")
+    parser.add_argument("--with-shipped", action="store_true",
+                        help="also evaluate the policy the package ships now, on the same suites (row 'shipped')")
     parser.add_argument("--anneal", action="store_true", help="learning rate and entropy bonus fall linearly to 0")
     parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                         help="other TrainSettings of the fast preset, e.g. --set entropy=0 ticks_per_update=16384")
@@ -150,6 +153,9 @@ def main() -> None:
         report["seeds"].append({"seed": run["seed"], "checkpoint": run["checkpoint"], "train_seconds": run["seconds"],
                                 **{key: summary(evaluate(controller, cases, checkpoint=run["checkpoint"]))
                                    for key, cases in {"airport-train": "airport-train", **suites}.items()}})
+    if args.with_shipped:  # the policy a new run would replace, measured by the same code
+        report["shipped"] = {key: summary(evaluate(controller, cases))
+                             for key, cases in {"airport-train": "airport-train", **suites}.items()}
     # The median seed by the training cases (never by the test suite or the unseen layouts).
     ranked = sorted(report["seeds"], key=lambda r: (-r["airport-train"]["success"], r["airport-train"]["total"]))
     median = ranked[len(ranked) // 2]
@@ -163,6 +169,8 @@ def main() -> None:
     line = lambda name, r, s="": print(f"{name:<24}" + "".join(f"{cell(r[key]):>24}" for key in SUITES) + f"{s:>9}")
     for r in report["seeds"]:
         line(f"{args.algo} seed {r['seed']}" + (" (median)" if r is median else ""), r, f"{r['train_seconds']:.0f}")
+    if "shipped" in report:
+        line("shipped now", report["shipped"])
     for name, r in report["baselines"].items():
         line(name, r)
     atomic_write_text(out / "report.json", json.dumps(report, indent=1))
