@@ -1,6 +1,5 @@
 """Case generation and the built-in suites: conflict rates, determinism, validity."""
 
-import json
 
 import numpy as np
 import pytest

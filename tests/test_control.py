@@ -1,6 +1,5 @@
 """The classic controllers against independent formulations of their rules."""
 
-import numpy as np
 import pytest
 
 from mappohr import load_cases, load_map, make_env

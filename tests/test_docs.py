@@ -4,7 +4,6 @@ the model is referred to by that page, not by an internal spec."""
 import re
 from pathlib import Path
 
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "docs" / "model.md"

@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 import shapely
 from hypothesis import given, settings, strategies as st
-from hypothesis.extra.numpy import arrays
 
 from mappohr import Footprint, GridMap, collision_model
-from mappohr.geometry import DIRECTIONS, TOLERANCE, dilate, heading_of, offset_table
+from mappohr.geometry import DIRECTIONS, TOLERANCE, dilate, heading_of
 
 
 def as_set(cells):

@@ -1,7 +1,6 @@
 """The learner: semi-Markov returns and GAE by hand, masks, critic inputs, checkpoints, a real signal."""
 
 import csv
-import math
 import subprocess
 import sys
 from dataclasses import replace

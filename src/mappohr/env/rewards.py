@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from .settings import RewardSettings
 from .actions import BACK, MOVE, REPLAN, WAIT
+from .settings import RewardSettings
 
 
 def base_rewards(reward: RewardSettings, before: list, after: list, collided_now: list[int],

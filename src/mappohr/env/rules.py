@@ -25,6 +25,7 @@ import numpy as np
 
 from .world import BACK, MOVE, REPLAN, WAIT, Team, World
 
+
 def validity_mask(world: World, i: int) -> np.ndarray:
     """Step 0 alone: the actions that are possible at all."""
     agent = world.agents[i]
