@@ -14,7 +14,7 @@ neither torch nor the planners.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Callable, Mapping
 
@@ -71,6 +71,8 @@ class ControllerSpec:
                 raise ValueError(f"controller {self.name!r} takes no {flag} (only {names} do)")
         if options.time_limit is not None and not options.time_limit > 0:
             raise ValueError(f"--time-limit must be a number of seconds > 0, got {options.time_limit:g}")
+        if self.takes_time_limit and options.time_limit is None:
+            options = replace(options, time_limit=self.time_limit)  # the registration's default
         controller = self.make(options)
         # One truth for the environment: the registration's; a class that says otherwise is a bug.
         if dict(controller.settings) != dict(self.settings):
@@ -122,7 +124,7 @@ def _plan_first(name: str, solve: Callable) -> Callable[[Options], Controller]:
     """An offline solver ``solve(problem, time_limit, seed) -> Solution``, played by OfflineController."""
     def make(options: Options) -> Controller:
         from .offline import OfflineController
-        return OfflineController(name, solve, PLAN_TIME_LIMIT if options.time_limit is None else options.time_limit)
+        return OfflineController(name, solve, options.time_limit)
     return make
 
 

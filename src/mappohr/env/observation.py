@@ -100,15 +100,16 @@ class ObservationLayout:
                 "lookahead": self.lookahead, "observation": self.size}
 
 
+@functools.lru_cache(maxsize=None)
+def observation_layout(mode: str, n_actions: int, k_nearest: int, lookahead: int) -> ObservationLayout:
+    """The layout of one setting: one shared object, so that its slices are computed once."""
+    return ObservationLayout(mode, n_actions, k_nearest, lookahead)
+
+
 def layout_of(world: World) -> ObservationLayout:
     """The layout of the observations of ``world``."""
     settings = world.settings
-    return _layout(settings.mode, world.n_actions, settings.k_nearest, settings.lookahead)
-
-
-@functools.lru_cache(maxsize=None)
-def _layout(mode: str, n_actions: int, k_nearest: int, lookahead: int) -> ObservationLayout:
-    return ObservationLayout(mode, n_actions, k_nearest, lookahead)  # one object, its slices computed once
+    return observation_layout(settings.mode, world.n_actions, settings.k_nearest, settings.lookahead)
 
 
 def observe(world: World) -> np.ndarray:

@@ -35,7 +35,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from ..scenario import Scenario, load_cases
-from .observation import ObservationLayout, critic_observation, observe
+from .observation import critic_observation, observation_layout, observe
 from .rules import action_masks
 from .settings import EnvSettings, RewardSettings
 from .world import World, case_data
@@ -60,8 +60,8 @@ class MappohrEnv(ParallelEnv):
         if self.settings.mode == "grid" and len(connectivity) > 1:
             raise ValueError("grid mode needs one connectivity across the cases (the action space depends on it)")
         self.n_actions = 4 if self.settings.mode == "guided" else (9 if connectivity.pop() == 8 else 5)
-        self.layout = ObservationLayout(self.settings.mode, self.n_actions, self.settings.k_nearest,
-                                        self.settings.lookahead)
+        self.layout = observation_layout(self.settings.mode, self.n_actions, self.settings.k_nearest,
+                                         self.settings.lookahead)
         low, high = self.layout.bounds()
         observation = gymnasium.spaces.Dict({
             "observation": gymnasium.spaces.Box(low, high, dtype=np.float32),
