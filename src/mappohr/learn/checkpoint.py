@@ -1,4 +1,6 @@
-"""Checkpoints (docs/model.md#file-formats): PyTorch files of weights and plain data, ``torch.load(weights_only=True)``.
+"""Checkpoints: PyTorch files of weights and plain data, ``torch.load(weights_only=True)``.
+
+The format is described in docs/model.md#file-formats.
 
 A training checkpoint holds the actor, the critic, both optimisers, the value normalisation,
 the settings, the policy layout (what the actor reads and writes), the number of agents,
@@ -93,7 +95,7 @@ def load_checkpoint(path: str | os.PathLike, layout: dict, algo: str) -> Restore
     """Read a training checkpoint to resume from: it must fit ``layout`` and have been trained as
     ``algo``. Sets torch's global random state; returns the rest for the learner to restore."""
     data = read(path)
-    check_layout({**data["layout"], "agents": data.get("agents")}, layout, path, WHOLE_KEYS)
+    check_layout(data["layout"], layout, path, WHOLE_KEYS)  # its layout holds the agent count
     if data["settings"]["algo"] != algo:
         raise ValueError(f"{path}: trained as {data['settings']['algo']}, not {algo}")
     rng = np.random.default_rng()
