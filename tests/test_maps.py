@@ -135,3 +135,18 @@ def test_pockets_let_one_aircraft_stand_clear_of_the_taxiway():
                     if abs(q[0] - p[0]) <= model.reach)]
     pocket_columns = {x // 20 for x, _ in clear}
     assert len(pocket_columns) >= 2, "at least two pockets off the north taxiway"
+
+
+@pytest.mark.parametrize("name, source", [("lax", "lax_342x222.map"), ("atl", "atl_342x222.map"),
+                                          ("dfw", "dfw_342x222.map"), ("atl-crop", "atl_crop_171x111.map")])
+def test_builtin_airports_are_the_openstreetmap_maps(name, source):
+    grid = load_map(name)
+    assert grid == load_map(shared_data("airports", source))
+    assert grid.name == name and grid.path == builtin_map_path(name).resolve()
+
+
+def test_builtin_airports_carry_their_attribution():
+    notice = (builtin_map_path("lax").parent / "AIRPORTS.md").read_text(encoding="utf-8")
+    assert "© OpenStreetMap contributors" in notice and "ODbL" in notice
+    for name in ("lax", "atl", "dfw", "atl-crop"):
+        assert f"| {name} |" in notice

@@ -1,31 +1,48 @@
-"""Case generation: scenarios whose guide paths conflict, at a chosen rate (the paper's 0.9).
+"""Case generation: many agents placed one at a time, well-formed, with a chosen rate of
+conflicting guide paths (the paper's 0.9) or, in dense mode, as many conflicts as come.
 
 A case *conflicts* when, every agent following its own guide path one cell per tick (and
 staying at its goal after arrival), two agents collide at the end of some tick (the grid test
 of docs/model.md#collision-model, at the headings of their last steps) or swap cells. Guide paths come from the same
 A* as everywhere else, so the tie-breaking agrees with what the environment will follow.
 
-Starts and goals are drawn where the footprint can move, pairwise clear of each other at
-every heading (every start and goal against every other one), with guide paths of at least
-``min_length`` cells. The start heading is written into each file: the direction of the
-guide path's first step.
+Agents are placed one at a time, each from what the earlier ones leave free, so that 16 or 32
+aircraft fit where drawing all 2N endpoints at once almost never succeeds:
+
+- a goal, then a start, each where the footprint can move and clear of every earlier agent's
+  start and goal at every heading that fits there (both ends of the grid test);
+- a start at least ``min_length`` moves from the goal, so every guide path has at least that
+  many cells;
+- *well-formed* (the default, as real airports are): an agent parks at its goal for good, so
+  every agent must keep a path from its start to its goal around every other agent's goal,
+  parked at any heading that fits there. On one-lane taxiway networks a goal on a bridge of
+  the network would otherwise make a case unsolvable. Starts are not obstacles: the agents
+  there leave.
+
+A case is the first attempt in which all agents found a place; an agent that finds none
+within ``tries`` draws ends the attempt. With many agents almost every case conflicts, so
+``conflict_rate=None`` (dense mode) keeps every case; otherwise a case is kept only while its
+kind (conflicting or not) is still wanted. The start heading is written into each file: the
+direction of the guide path's first step.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
+import numba
 import numpy as np
 
 from .errors import InputError
 from .geometry import DIRECTIONS, Footprint, heading_of
 from .maps import GridMap
 from .planning import guide_paths, scenario_graph, start_heading
-from .planning.graph import MoveGraph, shifted
+from .planning.graph import STEPS, MoveGraph, move_edges, shifted
 from .scenario import AgentSpec, Scenario, save_scenario
 
 Cell = tuple[int, int]
@@ -52,87 +69,266 @@ def follow(path: Sequence[Cell], heading: int, tick: int) -> tuple[Cell, int]:
 
 
 def first_conflict(scenario: Scenario, paths: Sequence[Sequence[Cell]]) -> Conflict | None:
-    """The first conflict when every agent follows its path one cell per tick, or None."""
+    """The first conflict when every agent follows its path one cell per tick, or None.
+    Ties within a tick go to the first pair (i, j) in order, a collision before a swap."""
     model = scenario.collision
     headings = [start_heading(agent, path) for agent, path in zip(scenario.agents, paths)]
-    horizon = max(len(p) for p in paths)
+    upper = np.triu(np.ones((len(paths), len(paths)), bool), k=1)
     previous = None
-    for tick in range(horizon):
+    for tick in range(max(len(p) for p in paths)):
         now = [follow(p, h, tick) for p, h in zip(paths, headings)]
-        for i in range(len(now)):
-            for j in range(i + 1, len(now)):
-                (a, ha), (b, hb) = now[i], now[j]
-                if model.agents_collide(a, ha, b, hb):
-                    return Conflict(tick, i, j, "collision")
-                if previous and previous[i][0] == b and previous[j][0] == a and a != b:
-                    return Conflict(tick, i, j, "swap")
-        previous = now
+        cells = np.array([c for c, _ in now])
+        collide = model.collisions(cells, np.array([h for _, h in now])) & upper
+        swap = np.zeros_like(collide)
+        if previous is not None:  # i is where j was and j where i was, and they moved
+            swap = ((cells[:, None] == previous[None, :]).all(-1) & (previous[:, None] == cells[None, :]).all(-1)
+                    & ~(cells[:, None] == cells[None, :]).all(-1) & upper)
+        if (collide | swap).any():
+            i, j = np.argwhere(collide | swap)[0]
+            return Conflict(tick, int(i), int(j), "collision" if collide[i, j] else "swap")
+        previous = cells
     return None
 
 
-def _movable_cells(graph: MoveGraph) -> np.ndarray:
-    """Cells with at least one move out and one move in: candidates for starts and goals."""
+@numba.njit(cache=True)
+def _breadth_first(edges, width, source, target, reverse):
+    """Hop counts (-1: unreached) and parents of a breadth-first search over ``edges``
+    (node-major (H*W, 8)), from ``source`` along the moves or against them (``reverse``);
+    it stops once ``target`` is reached (-1: search everything)."""
+    nodes = edges.shape[0]
+    height = nodes // width
+    hops = np.full(nodes, -1, np.int64)
+    parent = np.full(nodes, -1, np.int64)
+    queue = np.empty(nodes, np.int64)
+    queue[0], hops[source], head, tail = source, 0, 0, 1
+    while head < tail:
+        u = queue[head]
+        head += 1
+        if u == target:
+            break
+        x, y = u % width, u // width
+        for k in range(8):
+            dx, dy = STEPS[k, 0], STEPS[k, 1]
+            if reverse:
+                px, py = x - dx, y - dy
+                if not (0 <= px < width and 0 <= py < height):
+                    continue
+                v = py * width + px
+                if not edges[v, k]:
+                    continue
+            else:
+                if not edges[u, k]:
+                    continue
+                v = (y + dy) * width + x + dx
+            if hops[v] < 0:
+                hops[v], parent[v] = hops[u] + 1, u
+                queue[tail] = v
+                tail += 1
+    return hops, parent
+
+
+@dataclass
+class GenerationReport:
+    """What :func:`generate_cases` made and why it stopped."""
+
+    wanted: int
+    agents: int
+    made: int = 0
+    attempts: int = 0
+    best: int = 0  # most agents placed in one attempt
+    failures: Counter = field(default_factory=Counter)  # why attempts ended
+
+    def describe(self) -> str:
+        """What was made, in one line."""
+        text = f"made {self.made} of {self.wanted} cases of {self.agents} agents in {self.attempts} attempts"
+        if self.failures:
+            why = ", ".join(f"{n} {reason}" for reason, n in self.failures.most_common())
+            text += f"; attempts that failed: {why}"
+        if self.best < self.agents:
+            text += f"; at most {self.best} agents placed in one attempt"
+        return text
+
+
+class _Placement:
+    """The agents placed so far in one attempt, and what they leave free.
+
+    ``regions[j][h]`` is where a footprint at heading h collides with agent j's goal parked at
+    any heading that fits there; ``taken[h]`` the same for every earlier start and goal."""
+
+    def __init__(self, graph: MoveGraph, movable: np.ndarray, fits: np.ndarray):
+        self.graph, self.movable, self.fits = graph, movable, fits
+        self.taken = np.zeros_like(fits)
+        self.goal_cover = np.zeros(fits.shape, np.int16)
+        self.agents: list[tuple[Cell, Cell]] = []
+        self.regions: list[np.ndarray] = []
+        self.witnesses: list[np.ndarray] = []  # per agent, a path (node list) around the others' goals
+
+    def region(self, cell: Cell) -> np.ndarray:
+        """(8, H, W): where a footprint at each heading collides with one parked at ``cell``."""
+        x, y = cell
+        return self.graph.blocked_by([(x, y, h) for h in range(8) if self.fits[h, y, x]])
+
+    def free(self) -> np.ndarray:
+        """(H, W): cells where an endpoint may go, clear of the earlier ones at every fitting heading."""
+        return self.movable & ~(self.taken & self.fits).any(axis=0)
+
+    def path_around(self, start: Cell, goal: Cell, blocked: np.ndarray) -> np.ndarray | None:
+        """A path (nodes y * W + x) from start to goal with ``blocked`` (8, H, W) as obstacles, or None."""
+        height, width = self.graph.shape
+        edges = move_edges(self.fits & ~blocked, self.graph.connectivity).reshape(-1, 8)
+        source, target = start[1] * width + start[0], goal[1] * width + goal[0]
+        hops, parent = _breadth_first(edges, width, source, target, False)
+        if hops[target] < 0:
+            return None
+        path = [target]
+        while path[-1] != source:
+            path.append(parent[path[-1]])
+        return np.array(path[::-1], np.int64)
+
+    def crosses(self, path: np.ndarray, region: np.ndarray) -> bool:
+        """Whether a move of ``path`` touches ``region`` at its heading (the move rule's cells)."""
+        width = self.graph.shape[1]
+        xs, ys = path % width, path // width
+        dx, dy = np.diff(xs), np.diff(ys)
+        h = np.array([heading_of(int(a), int(b)) for a, b in zip(dx, dy)], np.int64)
+        x0, y0 = xs[:-1], ys[:-1]
+        return bool(region[h, y0, x0].any() or region[h, y0 + dy, x0 + dx].any()
+                    or region[h, y0, x0 + dx].any() or region[h, y0 + dy, x0].any())
+
+    def add(self, start: Cell, goal: Cell, well_formed: bool) -> str | None:
+        """Place an agent, or say why not (nothing changes then)."""
+        if not well_formed:
+            self._commit(start, goal, self.region(goal), np.empty(0, np.int64))
+            return None
+        region = self.region(goal)
+        own = self.path_around(start, goal, self.goal_cover > 0)
+        if own is None:
+            return "cut off by an earlier goal"
+        repaired = {}
+        for j, ((s, g), path) in enumerate(zip(self.agents, self.witnesses)):
+            if self.crosses(path, region):
+                others = (self.goal_cover - self.regions[j] + region) > 0
+                repaired[j] = self.path_around(s, g, others)
+                if repaired[j] is None:
+                    return "its goal cuts an earlier agent off"
+        for j, path in repaired.items():
+            self.witnesses[j] = path
+        self._commit(start, goal, region, own)
+        return None
+
+    def _commit(self, start: Cell, goal: Cell, region: np.ndarray, witness: np.ndarray) -> None:
+        self.agents.append((start, goal))
+        self.regions.append(region)
+        self.witnesses.append(witness)
+        self.goal_cover += region
+        self.taken |= region | self.region(start)
+
+
+def _movable(graph: MoveGraph) -> np.ndarray:
+    """(H, W): cells with at least one move out and one move in: candidates for starts and goals."""
     edges = graph.static_edges
     out_ok = edges.any(axis=2)
     in_ok = np.zeros_like(out_ok)
     for h, (dx, dy) in enumerate(DIRECTIONS):  # v has a move in along h when edges[v - step, h]
         in_ok |= shifted(edges[:, :, h], -dx, -dy)
-    ys, xs = np.nonzero(out_ok & in_ok)
-    return np.stack([xs, ys], axis=1)
+    return out_ok & in_ok
 
 
-def _endpoints_clear(scenario: Scenario) -> bool:
-    """Every start and goal clear of every other agent's start and goal, at every fitting heading."""
-    model = scenario.collision
-    points = [(i, cell) for i, a in enumerate(scenario.agents) for cell in (a.start, a.goal)]
-    fitting = {cell: [h for h in range(8) if model.admissible(*cell, h)] for _, cell in points}
-    for m, (i, a) in enumerate(points):
-        for j, b in points[m + 1:]:
-            if i != j and any(model.agents_collide(a, ha, b, hb) for ha in fitting[a] for hb in fitting[b]):
-                return False
-    return True
+def _pick(rng: np.random.Generator, mask: np.ndarray) -> Cell | None:
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return None
+    k = rng.integers(len(xs))
+    return int(xs[k]), int(ys[k])
 
 
-def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float, seed: int,
+def _place_agent(placement: _Placement, rng: np.random.Generator, min_length: int, tries: int,
+                 well_formed: bool) -> str | None:
+    """Draw one agent's goal and start (up to ``tries`` goals); None when placed, else why not."""
+    graph = placement.graph
+    width = graph.shape[1]
+    static = graph.static_edges.reshape(-1, 8)
+    why = "no room left for another agent"
+    for _ in range(tries):
+        free = placement.free()
+        goal = _pick(rng, free)
+        if goal is None:
+            return "no room left for another agent"
+        hops, _ = _breadth_first(static, width, goal[1] * width + goal[0], -1, True)
+        far = free & (hops.reshape(graph.shape) >= min_length - 1)  # a path of >= min_length cells
+        far &= ~(placement.region(goal) & placement.fits).any(axis=0)  # not on its own goal
+        start = _pick(rng, far)
+        if start is None:
+            why = f"no start {min_length} cells from a goal"
+            continue
+        why = placement.add(start, goal, well_formed)
+        if why is None:
+            return None
+    return why
+
+
+def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float | None, seed: int,
                    footprint: Footprint | None = None, safety_distance: float = 1.0, connectivity: int = 8,
-                   min_length: int = 30, max_attempts: int | None = None) -> list[Scenario]:
-    """``count`` scenarios of which ``round(conflict_rate * count)`` conflict, reproducibly by seed."""
-    if not 0.0 <= conflict_rate <= 1.0:
+                   min_length: int = 30, max_attempts: int | None = None, well_formed: bool = True,
+                   tries: int = 30, report: GenerationReport | None = None) -> list[Scenario]:
+    """``count`` scenarios of ``agents`` agents, reproducibly by seed; ``round(conflict_rate *
+    count)`` of them conflict, or any number with ``conflict_rate=None`` (dense mode).
+    Raises :class:`InputError` saying what was made and why not more; ``report`` is filled in."""
+    if conflict_rate is not None and not 0.0 <= conflict_rate <= 1.0:
         raise InputError.one("--conflict-rate", "", f"expected a fraction in [0, 1], got {conflict_rate}")
     if agents < 1 or count < 1:
         raise InputError.one("--agents/--count", "", "expected at least one agent and one case")
     footprint = footprint or Footprint.preset("aircraft")
+    report = report if report is not None else GenerationReport(count, agents)
+    report.wanted, report.agents = count, agents
     rng = np.random.default_rng(seed)
-    wanted = {True: round(conflict_rate * count), False: count - round(conflict_rate * count)}
-    digits = max(2, len(str(count - 1)))
+    wanted = None if conflict_rate is None else {True: round(conflict_rate * count),
+                                                 False: count - round(conflict_rate * count)}
     probe = Scenario("probe", grid, (AgentSpec((0, 0), (0, 0)),), footprint, safety_distance, connectivity)
-    cells = _movable_cells(scenario_graph(probe))
-    if len(cells) < 2 * agents:
+    graph = scenario_graph(probe)
+    movable, fits = _movable(graph), ~probe.collision.cspace
+    if movable.sum() < 2 * agents:
         raise InputError.one(grid.path or grid.name, "map", "the footprint cannot move at enough cells for the agents")
+    digits = max(2, len(str(count - 1)))
     cases: list[Scenario] = []
-    attempts, max_attempts = 0, max_attempts or 500 * count
+    max_attempts = max_attempts or 20 * count
     while len(cases) < count:
-        attempts += 1
-        if attempts > max_attempts:
-            raise InputError.one("cases generate", "", f"made {len(cases)} of {count} cases in {max_attempts} attempts "
-                                 f"(conflicting still wanted: {wanted[True]}, conflict-free: {wanted[False]}); "
-                                 "try another rate, more room or fewer agents")
-        picks = cells[rng.choice(len(cells), size=2 * agents, replace=False)]
-        specs = tuple(AgentSpec(tuple(map(int, picks[2 * i])), tuple(map(int, picks[2 * i + 1]))) for i in range(agents))
+        if report.attempts >= max_attempts:
+            raise InputError.one("cases generate", "", report.describe() + _advice(report, wanted))
+        report.attempts += 1
+        placement = _Placement(graph, movable, fits)
+        for _ in range(agents):
+            why = _place_agent(placement, rng, min_length, tries, well_formed)
+            if why is not None:
+                report.failures[why] += 1
+                break
+        report.best = max(report.best, len(placement.agents))
+        if len(placement.agents) < agents:
+            continue
+        specs = tuple(AgentSpec(s, g) for s, g in placement.agents)
         candidate = Scenario("candidate", grid, specs, footprint, safety_distance, connectivity)
-        if not _endpoints_clear(candidate):
-            continue
         guides = guide_paths(candidate)
-        if not all(g.found and len(g.path) >= min_length for g in guides):
-            continue
-        conflicts = first_conflict(candidate, [g.path for g in guides]) is not None
-        if wanted[conflicts] == 0:
-            continue
-        wanted[conflicts] -= 1
+        if wanted is not None:
+            conflicts = first_conflict(candidate, [g.path for g in guides]) is not None
+            if wanted[conflicts] == 0:
+                report.failures[("conflicting" if conflicts else "conflict-free") + " case not wanted"] += 1
+                continue
+            wanted[conflicts] -= 1
         with_headings = tuple(AgentSpec(a.start, a.goal, start_heading(a, g.path)) for a, g in zip(specs, guides))
-        name = f"case-{len(cases):0{digits}d}"
-        cases.append(Scenario(name, grid, with_headings, footprint, safety_distance, connectivity))
+        cases.append(Scenario(f"case-{len(cases):0{digits}d}", grid, with_headings, footprint, safety_distance,
+                              connectivity))
+        report.made = len(cases)
     return cases
+
+
+def _advice(report: GenerationReport, wanted: dict | None) -> str:
+    if report.best < report.agents:
+        return (f"; this map holds no more than about {report.best} such agents "
+                "(try fewer agents, a smaller safety distance or a shorter --min-length)")
+    if wanted is not None:
+        return (f"; still wanted: {wanted[True]} conflicting, {wanted[False]} conflict-free "
+                "(try another rate, or --dense for many agents)")
+    return ""
 
 
 def conflict_rate(scenarios: Sequence[Scenario]) -> float:

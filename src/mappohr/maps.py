@@ -15,7 +15,10 @@ Writing uses ``.`` and ``@`` only, so a round trip keeps the blocked mask, not t
 (T for trees and so on): ``load_map(save_map(m, p)) == m``.
 
 Built-in maps are named, not pathed: ``load_map("airport")`` reads the package's copy of
-the paper's scene, made once by :func:`make_airport` (``tools/regenerate_data.py``).
+the paper's scene, made once by :func:`make_airport` (``tools/regenerate_data.py``);
+``lax``, ``atl``, ``dfw`` (342 x 222) and ``atl-crop`` (171 x 111, central Atlanta) are real
+airports rasterized from OpenStreetMap taxiways (map data (c) OpenStreetMap contributors,
+ODbL 1.0: see ``data/maps/AIRPORTS.md`` in the package).
 """
 
 from __future__ import annotations
@@ -33,7 +36,10 @@ from .files import atomic_write_text
 
 FREE_CHARS = frozenset(".GS")
 BLOCKED_CHARS = frozenset("@OTW")
-BUILTIN_MAPS = ("airport",)
+#: The real airports: built-in name -> source file (``../shared/data/airports`` in the project).
+AIRPORT_FILES = {"lax": "lax_342x222.map", "atl": "atl_342x222.map", "dfw": "dfw_342x222.map",
+                 "atl-crop": "atl_crop_171x111.map"}
+BUILTIN_MAPS = ("airport", *AIRPORT_FILES)
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,8 +28,10 @@ collide at any pair of such headings.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import re
 import sys
 from dataclasses import dataclass, field
 from importlib import resources
@@ -335,6 +337,37 @@ def builtin_suites() -> dict[str, Path]:
     return {p.name: p for p in sorted(root.iterdir()) if p.is_dir()} if root.is_dir() else {}
 
 
+def test_suites() -> list[str]:
+    """The built-in suites kept for testing, never for training or tuning: ``airport-test`` and
+    every ``<map>-<N>`` (their ``-train`` twins are for training)."""
+    return [name for name in builtin_suites() if name == "airport-test" or re.fullmatch(r".+-\d+", name)]
+
+
+def test_suite_holding(scenario: Scenario) -> str | None:
+    """The built-in test suite that holds a case with this map and these agents, or None:
+    a copy of a test case is caught wherever it lies."""
+    return _test_case_index().get((scenario.map.digest, scenario.agents))
+
+
+@functools.cache
+def _test_case_index() -> dict:
+    return {(case.map.digest, case.agents): name for name in test_suites() for case in load_cases(name)}
+
+
+def describe_suites(names: Iterable[str]) -> str:
+    """Suite names in short: ``lax-{4,8,16}[-train]`` stands for lax-4, lax-4-train and so on."""
+    scale: dict[str, set[int]] = {}
+    plain = []
+    for name in names:
+        found = re.fullmatch(r"(.+)-(\d+)(-train)?", name)
+        if found:
+            scale.setdefault(found[1], set()).add(int(found[2]))
+        else:
+            plain.append(name)
+    grouped = [f"{m}-{{{','.join(map(str, sorted(ns)))}}}[-train]" for m, ns in scale.items()]
+    return ", ".join(plain + grouped) or "none"
+
+
 def suite_files(spec: str | os.PathLike) -> list[Path]:
     """The scenario files named by ``spec``: a built-in suite, a folder of ``*.toml``, or a file."""
     suites = builtin_suites()
@@ -348,8 +381,7 @@ def suite_files(spec: str | os.PathLike) -> list[Path]:
         return files
     if path.is_file():
         return [path]
-    names = ", ".join(suites) or "none"
-    raise InputError.one(path, "", f"no such file, folder or built-in suite (built-in suites: {names})")
+    raise InputError.one(path, "", f"no such file, folder or built-in suite (built-in suites: {describe_suites(suites)})")
 
 
 def load_cases(specs: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Scenario]:

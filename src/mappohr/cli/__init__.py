@@ -12,7 +12,7 @@ import argparse
 import sys
 
 from ..errors import InputError
-from ..scenario import builtin_suites
+from ..scenario import builtin_suites, describe_suites
 from . import animate, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train, validate
 from .command import Command
 
@@ -31,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     parser = argparse.ArgumentParser(
         prog="mappohr", formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=DESCRIPTION.format(suites=", ".join(builtin_suites()) or "(none)"))
+        description=DESCRIPTION.format(suites=describe_suites(builtin_suites())))
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for command in COMMANDS:
         command.add_to(commands)

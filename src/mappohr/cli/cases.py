@@ -1,16 +1,25 @@
-"""``mappohr cases generate``: write random cases with a chosen rate of conflicting guide paths."""
+"""``mappohr cases generate``: write random well-formed cases, with a chosen rate of conflicting guide paths."""
 
 from __future__ import annotations
 
+import argparse
+
+from ..errors import InputError
 from .command import Command, footprint
 
 
 def generate_arguments(parser) -> None:
-    """The map, the counts, the rate, the seed and the agents' shape."""
+    """The map, the counts, the rate or dense mode, the seed and the agents' shape."""
     parser.add_argument("--map", required=True, metavar="MAP", help="a built-in map name or a .map file")
     parser.add_argument("--agents", type=int, default=2, metavar="N", help="agents per case (default 2)")
     parser.add_argument("--count", type=int, required=True, metavar="C", help="number of cases")
-    parser.add_argument("--conflict-rate", type=float, default=0.9, metavar="R", help="default 0.9, the paper's")
+    parser.add_argument("--conflict-rate", type=float, default=None, metavar="R",
+                        help="fraction of cases whose guide paths conflict (default 0.9, the paper's)")
+    parser.add_argument("--dense", action="store_true",
+                        help="keep every case, whatever its guides do: for many agents, where almost every case "
+                             "conflicts and a rate is not meaningful")
+    parser.add_argument("--well-formed", action=argparse.BooleanOptionalAction, default=True,
+                        help="every agent keeps a path around the others' goals (default: yes)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write case-NN.toml files to")
     parser.add_argument("--footprint", default="aircraft", metavar="NAME", help="default: aircraft")
@@ -20,22 +29,30 @@ def generate_arguments(parser) -> None:
 
 
 def generate(args) -> int:
-    """Write the cases and report the measured conflict rate."""
-    from ..cases import conflict_rate, generate_cases, write_cases
+    """Write the cases and report what was made."""
+    from ..cases import GenerationReport, conflict_rate, generate_cases, write_cases
     from ..maps import load_map
 
-    scenarios = generate_cases(load_map(args.map), args.agents, args.count, args.conflict_rate, args.seed,
-                               footprint(args.footprint), args.safety_distance, args.connectivity, args.min_length)
+    if args.dense and args.conflict_rate is not None:
+        raise InputError.one("--dense", "", "dense mode keeps every case: it takes no --conflict-rate")
+    rate = None if args.dense else (0.9 if args.conflict_rate is None else args.conflict_rate)
+    report = GenerationReport(args.count, args.agents)
+    scenarios = generate_cases(load_map(args.map), args.agents, args.count, rate, args.seed,
+                               footprint(args.footprint), args.safety_distance, args.connectivity, args.min_length,
+                               well_formed=args.well_formed, report=report)
     files = write_cases(scenarios, args.out)
-    print(f"wrote {len(files)} cases to {args.out}; measured conflict rate {conflict_rate(scenarios):.2f} "
-          f"(asked {args.conflict_rate:.2f})")
+    asked = "dense mode" if rate is None else f"asked {rate:.2f}"
+    print(f"wrote {len(files)} cases to {args.out}: {report.describe()}; "
+          f"measured conflict rate {conflict_rate(scenarios):.2f} ({asked})")
     return 0
 
 
 GENERATE = Command(
-    "generate", "write random cases with a chosen rate of conflicting guide paths",
-    "Write COUNT scenario files to DIR in which a fraction RATE (as near as the count allows) has guide paths "
-    "that conflict when every agent follows its own one cell per tick; starts and goals are clear of each "
-    "other. The same seed gives the same files.", generate_arguments, generate)
+    "generate", "write random well-formed cases, with a chosen rate of conflicting guide paths",
+    "Write COUNT scenario files to DIR. Agents are placed one at a time, each start and goal clear of every "
+    "earlier one; by default every agent keeps a path around the others' goals (well-formed, as on airports). "
+    "A fraction RATE of the cases (as near as the count allows) has guide paths that conflict when every agent "
+    "follows its own one cell per tick; --dense keeps every case instead. When the map holds no more agents "
+    "the command says so. The same seed gives the same files.", generate_arguments, generate)
 
 COMMAND = Command("cases", "make scenario suites", subcommands=(GENERATE,))

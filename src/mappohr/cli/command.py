@@ -52,9 +52,16 @@ def footprint(name: str | None, flag: str = "--footprint") -> Footprint | None:
 
 
 def refuse_test_suite(cases: list[str]) -> None:
-    """Learners never train on the test suite (the comparison would be worthless)."""
-    if "airport-test" in cases:
-        raise InputError.one("--cases", "", "airport-test is the test suite: train on airport-train or generated cases")
+    """Learners never train on a test case (the comparison would be worthless): a case of a
+    built-in test suite is refused by its content, wherever it lies and whatever its name."""
+    from ..scenario import load_cases, suite_files, test_suite_holding
+
+    for spec in cases:
+        for file in suite_files(spec):
+            suite = test_suite_holding(load_cases(file)[0])
+            if suite:
+                raise InputError.one("--cases", str(file), f"this is a case of the test suite {suite}: "
+                                     "train on a -train suite or generated cases")
 
 
 def trajectories_problem(path: str, err: Exception) -> InputError:
