@@ -162,11 +162,14 @@ class _Placement:
         self.agents: list[tuple[Cell, Cell]] = []
         self.regions: list[np.ndarray] = []
         self.witnesses: list[np.ndarray] = []  # per agent, a path (node list) around the others' goals
+        self._regions: dict[Cell, np.ndarray] = {}
 
     def region(self, cell: Cell) -> np.ndarray:
         """(8, H, W): where a footprint at each heading collides with one parked at ``cell``."""
-        x, y = cell
-        return self.graph.blocked_by([(x, y, h) for h in range(8) if self.fits[h, y, x]])
+        if cell not in self._regions:
+            x, y = cell
+            self._regions[cell] = self.graph.blocked_by([(x, y, h) for h in range(8) if self.fits[h, y, x]])
+        return self._regions[cell]
 
     def free(self) -> np.ndarray:
         """(H, W): cells where an endpoint may go, clear of the earlier ones at every fitting heading."""
@@ -197,22 +200,18 @@ class _Placement:
 
     def add(self, start: Cell, goal: Cell, well_formed: bool) -> str | None:
         """Place an agent, or say why not (nothing changes then)."""
-        if not well_formed:
-            self._commit(start, goal, self.region(goal), np.empty(0, np.int64))
-            return None
         region = self.region(goal)
-        own = self.path_around(start, goal, self.goal_cover > 0)
-        if own is None:
-            return "cut off by an earlier goal"
-        repaired = {}
-        for j, ((s, g), path) in enumerate(zip(self.agents, self.witnesses)):
-            if self.crosses(path, region):
-                others = (self.goal_cover - self.regions[j] + region) > 0
-                repaired[j] = self.path_around(s, g, others)
-                if repaired[j] is None:
-                    return "its goal cuts an earlier agent off"
-        for j, path in repaired.items():
-            self.witnesses[j] = path
+        own, repaired = np.empty(0, np.int64), {}
+        if well_formed:
+            own = self.path_around(start, goal, self.goal_cover > 0)
+            if own is None:
+                return "cut off by an earlier goal"
+            for j, ((s, g), path) in enumerate(zip(self.agents, self.witnesses)):
+                if self.crosses(path, region):  # its path so far runs through the new goal: find another
+                    repaired[j] = self.path_around(s, g, (self.goal_cover - self.regions[j] + region) > 0)
+                    if repaired[j] is None:
+                        return "its goal cuts an earlier agent off"
+        self.witnesses = [repaired.get(j, path) for j, path in enumerate(self.witnesses)]
         self._commit(start, goal, region, own)
         return None
 
