@@ -10,7 +10,8 @@ import csv
 import io
 import json
 import os
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
@@ -67,13 +68,48 @@ class Evaluation:
         return results, trajectories
 
 
-def run_episode(env, controller: Controller, case: int, seed: int) -> World:
-    """One episode of ``controller`` on case ``case``; returns the finished world."""
+def run_episode(env, controller: Controller, case: int, seed: int, tick_seconds: list[float] | None = None) -> World:
+    """One episode of ``controller`` on case ``case``; returns the finished world. ``tick_seconds``,
+    when given, gets the wall time of each tick's ``controller.act`` (every agent's action at once;
+    ``reset``, where an offline solver plans, is not a tick)."""
     observations, infos = env.reset(seed=seed, options={"case": case})
     controller.reset(env, seed)
+    clock = time.perf_counter
     while env.agents:
-        observations, _, _, _, infos = env.step(controller.act(env, observations, infos))
+        started = clock()
+        actions = controller.act(env, observations, infos)
+        if tick_seconds is not None:
+            tick_seconds.append(clock() - started)
+        observations, _, _, _, infos = env.step(actions)
     return env.world
+
+
+@dataclass
+class Episode:
+    """One case played by one controller: the world at the end, its metrics, its trajectories
+    record, the offline solver's solution (None for an online controller) and the seconds of
+    every tick's decisions."""
+
+    world: World
+    metrics: CaseMetrics
+    record: dict
+    solution: object | None = None
+    tick_seconds: list[float] = field(default_factory=list)
+
+
+def run_case(controller: Controller, scenario: Scenario, seed: int) -> Episode:
+    """Play ``scenario`` with ``controller`` in a fresh environment under its settings, seeded by
+    ``seed``: what :func:`evaluate` and the benchmark do for each case."""
+    env = make_env([scenario], **controller.settings)
+    ticks: list[float] = []
+    world = run_episode(env, controller, 0, seed, ticks)
+    solution = getattr(controller, "solution", None)  # offline solvers
+    metrics = case_metrics(world, controller.name, solution and (solution.seconds, solution.expansions))
+    record = trajectory(world, metrics)
+    if solution is not None:
+        record["solver"] = {"status": solution.status, "seconds": solution.seconds, "nodes": solution.nodes,
+                            "expansions": solution.expansions}
+    return Episode(world, metrics, record, solution, ticks)
 
 
 def trajectory(world: World, metrics: CaseMetrics) -> dict:
@@ -119,14 +155,7 @@ def evaluate(controller: str | Controller, cases: str | os.PathLike | Sequence[S
     scenarios = load_cases(cases) if isinstance(cases, (str, os.PathLike)) else list(cases)
     rows, records = [], []
     for i, scenario in enumerate(tqdm(scenarios, desc=controller.name, disable=not progress, leave=False)):
-        env = make_env([scenario], **controller.settings)
-        world = run_episode(env, controller, 0, seed + i)
-        solution = getattr(controller, "solution", None)  # offline solvers
-        metrics = case_metrics(world, controller.name, solution and (solution.seconds, solution.expansions))
-        rows.append(metrics)
-        record = trajectory(world, metrics)
-        if solution is not None:
-            record["solver"] = {"status": solution.status, "seconds": solution.seconds, "nodes": solution.nodes,
-                                "expansions": solution.expansions}
-        records.append(record)
+        episode = run_case(controller, scenario, seed + i)
+        rows.append(episode.metrics)
+        records.append(episode.record)
     return Evaluation(controller.name, rows, records)

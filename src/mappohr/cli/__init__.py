@@ -13,11 +13,12 @@ import sys
 
 from ..errors import InputError
 from ..scenario import builtin_suites
-from . import animate, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train, validate
+from . import (animate, benchmark, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train,
+               validate)
 from .command import Command
 
 COMMANDS: tuple[Command, ...] = tuple(module.COMMAND for module in (
-    check, plan, cases, evaluate, validate, train, demo, compare, plot, animate, plot_map, plot_training))
+    check, plan, cases, evaluate, benchmark, validate, train, demo, compare, plot, animate, plot_map, plot_training))
 
 DESCRIPTION = """\
 Plan the paths of several large robots (aircraft, AGVs) that move at the same time.

@@ -1,0 +1,534 @@
+"""``mappohr benchmark``: every controller on every case of every suite, for several seeds, as
+independent jobs on this machine or a Dask cluster; one row per episode, a summary, figures.
+
+- A job is one (controller, suite, case, seed). Seed ``s`` plays case i of its suite with the
+  episode seed ``s + i``, as ``mappohr evaluate --seed s`` does, so a row is that command's row
+  of the case; ``--seeds K`` runs s = 0..K-1. The same seeds give the same rows in this process,
+  on many workers or on a cluster, but for the measured times (:data:`TIME_COLUMNS`).
+- Jobs run longest first, by agents x tick limit (how POGEMA's evaluation toolbox orders its
+  jobs): the long ones do not end up alone at the end while the other workers idle.
+- ``OUT/results.csv`` holds one row per episode (:data:`RESULT_COLUMNS`: those of ``evaluate``,
+  then ``suite``, ``map``, ``n_agents``, ``seed``, ``reason``, ``solve_s``, ``tick_ms_p50``,
+  ``tick_ms_p99``, ``validated``), rewritten atomically after every finished job. A rerun keeps
+  the rows already there and runs only the missing jobs; ``OUT/benchmark.json`` records what the
+  rows depend on beside the job (each solver's time limit, each case's content) and a rerun that
+  differs there is refused rather than mixing two benchmarks in one table.
+- ``tick_ms_p50``/``tick_ms_p99``: the median and 99th percentile over the episode's ticks of
+  the controller's time to choose every agent's action (``act``); ``solve_s``: an offline
+  solver's seconds before the first tick (empty for an online controller, whose thinking is all
+  in its ticks). ``reason``: why the episode ended (:func:`episode_reason`).
+- ``--validate`` re-checks every episode with the exact-geometry validator inside its job (so it
+  runs in parallel too); ``validated`` says ``confirmed``, ``refuted: <the first problem>`` or
+  ``not a success``, and a refuted success counts as a failure in the summary.
+- ``OUT/summary.csv`` and ``summary.md``, per controller x suite: the episodes, the success
+  rate, the means of Added, Waiting and Total over every episode (a failure costs what
+  docs/model.md#metrics says, never less than a success) and over the common set (the episodes,
+  case and seed, that every controller of the run solved), the median solve time and the
+  medians over the episodes of their tick-time p50 and p99. ``OUT/benchmark.png``: success rate,
+  mean Total and tick time against the number of agents, one line per controller.
+- Each job runs torch on one thread (as ``compare``'s trainings do): W workers use W cores.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from .control.registry import controller_spec, controllers_taking, make_controller
+from .errors import InputError
+from .evaluate import Episode, run_case
+from .executors import Execution, run_jobs
+from .files import atomic_write_text
+from .maps import GridMap, save_map
+from .metrics import COLUMNS
+from .scenario import Scenario, load_cases, suite_files
+
+EXTRA_COLUMNS = ("suite", "map", "n_agents", "seed", "reason", "solve_s", "tick_ms_p50", "tick_ms_p99", "validated")
+RESULT_COLUMNS = COLUMNS + EXTRA_COLUMNS
+KEY = ("controller", "suite", "case", "seed")  # one job, one row
+# Measured wall time: these differ from run to run, everything else is fixed by the seeds.
+# (Total holds Planning, the measured replanning time, for an online controller.)
+TIME_COLUMNS = ("planning", "total", "solve_s", "tick_ms_p50", "tick_ms_p99")
+SUMMARY_COLUMNS = ("controller", "suite", "agents", "episodes", "successes", "success_rate", "added", "waiting",
+                   "total", "common_episodes", "common_added", "common_waiting", "common_total", "solve_s_median",
+                   "tick_ms_p50", "tick_ms_p99")
+CONFIRMED, NOT_A_SUCCESS, REFUTED = "confirmed", "not a success", "refuted"
+OPTIONS_FILE, RESULTS_FILE = "benchmark.json", "results.csv"
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+
+@dataclass(frozen=True)
+class BenchmarkSettings:
+    """What ``mappohr benchmark`` was asked: the controllers, the suites (anything
+    :func:`~mappohr.scenario.load_cases` takes: built-in suite names, folders, files), the output
+    folder, the number of seeds, the offline solvers' time limit (None: each one's default),
+    whether to validate, and where the jobs run."""
+
+    controllers: tuple[str, ...]
+    cases: tuple[str, ...]
+    out: Path
+    seeds: int = 1
+    time_limit: float | None = None
+    validate: bool = False
+    execution: Execution = field(default_factory=Execution)
+    progress: bool = False
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to play: ``controller`` on case ``case`` (``scenarios[index]``, the
+    ``position``-th of suite ``suite``) with evaluation seed ``seed``."""
+
+    controller: str
+    suite: str
+    case: str
+    index: int
+    position: int
+    seed: int
+    agents: int
+    tick_limit: int
+    time_limit: float | None = None
+    validate: bool = False
+
+    @property
+    def key(self) -> tuple[str, str, str, str]:
+        """The row's key in results.csv, as text (what the file gives back)."""
+        return self.controller, self.suite, self.case, str(self.seed)
+
+    @property
+    def cost(self) -> int:
+        """How long the job may take, by the measure the order uses: agents x tick limit."""
+        return self.agents * self.tick_limit
+
+
+@dataclass
+class Benchmark:
+    """What a run produced: the rows of the jobs asked (old and new), the summary, the counts."""
+
+    out: Path
+    rows: list[dict]
+    summary: list[dict]
+    ran: int
+    kept: int
+    files: list[Path]
+
+
+# --- the jobs ---------------------------------------------------------------------------------
+
+def load_suites(specs: Sequence[str]) -> dict[str, list[Scenario]]:
+    """The scenarios of each suite spec, in its order; every problem of every spec in one error."""
+    suites, problems = {}, []
+    for spec in specs:
+        if spec in suites:
+            problems.append(f"--cases: {spec}: named twice")
+            continue
+        try:
+            suites[spec] = load_cases([str(path) for path in suite_files(spec)])
+        except InputError as err:
+            problems.extend(err.problems)
+            continue
+        names = [s.name for s in suites[spec]]
+        problems += [f"{spec}: two cases named {name!r}: the rows could not tell them apart"
+                     for name in sorted({n for n in names if names.count(n) > 1})]
+    if problems:
+        raise InputError(problems)
+    return suites
+
+
+def tick_limit(scenario: Scenario) -> int:
+    """The episode's tick limit (the environment's default, from the guide paths)."""
+    from .env.world import case_data
+
+    try:
+        return case_data(scenario).tick_limit
+    except ValueError as err:  # an agent that cannot reach its goal
+        raise InputError.one(scenario.source or scenario.name, "agents", str(err)) from None
+
+
+def plan_jobs(settings: BenchmarkSettings, suites: Mapping[str, Sequence[Scenario]]) -> list[Job]:
+    """Every controller x case x seed, longest first (agents x tick limit); equal ones in the
+    order controller, suite, case, seed as given (the sort is stable)."""
+    limits = time_limits(settings.controllers, settings.time_limit)
+    jobs, index = [], 0
+    cases = []
+    for suite, scenarios in suites.items():
+        for position, scenario in enumerate(scenarios):
+            cases.append((suite, position, index, scenario, tick_limit(scenario)))
+            index += 1
+    for controller in settings.controllers:
+        for suite, position, i, scenario, limit in cases:
+            for seed in range(settings.seeds):
+                jobs.append(Job(controller, suite, scenario.name, i, position, seed, len(scenario.agents), limit,
+                                limits.get(controller), settings.validate))
+    return sorted(jobs, key=lambda job: -job.cost)
+
+
+def time_limits(controllers: Iterable[str], time_limit: float | None) -> dict[str, float]:
+    """The seconds per case of each controller that plans within a limit: ``time_limit``, or its
+    registration's default."""
+    limits = {}
+    for name in controllers:
+        spec = controller_spec(name)
+        if spec.takes_time_limit:
+            limits[name] = float(time_limit if time_limit is not None else spec.time_limit)
+    return limits
+
+
+def run_job(scenarios: Sequence[Scenario], job: Job) -> dict:
+    """Play one job; its row of results.csv, as text. A module-level function: workers call it by name."""
+    scenario = scenarios[job.index]
+    controller = make_controller(job.controller, time_limit=job.time_limit)
+    with _torch_on_one_thread():
+        episode = run_case(controller, scenario, job.seed + job.position)
+    validated = validation(episode.record, scenario.map) if job.validate else ""
+    return episode_row(job, episode, validated)
+
+
+def episode_row(job: Job, episode: Episode, validated: str = "") -> dict:
+    """The row of one played job, every value as results.csv holds it."""
+    scenario = episode.world.scenario
+    ticks = np.asarray(episode.tick_seconds) * 1000.0
+    p50, p99 = np.percentile(ticks, [50, 99]) if len(ticks) else (math.nan, math.nan)
+    solution = episode.solution
+    row = {**episode.metrics.row(), "suite": job.suite, "map": scenario.map.name or _stem(scenario.map.path),
+           "n_agents": len(scenario.agents), "seed": job.seed, "reason": episode_reason(episode),
+           "solve_s": solution.seconds if solution is not None else math.nan, "tick_ms_p50": p50, "tick_ms_p99": p99,
+           "validated": validated}
+    return {k: _text(row[k]) for k in RESULT_COLUMNS}
+
+
+def episode_reason(episode: Episode) -> str:
+    """Why the episode ended, the first that applies: ``solver <status>`` (an offline solver
+    failed: ``timeout`` or ``infeasible``; its agents then wait out the tick limit), ``arrived``
+    (every agent at its goal: a success), ``collision``, ``decision cap`` (an agent used up its
+    decisions before its goal), ``tick limit``."""
+    from .planning.cbs import SOLVED
+
+    world, solution = episode.world, episode.solution
+    if solution is not None and solution.status != SOLVED:
+        return f"solver {solution.status}"
+    agents = world.agents
+    if all(a.arrived and not a.collided for a in agents):
+        return "arrived"
+    if any(a.collided for a in agents):
+        return "collision"
+    if any(a.capped for a in agents):
+        return "decision cap"
+    return "tick limit"
+
+
+def validation(record: dict, grid: GridMap) -> str:
+    """The validator's verdict on one trajectories record: ``confirmed``, ``refuted: <the first
+    problem>`` or ``not a success`` (a failure has nothing to confirm). A worker on another
+    machine may not have the map file the record names: then the map is written to a temporary
+    file first (the record carries the map by path, the job carries it by content)."""
+    from .validate import validate_case
+
+    with tempfile.TemporaryDirectory(prefix="mappohr-validate-") as folder:
+        if not (record.get("map") and Path(record["map"]).is_file()):
+            record = {**record, "map": str(save_map(grid, Path(folder) / "map.map"))}
+        report = validate_case(record, Path(folder))
+    if not report.claimed_success:
+        return NOT_A_SUCCESS
+    return f"{REFUTED}: {report.problems[0]}" if report.problems else CONFIRMED
+
+
+@contextmanager
+def _torch_on_one_thread():
+    """Torch, where the controller loaded it, on one thread for the job, as it was afterwards:
+    workers side by side each use one core, and a tick's time is one core's."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _stem(path: Path | None) -> str:
+    return path.stem if path else ""
+
+
+def _text(value) -> str:
+    """A value as results.csv writes it: floats to 6 decimals, NaN and None as empty."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if isinstance(value, (float, np.floating)):
+        return repr(round(float(value), 6))
+    return str(value)
+
+
+# --- the folder: rows, options, resume --------------------------------------------------------
+
+def read_results(path: Path) -> dict[tuple, dict]:
+    """The rows of a results.csv by key; a file with other columns is refused."""
+    if not path.exists():
+        return {}
+    with open(path, newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        if tuple(reader.fieldnames or ()) != RESULT_COLUMNS:
+            raise InputError.one(path, "", "not a benchmark's results (other columns): use another --out")
+        return {tuple(row[k] for k in KEY): row for row in reader}
+
+
+def write_results(path: Path, rows: Iterable[dict]) -> Path:
+    """Every row, sorted by controller, suite, case and seed, written atomically."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=RESULT_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(sorted(rows, key=lambda r: (r["controller"], r["suite"], r["case"], int(r["seed"]))))
+    return atomic_write_text(path, buffer.getvalue())
+
+
+def case_digest(scenario: Scenario) -> str:
+    """A fingerprint of what a case is (map, footprint, distance, connectivity, agents), not of
+    where its file is: a resumed benchmark checks that its cases are still the ones of its rows."""
+    what = repr((scenario.map.digest, scenario.footprint.vertices, scenario.footprint.turns,
+                 scenario.safety_distance, scenario.connectivity, scenario.agents))
+    return hashlib.sha1(what.encode()).hexdigest()
+
+
+def check_options(out: Path, settings: BenchmarkSettings, suites: Mapping[str, Sequence[Scenario]]) -> dict:
+    """The options of ``out/benchmark.json`` merged with this run's, or an error naming the first
+    difference that would make the old rows another benchmark's: a solver's time limit, a case
+    whose content changed. A results.csv without benchmark.json is not a benchmark folder."""
+    path = out / OPTIONS_FILE
+    if not path.exists():
+        if (out / RESULTS_FILE).exists():
+            raise InputError.one(out / RESULTS_FILE, "", f"there is no {OPTIONS_FILE} beside it: not a benchmark's "
+                                 "folder; use another --out")
+        old = {"time_limits": {}, "cases": {}}
+    else:
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError as err:
+            raise InputError.one(path, "", f"not a benchmark's options file: {err}") from None
+        if not (isinstance(old, dict) and isinstance(old.get("time_limits"), dict) and isinstance(old.get("cases"), dict)):
+            raise InputError.one(path, "", "not a benchmark's options file: expected time_limits and cases")
+    problems = []
+    for name, limit in time_limits(settings.controllers, settings.time_limit).items():
+        if old["time_limits"].setdefault(name, limit) != limit:
+            problems.append(f"--time-limit: the rows of {name} in {out} were run with {old['time_limits'][name]:g} s, "
+                            f"this run asks {limit:g} s: use another --out, or the same limit")
+    for suite, scenarios in suites.items():
+        known = old["cases"].setdefault(suite, {})
+        for scenario in scenarios:
+            digest = case_digest(scenario)
+            if known.setdefault(scenario.name, digest) != digest:
+                problems.append(f"--cases: {suite}: case {scenario.name} is not the case of the rows in {out} "
+                                f"(its content changed): use another --out, or delete its rows and {OPTIONS_FILE}")
+    if problems:
+        raise InputError(problems)
+    return old
+
+
+# --- the run ----------------------------------------------------------------------------------
+
+def check_settings(settings: BenchmarkSettings) -> None:
+    """Every flag, before anything runs: one line per problem, and every controller built once
+    (an unknown name, a controller needing a checkpoint, fail now rather than on a worker)."""
+    problems = []
+    if not settings.controllers:
+        problems.append("--controllers: expected at least one controller")
+    doubled = sorted({c for c in settings.controllers if settings.controllers.count(c) > 1})
+    if doubled:
+        problems.append(f"--controllers: named twice: {', '.join(doubled)}")
+    if settings.seeds < 1:
+        problems.append(f"--seeds: expected at least 1, got {settings.seeds}")
+    limit = settings.time_limit
+    if limit is not None and not (math.isfinite(limit) and limit > 0):
+        problems.append(f"--time-limit: expected a finite number of seconds > 0, got {limit:g}")
+    if settings.out.exists() and not settings.out.is_dir():
+        problems.append(f"--out: {settings.out} is a file, not a folder")
+    usable = limit if limit is not None and math.isfinite(limit) and limit > 0 else None
+    for name in dict.fromkeys(settings.controllers):
+        try:
+            make_controller(name, time_limit=time_limits([name], usable).get(name))
+        except ValueError as err:
+            problems.append(f"--controllers: {err}")
+    if limit is not None and not any(controller_spec(c).takes_time_limit for c in settings.controllers
+                                     if _known(c)):
+        problems.append(f"--time-limit: none of the controllers takes it (only {', '.join(controllers_taking('takes_time_limit'))} do)")
+    if problems:
+        raise InputError(problems)
+
+
+def _known(name: str) -> bool:
+    try:
+        controller_spec(name)
+        return True
+    except ValueError:
+        return False
+
+
+def benchmark(settings: BenchmarkSettings) -> Benchmark:
+    """Run the jobs not yet in ``settings.out``, then write the summary and the figure."""
+    check_settings(settings)
+    suites = load_suites(settings.cases)
+    out = settings.out
+    options = check_options(out, settings, suites)
+    rows = read_results(out / RESULTS_FILE)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / OPTIONS_FILE, json.dumps(options, indent=1, sort_keys=True))
+    jobs = plan_jobs(settings, suites)
+    todo = [job for job in jobs if job.key not in rows or (settings.validate and not rows[job.key]["validated"])]
+    scenarios = [scenario for cases in suites.values() for scenario in cases]
+    with tqdm(total=len(todo), desc="benchmark", unit="episode", disable=not settings.progress) as bar:
+        for i, row in run_jobs(run_job, todo, settings.execution, scenarios):
+            rows[todo[i].key] = row
+            write_results(out / RESULTS_FILE, rows.values())  # after every job: a crash loses one at most
+            bar.set_postfix_str(f"{row['controller']} {row['suite']} {row['case']} seed {row['seed']}", refresh=False)
+            bar.update()
+    if not (out / RESULTS_FILE).exists():
+        write_results(out / RESULTS_FILE, rows.values())
+    asked = [rows[job.key] for job in sorted(jobs, key=lambda j: (j.controller, j.suite, j.case, j.seed))]
+    summary = summarize(asked, settings.controllers, list(suites))
+    files = [out / RESULTS_FILE, write_summary(out / "summary.csv", summary),
+             atomic_write_text(out / "summary.md", summary_markdown(summary)),
+             figure(asked, settings.controllers, out / "benchmark.png")]
+    return Benchmark(out, asked, summary, len(todo), len(jobs) - len(todo), files)
+
+
+# --- the summary ------------------------------------------------------------------------------
+
+def solved(row: Mapping[str, str]) -> bool:
+    """A success that the validator, where it ran, did not refute."""
+    return row["success"] == "1" and not row["validated"].startswith(REFUTED)
+
+
+def summarize(rows: Sequence[Mapping[str, str]], controllers: Sequence[str], suites: Sequence[str]) -> list[dict]:
+    """Per controller x suite (in the given orders), from rows as results.csv holds them."""
+    summary = []
+    for suite in suites:
+        of_suite = [r for r in rows if r["suite"] == suite]
+        common = _common_set(of_suite, controllers)
+        for controller in controllers:
+            mine = [r for r in of_suite if r["controller"] == controller]
+            if not mine:
+                continue
+            shared = [r for r in mine if (r["case"], r["seed"]) in common]
+            agents = sorted({int(r["n_agents"]) for r in mine})
+            successes = sum(solved(r) for r in mine)
+            summary.append({
+                "controller": controller, "suite": suite,
+                "agents": str(agents[0]) if len(agents) == 1 else f"{agents[0]}-{agents[-1]}",
+                "episodes": len(mine), "successes": successes, "success_rate": successes / len(mine),
+                **{k: _mean(mine, k) for k in ("added", "waiting", "total")},
+                "common_episodes": len(shared), **{f"common_{k}": _mean(shared, k) for k in ("added", "waiting", "total")},
+                "solve_s_median": _median(mine, "solve_s"),
+                "tick_ms_p50": _median(mine, "tick_ms_p50"), "tick_ms_p99": _median(mine, "tick_ms_p99"),
+            })
+    return summary
+
+
+def _common_set(rows: Sequence[Mapping[str, str]], controllers: Sequence[str]) -> set[tuple[str, str]]:
+    """The (case, seed) episodes that every controller solved."""
+    solved_by: dict[tuple[str, str], set[str]] = {}
+    for r in rows:
+        if solved(r):
+            solved_by.setdefault((r["case"], r["seed"]), set()).add(r["controller"])
+    return {episode for episode, who in solved_by.items() if who >= set(controllers)}
+
+
+def _values(rows: Sequence[Mapping[str, str]], column: str) -> list[float]:
+    return [float(r[column]) for r in rows if r[column] != ""]
+
+
+def _mean(rows, column: str) -> float:
+    values = _values(rows, column)
+    return float(np.mean(values)) if values else math.nan
+
+
+def _median(rows, column: str) -> float:
+    values = _values(rows, column)
+    return float(np.median(values)) if values else math.nan
+
+
+def write_summary(path: Path, summary: Sequence[dict]) -> Path:
+    """summary.csv, atomically; empty cells where there is nothing to average."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: _text(v) for k, v in row.items()} for row in summary)
+    return atomic_write_text(path, buffer.getvalue())
+
+
+def summary_markdown(summary: Sequence[dict]) -> str:
+    """The summary as a Markdown table, with a line on what the columns are."""
+    lines = ["| controller | suite | agents | success | Added | Waiting | Total | common | Added | Waiting | Total "
+             "| solve s | tick ms p50 | p99 |", "|" + "---|" * 14]
+    for r in summary:
+        lines.append(f"| {r['controller']} | {r['suite']} | {r['agents']} | {r['successes']}/{r['episodes']} "
+                     f"({r['success_rate']:.0%}) | {_f(r['added'], 2)} | {_f(r['waiting'], 1)} | {_f(r['total'], 2)} "
+                     f"| {r['common_episodes']} | {_f(r['common_added'], 2)} | {_f(r['common_waiting'], 1)} "
+                     f"| {_f(r['common_total'], 2)} | {_f(r['solve_s_median'], 3)} | {_f(r['tick_ms_p50'], 3)} "
+                     f"| {_f(r['tick_ms_p99'], 3)} |")
+    lines += ["", "Means over every episode (a failure costs what docs/model.md#metrics says), then over the "
+                  "common set: the episodes (case and seed) that every controller solved. solve s: the median of an "
+                  "offline solver's seconds; tick ms: the medians over the episodes of each one's p50 and p99 "
+                  "of the time to choose every agent's action."]
+    return "\n".join(lines) + "\n"
+
+
+def _f(value: float, digits: int) -> str:
+    return "-" if math.isnan(value) else f"{value:.{digits}f}"
+
+
+# --- the figure -------------------------------------------------------------------------------
+
+def by_agents(rows: Sequence[Mapping[str, str]], controller: str) -> dict[str, np.ndarray]:
+    """A controller's figures per number of agents (every suite together): the agent counts,
+    the success rate, the mean Total and the medians of the episodes' tick p50 and p99."""
+    mine = [r for r in rows if r["controller"] == controller]
+    counts = sorted({int(r["n_agents"]) for r in mine})
+    groups = [[r for r in mine if int(r["n_agents"]) == n] for n in counts]
+    return {"agents": np.array(counts), "success": np.array([np.mean([solved(r) for r in g]) for g in groups]),
+            "total": np.array([_mean(g, "total") for g in groups]),
+            "tick_p50": np.array([_median(g, "tick_ms_p50") for g in groups]),
+            "tick_p99": np.array([_median(g, "tick_ms_p99") for g in groups])}
+
+
+def figure(rows: Sequence[Mapping[str, str]], controllers: Sequence[str], out: Path) -> Path:
+    """Success rate, mean Total and time per tick against the number of agents, one line per controller."""
+    import matplotlib.pyplot as plt
+
+    from .plots import COLOURS, save_figure
+
+    from matplotlib.ticker import MaxNLocator
+
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.5), dpi=100)
+    for k, controller in enumerate(controllers):
+        data, colour = by_agents(rows, controller), COLOURS[k % len(COLOURS)]
+        marker = MARKERS[k % len(MARKERS)]  # lines that coincide (two at 100 %) stay apart by their marks
+        axes[0].plot(data["agents"], data["success"], marker=marker, color=colour, label=controller)
+        axes[1].plot(data["agents"], data["total"], marker=marker, color=colour, label=controller)
+        axes[2].plot(data["agents"], data["tick_p50"], marker=marker, color=colour, label=f"{controller} p50")
+        axes[2].plot(data["agents"], data["tick_p99"], marker=marker, linestyle="--", color=colour, alpha=0.6,
+                     label=f"{controller} p99")
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[2].set_yscale("log")
+    titles = ("success rate", "mean Total (failures at their cost)", "time per tick for all agents (ms)")
+    for ax, title in zip(axes, titles):
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("agents")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return save_figure(fig, out)
