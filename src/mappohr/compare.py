@@ -1,8 +1,10 @@
 """The paper's learning comparison: every variant, every seed, one figure and one table.
 
-Each (variant, seed) trains in a worker process (one torch thread each, every random draw
-seeded, so the same seeds give the same curves) into ``OUT/<variant>-<seed>``; a finished run
-is reused. The figure plots, against environment ticks, each variant's training return (mean
+Each (variant, seed) trains as one job of :mod:`mappohr.executors` (a local worker process, or a
+Dask cluster's worker with ``cluster``; one torch thread each, every random draw seeded, so the
+same seeds give the same curves) into ``OUT/<variant>-<seed>``; a finished run is reused. On a
+cluster, OUT must be a folder that every worker sees at the same path (a shared file system):
+the runs are written there. The figure plots, against environment ticks, each variant's training return (mean
 over seeds, the band from the lowest to the highest seed), and, because returns of different
 reward functions do not compare, its success rate and Total on the training episodes. The
 table gives each variant's final greedy metrics on the test suite beside ``dstar``, ``rules``
@@ -15,7 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -23,6 +24,7 @@ import numpy as np
 
 from .control.registry import controller_spec, learned_controller
 from .evaluate import Evaluation, evaluate
+from .executors import Execution, run_jobs
 from .files import atomic_write_text
 from .learn import LEARNERS, train_algo
 from .scenario import load_cases
@@ -31,13 +33,16 @@ BASELINES = ("dstar", "rules", "random")
 METRICS = ("success", "added", "planning", "waiting", "total")
 
 
-def _train_one(algo: str, seed: int, steps: int, cases: list[str], out: str) -> str:
-    run = Path(out)
+def _train_one(common: dict, job: tuple[str, int]) -> str:
+    """Train one (variant, seed) into its run folder, or reuse a finished one; its checkpoint."""
+    algo, seed = job
+    run = Path(common["out"]) / f"{algo}-{seed}"
     done = run / "done.json"
     if done.exists():
         return json.loads(done.read_text())["checkpoint"]
-    checkpoint = train_algo(algo, load_cases(cases), run, steps=steps, seed=seed, resume=True, progress_bar=False)
-    done.write_text(json.dumps({"checkpoint": str(checkpoint)}))
+    checkpoint = train_algo(algo, load_cases(common["cases"]), run, steps=common["steps"], seed=seed, resume=True,
+                            progress_bar=False)
+    atomic_write_text(done, json.dumps({"checkpoint": str(checkpoint)}))  # a crash never leaves half of it
     return str(checkpoint)
 
 
@@ -68,8 +73,9 @@ def comparison_table(per_seed: Mapping[str, Sequence[dict]], baselines: Mapping[
 
 
 def compare(algos: Sequence[str], cases: Sequence[str], steps: int, seeds: int, out: str | os.PathLike,
-            test_cases: str = "airport-test", workers: int = 2) -> dict:
-    """Train, draw and tabulate; returns the table as plain data (also in ``OUT/comparison.json``)."""
+            test_cases: str = "airport-test", workers: int = 2, cluster: str | None = None) -> dict:
+    """Train, draw and tabulate; returns the table as plain data (also in ``OUT/comparison.json``).
+    The trainings run on ``workers`` local processes, or on the Dask scheduler at ``cluster``."""
     unknown = [a for a in algos if a not in LEARNERS]
     if unknown:
         raise ValueError(f"unknown algorithms {unknown}: expected some of {', '.join(LEARNERS)}")
@@ -80,9 +86,9 @@ def compare(algos: Sequence[str], cases: Sequence[str], steps: int, seeds: int, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(algo, seed) for algo in algos for seed in range(seeds)]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        checkpoints = list(pool.map(_train_one, [a for a, _ in jobs], [s for _, s in jobs], [steps] * len(jobs),
-                                    [list(cases)] * len(jobs), [str(out / f"{a}-{s}") for a, s in jobs]))
+    common = {"steps": steps, "cases": list(cases), "out": str(out.resolve())}
+    finished = dict(run_jobs(_train_one, jobs, Execution(workers, cluster), common))
+    checkpoints = [finished[i] for i in range(len(jobs))]
     per_seed = {algo: [summary(evaluate(learned_controller(algo).name, test_cases, checkpoint=c), seed)
                        for (a, seed), c in zip(jobs, checkpoints) if a == algo] for algo in algos}
     baselines = {name: summary(evaluate(name, test_cases)) for name in BASELINES}

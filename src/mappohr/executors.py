@@ -127,7 +127,7 @@ def _on_cluster(function: Callable, jobs: Sequence, address: str, common: Any) -
         futures = [client.submit(_call_unboxed, function, shared, job, key=f"mappohr-{run}-{i}", pure=False,
                                  priority=len(jobs) - i) for i, job in enumerate(jobs)]
         index = {future.key: i for i, future in enumerate(futures)}
-        for future in distributed.as_completed(futures):
+        for future in distributed.as_completed(futures, loop=client.loop):
             yield index[future.key], future.result()
     finally:
         client.cancel(futures)

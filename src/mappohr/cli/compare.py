@@ -17,6 +17,9 @@ def arguments(parser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR")
     parser.add_argument("--test-cases", default="airport-test", metavar="CASES", help="default airport-test")
     parser.add_argument("--workers", type=int, default=2, metavar="W", help="parallel trainings (default 2)")
+    parser.add_argument("--cluster", metavar="ADDRESS",
+                        help="train on the Dask scheduler at ADDRESS (tcp://HOST:8786) instead, as mappohr benchmark "
+                             "does; OUT must be on a file system every worker sees at the same path")
 
 
 def run(args) -> int:
@@ -26,7 +29,7 @@ def run(args) -> int:
     refuse_test_suite(args.cases)
     try:
         table = compare(args.algos.split(","), args.cases, args.steps, args.seeds, args.out, args.test_cases,
-                        args.workers)
+                        args.workers, args.cluster)
     except InputError:
         raise
     except ValueError as err:
@@ -38,7 +41,8 @@ def run(args) -> int:
 
 COMMAND = Command(
     "compare", "the paper's learning comparison: train every variant and seed, one figure, one table",
-    "Train every algorithm for every seed in parallel worker processes (one torch thread each), then draw "
+    "Train every algorithm for every seed in parallel worker processes or on a Dask cluster (--cluster; one "
+    "torch thread each), then draw "
     "training return, success rate and Total against ticks (mean over seeds and spread) in OUT/comparison.png, "
     "and tabulate each one's final greedy metrics on the test suite beside dstar, rules and random in "
     "OUT/comparison.md: a row is one run, for a learner its seed of median Total, named in the seed column. "
