@@ -188,12 +188,16 @@ def time_limits(controllers: Iterable[str], time_limit: float | None) -> dict[st
 
 
 def run_job(scenarios: Sequence[Scenario], job: Job) -> dict:
-    """Play one job; its row of results.csv, as text. A module-level function: workers call it by name."""
+    """Play one job; its row of results.csv, as text. A module-level function: workers call it by
+    name. A job that fails says which one it was (the rows finished before it stay in the folder)."""
     scenario = scenarios[job.index]
-    controller = make_controller(job.controller, time_limit=job.time_limit)
-    with _torch_on_one_thread():
-        episode = run_case(controller, scenario, job.seed + job.position)
-    validated = validation(episode.record, scenario.map) if job.validate else ""
+    try:
+        controller = make_controller(job.controller, time_limit=job.time_limit)
+        with _torch_on_one_thread():
+            episode = run_case(controller, scenario, job.seed + job.position)
+        validated = validation(episode.record, scenario.map) if job.validate else ""
+    except Exception as err:
+        raise RuntimeError(f"{job.controller} on {job.suite} {job.case} seed {job.seed}: {err}") from err
     return episode_row(job, episode, validated)
 
 
