@@ -26,7 +26,7 @@ from mappohr.errors import InputError
 from mappohr.evaluate import evaluate
 from mappohr.executors import Execution, connect
 
-CONTROLLERS = ("dstar", "random", "pp")
+CONTROLLERS = ("dstar", "random", "pp", "mappohr")  # classic, seeded, offline, learned
 SEEDS = 2
 
 
@@ -91,7 +91,7 @@ def test_a_row_is_evaluates_row_of_the_case_with_the_seed_s_plus_i(suites, local
     assert result.ran == len(rows) and result.kept == 0
     for row in rows:
         assert (row["reason"] == "arrived") == (row["success"] == "1"), row
-        assert row["reason"] in ("arrived", "collision", "tick limit"), row
+        assert row["reason"] in ("arrived", "collision", "decision cap", "tick limit"), row
         assert (row["solve_s"] != "") == (row["controller"] == "pp")
         assert float(row["tick_ms_p99"]) >= float(row["tick_ms_p50"]) > 0
         assert row["map"] == "airport" and row["validated"] == ""
@@ -224,6 +224,31 @@ def test_a_folder_of_another_benchmark_is_refused(suites, local, tmp_path):
         benchmark(settings(tmp_path / "evaluated", suites, controllers=("dstar",)))
 
 
+def test_a_checkpoint_travels_with_the_jobs_and_binds_the_folder(tmp_path, capsys):
+    from mappohr.learn.registry import shipped_policy
+
+    copy = tmp_path / "copy.pt"
+    shutil.copy(shipped_policy("mappohr"), copy)
+    base = ["benchmark", "--controllers", "mappohr", "--cases", "airport-examples"]
+    assert main(base + ["--out", str(tmp_path / "shipped")]) == 0
+    assert main(base + ["--out", str(tmp_path / "given"), "--checkpoint", f"mappohr={copy}"]) == 0
+    shipped, given = (read_rows(tmp_path / name / "results.csv") for name in ("shipped", "given"))
+    assert timeless(shipped) == timeless(given) and len(given) == 2
+    options = json.loads((tmp_path / "given" / "benchmark.json").read_text())
+    assert options["policies"]["mappohr"] == bench.Policy.read(copy).digest
+    # Another policy file for rows played by this one is refused.
+    other = tmp_path / "other.pt"
+    other.write_bytes(copy.read_bytes() + b"another file")
+    capsys.readouterr()
+    assert main(base + ["--out", str(tmp_path / "given"), "--checkpoint", f"mappohr={other}"]) == 2
+    assert "--checkpoint: the rows of mappohr" in capsys.readouterr().err
+    # A worker without the file (another machine) plays a copy of the bytes the job carried.
+    policy = bench.Policy.read(copy)
+    copy.unlink()
+    here = policy.local_path()
+    assert here != str(copy) and Path(here).read_bytes() == policy.data
+
+
 @pytest.mark.parametrize("flags, message", [
     (["--controllers", "dstar,nope"], "--controllers: unknown controller 'nope'"),
     (["--controllers", "dstar", "--seeds", "0"], "--seeds: expected at least 1, got 0"),
@@ -233,6 +258,10 @@ def test_a_folder_of_another_benchmark_is_refused(suites, local, tmp_path):
     (["--controllers", "dstar", "--time-limit", "5"], "--time-limit: none of the controllers takes it"),
     (["--controllers", "dstar", "--workers", "2", "--cluster", "tcp://127.0.0.1:1"], "--workers: the cluster has"),
     (["--controllers", "dstar", "--cases", "no-such-suite"], "no such file, folder or built-in suite"),
+    (["--controllers", "mappoh"], "--controllers: no shipped policy for 'mappoh': give --checkpoint mappoh=FILE"),
+    (["--controllers", "dstar", "--checkpoint", "dstar=x.pt"], "--checkpoint: controller 'dstar' takes no --checkpoint"),
+    (["--controllers", "mappohr", "--checkpoint", "mappohr"], "--checkpoint: expected NAME=FILE"),
+    (["--controllers", "mappohr", "--checkpoint", "mappohr=missing.pt"], "--checkpoint: missing.pt: no such checkpoint"),
 ])
 def test_bad_flags_fail_in_one_line_without_running(flags, message, tmp_path, capsys):
     if "--cases" not in flags:

@@ -26,17 +26,20 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
   case and seed, that every controller of the run solved), the median solve time and the
   medians over the episodes of their tick-time p50 and p99. ``OUT/benchmark.png``: success rate,
   mean Total and tick time against the number of agents, one line per controller.
+- A learned controller plays its ``checkpoints`` file, or the policy shipped in the package; the
+  file travels with the jobs (workers need no copy of it) and its digest is in benchmark.json.
 - Each job runs torch on one thread (as ``compare``'s trainings do): W workers use W cores.
 """
 
 from __future__ import annotations
 
+import atexit
 import csv
 import hashlib
 import io
 import json
 import math
-import os
+import shutil
 import sys
 import tempfile
 from contextlib import contextmanager
@@ -75,7 +78,8 @@ class BenchmarkSettings:
     """What ``mappohr benchmark`` was asked: the controllers, the suites (anything
     :func:`~mappohr.scenario.load_cases` takes: built-in suite names, folders, files), the output
     folder, the number of seeds, the offline solvers' time limit (None: each one's default),
-    whether to validate, and where the jobs run."""
+    whether to validate, where the jobs run, and the checkpoint of a learned controller by name
+    (one that is not named plays its shipped policy)."""
 
     controllers: tuple[str, ...]
     cases: tuple[str, ...]
@@ -85,11 +89,12 @@ class BenchmarkSettings:
     validate: bool = False
     execution: Execution = field(default_factory=Execution)
     progress: bool = False
+    checkpoints: Mapping[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Job:
-    """One episode to play: ``controller`` on case ``case`` (``scenarios[index]``, the
+    """One episode to play: ``controller`` on case ``case`` (``Shared.scenarios[index]``, the
     ``position``-th of suite ``suite``) with evaluation seed ``seed``."""
 
     controller: str
@@ -112,6 +117,48 @@ class Job:
     def cost(self) -> int:
         """How long the job may take, by the measure the order uses: agents x tick limit."""
         return self.agents * self.tick_limit
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A learned controller's policy file as the jobs carry it: where it was read, its digest,
+    its bytes (half a megabyte for the shipped one, sent once to each worker)."""
+
+    path: str
+    digest: str
+    data: bytes = field(repr=False)
+
+    @classmethod
+    def read(cls, path: str | Path) -> "Policy":
+        """The file at ``path``."""
+        data = Path(path).read_bytes()
+        return cls(str(path), hashlib.sha1(data).hexdigest(), data)
+
+    def local_path(self) -> str:
+        """The file here: where it was read when that is the same file on this machine, else a
+        copy in a temporary folder of this process (a worker on another machine, another install)."""
+        here = Path(self.path)
+        if here.is_file() and hashlib.sha1(here.read_bytes()).hexdigest() == self.digest:
+            return self.path
+        if self.digest not in _COPIES:
+            folder = tempfile.mkdtemp(prefix="mappohr-policy-")
+            atexit.register(shutil.rmtree, folder, True)
+            copy = Path(folder) / (here.name or "policy.pt")
+            copy.write_bytes(self.data)
+            _COPIES[self.digest] = str(copy)
+        return _COPIES[self.digest]
+
+
+_COPIES: dict[str, str] = {}  # a worker's copies of policy files, by digest
+
+
+@dataclass(frozen=True)
+class Shared:
+    """What every job reads, sent once to each worker: the scenarios (a job names its own by
+    index) and the policy files of the learned controllers, by controller name."""
+
+    scenarios: tuple[Scenario, ...]
+    policies: Mapping[str, Policy]
 
 
 @dataclass
@@ -176,6 +223,19 @@ def plan_jobs(settings: BenchmarkSettings, suites: Mapping[str, Sequence[Scenari
     return sorted(jobs, key=lambda job: -job.cost)
 
 
+def policies(controllers: Iterable[str], checkpoints: Mapping[str, str]) -> dict[str, Policy]:
+    """The policy file of every learned controller: its checkpoint, else the shipped policy."""
+    from .learn.registry import shipped_policy
+
+    found = {}
+    for name in controllers:
+        spec = controller_spec(name)
+        if spec.takes_checkpoint:
+            path = checkpoints.get(name) or shipped_policy(spec.learner or name)
+            found[name] = Policy.read(path)
+    return found
+
+
 def time_limits(controllers: Iterable[str], time_limit: float | None) -> dict[str, float]:
     """The seconds per case of each controller that plans within a limit: ``time_limit``, or its
     registration's default."""
@@ -187,12 +247,13 @@ def time_limits(controllers: Iterable[str], time_limit: float | None) -> dict[st
     return limits
 
 
-def run_job(scenarios: Sequence[Scenario], job: Job) -> dict:
+def run_job(shared: Shared, job: Job) -> dict:
     """Play one job; its row of results.csv, as text. A module-level function: workers call it by
     name. A job that fails says which one it was (the rows finished before it stay in the folder)."""
-    scenario = scenarios[job.index]
+    scenario = shared.scenarios[job.index]
     try:
-        controller = make_controller(job.controller, time_limit=job.time_limit)
+        policy = shared.policies.get(job.controller)
+        controller = make_controller(job.controller, policy.local_path() if policy else None, job.time_limit)
         with _torch_on_one_thread():
             episode = run_case(controller, scenario, job.seed + job.position)
         validated = validation(episode.record, scenario.map) if job.validate else ""
@@ -309,38 +370,58 @@ def case_digest(scenario: Scenario) -> str:
     return hashlib.sha1(what.encode()).hexdigest()
 
 
-def check_options(out: Path, settings: BenchmarkSettings, suites: Mapping[str, Sequence[Scenario]]) -> dict:
-    """The options of ``out/benchmark.json`` merged with this run's, or an error naming the first
-    difference that would make the old rows another benchmark's: a solver's time limit, a case
-    whose content changed. A results.csv without benchmark.json is not a benchmark folder."""
+def read_options(out: Path) -> dict:
+    """``out/benchmark.json``, or empty options for a new folder; a results.csv without it is
+    not a benchmark's folder."""
     path = out / OPTIONS_FILE
+    empty = {"time_limits": {}, "policies": {}, "cases": {}}
     if not path.exists():
         if (out / RESULTS_FILE).exists():
             raise InputError.one(out / RESULTS_FILE, "", f"there is no {OPTIONS_FILE} beside it: not a benchmark's "
                                  "folder; use another --out")
-        old = {"time_limits": {}, "cases": {}}
-    else:
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except ValueError as err:
-            raise InputError.one(path, "", f"not a benchmark's options file: {err}") from None
-        if not (isinstance(old, dict) and isinstance(old.get("time_limits"), dict) and isinstance(old.get("cases"), dict)):
-            raise InputError.one(path, "", "not a benchmark's options file: expected time_limits and cases")
+        return empty
+    try:
+        options = json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as err:
+        raise InputError.one(path, "", f"not a benchmark's options file: {err}") from None
+    if not (isinstance(options, dict) and all(isinstance(options.get(k, {}), dict) for k in empty)):
+        raise InputError.one(path, "", f"not a benchmark's options file: expected {', '.join(empty)}")
+    return {**empty, **options}
+
+
+def check_options(options: dict, out: Path, settings: BenchmarkSettings, suites: Mapping[str, Sequence[Scenario]],
+                  policies: Mapping[str, Policy], rows: Mapping[tuple, dict]) -> dict:
+    """``options`` (those of ``out/benchmark.json``) merged with this run's, or an error naming every
+    difference that would make rows in the folder another benchmark's: a solver's time limit, a
+    learned controller's policy file, a case whose content changed. Where the folder has no row
+    that depends on it, this run's value simply replaces the old one."""
+    controllers = {r["controller"] for r in rows.values()}
+    cases = {(r["suite"], r["case"]) for r in rows.values()}
     problems = []
+
+    def agree(recorded: dict, name: str, value, has_rows: bool, problem: str) -> None:
+        if has_rows and recorded.get(name, value) != value:
+            problems.append(problem.format(old=recorded[name]))
+        else:
+            recorded[name] = value
+
     for name, limit in time_limits(settings.controllers, settings.time_limit).items():
-        if old["time_limits"].setdefault(name, limit) != limit:
-            problems.append(f"--time-limit: the rows of {name} in {out} were run with {old['time_limits'][name]:g} s, "
-                            f"this run asks {limit:g} s: use another --out, or the same limit")
+        agree(options["time_limits"], name, limit, name in controllers,
+              f"--time-limit: the rows of {name} in {out} were run with {{old:g}} s, this run asks {limit:g} s: "
+              "use another --out, or the same limit")
+    for name, policy in policies.items():
+        agree(options["policies"], name, policy.digest, name in controllers,
+              f"--checkpoint: the rows of {name} in {out} were played by another policy file than {policy.path}: "
+              "use another --out, or that file")
     for suite, scenarios in suites.items():
-        known = old["cases"].setdefault(suite, {})
         for scenario in scenarios:
-            digest = case_digest(scenario)
-            if known.setdefault(scenario.name, digest) != digest:
-                problems.append(f"--cases: {suite}: case {scenario.name} is not the case of the rows in {out} "
-                                f"(its content changed): use another --out, or delete its rows and {OPTIONS_FILE}")
+            agree(options["cases"].setdefault(suite, {}), scenario.name, case_digest(scenario),
+                  (suite, scenario.name) in cases,
+                  f"--cases: {suite}: case {scenario.name} is not the case of the rows in {out} (its content "
+                  f"changed): use another --out, or delete its rows")
     if problems:
         raise InputError(problems)
-    return old
+    return options
 
 
 # --- the run ----------------------------------------------------------------------------------
@@ -364,9 +445,12 @@ def check_settings(settings: BenchmarkSettings) -> None:
     usable = limit if limit is not None and math.isfinite(limit) and limit > 0 else None
     for name in dict.fromkeys(settings.controllers):
         try:
-            make_controller(name, time_limit=time_limits([name], usable).get(name))
+            make_controller(name, settings.checkpoints.get(name), time_limits([name], usable).get(name))
         except ValueError as err:
-            problems.append(f"--controllers: {err}")
+            flag = "--checkpoint" if name in settings.checkpoints else "--controllers"
+            problems.append(f"{flag}: {err}".replace("give --checkpoint FILE", f"give --checkpoint {name}=FILE"))
+    problems += [f"--checkpoint: {name} is not one of --controllers" for name in settings.checkpoints
+                 if name not in settings.controllers]
     if limit is not None and not any(controller_spec(c).takes_time_limit for c in settings.controllers
                                      if _known(c)):
         problems.append(f"--time-limit: none of the controllers takes it (only {', '.join(controllers_taking('takes_time_limit'))} do)")
@@ -387,15 +471,17 @@ def benchmark(settings: BenchmarkSettings) -> Benchmark:
     check_settings(settings)
     suites = load_suites(settings.cases)
     out = settings.out
-    options = check_options(out, settings, suites)
+    options = read_options(out)
     rows = read_results(out / RESULTS_FILE)
+    files = policies(settings.controllers, settings.checkpoints)
+    options = check_options(options, out, settings, suites, files, rows)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / OPTIONS_FILE, json.dumps(options, indent=1, sort_keys=True))
     jobs = plan_jobs(settings, suites)
     todo = [job for job in jobs if job.key not in rows or (settings.validate and not rows[job.key]["validated"])]
-    scenarios = [scenario for cases in suites.values() for scenario in cases]
+    shared = Shared(tuple(scenario for cases in suites.values() for scenario in cases), files)
     with tqdm(total=len(todo), desc="benchmark", unit="episode", disable=not settings.progress) as bar:
-        for i, row in run_jobs(run_job, todo, settings.execution, scenarios):
+        for i, row in run_jobs(run_job, todo, settings.execution, shared):
             rows[todo[i].key] = row
             write_results(out / RESULTS_FILE, rows.values())  # after every job: a crash loses one at most
             bar.set_postfix_str(f"{row['controller']} {row['suite']} {row['case']} seed {row['seed']}", refresh=False)

@@ -31,9 +31,25 @@ def arguments(parser) -> None:
     parser.add_argument("--cluster", metavar="ADDRESS",
                         help="run the jobs on the Dask scheduler at ADDRESS (tcp://HOST:8786) instead; "
                              'needs pip install "mappohr[cluster]"')
+    parser.add_argument("--checkpoint", action="append", default=[], metavar="NAME=FILE",
+                        help=f"the policy a learned controller plays ({', '.join(controllers_taking('takes_checkpoint'))}); "
+                             "repeat for several; default: the shipped one, where there is one")
     parser.add_argument("--validate", action="store_true",
                         help="re-check every episode with the exact-geometry validator (in its job); "
                              "a refuted success counts as a failure")
+
+
+def checkpoints(values: list[str]) -> dict[str, str]:
+    """``--checkpoint NAME=FILE`` flags as a dict; a name given twice or a flag without ``=`` fails."""
+    found: dict[str, str] = {}
+    for value in values:
+        name, sep, path = value.partition("=")
+        if not (sep and name and path):
+            raise InputError.one("--checkpoint", "", f"expected NAME=FILE, got {value!r}")
+        if name in found:
+            raise InputError.one("--checkpoint", "", f"{name} is given twice")
+        found[name] = path
+    return found
 
 
 def run(args) -> int:
@@ -45,7 +61,8 @@ def run(args) -> int:
         raise InputError.one("--workers", "", "the cluster has its own workers: give --workers or --cluster, not both")
     settings = BenchmarkSettings(tuple(c.strip() for c in args.controllers.split(",") if c.strip()),
                                  tuple(args.cases), Path(args.out), args.seeds, args.time_limit, args.validate,
-                                 Execution(1 if args.workers is None else args.workers, args.cluster), progress=True)
+                                 Execution(1 if args.workers is None else args.workers, args.cluster), progress=True,
+                                 checkpoints=checkpoints(args.checkpoint))
     result = benchmark(settings)
     print(summary_markdown(result.summary))
     where = settings.execution.describe()
