@@ -134,6 +134,21 @@ def test_resume_runs_only_the_missing_rows_and_keeps_the_others(suites, local, t
     assert benchmark(settings(out, suites)).ran == 0 and not ran
 
 
+def test_a_failing_job_names_itself_and_the_rows_before_it_stay(suites, tmp_path, monkeypatch):
+    real_run_case, played = bench.run_case, []
+
+    def run_case(controller, scenario, seed):
+        if len(played) == 2:
+            raise ValueError("a bug")
+        played.append(scenario.name)
+        return real_run_case(controller, scenario, seed)
+
+    monkeypatch.setattr(bench, "run_case", run_case)
+    with pytest.raises(RuntimeError, match=r"^dstar on .*three case-0\d seed 0: a bug$"):
+        benchmark(settings(tmp_path, suites, controllers=("dstar",), seeds=1))
+    assert sorted(r["case"] for r in read_rows(tmp_path / "results.csv")) == sorted(played)
+
+
 def test_two_local_workers_give_the_rows_of_one(suites, local, tmp_path):
     original, _ = local
     argv = ["benchmark", "--controllers", ",".join(CONTROLLERS), "--cases", *suites, "--out", str(tmp_path),

@@ -9,10 +9,12 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
   jobs): the long ones do not end up alone at the end while the other workers idle.
 - ``OUT/results.csv`` holds one row per episode (:data:`RESULT_COLUMNS`: those of ``evaluate``,
   then ``suite``, ``map``, ``n_agents``, ``seed``, ``reason``, ``solve_s``, ``tick_ms_p50``,
-  ``tick_ms_p99``, ``validated``), rewritten atomically after every finished job. A rerun keeps
-  the rows already there and runs only the missing jobs; ``OUT/benchmark.json`` records what the
-  rows depend on beside the job (each solver's time limit, each case's content) and a rerun that
-  differs there is refused rather than mixing two benchmarks in one table.
+  ``tick_ms_p99``, ``validated``), rewritten atomically as jobs finish (at most once a second, and
+  at the end, whether the run finished, failed or was interrupted). A rerun keeps the rows
+  already there and runs only the missing jobs; ``OUT/benchmark.json`` records what the rows
+  depend on beside the job (each solver's time limit, each learned controller's policy file,
+  each case's content) and a rerun that differs where rows depend on it is refused rather than
+  mixing two benchmarks in one table.
 - ``tick_ms_p50``/``tick_ms_p99``: the median and 99th percentile over the episode's ticks of
   the controller's time to choose every agent's action (``act``); ``solve_s``: an offline
   solver's seconds before the first tick (empty for an online controller, whose thinking is all
@@ -42,6 +44,7 @@ import math
 import shutil
 import sys
 import tempfile
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,7 +60,7 @@ from .executors import Execution, run_jobs
 from .files import atomic_write_text
 from .maps import GridMap, save_map
 from .metrics import COLUMNS
-from .scenario import Scenario, load_cases, suite_files
+from .scenario import Scenario, load_cases
 
 EXTRA_COLUMNS = ("suite", "map", "n_agents", "seed", "reason", "solve_s", "tick_ms_p50", "tick_ms_p99", "validated")
 RESULT_COLUMNS = COLUMNS + EXTRA_COLUMNS
@@ -70,6 +73,7 @@ SUMMARY_COLUMNS = ("controller", "suite", "agents", "episodes", "successes", "su
                    "tick_ms_p50", "tick_ms_p99")
 CONFIRMED, NOT_A_SUCCESS, REFUTED = "confirmed", "not a success", "refuted"
 OPTIONS_FILE, RESULTS_FILE = "benchmark.json", "results.csv"
+WRITE_EVERY = 1.0  # seconds between two rewrites of results.csv: a crash loses a second of rows at most
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
@@ -183,7 +187,7 @@ def load_suites(specs: Sequence[str]) -> dict[str, list[Scenario]]:
             problems.append(f"--cases: {spec}: named twice")
             continue
         try:
-            suites[spec] = load_cases([str(path) for path in suite_files(spec)])
+            suites[spec] = load_cases(spec)
         except InputError as err:
             problems.extend(err.problems)
             continue
@@ -480,13 +484,18 @@ def benchmark(settings: BenchmarkSettings) -> Benchmark:
     jobs = plan_jobs(settings, suites)
     todo = [job for job in jobs if job.key not in rows or (settings.validate and not rows[job.key]["validated"])]
     shared = Shared(tuple(scenario for cases in suites.values() for scenario in cases), files)
-    with tqdm(total=len(todo), desc="benchmark", unit="episode", disable=not settings.progress) as bar:
-        for i, row in run_jobs(run_job, todo, settings.execution, shared):
-            rows[todo[i].key] = row
-            write_results(out / RESULTS_FILE, rows.values())  # after every job: a crash loses one at most
-            bar.set_postfix_str(f"{row['controller']} {row['suite']} {row['case']} seed {row['seed']}", refresh=False)
-            bar.update()
-    if not (out / RESULTS_FILE).exists():
+    written = time.monotonic()
+    try:
+        with tqdm(total=len(todo), desc="benchmark", unit="episode", disable=not settings.progress) as bar:
+            for i, row in run_jobs(run_job, todo, settings.execution, shared):
+                rows[todo[i].key] = row
+                if time.monotonic() - written >= WRITE_EVERY:  # rewriting thousands of rows per job would cost
+                    write_results(out / RESULTS_FILE, rows.values())
+                    written = time.monotonic()
+                bar.set_postfix_str(f"{row['controller']} {row['suite']} {row['case']} seed {row['seed']}",
+                                    refresh=False)
+                bar.update()
+    finally:  # finished, failed or interrupted: every row that came back is kept
         write_results(out / RESULTS_FILE, rows.values())
     asked = [rows[job.key] for job in sorted(jobs, key=lambda j: (j.controller, j.suite, j.case, j.seed))]
     summary = summarize(asked, settings.controllers, list(suites))
