@@ -213,17 +213,15 @@ def plan_jobs(settings: BenchmarkSettings, suites: Mapping[str, Sequence[Scenari
     """Every controller x case x seed, longest first (agents x tick limit); equal ones in the
     order controller, suite, case, seed as given (the sort is stable)."""
     limits = time_limits(settings.controllers, settings.time_limit)
-    jobs, index = [], 0
-    cases = []
-    for suite, scenarios in suites.items():
-        for position, scenario in enumerate(scenarios):
-            cases.append((suite, position, index, scenario, tick_limit(scenario)))
-            index += 1
-    for controller in settings.controllers:
-        for suite, position, i, scenario, limit in cases:
-            for seed in range(settings.seeds):
-                jobs.append(Job(controller, suite, scenario.name, i, position, seed, len(scenario.agents), limit,
-                                limits.get(controller), settings.validate))
+    # (suite, position in it, scenario); a job names its scenario by the index in this list, Shared's order
+    cases = [(suite, position, scenario) for suite, scenarios in suites.items()
+             for position, scenario in enumerate(scenarios)]
+    ticks = [tick_limit(scenario) for _, _, scenario in cases]
+    jobs = [Job(controller, suite, scenario.name, i, position, seed, len(scenario.agents), ticks[i],
+                limits.get(controller), settings.validate)
+            for controller in settings.controllers
+            for i, (suite, position, scenario) in enumerate(cases)
+            for seed in range(settings.seeds)]
     return sorted(jobs, key=lambda job: -job.cost)
 
 
