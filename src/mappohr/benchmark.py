@@ -614,7 +614,9 @@ def figure(rows: Sequence[Mapping[str, str]], controllers: Sequence[str], out: P
     for k, controller in enumerate(controllers):
         data, colour = by_agents(rows, controller), COLOURS[k % len(COLOURS)]
         marker = MARKERS[k % len(MARKERS)]  # lines that coincide (two at 100 %) stay apart by their marks
-        axes[0].plot(data["agents"], data["success"], marker=marker, color=colour, label=controller)
+        # Success rates often coincide (several at 100 %): each line is shifted a little sideways.
+        dodge = (k - (len(controllers) - 1) / 2) * 0.06
+        axes[0].plot(data["agents"] + dodge, data["success"], marker=marker, color=colour, label=controller)
         axes[1].plot(data["agents"], data["total"], marker=marker, color=colour, label=controller)
         axes[2].plot(data["agents"], data["tick_p50"], marker=marker, color=colour, label=f"{controller} p50")
         axes[2].plot(data["agents"], data["tick_p99"], marker=marker, linestyle="--", color=colour, alpha=0.6,
