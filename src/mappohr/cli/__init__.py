@@ -13,8 +13,8 @@ import sys
 
 from ..errors import InputError
 from ..scenario import builtin_suites
-from . import (animate, benchmark, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train,
-               validate)
+from . import animate, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train, validate
+from . import benchmark
 from .command import Command
 
 COMMANDS: tuple[Command, ...] = tuple(module.COMMAND for module in (
