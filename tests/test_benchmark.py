@@ -233,6 +233,14 @@ def test_a_folder_of_another_benchmark_is_refused(suites, local, tmp_path):
     shutil.copy(Path(suites[1]) / "case-00.toml", folder / "case-00.toml")
     with pytest.raises(InputError, match="case case-00 is not the case of the rows"):
         benchmark(first)
+    # An option binds only where rows depend on it: a run that recorded pp's limit but left no row of pp.
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / "benchmark.json").write_text(json.dumps({"time_limits": {"pp": 60.0}, "policies": {}, "cases": {}}))
+    assert benchmark(settings(fresh, suites[:1], controllers=("pp",), seeds=1, time_limit=30.0)).ran == 2
+    assert json.loads((fresh / "benchmark.json").read_text())["time_limits"] == {"pp": 30.0}
+    with pytest.raises(InputError, match="were run with 30 s, this run asks 20 s"):
+        benchmark(settings(fresh, suites[:1], controllers=("pp",), seeds=1, time_limit=20.0))
     (tmp_path / "evaluated").mkdir()
     (tmp_path / "evaluated" / "results.csv").write_text("case,controller\n")
     with pytest.raises(InputError, match="no benchmark.json beside it"):
