@@ -24,7 +24,7 @@ from mappohr.cases import generate_cases, write_cases
 from mappohr.cli import main
 from mappohr.errors import InputError
 from mappohr.evaluate import evaluate
-from mappohr.executors import Execution, connect
+from mappohr.executors import connect
 
 CONTROLLERS = ("dstar", "random", "pp", "mappohr")  # classic, seeded, offline, learned
 SEEDS = 2
@@ -99,7 +99,8 @@ def test_a_row_is_evaluates_row_of_the_case_with_the_seed_s_plus_i(suites, local
     seed = 1
     for controller in CONTROLLERS:
         for suite in suites:
-            expected = [{k: bench._text(v) for k, v in r.row().items()} for r in evaluate(controller, suite, seed=seed).rows]
+            evaluation = evaluate(controller, suite, seed=seed)
+            expected = [{k: bench._text(v) for k, v in r.row().items()} for r in evaluation.rows]
             mine = [{k: r[k] for k in expected[0]} for r in rows
                     if (r["controller"], r["suite"], r["seed"]) == (controller, suite, str(seed))]
             assert timeless(mine) == timeless(expected), (controller, suite)
@@ -214,7 +215,8 @@ def test_validate_confirms_real_successes_and_refutes_a_doctored_one(suites, tmp
     assert result.ran == 2, "rows without a validation are run again when --validate asks for one"
     rows = {r["case"]: r for r in read_rows(tmp_path / "results.csv")}
     assert doctored == ["case-00"]
-    assert rows["case-00"]["success"] == "1" and rows["case-00"]["validated"].startswith("refuted: agent 0: tick 4 -> 5")
+    assert rows["case-00"]["success"] == "1"  # what the environment said; the summary overrules it
+    assert rows["case-00"]["validated"].startswith("refuted: agent 0: tick 4 -> 5")
     assert rows["case-01"]["validated"] == "confirmed"
     line = result.summary[0]
     assert (line["successes"], line["episodes"], line["common_episodes"]) == (1, 2, 1)
@@ -282,9 +284,11 @@ def test_a_checkpoint_travels_with_the_jobs_and_binds_the_folder(tmp_path, capsy
     (["--controllers", "dstar", "--workers", "2", "--cluster", "tcp://127.0.0.1:1"], "--workers: the cluster has"),
     (["--controllers", "dstar", "--cases", "no-such-suite"], "no such file, folder or built-in suite"),
     (["--controllers", "mappoh"], "--controllers: no shipped policy for 'mappoh': give --checkpoint mappoh=FILE"),
-    (["--controllers", "dstar", "--checkpoint", "dstar=x.pt"], "--checkpoint: controller 'dstar' takes no --checkpoint"),
+    (["--controllers", "dstar", "--checkpoint", "dstar=x.pt"],
+     "--checkpoint: controller 'dstar' takes no --checkpoint"),
     (["--controllers", "mappohr", "--checkpoint", "mappohr"], "--checkpoint: expected NAME=FILE"),
-    (["--controllers", "mappohr", "--checkpoint", "mappohr=missing.pt"], "--checkpoint: missing.pt: no such checkpoint"),
+    (["--controllers", "mappohr", "--checkpoint", "mappohr=missing.pt"],
+     "--checkpoint: missing.pt: no such checkpoint"),
 ])
 def test_bad_flags_fail_in_one_line_without_running(flags, message, tmp_path, capsys):
     if "--cases" not in flags:

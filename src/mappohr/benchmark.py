@@ -456,7 +456,8 @@ def check_settings(settings: BenchmarkSettings) -> None:
                  if name not in settings.controllers]
     if limit is not None and not any(controller_spec(c).takes_time_limit for c in settings.controllers
                                      if _known(c)):
-        problems.append(f"--time-limit: none of the controllers takes it (only {', '.join(controllers_taking('takes_time_limit'))} do)")
+        takers = ", ".join(controllers_taking("takes_time_limit"))
+        problems.append(f"--time-limit: none of the controllers takes it (only {takers} do)")
     if problems:
         raise InputError(problems)
 
@@ -529,7 +530,8 @@ def summarize(rows: Sequence[Mapping[str, str]], controllers: Sequence[str], sui
                 "agents": str(agents[0]) if len(agents) == 1 else f"{agents[0]}-{agents[-1]}",
                 "episodes": len(mine), "successes": successes, "success_rate": successes / len(mine),
                 **{k: _mean(mine, k) for k in ("added", "waiting", "total")},
-                "common_episodes": len(shared), **{f"common_{k}": _mean(shared, k) for k in ("added", "waiting", "total")},
+                "common_episodes": len(shared),
+                **{f"common_{k}": _mean(shared, k) for k in ("added", "waiting", "total")},
                 "solve_s_median": _median(mine, "solve_s"),
                 "tick_ms_p50": _median(mine, "tick_ms_p50"), "tick_ms_p99": _median(mine, "tick_ms_p99"),
             })

@@ -108,7 +108,8 @@ def connect(address: str, timeout: float = 30.0):
     try:
         import distributed
     except ImportError:
-        raise InputError.one("--cluster", "", f"needs Dask distributed, which is not installed: {CLUSTER_EXTRA}") from None
+        raise InputError.one("--cluster", "", f"needs Dask distributed, which is not installed: "
+                             f"{CLUSTER_EXTRA}") from None
     try:
         return distributed.Client(address, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as err:

@@ -32,7 +32,8 @@ def arguments(parser) -> None:
                         help="run the jobs on the Dask scheduler at ADDRESS (tcp://HOST:8786) instead; "
                              'needs pip install "mappohr[cluster]"')
     parser.add_argument("--checkpoint", action="append", default=[], metavar="NAME=FILE",
-                        help=f"the policy a learned controller plays ({', '.join(controllers_taking('takes_checkpoint'))}); "
+                        help=f"the policy a learned controller plays "
+                             f"({', '.join(controllers_taking('takes_checkpoint'))}); "
                              "repeat for several; default: the shipped one, where there is one")
     parser.add_argument("--validate", action="store_true",
                         help="re-check every episode with the exact-geometry validator (in its job); "
