@@ -166,7 +166,7 @@ def test_the_summary_is_what_results_csv_gives(suites, local):
     for suite in suites:
         solved_by = {c: {(r["case"], r["seed"]) for r in rows if r["suite"] == suite and r["controller"] == c
                          and r["success"] == "1"} for c in CONTROLLERS}
-        common = set.intersection(*solved_by.values())
+        common = set.intersection(*(episodes for episodes in solved_by.values() if episodes))
         for controller in CONTROLLERS:
             line = next(s for s in summary if (s["controller"], s["suite"]) == (controller, suite))
             mine = [r for r in rows if r["suite"] == suite and r["controller"] == controller]

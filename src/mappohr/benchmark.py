@@ -26,7 +26,8 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
 - ``OUT/summary.csv`` and ``summary.md``, per controller x suite: the episodes, the success
   rate, the means of Added, Waiting and Total over every episode (a failure costs what
   docs/model.md#metrics says, never less than a success) and over the common set (the episodes,
-  case and seed, that every controller of the run solved), the median solve time and the
+  case and seed, that every controller of the run solved, leaving out controllers that solved
+  none of the suite's: so that ``follow`` or ``random`` does not empty it), the median solve time and the
   medians over the episodes of their tick-time p50 and p99. ``OUT/benchmark.png``: success rate,
   mean Total and tick time against the number of agents, one line per controller.
 - A learned controller plays its ``checkpoints`` file, or the policy shipped in the package; the
@@ -539,12 +540,13 @@ def summarize(rows: Sequence[Mapping[str, str]], controllers: Sequence[str], sui
 
 
 def _common_set(rows: Sequence[Mapping[str, str]], controllers: Sequence[str]) -> set[tuple[str, str]]:
-    """The (case, seed) episodes that every controller solved."""
+    """The (case, seed) episodes that every controller solved, of those that solved any."""
     solved_by: dict[tuple[str, str], set[str]] = {}
     for r in rows:
-        if solved(r):
+        if solved(r) and r["controller"] in controllers:
             solved_by.setdefault((r["case"], r["seed"]), set()).add(r["controller"])
-    return {episode for episode, who in solved_by.items() if who >= set(controllers)}
+    solvers = set().union(*solved_by.values())
+    return {episode for episode, who in solved_by.items() if who == solvers}
 
 
 def _values(rows: Sequence[Mapping[str, str]], column: str) -> list[float]:
@@ -581,7 +583,7 @@ def summary_markdown(summary: Sequence[dict]) -> str:
                      f"| {_f(r['common_total'], 2)} | {_f(r['solve_s_median'], 3)} | {_f(r['tick_ms_p50'], 3)} "
                      f"| {_f(r['tick_ms_p99'], 3)} |")
     lines += ["", "Means over every episode (a failure costs what docs/model.md#metrics says), then over the "
-                  "common set: the episodes (case and seed) that every controller solved. solve s: the median of an "
+                  "common set: the episodes (case and seed) that every controller solved (of those that solved any). solve s: the median of an "
                   "offline solver's seconds; tick ms: the medians over the episodes of each one's p50 and p99 "
                   "of the time to choose every agent's action."]
     return "\n".join(lines) + "\n"
