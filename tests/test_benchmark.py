@@ -276,10 +276,10 @@ def test_a_checkpoint_travels_with_the_jobs_and_binds_the_folder(tmp_path, capsy
 
 @pytest.mark.parametrize("flags, message", [
     (["--controllers", "dstar,nope"], "--controllers: unknown controller 'nope'"),
-    (["--controllers", "dstar", "--seeds", "0"], "--seeds: expected at least 1, got 0"),
-    (["--controllers", "dstar", "--workers", "0"], "--workers: expected at least 1 worker, got 0"),
-    (["--controllers", "pp", "--time-limit", "nan"], "--time-limit: expected a finite number of seconds > 0"),
-    (["--controllers", "pp", "--time-limit", "-1"], "--time-limit: expected a finite number of seconds > 0"),
+    (["--controllers", "dstar", "--seeds", "0"], "--seeds: expected a whole number from 1 to 1,000"),
+    (["--controllers", "dstar", "--workers", "0"], "--workers: expected a whole number from 1 to 256"),
+    (["--controllers", "pp", "--time-limit", "nan"], "--time-limit: expected a number greater than 0"),
+    (["--controllers", "pp", "--time-limit", "-1"], "--time-limit: expected a number greater than 0"),
     (["--controllers", "dstar", "--time-limit", "5"], "--time-limit: none of the controllers takes it"),
     (["--controllers", "dstar", "--workers", "2", "--cluster", "tcp://127.0.0.1:1"], "--workers: the cluster has"),
     (["--controllers", "dstar", "--cases", "no-such-suite"], "no such file, folder or built-in suite"),

@@ -51,9 +51,7 @@ def test_every_registered_controller_builds_and_runs_a_case(untrained):
 
 
 def test_evaluate_help_lists_every_controller_with_its_help_line(capsys):
-    with pytest.raises(SystemExit) as done:
-        main(["evaluate", "--help"])
-    assert done.value.code == 0
+    assert main(["evaluate", "--help"]) == 0
     text = capsys.readouterr().out
     lines = text.splitlines()
     for name, spec in CONTROLLERS.items():
@@ -64,8 +62,7 @@ def test_evaluate_help_lists_every_controller_with_its_help_line(capsys):
 
 
 def test_train_help_lists_every_learner(capsys):
-    with pytest.raises(SystemExit):
-        main(["train", "--help"])
+    assert main(["train", "--help"]) == 0
     text = capsys.readouterr().out
     for name, spec in LEARNERS.items():
         assert f"  {name}" in text and spec.help in text
@@ -84,13 +81,12 @@ def test_unknown_names_and_options_are_answered_with_the_valid_ones(capsys):
             (["--controller", "rules", "--time-limit", "5"], "takes no --time-limit (only cbs, pp do)"),
             (["--controller", "random", "--checkpoint", "x.pt"],
              "takes no --checkpoint (only mappohr, mappoh, mappo, ppohr, maddpg do)"),
-            (["--controller", "cbs", "--time-limit", "0"], "--time-limit must be a number of seconds > 0")):
+            (["--controller", "cbs", "--time-limit", "0"], "--time-limit: expected a number greater than 0")):
         assert main(["evaluate", "--cases", "airport-examples", *argv]) == 2
         assert expected in capsys.readouterr().err
     assert main(["compare", "--algos", "mappohr,nope", "--steps", "10", "--out", "unused"]) == 2
     assert "unknown algorithms ['nope']: expected some of " + ", ".join(LEARNERS) in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["train", "--algo", "nope", "--out", "unused"])
+    assert main(["train", "--algo", "nope", "--out", "unused"]) == 2
     assert "invalid choice: 'nope'" in capsys.readouterr().err
     assert main(["train", "--algo", "maddpg", "--preset", "paper", "--steps", "1", "--cases", "airport-examples",
                  "--out", "unused"]) == 2
@@ -118,8 +114,7 @@ def test_a_controller_registered_in_a_test_runs_through_evaluate(scratch_registr
                             lambda options: WaitThenMove(5)))
     with pytest.raises(ValueError, match="registered already"):
         register(ControllerSpec("toy", "again", VALIDITY, lambda options: WaitThenMove(5)))
-    with pytest.raises(SystemExit):
-        main(["evaluate", "--help"])
+    assert main(["evaluate", "--help"]) == 0
     assert "waits a while, then follows its guide path" in capsys.readouterr().out
     assert main(["evaluate", "--controller", "toy", "--cases", "airport-examples", "--out", str(tmp_path)]) == 0
     assert "cases solved" in capsys.readouterr().out

@@ -33,6 +33,10 @@ import numpy as np
 import shapely
 
 TOLERANCE = 1e-9
+#: Cells: the farthest a footprint's vertex, and the largest a safety distance, may reach.
+#: Rasters, offset tables ((4 M + 1)^2 x 64 cells) and C-space dilations grow with the square of
+#: the reach; beyond this they would exhaust memory before any map of interest needs them.
+MAX_REACH = 64
 
 #: Unit step of each heading, ``(round(cos 45h), -round(sin 45h))``.
 DIRECTIONS: tuple[tuple[int, int], ...] = ((1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1))
@@ -130,6 +134,10 @@ def _validated(vertices: Sequence[Sequence[float]]) -> tuple[tuple[float, float]
     if not np.isfinite(array).all():
         bad = int(np.flatnonzero(~np.isfinite(array).all(axis=1))[0])
         raise ValueError(f"footprint vertex {bad} is not finite: {array[bad].tolist()}")
+    if np.abs(array).max() > MAX_REACH:
+        bad = int(np.flatnonzero(np.abs(array).max(axis=1) > MAX_REACH)[0])
+        raise ValueError(f"footprint vertex {bad} lies {np.abs(array[bad]).max():g} cells from the centre; "
+                         f"at most {MAX_REACH} are allowed")
     polygon, hull = shapely.Polygon(array), shapely.MultiPoint(array).convex_hull
     if hull.area <= TOLERANCE:
         raise ValueError("the footprint polygon has zero area")
@@ -269,6 +277,8 @@ def collision_model(grid, footprint: Footprint, safety_distance: float) -> Colli
     ``grid`` is any hashable object with a ``blocked`` (H, W) bool array, such as a GridMap.
     """
     safety_distance = float(safety_distance)
+    if not 0.0 <= safety_distance <= MAX_REACH:
+        raise ValueError(f"the safety distance must be from 0 to {MAX_REACH} cells, got {safety_distance:g}")
     headings = range(8) if footprint.turns else [0]
     layers = {h: dilate(grid.blocked, footprint.cells(h, safety_distance)) for h in headings}
     cspace = np.stack([layers[h if footprint.turns else 0] for h in range(8)])

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Iterable
 
 from .errors import InputError, problem
-from .geometry import HEADING_NAMES, CollisionModel, Footprint, collision_model
+from .geometry import HEADING_NAMES, MAX_REACH, CollisionModel, Footprint, collision_model
 from .files import atomic_write_text
 from .maps import BUILTIN_MAPS, GridMap, builtin_map_path, load_map
 
@@ -181,8 +181,8 @@ def scenario_from_dict(data: dict, path: Path) -> Scenario:
         bad("connectivity", f"expected 4 or 8, got {connectivity!r}")
 
     safety_distance = data.get("safety_distance", 1.0)
-    if not _is_number(safety_distance) or not math.isfinite(safety_distance) or safety_distance < 0:
-        bad("safety_distance", f"expected a finite number >= 0, got {safety_distance!r}")
+    if not _is_number(safety_distance) or not math.isfinite(safety_distance) or not 0 <= safety_distance <= MAX_REACH:
+        bad("safety_distance", f"expected a number from 0 to {MAX_REACH} (cells), got {safety_distance!r}")
 
     footprint = None
     spec = data.get("footprint", "aircraft")

@@ -13,9 +13,9 @@ import sys
 
 from ..errors import InputError
 from ..scenario import builtin_suites, describe_suites
-from . import animate, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train, validate
-from . import benchmark
-from .command import Command
+from . import animate, benchmark, cases, check, compare, demo, evaluate, plan, plot, plot_map, plot_training, train
+from . import validate
+from .command import Command, Parser, quiet_broken_pipe
 
 COMMANDS: tuple[Command, ...] = tuple(module.COMMAND for module in (
     check, plan, cases, evaluate, benchmark, validate, train, demo, compare, plot, animate, plot_map, plot_training))
@@ -30,9 +30,12 @@ Scenarios are TOML files (see the README), folders of them, or built-in suites:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
-    parser = argparse.ArgumentParser(
+    from importlib.metadata import version
+
+    parser = Parser(
         prog="mappohr", formatter_class=argparse.RawDescriptionHelpFormatter,
         description=DESCRIPTION.format(suites=describe_suites(builtin_suites())))
+    parser.add_argument("--version", action="version", version=f"mappohr {version('mappohr')}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for command in COMMANDS:
         command.add_to(commands)
@@ -41,7 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``mappohr`` console script."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as done:  # --help, --version, or a bad flag, its one line printed
+        return int(done.code or 0)
     try:
         return args.run(args)
     except InputError as err:
@@ -51,3 +57,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as err:
         print(f"interrupted{': ' + str(err) if str(err) else ''}", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader (``| head``) has gone: stop quietly
+        quiet_broken_pipe()
+        return 141

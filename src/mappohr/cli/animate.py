@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .command import Command, trajectories_problem
+from .command import Command, bounded, output_file, trajectories_problem
 
 
 def arguments(parser) -> None:
@@ -10,16 +10,17 @@ def arguments(parser) -> None:
     parser.add_argument("trajectories", metavar="TRAJECTORIES")
     parser.add_argument("--case", required=True, metavar="N", help="a 0-based index or a case name")
     parser.add_argument("--out", required=True, metavar="FILE", help="a .gif (or .mp4) file")
-    parser.add_argument("--fps", type=int, default=12, help="frames (ticks) per second (default 12)")
+    parser.add_argument("--fps", type=bounded(int, 1, 120), default=12, help="frames (ticks) per second, 1 to 120 (default 12)")
 
 
 def run(args) -> int:
     """Animate; print the file."""
     from ..plots import animate_case, load_trajectories, pick_case
 
+    out = output_file(args.out, (".gif", ".mp4"))
     try:
         cases, base = load_trajectories(args.trajectories)
-        print(animate_case(pick_case(cases, args.case), base, args.out, fps=args.fps))
+        print(animate_case(pick_case(cases, args.case), base, out, fps=args.fps))
     except (OSError, ValueError, KeyError) as err:
         raise trajectories_problem(args.trajectories, err) from None
     return 0

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT, controllers_taking
 from ..errors import InputError
-from .command import Command
+from .command import TIME_LIMIT, Command, bounded
 
 
 def arguments(parser) -> None:
@@ -19,13 +19,13 @@ def arguments(parser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="results.csv, summary.csv, summary.md, benchmark.png, benchmark.json; "
                              "the rows already there are kept and not rerun")
-    parser.add_argument("--seeds", type=int, default=1, metavar="K",
+    parser.add_argument("--seeds", type=bounded(int, 1, 1000), default=1, metavar="K",
                         help="evaluation seeds 0..K-1; with seed s, case i of a suite runs with seed s + i, "
                              "as mappohr evaluate --seed s (default 1)")
-    parser.add_argument("--time-limit", type=float, metavar="SECONDS",
+    parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
                         help=f"per case, for {', '.join(controllers_taking('takes_time_limit'))} "
                              f"(default {PLAN_TIME_LIMIT:g}); the others take none")
-    parser.add_argument("--workers", type=int, metavar="W",
+    parser.add_argument("--workers", type=bounded(int, 1, 256), metavar="W",
                         help="local worker processes (default 1: in this process, one job at a time, which "
                              "keeps the tick times free of other jobs' load)")
     parser.add_argument("--cluster", metavar="ADDRESS",

@@ -5,27 +5,31 @@ from __future__ import annotations
 import argparse
 
 from ..errors import InputError
-from .command import Command, footprint
+from .command import SAFETY_DISTANCE, SEED, Command, bounded, footprint, output_folder
 
 
 def generate_arguments(parser) -> None:
     """The map, the counts, the rate or dense mode, the seed and the agents' shape."""
     parser.add_argument("--map", required=True, metavar="MAP", help="a built-in map name or a .map file")
-    parser.add_argument("--agents", type=int, default=2, metavar="N", help="agents per case (default 2)")
-    parser.add_argument("--count", type=int, required=True, metavar="C", help="number of cases")
-    parser.add_argument("--conflict-rate", type=float, default=None, metavar="R",
+    parser.add_argument("--agents", type=bounded(int, 1, 1000), default=2, metavar="N",
+                        help="agents per case, 1 to 1000 (default 2)")
+    parser.add_argument("--count", type=bounded(int, 1, 10_000), required=True, metavar="C",
+                        help="number of cases, 1 to 10,000")
+    parser.add_argument("--conflict-rate", type=bounded(float, 0, 1), default=None, metavar="R",
                         help="fraction of cases whose guide paths conflict (default 0.9, the paper's)")
     parser.add_argument("--dense", action="store_true",
                         help="keep every case, whatever its guides do: for many agents, where almost every case "
                              "conflicts and a rate is not meaningful")
     parser.add_argument("--well-formed", action=argparse.BooleanOptionalAction, default=True,
                         help="every agent keeps a path around the others' goals (default: yes)")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write case-NN.toml files to")
     parser.add_argument("--footprint", default="aircraft", metavar="NAME", help="default: aircraft")
-    parser.add_argument("--safety-distance", type=float, default=1.0, metavar="D", help="default: 1.0")
+    parser.add_argument("--safety-distance", type=SAFETY_DISTANCE, default=1.0, metavar="D",
+                        help="cells, 0 to 64 (default 1.0)")
     parser.add_argument("--connectivity", type=int, choices=(4, 8), default=8, help="default: 8")
-    parser.add_argument("--min-length", type=int, default=30, metavar="L", help="shortest guide path, cells (default 30)")
+    parser.add_argument("--min-length", type=bounded(int, 1, 100_000), default=30, metavar="L",
+                        help="shortest guide path, cells (default 30)")
 
 
 def generate(args) -> int:
@@ -35,14 +39,15 @@ def generate(args) -> int:
 
     if args.dense and args.conflict_rate is not None:
         raise InputError.one("--dense", "", "dense mode keeps every case: it takes no --conflict-rate")
+    out = output_folder(args.out)
     rate = None if args.dense else (0.9 if args.conflict_rate is None else args.conflict_rate)
     report = GenerationReport(args.count, args.agents)
     scenarios = generate_cases(load_map(args.map), args.agents, args.count, rate, args.seed,
                                footprint(args.footprint), args.safety_distance, args.connectivity, args.min_length,
                                well_formed=args.well_formed, report=report)
-    files = write_cases(scenarios, args.out)
+    files = write_cases(scenarios, out)
     asked = "dense mode" if rate is None else f"asked {rate:.2f}"
-    print(f"wrote {len(files)} cases to {args.out}: {report.describe()}; "
+    print(f"wrote {len(files)} cases to {out}: {report.describe()}; "
           f"measured conflict rate {conflict_rate(scenarios):.2f} ({asked})")
     return 0
 

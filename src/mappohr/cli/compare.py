@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..errors import InputError
 from ..learn.registry import LEARNERS
-from .command import Command, refuse_test_suite
+from .command import Command, bounded, output_folder, refuse_test_suite
 
 
 def arguments(parser) -> None:
@@ -12,11 +12,11 @@ def arguments(parser) -> None:
     parser.add_argument("--algos", default=",".join(LEARNERS), metavar="A,B,...",
                         help=f"comma-separated (default all {len(LEARNERS)}: {', '.join(LEARNERS)})")
     parser.add_argument("--cases", nargs="+", default=["airport-train"], metavar="CASES", help="training cases")
-    parser.add_argument("--steps", type=int, required=True, metavar="N", help="environment ticks per run")
-    parser.add_argument("--seeds", type=int, default=3, metavar="K", help="seeds 0..K-1 (default 3)")
+    parser.add_argument("--steps", type=bounded(int, 1, 10**10), required=True, metavar="N", help="environment ticks per run")
+    parser.add_argument("--seeds", type=bounded(int, 1, 100), default=3, metavar="K", help="seeds 0..K-1 (default 3)")
     parser.add_argument("--out", required=True, metavar="DIR")
     parser.add_argument("--test-cases", default="airport-test", metavar="CASES", help="default airport-test")
-    parser.add_argument("--workers", type=int, default=2, metavar="W", help="parallel trainings (default 2)")
+    parser.add_argument("--workers", type=bounded(int, 1, 256), default=2, metavar="W", help="parallel trainings (default 2)")
     parser.add_argument("--cluster", metavar="ADDRESS",
                         help="train on the Dask scheduler at ADDRESS (tcp://HOST:8786) instead, as mappohr benchmark "
                              "does; OUT must be on a file system every worker sees at the same path")
@@ -27,15 +27,16 @@ def run(args) -> int:
     from ..compare import compare, markdown
 
     refuse_test_suite(args.cases)
+    out = output_folder(args.out)
     try:
-        table = compare(args.algos.split(","), args.cases, args.steps, args.seeds, args.out, args.test_cases,
+        table = compare(args.algos.split(","), args.cases, args.steps, args.seeds, out, args.test_cases,
                         args.workers, args.cluster)
     except InputError:
         raise
     except ValueError as err:
         raise InputError.one("mappohr compare", "", str(err)) from None
     print(markdown(table))
-    print(f"wrote {args.out}/comparison.png, comparison.md, comparison.json")
+    print(f"wrote {out}/comparison.png, comparison.md, comparison.json")
     return 0
 
 

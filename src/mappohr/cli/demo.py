@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .command import Command
+from .command import Command, output_folder
 
 
 def arguments(parser) -> None:
@@ -14,7 +14,7 @@ def run(args) -> int:
     """Run the demo, print its report."""
     from ..demo import run_demo
 
-    print(run_demo(args.out).report())
+    print(run_demo(output_folder(args.out)).report())
     return 0
 
 

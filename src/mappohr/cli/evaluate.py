@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT, controllers_taking
 from ..errors import InputError
-from .command import Command
+from .command import SEED, TIME_LIMIT, Command, output_folder
 
 
 def _taking(flag: str) -> str:
@@ -20,14 +20,14 @@ def arguments(parser) -> None:
     parser.add_argument("--checkpoint", metavar="FILE",
                         help=f"the policy of a learned controller ({_taking('takes_checkpoint')}); "
                              "default: the shipped one, where there is one")
-    parser.add_argument("--time-limit", type=float, metavar="SECONDS",
+    parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
                         help=f"per case, for {_taking('takes_time_limit')} (default {PLAN_TIME_LIMIT:g}): "
                              "past it the case counts as failed")
     parser.add_argument("--sample", action="store_true",
                         help=f"{_taking('sampleable')}: draw each decision from the policy, seeded by --seed, "
                              "instead of the greedy action the evaluation is defined with")
     parser.add_argument("--out", metavar="DIR", help="where to write the files (default runs/evaluate-NAME)")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
 
 
 def controllers() -> str:
@@ -42,6 +42,7 @@ def run(args) -> int:
     """The table on stdout, the files in --out."""
     from ..evaluate import evaluate
 
+    out = output_folder(args.out or f"runs/evaluate-{args.controller}")
     try:
         result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True,
                           time_limit=args.time_limit, sample=args.sample)
@@ -50,7 +51,7 @@ def run(args) -> int:
     except ValueError as err:  # an unknown controller, an option it does not take, a checkpoint that does not fit
         raise InputError.one("--controller", "", str(err)) from None
     print(result.table())
-    results, trajectories = result.write(args.out or f"runs/evaluate-{result.controller}")
+    results, trajectories = result.write(out)
     print(f"{result.successes} of {len(result.rows)} cases solved; wrote {results} and {trajectories}")
     return 0
 

@@ -7,19 +7,19 @@ import json
 
 from ..errors import InputError
 from ..scenario import Scenario, load_cases, load_movingai_scen
-from .command import Command, footprint
+from .command import SAFETY_DISTANCE, Command, bounded, footprint
 
 
 def arguments(parser) -> None:
     """Scenarios or a MovingAI file, overrides, the planner and the output form."""
     parser.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="a .toml file, a folder, or a suite name")
     parser.add_argument("--scen", metavar="FILE", help="a MovingAI .scen file (its map path relative to it)")
-    parser.add_argument("--agents", type=int, default=1, metavar="N", help="with --scen: the first N tasks (default 1)")
+    parser.add_argument("--agents", type=bounded(int, 1, 100_000), default=1, metavar="N", help="with --scen: the first N tasks (default 1)")
     parser.add_argument("--footprint", metavar="NAME", help="override: aircraft, point or square-K")
-    parser.add_argument("--safety-distance", type=float, metavar="D", help="override: cells")
+    parser.add_argument("--safety-distance", type=SAFETY_DISTANCE, metavar="D", help="override: cells, 0 to 64")
     parser.add_argument("--connectivity", type=int, choices=(4, 8), help="override: 4 or 8")
     parser.add_argument("--planner", choices=("astar", "dstar"), default="astar", help="default: astar")
-    parser.add_argument("--budget", type=int, metavar="N", help="node-expansion budget per agent (default: none)")
+    parser.add_argument("--budget", type=bounded(int, 1, 10**12), metavar="N", help="node-expansion budget per agent (default: none)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
@@ -43,8 +43,6 @@ def run(args) -> int:
     if bool(args.scen) == bool(args.scenarios):
         raise InputError.one("mappohr plan", "", "give scenarios, or --scen FILE --agents N, not both")
     if args.scen:
-        if args.safety_distance is not None and args.safety_distance < 0:
-            raise InputError.one("--safety-distance", "", "expected a number >= 0")
         scenarios = [load_movingai_scen(args.scen, args.agents, footprint(args.footprint) or "point",
                                         args.safety_distance or 0.0, args.connectivity or 8)]
     else:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .command import Command, trajectories_problem
+from .command import Command, output_folder, trajectories_problem
 
 
 def arguments(parser) -> None:
@@ -17,7 +17,7 @@ def run(args) -> int:
     from ..plots import plot_trajectories
 
     try:
-        files = plot_trajectories(args.trajectories, args.out, args.case)
+        files = plot_trajectories(args.trajectories, output_folder(args.out), args.case)
     except (OSError, ValueError, KeyError) as err:
         raise trajectories_problem(args.trajectories, err) from None
     print("\n".join(str(f) for f in files))

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from .command import Command, footprint
+from .command import SAFETY_DISTANCE, Command, footprint, output_file
 
 
 def arguments(parser) -> None:
     """MAP, --footprint, --safety-distance, --out."""
     parser.add_argument("map", metavar="MAP", help="a built-in map name or a .map file")
     parser.add_argument("--footprint", default="aircraft", metavar="NAME", help="default: aircraft")
-    parser.add_argument("--safety-distance", type=float, default=1.0, metavar="D", help="default: 1.0")
+    parser.add_argument("--safety-distance", type=SAFETY_DISTANCE, default=1.0, metavar="D",
+                        help="cells, 0 to 64 (default 1.0)")
     parser.add_argument("--out", metavar="FILE", help="default: MAP-NAME-FOOTPRINT.png")
 
 
@@ -20,7 +21,8 @@ def run(args) -> int:
 
     grid = load_map(args.map)
     shape = footprint(args.footprint)
-    print(plot_map(grid, shape, args.safety_distance, args.out or f"{grid.name}-{shape.name}.png"))
+    out = output_file(args.out or f"{grid.name}-{shape.name}.png", (".png", ".pdf", ".svg"))
+    print(plot_map(grid, shape, args.safety_distance, out))
     return 0
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..errors import InputError
-from .command import Command
+from .command import Command, output_file
 
 
 def arguments(parser) -> None:
@@ -16,8 +16,9 @@ def run(args) -> int:
     """Draw; print the file."""
     from ..plots import plot_training
 
+    out = output_file(args.out, (".png", ".pdf", ".svg"))
     try:
-        print(plot_training(args.runs, args.out))
+        print(plot_training(args.runs, out))
     except (OSError, ValueError, KeyError) as err:
         raise InputError.one(args.runs[0], "log.csv", f"cannot read the training log: {err}") from None
     return 0
