@@ -125,14 +125,30 @@ def test_checkpoints_round_trip_and_resume(tmp_path):
     assert (tmp_path / "tensorboard").is_dir()
 
 
-def test_a_resumed_mappo_run_is_the_uninterrupted_one(tmp_path):
-    """MAPPO collects whole episodes for each update and saves between updates, so a run resumed
-    from its checkpoint continues tick for tick: the same file as one run straight through."""
+def test_a_resumed_mappo_run_is_the_uninterrupted_one(tmp_path, monkeypatch):
+    """MAPPO collects whole episodes for each update and saves between updates, so a run stopped
+    by a signal and resumed from its checkpoint continues tick for tick: the same file as one run
+    straight through. (A run ended by a smaller --steps is not: its last update is cut at exactly
+    that many ticks.)"""
+    import os
+    import signal
+
+    from mappohr.learn.runlog import Interrupted, RunLog
+
     cases = load_cases("airport-train")[:2]
     settings = TrainSettings(steps=1200, num_envs=2, ticks_per_update=500, save_every=1, seed=3)
     straight = read(train(settings, cases, tmp_path / "straight", progress_bar=False))
-    halfway = read(train(replace(settings, steps=600), cases, tmp_path / "resumed", progress_bar=False))
-    assert 600 <= halfway["progress"]["ticks"] < straight["progress"]["ticks"]
+    write = RunLog.write
+
+    def write_then_signal(log, row):  # SIGTERM after the first update: the run saves and stops
+        write(log, row)
+        os.kill(os.getpid(), signal.SIGTERM)
+    monkeypatch.setattr(RunLog, "write", write_then_signal)
+    with pytest.raises(Interrupted, match="stopped by SIGTERM at tick"):
+        train(settings, cases, tmp_path / "resumed", progress_bar=False)
+    monkeypatch.setattr(RunLog, "write", write)
+    halfway = read(latest_checkpoint(tmp_path / "resumed"))
+    assert 500 <= halfway["progress"]["ticks"] < straight["progress"]["ticks"] == 1200
     torch.manual_seed(123)  # what the resumed process did before must not matter
     resumed = read(train(settings, cases, tmp_path / "resumed", resume=True, progress_bar=False))
     assert resumed["progress"]["updates"] == straight["progress"]["updates"] >= 2

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
-from ..learn.config import PRESETS
+import sys
+
+from ..learn.config import MAX_ENVS, PRESETS, SettingError, parse_value
 from ..learn.registry import LEARNERS
 from ..scenario import load_cases
 from ..errors import InputError
 from .command import Command, refuse_test_suite
+
+# The settings that have a flag of their own; every other one is --set NAME=VALUE.
+FLAGS = {"steps": "--steps", "seed": "--seed", "num_envs": "--num-envs", "lr": "--lr", "entropy": "--entropy",
+         "anneal": "--anneal", "preset": "--preset"}
 
 
 def arguments(parser) -> None:
@@ -18,13 +24,17 @@ def arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--out", required=True, metavar="DIR", help="run folder")
     parser.add_argument("--preset", choices=PRESETS, help=f"default: {PRESETS[0]} (maddpg has only {PRESETS[0]})")
-    parser.add_argument("--num-envs", type=int, metavar="K", help="environments stepped together")
+    parser.add_argument("--num-envs", type=int, metavar="K", help=f"environments stepped together (1 to {MAX_ENVS})")
     parser.add_argument("--lr", type=float, metavar="LR", help="learning rate (default: the preset's)")
     parser.add_argument("--anneal", action="store_true",
                         help="MAPPO: learning rate and entropy bonus fall linearly to 0 over the run")
     parser.add_argument("--entropy", type=float, metavar="COEF",
                         help="MAPPO: entropy bonus coefficient (default: the preset's, 0.01)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="any other setting (a field of TrainSettings or MADDPGSettings), checked like the flags")
     parser.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
+    parser.add_argument("--force", action="store_true",
+                        help="start a new run in a folder holding another run's files: deletes them first")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -34,18 +44,65 @@ def learners() -> str:
     return "algorithms:\n" + "\n".join(f"  {spec.name:<{width}}  {spec.help}" for spec in LEARNERS.values())
 
 
-def run(args) -> int:
-    """Train; print the last checkpoint's path."""
-    from ..learn import train_algo
+def overrides(args) -> dict:
+    """The settings the flags and ``--set`` give; a setting given twice is refused."""
+    from ..learn.config import MADDPGSettings, TrainSettings
 
+    kind = MADDPGSettings if args.algo == "maddpg" else TrainSettings
+    given = {"steps": args.steps, "seed": args.seed, "num_envs": args.num_envs, "lr": args.lr,
+             "anneal": args.anneal or None, "entropy": args.entropy}
+    if args.algo == "maddpg":  # MAPPO's flags only
+        for name in ("anneal", "entropy"):
+            if given.pop(name) is not None:
+                raise InputError.one(FLAGS[name], "", "maddpg takes no such setting (MAPPO's only)")
+    for item in args.set:
+        name, equals, text = item.partition("=")
+        if not equals or not name.strip():
+            raise InputError.one("--set", "", f"expected NAME=VALUE, got {item!r}")
+        name = name.strip()
+        if name in ("algo", "preset"):
+            raise InputError.one(f"--set {name}", "", f"give it as --{name}")
+        if name in FLAGS and given.get(name) is not None and name != "seed":
+            raise InputError.one(f"--set {name}", "", f"given twice (also {FLAGS[name]})")
+        try:
+            given[name] = parse_value(kind, name, text.strip())
+        except SettingError as err:
+            raise InputError.one(f"--set {err.field}", "", err.message) from None
+    return given
+
+
+def flag(field: str) -> str:
+    """Where a setting came from on the command line, for its error line."""
+    return FLAGS.get(field, f"--set {field}")
+
+
+def run(args) -> int:
+    """Train; print the last checkpoint's path. Ctrl-C or SIGTERM: saved, one line, exit 130
+    or 143; weights no longer finite: one line, exit 1."""
+    import signal
+
+    from ..learn import train_algo
+    from ..learn.checkpoint import NonFiniteWeights
+    from ..learn.runlog import Interrupted
+
+    settings = overrides(args)
     refuse_test_suite(args.cases)
     cases = load_cases(args.cases)
     try:
-        checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
-                                num_envs=args.num_envs, lr=args.lr, anneal=args.anneal or None, entropy=args.entropy,
-                                resume=args.resume, progress_bar=not args.quiet)
+        checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, resume=args.resume,
+                                force=args.force, progress_bar=not args.quiet, **settings)
+    except SettingError as err:
+        raise InputError.one(flag(err.field), "", err.message) from None
+    except InputError:
+        raise
     except ValueError as err:
         raise InputError.one(args.out, "", str(err)) from None
+    except NonFiniteWeights as err:
+        print(err, file=sys.stderr)
+        return 1
+    except Interrupted as err:
+        print(err, file=sys.stderr)
+        return 128 + (signal.SIGTERM if err.signal == signal.SIGTERM else signal.SIGINT)
     print(f"wrote {checkpoint}")
     return 0
 
@@ -53,5 +110,7 @@ def run(args) -> int:
 COMMAND = Command(
     "train", "train MAPPOHR, an ablation, or MADDPG (on the CPU)",
     "Train a learned planner: a progress bar, out/log.csv, TensorBoard scalars in out/tensorboard, checkpoints "
-    "out/checkpoint-<ticks>.pt every few updates and at the end (Ctrl-C saves before it exits). --steps counts "
-    "environment ticks. Never the test suite.", arguments, run, epilog=learners)
+    "out/checkpoint-<ticks>.pt every few updates, every minute and at the end (Ctrl-C or SIGTERM saves before it "
+    "exits). --steps counts environment ticks, exactly. One training per folder (out/.lock); a new run into a "
+    "folder holding another is refused unless --resume or --force. Never the test suite.", arguments, run,
+    epilog=learners)

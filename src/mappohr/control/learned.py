@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..learn.checkpoint import WHOLE_KEYS, check_layout, env_layout, read
+from ..learn.checkpoint import WHOLE_KEYS, check_layout, check_weights, describe, env_layout, layout_sizes, read
 from ..learn.config import ALGOS, MADDPG_VARIANT, env_settings
 from ..learn.networks import RecurrentMLP, masked_logits
 from ..learn.registry import shipped_policy
@@ -29,9 +29,11 @@ class LearnedController:
         if trained != name:
             raise ValueError(f"{path}: a {trained} checkpoint, not {name}: use --controller {trained}")
         self.name, self.path, self.sample = (f"{name}-sampled" if sample else name), path, sample
-        self.layout = data["layout"]
+        self.layout = layout_sizes(data, path)
         self.settings = env_settings(name)
         self.actor = RecurrentMLP(self.layout["observation"], self.layout["actions"], self.layout["hidden"])
+        # The shapes are checked first: load_state_dict's own message is a paragraph per tensor.
+        check_weights({"actor": self.actor.state_dict()}, data, path, describe(self.layout))
         self.actor.load_state_dict(data["actor"])
         self.actor.eval()
         self.hidden = None
@@ -77,11 +79,15 @@ class MADDPGController:
         data = read(path)
         if data["settings"]["algo"] != "maddpg":
             raise ValueError(f"{path}: a {data['settings']['algo']} checkpoint, not maddpg")
-        self.path, self.layout = path, data["layout"]
+        self.path = path
+        self.layout = layout_sizes(data, path, ("observation", "actions", "hidden", "agents"))
         self.settings = MADDPG_VARIANT.env_settings()
         self.actors = torch.nn.ModuleList(mlp(self.layout["observation"], self.layout["actions"], self.layout["hidden"])
                                           for _ in range(self.layout["agents"]))
-        self.actors.load_state_dict(data["actors"] if "actors" in data else data["learner"]["actors"])
+        if "actors" not in data and isinstance(data.get("learner"), dict):  # older files kept them one level down
+            data = data["learner"]
+        check_weights({"actors": self.actors.state_dict()}, data, path, describe(self.layout))
+        self.actors.load_state_dict(data["actors"])
 
     def reset(self, env, seed):
         """One actor per agent: the agent count must match too."""

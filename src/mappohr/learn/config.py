@@ -14,9 +14,73 @@ ppohr      guided      yes        yes           60            own observation on
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields, replace
 
 DECISION_CAP = 60  # the paper's cap on an agent's decisions, with the rule mask only
+REWARDS = ("paper", "metric")
+MAX_ENVS = 64  # environments stepped together: each costs memory and a share of two CPU cores
+
+
+class SettingError(ValueError):
+    """One setting out of its range: ``field`` names it, the message says what is allowed."""
+
+    def __init__(self, field: str, message: str):
+        self.field, self.message = field, message
+        super().__init__(f"{field}: {message}")
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The allowed values of a numeric setting: ``low <= x <= high`` (``low`` itself excluded
+    when ``open_low``); always finite; integers for an int setting."""
+
+    low: float
+    high: float
+    open_low: bool = False
+
+    def text(self) -> str:
+        """The range as a line says it: ``(0, 1]`` or ``[1, 64]``."""
+        number = lambda x: f"{x:g}" if isinstance(x, float) else f"{x:,}".replace(",", "_")
+        return f"{'(' if self.open_low else '['}{number(self.low)}, {number(self.high)}]"
+
+    def problem(self, value, integer: bool) -> str | None:
+        """What is wrong with ``value``, or None."""
+        kind = "an integer" if integer else "a finite number"
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+            return f"must be {kind} in {self.text()}, got {value!r}"
+        if not math.isfinite(value) or value > self.high or value < self.low or (self.open_low and value == self.low):
+            return f"must be {kind} in {self.text()}, got {value!r}"
+        return None
+
+
+def check_bounds(settings, bounds: dict[str, Bound]) -> None:
+    """Every bounded field of a settings dataclass within its bound (None passes where the
+    field's default is None): else :class:`SettingError` naming the field and its range."""
+    for f in fields(settings):
+        value = getattr(settings, f.name)
+        if f.name not in bounds or (value is None and f.default is None):
+            continue
+        integer = f.type in ("int", "int | None", int)
+        message = bounds[f.name].problem(value, integer)
+        if message:
+            raise SettingError(f.name, message)
+
+
+def check_choice(field: str, value, choices: tuple) -> None:
+    """``value`` is one of ``choices``, else :class:`SettingError`."""
+    if value not in choices:
+        raise SettingError(field, f"must be one of {', '.join(map(str, choices))}, got {value!r}")
+
+
+# The ranges shared by both learners' settings.
+COMMON_BOUNDS = {
+    "steps": Bound(0, 10**10), "seed": Bound(0, 2**32 - 1), "num_envs": Bound(1, MAX_ENVS),
+    "lr": Bound(0.0, 1.0, open_low=True), "gamma": Bound(0.0, 1.0, open_low=True),
+    "hidden": Bound(1, 4096), "max_grad_norm": Bound(0.0, 1e6, open_low=True),
+    "save_every": Bound(1, 10**9), "save_seconds": Bound(0.0, 86_400.0, open_low=True),
+    "tick_limit": Bound(1, 10**6),
+}
 
 
 @dataclass(frozen=True)
@@ -81,16 +145,20 @@ class TrainSettings:
     save_every: int = 10            # updates between checkpoints
     tick_limit: int | None = None   # None: the environment's default
     reward: str = "paper"           # "paper" or "metric" (docs/model.md#rewards)
+    save_seconds: float = 60.0      # a checkpoint after the first update this long after the last one
+
+    BOUNDS = {**COMMON_BOUNDS, "ticks_per_update": Bound(1, 10**7), "gae_lambda": Bound(0.0, 1.0),
+              "clip": Bound(0.0, 1.0, open_low=True), "value_clip": Bound(0.0, 1e3, open_low=True),
+              "epochs": Bound(1, 1000), "minibatches": Bound(1, 10**5), "chunk_length": Bound(1, 10**5),
+              "entropy": Bound(0.0, 10.0), "huber_delta": Bound(0.0, 1e6, open_low=True)}
 
     def __post_init__(self):
-        if self.algo not in ALGOS:
-            raise ValueError(f"unknown algorithm {self.algo!r}: expected one of {', '.join(ALGOS)}")
-        if self.preset not in PRESETS:
-            raise ValueError(f"unknown preset {self.preset!r}: expected one of {', '.join(PRESETS)}")
-        if self.optimizer not in ("adam", "rmsprop"):
-            raise ValueError(f"optimizer must be adam or rmsprop, got {self.optimizer!r}")
-        if self.chunk_length < 1 or self.minibatches < 1 or self.num_envs < 1:
-            raise ValueError("chunk_length, minibatches and num_envs must be at least 1")
+        check_choice("algo", self.algo, ALGOS)
+        check_choice("preset", self.preset, PRESETS)
+        check_choice("optimizer", self.optimizer, ("adam", "rmsprop"))
+        check_choice("reward", self.reward, REWARDS)
+        check_choice("anneal", self.anneal, (False, True))
+        check_bounds(self, self.BOUNDS)
 
     @staticmethod
     def preset_settings(preset: str, **overrides) -> "TrainSettings":
@@ -103,10 +171,7 @@ class TrainSettings:
             base = TrainSettings(preset="fast")
         else:
             raise ValueError(f"unknown preset {preset!r}: expected one of {', '.join(PRESETS)}")
-        known = {f.name for f in fields(TrainSettings)}
-        unknown = set(overrides) - known
-        if unknown:
-            raise ValueError(f"unknown training settings: {sorted(unknown)}")
+        check_known(TrainSettings, overrides)
         return replace(base, **{k: v for k, v in overrides.items() if v is not None})
 
     def env_settings(self) -> dict:
@@ -153,22 +218,24 @@ class MADDPGSettings:
     save_every: int = 10         # log rows between two checkpoints
     reward: str = "paper"
     tick_limit: int | None = None
+    save_seconds: float = 60.0   # a checkpoint at the first log row this long after the last one
+
+    # The buffer's bound keeps it within a few gigabytes for a few agents.
+    BOUNDS = {**COMMON_BOUNDS, "buffer": Bound(1, 2_000_000), "batch": Bound(1, 65_536),
+              "tau": Bound(0.0, 1.0, open_low=True), "warmup": Bound(0, 10**9), "update_every": Bound(1, 10**6),
+              "updates_per_round": Bound(1, 10_000), "temperature": Bound(0.0, 100.0, open_low=True),
+              "logit_penalty": Bound(0.0, 100.0), "log_every": Bound(1, 10**9)}
 
     def __post_init__(self):
-        if self.algo != "maddpg":
-            raise ValueError(f"MADDPGSettings are for maddpg, not {self.algo!r}")
-        if self.preset != "fast":
-            raise ValueError(f"maddpg has one preset, fast (not {self.preset!r})")
-        if min(self.num_envs, self.batch, self.buffer, self.update_every, self.updates_per_round) < 1:
-            raise ValueError("num_envs, batch, buffer, update_every and updates_per_round must be at least 1")
+        check_choice("algo", self.algo, ("maddpg",))
+        check_choice("preset", self.preset, ("fast",))
+        check_choice("reward", self.reward, REWARDS)
+        check_bounds(self, self.BOUNDS)
 
     @staticmethod
     def preset_settings(preset: str = "fast", **overrides) -> "MADDPGSettings":
         """The ``fast`` preset with ``overrides`` (None leaves a default)."""
-        known = {f.name for f in fields(MADDPGSettings)}
-        unknown = set(overrides) - known
-        if unknown:
-            raise ValueError(f"unknown MADDPG settings: {sorted(unknown)}")
+        check_known(MADDPGSettings, overrides)
         return MADDPGSettings(preset=preset, **{k: v for k, v in overrides.items() if v is not None})
 
     def env_settings(self) -> dict:
@@ -178,3 +245,33 @@ class MADDPGSettings:
     def to_dict(self) -> dict:
         """Plain data, for checkpoints."""
         return asdict(self)
+
+
+def check_known(kind, overrides: dict) -> None:
+    """Every override names a field of the settings dataclass ``kind``."""
+    known = {f.name for f in fields(kind)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise SettingError(unknown[0], f"not a setting of {kind.__name__} (known: {', '.join(sorted(known))})")
+
+
+def parse_value(kind, field: str, text: str):
+    """The value of ``--set field=text`` for the settings dataclass ``kind``, by the field's type."""
+    types = {f.name: f.type for f in fields(kind)}
+    if field not in types:
+        check_known(kind, {field: None})
+    wanted = types[field]
+    if wanted == "int | None" and text.lower() == "none":
+        return None
+    try:
+        if wanted in ("int", "int | None"):
+            return int(text)
+        if wanted == "float":
+            return float(text)
+    except ValueError:
+        raise SettingError(field, f"must be {'an integer' if 'int' in wanted else 'a number'}, got {text!r}") from None
+    if wanted == "bool":
+        if text.lower() not in ("true", "false", "1", "0"):
+            raise SettingError(field, f"must be true or false, got {text!r}")
+        return text.lower() in ("true", "1")
+    return text

@@ -34,10 +34,12 @@ from torch import nn
 from ..env import make_env
 from ..metrics import case_metrics
 from ..scenario import Scenario
-from .checkpoint import latest_checkpoint, load_checkpoint, policy_layout, save_checkpoint
+from .checkpoint import NonFiniteWeights, latest_checkpoint, load_checkpoint, policy_layout, restore_learner, \
+    save_checkpoint
 from .config import MADDPGSettings
 from .networks import masked_logits
-from .runlog import RunLog, interruptible, log_row
+from .runfolder import RunFolder, Saver
+from .runlog import RunLog, interruptible, log_row, stopped
 
 
 def mlp(inputs: int, outputs: int, hidden: int) -> nn.Sequential:
@@ -147,6 +149,8 @@ class MADDPG:
         return stats
 
     def _step(self, optimizer, loss, net) -> None:
+        if not bool(torch.isfinite(loss)):  # a step on it would spoil every weight
+            raise NonFiniteWeights(f"a loss is {loss.item()}")
         optimizer.zero_grad()
         loss.backward()
         nn.utils.clip_grad_norm_(net.parameters(), self.settings.max_grad_norm)
@@ -170,10 +174,18 @@ class MADDPG:
 
 
 def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.PathLike, resume: bool = False,
-                 progress_bar: bool = True) -> Path:
-    """Train MADDPG; the same files as MAPPO's ``train``. Returns the last checkpoint."""
+                 progress_bar: bool = True, force: bool = False) -> Path:
+    """Train MADDPG; the same files and run folder rules as MAPPO's ``train``. Returns the last
+    checkpoint."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with RunFolder(out, resume, force):
+        return _train_maddpg(settings, cases, out, resume, progress_bar)
+
+
+def _train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: Path, resume: bool,
+                  progress_bar: bool) -> Path:
+    from .mappo import check_finite, diverged
+
     torch.set_num_threads(1)
     torch.manual_seed(settings.seed)
     envs = [make_env(cases, **settings.env_settings()) for _ in range(settings.num_envs)]
@@ -184,14 +196,16 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
     layout = policy_layout(probe, settings)
     counters, rng, generator = restore(out, learner, layout, settings, resume)
     buffer = ReplayBuffer(settings.buffer, agents, observation, actions)
-    save = lambda: save_checkpoint(out, learner.state(), settings, layout, counters, rng, generator)
+    saver = Saver(lambda: save_checkpoint(out, learner.state(), settings, layout, counters, rng, generator),
+                  settings.save_every, settings.save_seconds)
     states = [_reset(env, rng) for env in envs]
     returns, components = [0.0] * len(envs), [{} for _ in envs]
     finished, stats, rows, began, ticks_at = [], {}, 0, time.perf_counter(), counters["ticks"]
     with RunLog(out, settings.steps, counters["ticks"], "maddpg", resume, progress_bar) as log, \
             interruptible() as interrupt:
         while counters["ticks"] < settings.steps and not interrupt["stop"]:
-            for e, env in enumerate(envs):
+            # The last round steps only the environments the budget has ticks left for: --steps exactly.
+            for e, env in enumerate(envs[:settings.steps - counters["ticks"]]):
                 obs, masks = states[e]
                 if counters["ticks"] < settings.warmup:
                     chosen = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
@@ -220,18 +234,21 @@ def train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: str | os.
             # The buffer's size, not the tick count: a resumed run's buffer starts empty again.
             learning = buffer.size >= min(settings.warmup, settings.buffer)
             if learning and counters["ticks"] % settings.update_every < len(envs):
-                for _ in range(settings.updates_per_round):
-                    stats = learner.update(buffer.sample(settings.batch, rng), generator)
-                    counters["updates"] += 1
+                try:
+                    for _ in range(settings.updates_per_round):
+                        stats = learner.update(buffer.sample(settings.batch, rng), generator)
+                        counters["updates"] += 1
+                    check_finite(learner.actors, learner.critics)
+                except NonFiniteWeights as err:
+                    raise diverged(err, counters["ticks"], saver.last) from None
             if counters["ticks"] - ticks_at >= settings.log_every or counters["ticks"] >= settings.steps:
                 rate = (counters["ticks"] - ticks_at) / (time.perf_counter() - began)
                 log.write(log_row(counters, finished, stats, rate))
                 finished, rows, began, ticks_at = [], rows + 1, time.perf_counter(), counters["ticks"]
-                if rows % settings.save_every == 0:
-                    save()
-        checkpoint = save()
+                saver.maybe(rows)
+        checkpoint = saver.now()
     if interrupt["stop"]:
-        raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
+        raise stopped(interrupt, checkpoint, counters["ticks"])
     return checkpoint
 
 
@@ -241,8 +258,8 @@ def restore(out: Path, learner: MADDPG, layout: dict, settings: MADDPGSettings,
     the last checkpoint in ``out``, whose weights and optimiser states go into ``learner`` and
     whose global torch random state is set."""
     if resume and (last := latest_checkpoint(out)) is not None:
-        restored = load_checkpoint(last, layout, settings.algo)
-        learner.load(restored.state)
+        restored = load_checkpoint(last, layout, settings, learner.state())
+        restore_learner(learner.load, restored.state, last)
         return restored.progress, restored.rng, restored.generator
     counters = {"ticks": 0, "decisions": 0, "episodes": 0, "updates": 0}
     return counters, np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)

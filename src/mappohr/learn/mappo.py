@@ -33,10 +33,12 @@ from torch import nn
 from ..env import make_env
 from ..metrics import case_metrics
 from ..scenario import Scenario
-from .checkpoint import latest_checkpoint, load_checkpoint, policy_layout, save_checkpoint
+from .checkpoint import NonFiniteWeights, latest_checkpoint, load_checkpoint, policy_layout, restore_learner, \
+    save_checkpoint
 from .config import TrainSettings
 from .networks import RecurrentMLP, ValueNorm, masked_logits
-from .runlog import RunLog, interruptible, log_row
+from .runfolder import RunFolder, Saver
+from .runlog import RunLog, interruptible, log_row, stopped
 
 # --- the learner's parts --------------------------------------------------------------------
 
@@ -129,15 +131,24 @@ def critic_inputs(slot: EnvSlot, centralized: bool) -> np.ndarray:
 # --- rollout --------------------------------------------------------------------------------
 
 def collect(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,
-            progress: Progress, generator: torch.Generator) -> tuple[list[list[Sample]], list[dict]]:
+            progress: Progress, generator: torch.Generator,
+            limit: int | None = None) -> tuple[list[list[Sample]], list[dict]]:
     """Run whole episodes in every slot until ``ticks_per_update`` ticks; returns the agents'
-    sample sequences and one summary per finished episode."""
+    sample sequences and one summary per finished episode. With ``limit``, never more ticks
+    than that: the episodes still running then are cut there, as truncations (bootstrapped with
+    the critic's value), and left out of the summaries (they did not finish)."""
     sequences, episodes = [], []
     ticks_here = 0
     for slot in slots:
         _start_episode(slot, settings, rng)
     running = list(slots)
     while running:
+        if limit is not None and ticks_here + len(running) > limit:
+            for slot in running[limit - ticks_here:]:
+                sequences.extend(_cut(slot, learner, settings))
+            running = running[:limit - ticks_here]
+            if not running:
+                break
         _decide(running, learner, settings, generator, progress)
         still = []
         for slot in running:
@@ -224,6 +235,14 @@ def _advance(slot: EnvSlot, settings: TrainSettings) -> dict | None:
     metrics = case_metrics(env.world, settings.algo)
     return {"return": slot.episode_return, "success": metrics.success, "total": metrics.total,
             "terminated": terminated, "components": dict(slot.components)}
+
+
+def _cut(slot: EnvSlot, learner: Learner, settings: TrainSettings) -> list[list[Sample]]:
+    """An episode stopped at the budget of ticks: its open samples end here, bootstrapped."""
+    for sample in slot.open.values():
+        sample.last = True
+    _close_truncated(slot, learner, {"terminated": False}, settings)
+    return [s for s in slot.sequences.values() if s]
 
 
 @torch.no_grad()
@@ -321,6 +340,7 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
 
             for optimizer, loss, net in ((learner.actor_optimizer, policy_loss, learner.actor),
                                          (learner.critic_optimizer, value_loss, learner.critic)):
+                finite(loss, "the policy loss" if net is learner.actor else "the value loss")
                 optimizer.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(net.parameters(), settings.max_grad_norm)
@@ -332,13 +352,39 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
     return stats
 
 
+def finite(loss: torch.Tensor, what: str) -> None:
+    """A NaN or infinite loss stops the training (the step would spoil every weight)."""
+    if not bool(torch.isfinite(loss)):
+        raise NonFiniteWeights(f"{what} is {loss.item()}")
+
+
+def check_finite(*nets: nn.Module) -> None:
+    """Every weight still finite after an update, else :class:`NonFiniteWeights`."""
+    for net in nets:
+        for name, parameter in net.named_parameters():
+            if not bool(torch.isfinite(parameter).all()):
+                raise NonFiniteWeights(f"{name} holds NaN or infinite values after the update")
+
+
+def diverged(err: NonFiniteWeights, ticks: int, last: Path | None) -> NonFiniteWeights:
+    """The one line a training stops with when its numbers are no longer finite."""
+    kept = f"the last good checkpoint is {last}" if last else "no checkpoint was written"
+    return NonFiniteWeights(f"training stopped at tick {ticks}: {err} (try a smaller --lr); {kept}")
+
+
 # --- the training loop ----------------------------------------------------------------------
 
 def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike, resume: bool = False,
-          progress_bar: bool = True) -> Path:
-    """Train, log and checkpoint into ``out``; returns the last checkpoint's path."""
+          progress_bar: bool = True, force: bool = False) -> Path:
+    """Train, log and checkpoint into ``out``; returns the last checkpoint's path. The run
+    folder is locked while it runs (:class:`~.runfolder.RunFolder`): a new run refuses a
+    folder holding another run unless ``resume`` continues it or ``force`` deletes it."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with RunFolder(out, resume, force):
+        return _train(settings, cases, out, resume, progress_bar)
+
+
+def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bool, progress_bar: bool) -> Path:
     torch.set_num_threads(1)
     slots = [EnvSlot(make_env(cases, **settings.env_settings())) for _ in range(settings.num_envs)]
     probe = slots[0].env
@@ -350,27 +396,37 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
     state = Progress()
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
     if resume and (last := latest_checkpoint(out)) is not None:
-        restored = load_checkpoint(last, layout, settings.algo)
-        learner.load(restored.state)
+        restored = load_checkpoint(last, layout, settings, learner.state())
+        restore_learner(learner.load, restored.state, last)
         state, rng, generator = Progress(**restored.progress), restored.rng, restored.generator
-    save = lambda: save_checkpoint(out, learner.state(), settings, layout, vars(state), rng, generator)
+    saver = Saver(lambda: save_checkpoint(out, learner.state(), settings, layout, vars(state), rng, generator),
+                  settings.save_every, settings.save_seconds)
     with RunLog(out, settings.steps, state.ticks, settings.algo, resume, progress_bar) as log, \
             interruptible() as interrupt:
         while state.ticks < settings.steps and not interrupt["stop"]:
-            began, ticks_before = time.perf_counter(), state.ticks
-            sequences, episodes = collect(slots, learner, settings, rng, state, generator)
-            left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
-            for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
-                for group in optimizer.param_groups:
-                    group["lr"] = settings.lr * left
-            stats = update(learner, chunked(sequences, settings), settings, generator,
-                           settings.entropy * left) if sequences else {}
-            state.updates += 1
-            rate = (state.ticks - ticks_before) / (time.perf_counter() - began)
-            log.write(log_row(vars(state), episodes, stats, rate))
-            if state.updates % settings.save_every == 0:
-                save()
-        checkpoint = save()
+            try:
+                _one_update(slots, learner, settings, rng, state, generator, log)
+            except NonFiniteWeights as err:
+                raise diverged(err, state.ticks, saver.last) from None
+            saver.maybe(state.updates)
+        checkpoint = saver.now()
     if interrupt["stop"]:
-        raise KeyboardInterrupt(f"interrupted; saved {checkpoint}")
+        raise stopped(interrupt, checkpoint, state.ticks)
     return checkpoint
+
+
+def _one_update(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,
+                state: Progress, generator: torch.Generator, log: RunLog) -> None:
+    """Collect (never past ``settings.steps`` ticks), update, log one row."""
+    began, ticks_before = time.perf_counter(), state.ticks
+    sequences, episodes = collect(slots, learner, settings, rng, state, generator, settings.steps - state.ticks)
+    left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
+    for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
+        for group in optimizer.param_groups:
+            group["lr"] = settings.lr * left
+    stats = update(learner, chunked(sequences, settings), settings, generator,
+                   settings.entropy * left) if sequences else {}
+    check_finite(learner.actor, learner.critic)
+    state.updates += 1
+    rate = (state.ticks - ticks_before) / max(time.perf_counter() - began, 1e-9)
+    log.write(log_row(vars(state), episodes, stats, rate))
