@@ -45,7 +45,8 @@ def learners() -> str:
 
 
 def overrides(args) -> dict:
-    """The settings the flags and ``--set`` give; a setting given twice is refused."""
+    """The settings the flags and ``--set`` give; a setting given twice is refused. The names
+    given by ``--set`` are kept in ``args.set_names``, for error lines."""
     from ..learn.config import MADDPGSettings, TrainSettings
 
     kind = MADDPGSettings if args.algo == "maddpg" else TrainSettings
@@ -55,6 +56,7 @@ def overrides(args) -> dict:
         for name in ("anneal", "entropy"):
             if given.pop(name) is not None:
                 raise InputError.one(FLAGS[name], "", "maddpg takes no such setting (MAPPO's only)")
+    args.set_names = set()
     for item in args.set:
         name, equals, text = item.partition("=")
         if not equals or not name.strip():
@@ -64,6 +66,7 @@ def overrides(args) -> dict:
             raise InputError.one(f"--set {name}", "", f"give it as --{name}")
         if name in FLAGS and given.get(name) is not None and name != "seed":
             raise InputError.one(f"--set {name}", "", f"given twice (also {FLAGS[name]})")
+        args.set_names.add(name)
         try:
             given[name] = parse_value(kind, name, text.strip())
         except SettingError as err:
@@ -71,9 +74,9 @@ def overrides(args) -> dict:
     return given
 
 
-def flag(field: str) -> str:
+def flag(field: str, set_names: set[str] = frozenset()) -> str:
     """Where a setting came from on the command line, for its error line."""
-    return FLAGS.get(field, f"--set {field}")
+    return f"--set {field}" if field in set_names or field not in FLAGS else FLAGS[field]
 
 
 def run(args) -> int:
@@ -92,7 +95,7 @@ def run(args) -> int:
         checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, resume=args.resume,
                                 force=args.force, progress_bar=not args.quiet, **settings)
     except SettingError as err:
-        raise InputError.one(flag(err.field), "", err.message) from None
+        raise InputError.one(flag(err.field, args.set_names), "", err.message) from None
     except InputError:
         raise
     except ValueError as err:

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..errors import InputError
 from ..learn.checkpoint import WHOLE_KEYS, check_layout, check_weights, describe, env_layout, layout_sizes, read
 from ..learn.config import ALGOS, MADDPG_VARIANT, env_settings
 from ..learn.networks import RecurrentMLP, masked_logits
@@ -27,7 +28,7 @@ class LearnedController:
         data = read(path)
         trained = data["settings"]["algo"]
         if trained != name:
-            raise ValueError(f"{path}: a {trained} checkpoint, not {name}: use --controller {trained}")
+            raise InputError.one(path, "checkpoint", f"a {trained} checkpoint, not {name}: use --controller {trained}")
         self.name, self.path, self.sample = (f"{name}-sampled" if sample else name), path, sample
         self.layout = layout_sizes(data, path)
         self.settings = env_settings(name)
@@ -78,7 +79,7 @@ class MADDPGController:
             raise ValueError("no shipped policy for 'maddpg': give --checkpoint FILE (see mappohr train --algo maddpg)")
         data = read(path)
         if data["settings"]["algo"] != "maddpg":
-            raise ValueError(f"{path}: a {data['settings']['algo']} checkpoint, not maddpg")
+            raise InputError.one(path, "checkpoint", f"a {data['settings']['algo']} checkpoint, not maddpg")
         self.path = path
         self.layout = layout_sizes(data, path, ("observation", "actions", "hidden", "agents"))
         self.settings = MADDPG_VARIANT.env_settings()

@@ -121,9 +121,16 @@ def verify(data, path) -> dict:
 
 def _load_error(err: Exception) -> str:
     """One line for what torch.load raised (its own messages run to paragraphs)."""
-    if "weights only" in str(err).lower() or "weights_only" in str(err):
-        return "it holds objects other than weights and plain data (refused: loading them could run code)"
-    first = str(err).strip().splitlines()[0][:120] if str(err).strip() else ""
+    text = str(err)
+    if "Unsupported global" in text:  # a pickle of classes: weights_only refuses to run their code
+        words = text.split("Unsupported global:", 1)[1].split()  # "GLOBAL pathlib.PosixPath was not ..."
+        name = words[1] if len(words) > 1 and words[0] == "GLOBAL" else ""
+        return ("it holds objects other than weights and plain data" + (f" ({name})" if name else "")
+                + " (refused: loading them could run code)")
+    if "WeightsUnpickler error:" in text:  # a pickle torch cannot read: keep its reason, not its advice
+        reason = text.split("WeightsUnpickler error:", 1)[1].strip().splitlines()[0][:120]
+        return f"not a mappohr checkpoint, or a damaged one ({reason})"
+    first = text.strip().splitlines()[0].split(". ")[0][:120] if text.strip() else ""
     return f"not a mappohr checkpoint, or a damaged one ({type(err).__name__}{': ' + first if first else ''})"
 
 
