@@ -194,6 +194,7 @@ def test_maddpg_checks_the_same(tmp_path):
     (["--set", "colour=red"], "--set colour: not a setting of TrainSettings"),
     (["--set", "lr"], "--set: expected NAME=VALUE, got 'lr'"),
     (["--set", "steps=5", "--steps", "6"], "--set steps: given twice (also --steps)"),
+    (["--resume", "--force"], "--force: not with --resume"),
     (["--algo", "maddpg", "--preset", "paper"], "--preset: maddpg has the presets fast, not 'paper'"),
     (["--algo", "maddpg", "--entropy", "0.1"], "--entropy: maddpg takes no such setting (MAPPO's only)"),
     (["--algo", "maddpg", "--set", "buffer=100000000"], "--set buffer: must be an integer in [1, 2_000_000]"),

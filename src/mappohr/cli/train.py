@@ -88,6 +88,8 @@ def run(args) -> int:
     from ..learn.checkpoint import NonFiniteWeights
     from ..learn.runlog import Interrupted
 
+    if args.force and args.resume:  # one keeps the old run, the other deletes it
+        raise InputError.one("--force", "", "not with --resume: --resume continues the run, --force deletes it")
     settings = overrides(args)
     refuse_test_suite(args.cases)
     cases = load_cases(args.cases)
