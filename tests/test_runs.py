@@ -340,6 +340,30 @@ def test_a_non_finite_loss_stops_with_the_last_good_checkpoint(tmp_path, monkeyp
     assert not (run / ".lock").exists()
 
 
+def test_the_cli_says_a_diverged_run_in_one_line(tmp_path, monkeypatch, capsys):
+    real = mappo.update
+
+    def diverging(learner, *args, **kwargs):  # the second update's losses turn NaN
+        if learner.actor_optimizer.state and not hasattr(learner, "poisoned"):
+            learner.poisoned = True
+            with torch.no_grad():
+                learner.actor.head.bias.fill_(float("inf"))
+        return real(learner, *args, **kwargs)
+    monkeypatch.setattr(mappo, "update", diverging)
+    run = tmp_path / "run"
+    assert main(["train", "--cases", "airport-examples", "--out", str(run), "--quiet", "--steps", "400",
+                 "--num-envs", "1", "--set", "ticks_per_update=100", "--set", "save_every=1"]) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and re.match(r"training stopped at tick \d+: the policy loss is nan", lines[0]), lines
+    assert lines[0].endswith(f"the last good checkpoint is {run / 'checkpoint-0000000152.pt'}")
+    assert [p.name for p in run.glob("checkpoint-*.pt")] == ["checkpoint-0000000152.pt"]
+    # A resume diverges at its first update (the patch poisons it too) and names the file it started from.
+    assert main(["train", "--cases", "airport-examples", "--out", str(run), "--quiet", "--steps", "400",
+                 "--num-envs", "1", "--set", "ticks_per_update=100", "--set", "save_every=1", "--resume"]) == 1
+    assert capsys.readouterr().err.strip().endswith(f"the last good checkpoint is {run / 'checkpoint-0000000152.pt'}")
+    assert [int(r["ticks"]) for r in rows(run)] == [152], "the log trimmed back to it"
+
+
 # --- real processes: SIGTERM and kill -9 ---------------------------------------------------------
 
 def start(run: Path) -> subprocess.Popen:

@@ -198,6 +198,7 @@ def _train_maddpg(settings: MADDPGSettings, cases: list[Scenario], out: Path, re
     buffer = ReplayBuffer(settings.buffer, agents, observation, actions)
     saver = Saver(lambda: save_checkpoint(out, learner.state(), settings, layout, counters, rng, generator),
                   settings.save_every, settings.save_seconds)
+    saver.last = latest_checkpoint(out) if resume else None  # the last good one until this run writes one
     states = [_reset(env, rng) for env in envs]
     returns, components = [0.0] * len(envs), [{} for _ in envs]
     finished, stats, rows, began, ticks_at = [], {}, 0, time.perf_counter(), counters["ticks"]

@@ -395,12 +395,14 @@ def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bo
     layout = policy_layout(probe, settings)
     state = Progress()
     rng, generator = np.random.default_rng(settings.seed), torch.Generator().manual_seed(settings.seed)
-    if resume and (last := latest_checkpoint(out)) is not None:
+    last = latest_checkpoint(out) if resume else None
+    if last is not None:
         restored = load_checkpoint(last, layout, settings, learner.state())
         restore_learner(learner.load, restored.state, last)
         state, rng, generator = Progress(**restored.progress), restored.rng, restored.generator
     saver = Saver(lambda: save_checkpoint(out, learner.state(), settings, layout, vars(state), rng, generator),
                   settings.save_every, settings.save_seconds)
+    saver.last = last  # the last good checkpoint until this run writes one
     with RunLog(out, settings.steps, state.ticks, settings.algo, resume, progress_bar) as log, \
             interruptible() as interrupt:
         while state.ticks < settings.steps and not interrupt["stop"]:
