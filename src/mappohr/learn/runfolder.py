@@ -64,7 +64,10 @@ class RunFolder:
     def __enter__(self) -> "RunFolder":
         if self.out.exists() and not self.out.is_dir():
             raise InputError.one(self.out, "", "not a folder: give --out a folder for the run")
-        self.out.mkdir(parents=True, exist_ok=True)
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise InputError.one(self.out, "", f"cannot make the run folder ({err.strerror or err})") from None
         self._acquire()
         try:
             self._remove_temporaries()
