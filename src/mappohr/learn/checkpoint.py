@@ -7,7 +7,7 @@ the settings, the policy layout (what the actor reads and writes), the number of
 versions, the counters and the random states, so that ``--resume`` continues the same run;
 MADDPG's the same with its actors, critics, their targets and optimisers. This module knows
 no learner: each passes its own state by name and picks it up again.
-A shipped policy keeps only what evaluation needs: the actor, its layout and the settings.
+A shipped policy keeps only what evaluation needs: the actor, its layout, the settings, the digest.
 Files are written to a temporary name and renamed, so a crash never leaves half a file.
 
 Every file is verified when it is read: it must be a dict of the expected parts, every float
