@@ -54,8 +54,6 @@ def suite_name(map_name: str, agents: int, train: bool) -> str:
 
 def write_suite(folder: Path, cases: list) -> None:
     """Replace the suite's files by ``cases``."""
-    for old in folder.glob("*.toml"):
-        old.unlink()
     write_cases(cases, folder)
     print(f"{folder.name}: {len(cases)} cases, conflict rate {conflict_rate(cases):.2f}")
 

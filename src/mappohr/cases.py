@@ -43,7 +43,8 @@ from .geometry import DIRECTIONS, Footprint, heading_of
 from .maps import GridMap
 from .planning import guide_paths, scenario_graph, start_heading
 from .planning.graph import STEPS, MoveGraph, move_edges, shifted
-from .scenario import AgentSpec, Scenario, save_scenario
+from .files import replace_together
+from .scenario import AgentSpec, Scenario
 
 Cell = tuple[int, int]
 
@@ -338,6 +339,9 @@ def conflict_rate(scenarios: Sequence[Scenario]) -> float:
 
 
 def write_cases(scenarios: Sequence[Scenario], folder: str | os.PathLike) -> list[Path]:
-    """Write each scenario as ``<name>.toml`` in ``folder`` (atomically, file by file)."""
+    """Write each scenario as ``<name>.toml`` in ``folder``, the suite as a whole: the generated
+    cases (``case-*.toml``) the folder held before and the new set lacks are removed, and a
+    crash leaves the old suite or the new one (other files in the folder are left alone)."""
     folder = Path(folder)
-    return [save_scenario(s, folder / f"{s.name}.toml") for s in scenarios]
+    texts = {f"{s.name}.toml": s.to_toml(folder / f"{s.name}.toml") for s in scenarios}
+    return replace_together(folder, texts, remove=[p.name for p in folder.glob("case-*.toml")])

@@ -20,7 +20,7 @@ from tqdm import tqdm
 from .control import Controller, make_controller
 from .env import make_env
 from .env.world import World
-from .files import atomic_write_text
+from .files import replace_together
 from .metrics import COLUMNS, CaseMetrics, case_metrics
 from .scenario import Scenario, load_cases
 
@@ -55,16 +55,16 @@ class Evaluation:
         return sum(r.success for r in self.rows)
 
     def write(self, out: str | os.PathLike) -> tuple[Path, Path]:
-        """Write ``results.csv`` and ``trajectories.json`` into ``out``."""
-        out = Path(out)
-        results, trajectories = out / "results.csv", out / "trajectories.json"
+        """Write ``results.csv`` and ``trajectories.json`` into ``out``, together: a crash leaves
+        the old pair or the new one (:func:`mappohr.files.replace_together`)."""
         buffer = io.StringIO()
         writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
         writer.writeheader()
         for r in self.rows:
             writer.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in r.row().items()})
-        atomic_write_text(results, buffer.getvalue())
-        atomic_write_text(trajectories, json.dumps({"controller": self.controller, "cases": self.cases}))
+        trajectories = json.dumps({"controller": self.controller, "cases": self.cases})
+        results, trajectories = replace_together(out, {"results.csv": buffer.getvalue(),
+                                                       "trajectories.json": trajectories})
         return results, trajectories
 
 

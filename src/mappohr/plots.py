@@ -28,6 +28,7 @@ import shapely  # noqa: E402
 from matplotlib import animation  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
+from .files import finish_interrupted  # noqa: E402
 from .geometry import HEADING_NAMES, rotate  # noqa: E402
 from .maps import load_map  # noqa: E402
 
@@ -49,6 +50,7 @@ def save_figure(fig, out: str | os.PathLike) -> Path:
 def load_trajectories(path: str | os.PathLike) -> tuple[list[dict], Path]:
     """The cases of a trajectories file and its folder (for relative map paths)."""
     path = Path(path)
+    finish_interrupted(path.parent)  # an evaluation's files are replaced together
     return json.loads(path.read_text(encoding="utf-8"))["cases"], path.parent
 
 

@@ -39,8 +39,8 @@ from pathlib import Path
 from typing import Iterable
 
 from .errors import InputError, problem
+from .files import atomic_write_text, finish_interrupted
 from .geometry import HEADING_NAMES, MAX_REACH, CollisionModel, Footprint, collision_model
-from .files import atomic_write_text
 from .maps import BUILTIN_MAPS, GridMap, builtin_map_path, load_map
 
 if sys.version_info >= (3, 11):
@@ -375,6 +375,7 @@ def suite_files(spec: str | os.PathLike) -> list[Path]:
         return sorted(suites[str(spec)].glob("*.toml"))
     path = Path(spec)
     if path.is_dir():
+        finish_interrupted(path)  # a generated suite is replaced as a whole
         files = sorted(path.glob("*.toml"))
         if not files:
             raise InputError.one(path, "", "the folder holds no *.toml scenarios")
