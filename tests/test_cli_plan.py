@@ -42,3 +42,37 @@ def test_plan_overrides_are_checked(capsys):
     assert "unknown footprint" in capsys.readouterr().err
     assert main(["plan"]) == 2
     assert "give scenarios" in capsys.readouterr().err
+
+
+def test_check_reports_a_goal_no_path_reaches(tmp_path, capsys):
+    (tmp_path / "cut.map").write_text("type octile\nheight 5\nwidth 9\nmap\n.........\n.........\n@@@@@@@@@\n"
+                                      ".........\n.........\n")
+    (tmp_path / "cut.toml").write_text('map = "cut.map"\nfootprint = "point"\nsafety_distance = 0\n\n'
+                                       "[[agents]]\nstart = [0, 0]\ngoal = [8, 1]\n\n[[agents]]\nstart = [0, 4]\n"
+                                       "goal = [8, 0]\n")
+    assert main(["check", str(tmp_path / "cut.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"{tmp_path / 'cut.toml'}: agents[1]: its goal (8, 0) cannot be reached from its start (0, 4) "
+                   "by the footprint on this map"]
+
+
+def test_a_read_only_install_keeps_numba_s_cache_in_the_user_s_folder(tmp_path):
+    from mappohr import numba_cache_dir
+
+    package = tmp_path / "site-packages" / "mappohr"
+    assert numba_cache_dir(package, {}, writable=lambda path, mode: True) is None
+    assert numba_cache_dir(package, {"XDG_CACHE_HOME": str(tmp_path)}, writable=lambda path, mode: False) == \
+        str(tmp_path / "mappohr" / "numba")
+    assert numba_cache_dir(package, {"NUMBA_CACHE_DIR": "/x"}, writable=lambda path, mode: False) is None
+
+
+def test_version_and_a_closed_pipe(capsys):
+    import subprocess
+    import sys
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip().startswith("mappohr ")
+    many = " ".join(f"{m}-32{t}" for m in ("lax", "atl", "dfw") for t in ("", "-train"))  # more than a pipe holds
+    shell = f"{sys.executable} -m mappohr check {many} | head -1; exit ${{PIPESTATUS[0]}}"
+    done = subprocess.run(["bash", "-c", shell], capture_output=True, text=True, timeout=120)
+    assert done.stdout.startswith("case-00") and done.stderr == "" and done.returncode == 141

@@ -11,15 +11,32 @@ every tick whether to Move along it, Wait, Back off or Replan. The public entry 
 See ``mappohr --help`` for the command line. Importing the package prints nothing.
 """
 
-from .env import EnvSettings, RewardSettings, make_env
-from .errors import InputError
-from .geometry import CollisionModel, Footprint, collision_model
-from .maps import GridMap, load_map, save_map
-from .scenario import AgentSpec, Scenario, load_cases, load_movingai_scen, load_scenario, save_scenario
+import os
+from pathlib import Path
+
+
+def numba_cache_dir(package: Path, environ: dict, writable=os.access) -> str | None:
+    """Where numba should keep its compiled code: beside the sources as usual, unless they are
+    read-only (a system-wide install), then in the user's cache folder; None to leave it be."""
+    if "NUMBA_CACHE_DIR" in environ or writable(package, os.W_OK):
+        return None
+    return str(Path(environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "mappohr" / "numba")
+
+
+# Before anything of ours imports numba, which reads the setting once.
+_cache = numba_cache_dir(Path(__file__).parent, dict(os.environ))
+if _cache:
+    os.environ["NUMBA_CACHE_DIR"] = _cache
+
+from .env import EnvSettings, RewardSettings, make_env  # noqa: E402
+from .errors import InputError  # noqa: E402
+from .geometry import CollisionModel, Footprint, collision_model  # noqa: E402
+from .maps import GridMap, load_map, save_map  # noqa: E402
+from .scenario import AgentSpec, Scenario, load_cases, load_movingai_scen, load_scenario, save_scenario  # noqa: E402
 
 __all__ = [
     "AgentSpec", "CollisionModel", "EnvSettings", "Footprint", "GridMap", "InputError", "RewardSettings", "Scenario",
     "collision_model", "load_cases", "load_map", "load_movingai_scen", "load_scenario", "make_env", "save_map",
     "save_scenario",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"

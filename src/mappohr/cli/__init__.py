@@ -49,7 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as done:  # --help, --version, or a bad flag, its one line printed
         return int(done.code or 0)
     try:
-        return args.run(args)
+        status = args.run(args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below, not at exit
+        return status
     except InputError as err:
         for line in err.problems:
             print(line, file=sys.stderr)

@@ -13,7 +13,9 @@ def arguments(parser) -> None:
 
 
 def run(args) -> int:
-    """Describe the valid scenarios, report every problem of the others."""
+    """Describe the valid scenarios, report every problem of the others (unreachable goals too)."""
+    from ..planning.guides import unreachable_goals
+
     problems: list[str] = []
     count = 0
     for spec in args.scenarios:
@@ -23,6 +25,10 @@ def run(args) -> int:
             problems.extend(err.problems)
             continue
         for scenario in scenarios:
+            unreachable = unreachable_goals(scenario)
+            if unreachable:
+                problems.extend(unreachable)
+                continue
             print("\n".join(scenario.describe()))
             count += 1
     if problems:
@@ -34,5 +40,5 @@ def run(args) -> int:
 COMMAND = Command(
     "check", "validate scenarios and describe them",
     "Validate each scenario (file, folder of *.toml, or built-in suite) and describe it: map size, free cells, "
-    "footprint, where it fits, the agents. Exit 0 when all are valid; otherwise one line per problem on stderr "
+    "footprint, where it fits, the agents; a goal the footprint cannot reach from its start is a problem. Exit 0 when all are valid; otherwise one line per problem on stderr "
     "and exit 2.", arguments, run)

@@ -35,6 +35,15 @@ def guide_paths(scenario: Scenario, planner: str = "astar", budget: int | None =
     return [plan_guide(graph, agent, planner, budget) for agent in scenario.agents]
 
 
+def unreachable_goals(scenario: Scenario) -> list[str]:
+    """One problem line per agent whose goal cannot be reached from its start on the static map
+    (no controller could solve such a case)."""
+    source = scenario.source or scenario.name
+    return [f"{source}: agents[{i}]: its goal {agent.goal} cannot be reached from its start {agent.start} "
+            f"by the footprint on this map" for i, (agent, guide) in enumerate(zip(scenario.agents, guide_paths(scenario)))
+            if not guide.found]
+
+
 def start_heading(agent: AgentSpec, path) -> int:
     """The scenario's start heading, else the direction of the guide path's first step (else east)."""
     if agent.heading is not None:
