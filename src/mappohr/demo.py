@@ -46,18 +46,18 @@ def largest_gap(first: Evaluation, second: Evaluation) -> int:
     return max(range(len(first.rows)), key=lambda i: abs(first.rows[i].total - second.rows[i].total))
 
 
-def run_demo(out: str | os.PathLike = "runs/demo") -> Demo:
+def run_demo(out: str | os.PathLike = "runs/demo", progress: bool = False) -> Demo:
     """Evaluate both planners on the test suite; write their files and pictures into ``out/<name>``."""
     from .plots import animate_case, plot_trajectories  # matplotlib: only when drawing
 
     out = Path(out)
     results = {}
     for name, _ in PLANNERS:
-        results[name] = evaluate(name, SUITE)
+        results[name] = evaluate(name, SUITE, progress=progress)
         results[name].write(out / name)
-        plot_trajectories(out / name / "trajectories.json", out / name / "plots")
+        plot_trajectories(out / name / "trajectories.json", out / name / "plots", progress=progress)
     baseline, learned = (results[name] for name, _ in PLANNERS)
     case = learned.cases[largest_gap(baseline, learned)]
     folder = out / PLANNERS[1][0]
-    movie = animate_case(case, folder, folder / f"{case['name']}.gif")
+    movie = animate_case(case, folder, folder / f"{case['name']}.gif", progress=progress)
     return Demo(out, results, Path(movie))

@@ -25,6 +25,7 @@ matplotlib.use("Agg")  # files only: works without a display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import shapely  # noqa: E402
+from tqdm import tqdm  # noqa: E402
 from matplotlib import animation  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
@@ -156,15 +157,19 @@ def plot_case(case: dict, base: Path, out: str | os.PathLike, every: int = 15, d
     return save_figure(fig, out)
 
 
-def plot_trajectories(path: str | os.PathLike, out: str | os.PathLike, which: str | int | None = None) -> list[Path]:
+def plot_trajectories(path: str | os.PathLike, out: str | os.PathLike, which: str | int | None = None,
+                      progress: bool = False) -> list[Path]:
     """A PNG per case (or only ``which``) of a trajectories file, into folder ``out``."""
     cases, base = load_trajectories(path)
     chosen = [pick_case(cases, which)] if which is not None else cases
-    return [plot_case(case, base, Path(out) / f"{case['name']}.png") for case in chosen]
+    return [plot_case(case, base, Path(out) / f"{case['name']}.png")
+            for case in tqdm(chosen, desc="pictures", unit="case", disable=not progress, leave=False)]
 
 
-def animate_case(case: dict, base: Path, out: str | os.PathLike, fps: int = 12, dpi: int = 80) -> Path:
-    """The case as an animation, one frame per tick: GIF (Pillow) or MP4 (ffmpeg)."""
+def animate_case(case: dict, base: Path, out: str | os.PathLike, fps: int = 12, dpi: int = 80,
+                 progress: bool = False) -> Path:
+    """The case as an animation, one frame per tick: GIF (Pillow) or MP4 (ffmpeg); ``progress``
+    shows a bar of the frames drawn."""
     out = Path(out)
     if out.suffix.lower() not in (".gif", ".mp4"):
         raise ValueError(f"{out}: the animation must be a .gif or an .mp4")
@@ -202,7 +207,8 @@ def animate_case(case: dict, base: Path, out: str | os.PathLike, fps: int = 12, 
     movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = animation.FFMpegWriter(fps=fps) if out.suffix.lower() == ".mp4" else animation.PillowWriter(fps=fps)
-    movie.save(out, writer=writer)
+    with tqdm(total=frames, desc="frames", unit="frame", disable=not progress, leave=False) as bar:
+        movie.save(out, writer=writer, progress_callback=lambda i, n: bar.update())
     plt.close(fig)
     return out
 

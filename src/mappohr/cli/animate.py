@@ -20,7 +20,7 @@ def run(args) -> int:
     out = output_file(args.out, (".gif", ".mp4"))
     try:
         cases, base = load_trajectories(args.trajectories)
-        print(animate_case(pick_case(cases, args.case), base, out, fps=args.fps))
+        print(animate_case(pick_case(cases, args.case), base, out, fps=args.fps, progress=True))
     except (OSError, ValueError, KeyError) as err:
         raise trajectories_problem(args.trajectories, err) from None
     return 0

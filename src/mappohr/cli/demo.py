@@ -14,7 +14,7 @@ def run(args) -> int:
     """Run the demo, print its report."""
     from ..demo import run_demo
 
-    print(run_demo(output_folder(args.out)).report())
+    print(run_demo(output_folder(args.out), progress=True).report())
     return 0
 
 
