@@ -76,3 +76,14 @@ def test_version_and_a_closed_pipe(capsys):
     shell = f"{sys.executable} -m mappohr check {many} | head -1; exit ${{PIPESTATUS[0]}}"
     done = subprocess.run(["bash", "-c", shell], capture_output=True, text=True, timeout=120)
     assert done.stdout.startswith("case-00") and done.stderr == "" and done.returncode == 141
+
+
+def test_a_movingai_scen_file_is_taken_wherever_scenarios_are(tmp_path, capsys):
+    scen = str(shared_data("movingai", "room-32-32-4-random-1.scen"))
+    assert main(["check", scen, "--agents", "5"]) == 0
+    assert "1 scenario valid" in capsys.readouterr().out
+    assert main(["evaluate", "--controller", "follow", "--cases", scen, "--agents", "3", "--out", str(tmp_path)]) == 0
+    rows = (tmp_path / "results.csv").read_text().splitlines()
+    assert len(rows) == 2 and rows[1].startswith("room-32-32-4-random-1-3,")
+    assert main(["check", scen]) == 2
+    assert capsys.readouterr().err.strip().endswith("agents: a MovingAI .scen file needs a number of agents (--agents N)")

@@ -385,13 +385,20 @@ def suite_files(spec: str | os.PathLike) -> list[Path]:
     raise InputError.one(path, "", f"no such file, folder or built-in suite (built-in suites: {describe_suites(suites)})")
 
 
-def load_cases(specs: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Scenario]:
-    """Load every scenario named by one spec or several; all problems are reported together."""
+def load_cases(specs: str | os.PathLike | Iterable[str | os.PathLike], agents: int | None = None) -> list[Scenario]:
+    """Load every scenario named by one spec or several; all problems are reported together.
+    A MovingAI ``.scen`` file is one scenario of its first ``agents`` tasks (point agents, no
+    safety distance: the benchmark's own setting)."""
     if isinstance(specs, (str, os.PathLike)):
         specs = [specs]
     scenarios, problems = [], []
     for spec in specs:
         try:
+            if str(spec).endswith(".scen"):
+                if agents is None:
+                    raise InputError.one(spec, "agents", "a MovingAI .scen file needs a number of agents (--agents N)")
+                scenarios.append(load_movingai_scen(spec, agents))
+                continue
             files = suite_files(spec)
         except InputError as err:
             problems.extend(err.problems)

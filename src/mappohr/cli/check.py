@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from ..errors import InputError
 from ..scenario import load_cases
-from .command import Command
+from .command import Command, bounded
 
 
 def arguments(parser) -> None:
     """SCENARIO..."""
-    parser.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="a .toml file, a folder, or a suite name")
+    parser.add_argument("scenarios", nargs="+", metavar="SCENARIO",
+                        help="a .toml file, a folder, a suite name, or a MovingAI .scen file (with --agents)")
+    parser.add_argument("--agents", type=bounded(int, 1, 100_000), metavar="N",
+                        help="a .scen file's first N tasks, as point agents with no safety distance")
 
 
 def run(args) -> int:
@@ -20,7 +23,7 @@ def run(args) -> int:
     count = 0
     for spec in args.scenarios:
         try:
-            scenarios = load_cases(spec)
+            scenarios = load_cases(spec, args.agents)
         except InputError as err:
             problems.extend(err.problems)
             continue

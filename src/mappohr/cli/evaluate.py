@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT, controllers_taking
 from ..errors import InputError
-from .command import SEED, TIME_LIMIT, Command, output_folder
+from .command import SEED, TIME_LIMIT, Command, bounded, output_folder
 
 
 def _taking(flag: str) -> str:
@@ -16,7 +16,10 @@ def arguments(parser) -> None:
     """The controller, the cases, its options, the output folder and the seed."""
     parser.add_argument("--controller", required=True, metavar="NAME",
                         help=f"one of {', '.join(CONTROLLERS)} (each described below)")
-    parser.add_argument("--cases", required=True, metavar="CASES", help="a suite name, a folder or a file")
+    parser.add_argument("--cases", required=True, metavar="CASES",
+                        help="a suite name, a folder, a file, or a MovingAI .scen file (with --agents)")
+    parser.add_argument("--agents", type=bounded(int, 1, 100_000), metavar="N",
+                        help="a .scen file's first N tasks, as point agents with no safety distance")
     parser.add_argument("--checkpoint", metavar="FILE",
                         help=f"the policy of a learned controller ({_taking('takes_checkpoint')}); "
                              "default: the shipped one, where there is one")
@@ -41,10 +44,12 @@ def controllers() -> str:
 def run(args) -> int:
     """The table on stdout, the files in --out."""
     from ..evaluate import evaluate
+    from ..scenario import load_cases
 
     out = output_folder(args.out or f"runs/evaluate-{args.controller}")
     try:
-        result = evaluate(args.controller, args.cases, args.seed, args.checkpoint, progress=True,
+        cases = load_cases(args.cases, args.agents)
+        result = evaluate(args.controller, cases, args.seed, args.checkpoint, progress=True,
                           time_limit=args.time_limit, sample=args.sample)
     except InputError:
         raise

@@ -46,7 +46,7 @@ def run(args) -> int:
         scenarios = [load_movingai_scen(args.scen, args.agents, footprint(args.footprint) or "point",
                                         args.safety_distance or 0.0, args.connectivity or 8)]
     else:
-        scenarios = [overridden(s, args) for s in load_cases(args.scenarios)]
+        scenarios = [overridden(s, args) for s in load_cases(args.scenarios, args.agents)]
     report = [guide_report(scenario, args.planner, args.budget) for scenario in scenarios]
     if args.json:
         print(json.dumps(report[0] if len(report) == 1 else {"cases": report}, indent=1))
