@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from .control.registry import controller_spec, learned_controller
 from .evaluate import Evaluation, evaluate
@@ -41,7 +42,7 @@ def _train_one(common: dict, job: tuple[str, int]) -> str:
     if done.exists():
         return json.loads(done.read_text())["checkpoint"]
     checkpoint = train_algo(algo, load_cases(common["cases"]), run, steps=common["steps"], seed=seed, resume=True,
-                            progress_bar=False)
+                            progress_bar=common["progress"])
     atomic_write_text(done, json.dumps({"checkpoint": str(checkpoint)}))  # a crash never leaves half of it
     return str(checkpoint)
 
@@ -73,9 +74,11 @@ def comparison_table(per_seed: Mapping[str, Sequence[dict]], baselines: Mapping[
 
 
 def compare(algos: Sequence[str], cases: Sequence[str], steps: int, seeds: int, out: str | os.PathLike,
-            test_cases: str = "airport-test", workers: int = 2, cluster: str | None = None) -> dict:
+            test_cases: str = "airport-test", workers: int = 2, cluster: str | None = None,
+            progress: bool = False) -> dict:
     """Train, draw and tabulate; returns the table as plain data (also in ``OUT/comparison.json``).
-    The trainings run on ``workers`` local processes, or on the Dask scheduler at ``cluster``."""
+    The trainings run on ``workers`` local processes, or on the Dask scheduler at ``cluster``;
+    ``progress`` shows a bar of the trainings done and, for one worker here, each training's own."""
     unknown = [a for a in algos if a not in LEARNERS]
     if unknown:
         raise ValueError(f"unknown algorithms {unknown}: expected some of {', '.join(LEARNERS)}")
@@ -86,8 +89,11 @@ def compare(algos: Sequence[str], cases: Sequence[str], steps: int, seeds: int, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(algo, seed) for algo in algos for seed in range(seeds)]
-    common = {"steps": steps, "cases": list(cases), "out": str(out.resolve())}
-    finished = dict(run_jobs(_train_one, jobs, Execution(workers, cluster), common))
+    execution = Execution(workers, cluster)
+    in_process = progress and workers == 1 and not cluster  # bars of other processes would interleave
+    common = {"steps": steps, "cases": list(cases), "out": str(out.resolve()), "progress": in_process}
+    finished = dict(tqdm(run_jobs(_train_one, jobs, execution, common), total=len(jobs), desc="trainings",
+                         unit="run", disable=not progress))
     checkpoints = [finished[i] for i in range(len(jobs))]
     per_seed = {algo: [summary(evaluate(learned_controller(algo).name, test_cases, checkpoint=c), seed)
                        for (a, seed), c in zip(jobs, checkpoints) if a == algo] for algo in algos}

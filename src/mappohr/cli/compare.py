@@ -30,7 +30,7 @@ def run(args) -> int:
     out = output_folder(args.out)
     try:
         table = compare(args.algos.split(","), args.cases, args.steps, args.seeds, out, args.test_cases,
-                        args.workers, args.cluster)
+                        args.workers, args.cluster, progress=True)
     except InputError:
         raise
     except ValueError as err:
