@@ -30,10 +30,11 @@ import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from ..geometry import DIRECTIONS
-from .world import RAYS, World
+from .risk import _hit
+from .world import RAYS, STEP_OF, World
 
 PROGRESS_CLIP = 2.0  # what is left can exceed the start's after replans, backs or detours
 
@@ -113,34 +114,82 @@ def layout_of(world: World) -> ObservationLayout:
 
 
 def observe(world: World) -> np.ndarray:
-    """(N, D) float32: every agent's observation of the current state."""
+    """(N, D) float32: every agent's observation of the current state, array by array."""
     layout = layout_of(world)
     count = len(world.agents)
     width, height = world.scenario.map.width, world.scenario.map.height
-    diagonal = math.hypot(width, height)
     out = np.zeros((count, layout.size), dtype=np.float32)
     out[:, layout.path] = world.guide_risk if world.settings.mode == "guided" else _cost_ahead(world)
     out[:, layout.updown] = world.updown
-    cells = [a.cell for a in world.agents]
-    distances = _distances(cells)
-    np.fill_diagonal(distances, np.inf)
-    nearest = np.argsort(distances, axis=1, kind="stable")[:, :min(layout.k_nearest, count - 1)]  # ties: lower index
-    for i, agent in enumerate(world.agents):
-        row = out[i]
-        x, y = agent.cell
-        row[0] = (agent.goal[0] - x) / width
-        row[1] = (agent.goal[1] - y) / height
-        row[2] = min(PROGRESS_CLIP, _progress_left(world, i))
-        for slot, j in enumerate(nearest[i].tolist()):
-            distance = distances[i, j]
-            base = layout.neighbours.start + slot * layout.neighbour_size
-            row[base] = (cells[j][0] - x) / width
-            row[base + 1] = (cells[j][1] - y) / height
-            row[base + 2] = distance / diagonal
-            row[base + 3] = _collision_possible(world, i, j)
-            if world.agents[j].last_action >= 0:
-                row[base + 4 + world.agents[j].last_action] = 1.0
+    cells = world.cells
+    out[:, 0] = (world.goals[:, 0] - cells[:, 0]) / width
+    out[:, 1] = (world.goals[:, 1] - cells[:, 1]) / height
+    out[:, 2] = np.minimum(PROGRESS_CLIP, _progress_left(world))
+    slots = min(layout.k_nearest, count - 1)
+    if slots > 0:
+        _neighbours(world, layout, out, slots)
     return out
+
+
+def _neighbours(world: World, layout: ObservationLayout, out: np.ndarray, slots: int) -> None:
+    """Fill ``o_d``: the ``slots`` nearest other agents of every agent (ties: lower index)."""
+    width, height = world.scenario.map.width, world.scenario.map.height
+    model, guided = world.model, world.settings.mode == "guided"
+    places, place_headings = world.next_placements() if guided else (world.cells, world.headings)
+    moves = world.grid_moves_valid() if not guided else np.zeros((len(world.agents), 0), bool)
+    move_headings = np.asarray(world.grid_moves, np.int64)
+    _neighbour_features(world.cells, world.headings, places, place_headings, world.active, world.last_action,
+                        moves, move_headings, STEP_OF, guided, model.offset_table, model.reach, slots, width, height,
+                        math.hypot(width, height), out, layout.neighbours.start, layout.neighbour_size)
+
+
+@numba.njit(cache=True)
+def _neighbour_features(cells, headings, places, place_headings, active, last_action, moves, move_headings, steps,
+                        guided, table, reach, slots, width, height, diagonal, out, start, size):
+    """For every agent i, its ``slots`` nearest others j (by distance, ties: lower index), in
+    ``out[i, start + s * size:]``: dx / W, dy / H, distance / diagonal, collision possible, j's
+    last action one-hot. Collision possible, guided: i's next placement against j's; grid (i
+    able to move): i at its cell or after any of its valid moves against j at its cell."""
+    count = cells.shape[0]
+    best, best_squared = np.empty(slots, np.int64), np.empty(slots, np.int64)
+    for i in range(count):
+        found = 0
+        for j in range(count):
+            if j == i:
+                continue
+            dx, dy = cells[j, 0] - cells[i, 0], cells[j, 1] - cells[i, 1]
+            squared = dx * dx + dy * dy  # exact on integer cells
+            if found < slots:
+                slot = found
+                found += 1
+            elif squared < best_squared[slots - 1]:  # a tie keeps the lower index already in
+                slot = slots - 1
+            else:
+                continue
+            while slot > 0 and best_squared[slot - 1] > squared:
+                best[slot], best_squared[slot] = best[slot - 1], best_squared[slot - 1]
+                slot -= 1
+            best[slot], best_squared[slot] = j, squared
+        for s in range(found):
+            j, base = best[s], start + s * size
+            out[i, base] = (cells[j, 0] - cells[i, 0]) / width
+            out[i, base + 1] = (cells[j, 1] - cells[i, 1]) / height
+            out[i, base + 2] = np.sqrt(best_squared[s]) / diagonal
+            if guided:
+                possible = _hit(table, reach, place_headings[i], place_headings[j],
+                                places[j, 0] - places[i, 0], places[j, 1] - places[i, 1])
+            else:
+                possible = active[i] and _hit(table, reach, headings[i], headings[j],
+                                              cells[j, 0] - cells[i, 0], cells[j, 1] - cells[i, 1])
+                for m in range(moves.shape[1]):
+                    if possible or not active[i]:
+                        break
+                    h = move_headings[m]
+                    possible = moves[i, m] and _hit(table, reach, h, headings[j], cells[j, 0] - cells[i, 0] - steps[h, 0],
+                                                    cells[j, 1] - cells[i, 1] - steps[h, 1])
+            out[i, base + 3] = possible
+            if last_action[j] >= 0:
+                out[i, base + 4 + last_action[j]] = 1.0
 
 
 def _distances(cells) -> np.ndarray:
@@ -149,63 +198,44 @@ def _distances(cells) -> np.ndarray:
     return np.sqrt((offsets ** 2).sum(axis=2))
 
 
-def _progress_left(world: World, i: int) -> float:
-    """Guided: the guide length left over the initial one; grid: the same of the cost-to-go."""
-    agent = world.agents[i]
+def _progress_left(world: World) -> np.ndarray:
+    """(N,) guided: the guide length left over the initial one; grid: the same of the cost-to-go."""
     if world.settings.mode == "guided":
-        initial = world.data.guide_lengths[i]
-        return agent.remaining_length() / initial if initial > 0 else 0.0
-    return float(_cost_ratio(world, i, np.array([agent.cell]))[0])
+        initial = np.array(world.data.guide_lengths)
+        return np.where(initial > 0, world.distances_left() / np.where(initial > 0, initial, 1.0), 0.0)
+    return _cost_ratio(world, world.cells[:, None, :])[:, 0]
 
 
-def _cost_ratio(world: World, i: int, cells: np.ndarray) -> np.ndarray:
-    """Agent i's static cost-to-go at ``cells`` (M, 2) over its initial one, in 0..2; a cell off
-    the map, blocked or with no way to the goal counts as 2, as far as the feature goes."""
-    field = world.data.cost_to_go[i]
-    start = world.scenario.agents[i].start
-    initial = field[start[1], start[0]]
-    height, width = field.shape
-    inside = (cells[:, 0] >= 0) & (cells[:, 0] < width) & (cells[:, 1] >= 0) & (cells[:, 1] < height)
-    left = np.full(len(cells), np.inf)
-    left[inside] = field[cells[inside, 1], cells[inside, 0]]
-    if initial <= 0:  # started on the goal: nothing left, except from where it is unreachable
-        return np.where(np.isfinite(left), 0.0, PROGRESS_CLIP)
-    return np.minimum(np.where(np.isfinite(left), left / initial, PROGRESS_CLIP), PROGRESS_CLIP)
+def _cost_ratio(world: World, cells: np.ndarray) -> np.ndarray:
+    """(N, M): agent i's static cost-to-go at ``cells[i]`` (N, M, 2) over its initial one, in
+    0..2; a cell off the map, blocked or with no way to the goal counts as 2, as far as the
+    feature goes."""
+    out = np.empty(cells.shape[:2])
+    _cost_ratios(world.data.cost_stack, world.data.start_costs, np.ascontiguousarray(cells), PROGRESS_CLIP, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _cost_ratios(fields, initial, cells, clip, out):
+    """``out[i, m]``: field i at ``cells[i, m]`` over ``initial[i]``, clipped to ``clip``; off
+    the map or unreachable counts as ``clip``; an agent that started on its goal has 0 left."""
+    height, width = fields.shape[1], fields.shape[2]
+    for i in range(cells.shape[0]):
+        for m in range(cells.shape[1]):
+            x, y = cells[i, m, 0], cells[i, m, 1]
+            left = fields[i, y, x] if 0 <= x < width and 0 <= y < height else np.inf
+            if not np.isfinite(left):
+                out[i, m] = clip
+            elif initial[i] <= 0:
+                out[i, m] = 0.0
+            else:
+                out[i, m] = min(left / initial[i], clip)
 
 
 def _cost_ahead(world: World) -> np.ndarray:
     """(N, n): grid mode's ``o_p``, the cost-to-go ratio of the n cells ahead along the heading."""
     n = world.settings.lookahead
-    return np.stack([_cost_ratio(world, i, np.asarray(a.cell) + RAYS[a.heading, :n])
-                     for i, a in enumerate(world.agents)])
-
-
-def _collision_possible(world: World, i: int, j: int) -> bool:
-    """Guided: my next guide node against its next (or its cell). Grid: any of my moves against its cell."""
-    me, other = world.agents[i], world.agents[j]
-    model = world.model
-    if world.settings.mode == "guided":
-        mine = _next_placement(me)
-        theirs = _next_placement(other)
-        return model.agents_collide(mine[0], mine[1], theirs[0], theirs[1])
-    if not me.active:
-        return False
-    x, y = me.cell
-    if model.agents_collide(me.cell, me.heading, other.cell, other.heading):
-        return True
-    for move, h in enumerate(world.grid_moves):
-        if world.grid_move_valid(i, move):
-            dx, dy = DIRECTIONS[h]
-            if model.agents_collide((x + dx, y + dy), h, other.cell, other.heading):
-                return True
-    return False
-
-
-def _next_placement(agent) -> tuple[tuple[int, int], int]:
-    node = agent.next_node if agent.active else None
-    if node is None:
-        return agent.cell, agent.heading
-    return node, int(agent.path.headings[agent.k + 1])
+    return _cost_ratio(world, world.cells[:, None, :] + RAYS[world.headings, :n])
 
 
 def critic_observation(observations: np.ndarray, world: World, i: int) -> np.ndarray:

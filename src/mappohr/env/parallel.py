@@ -92,8 +92,8 @@ class MappohrEnv(ParallelEnv):
         self.world = World(case_data(self.cases[self.case_index], self.settings.tick_limit), self.settings)
         self.agents = list(self.possible_agents)
         self._refresh()
-        infos = {a: {"decision": bool(self.masks[i].sum() >= 2), "forbidden": False, "case": self.case_index}
-                 for i, a in enumerate(self.agents)}
+        infos = {a: {"decision": decision, "forbidden": False, "case": self.case_index}
+                 for a, decision in zip(self.agents, (self.masks.sum(axis=1) >= 2).tolist())}
         return self._observations(), infos
 
     def step(self, actions: dict):
@@ -106,13 +106,16 @@ class MappohrEnv(ParallelEnv):
         terminated, truncated = self.world.status()
         self._refresh()
         agents = self.agents
-        rewards = {a: float(result.rewards[i]) for i, a in enumerate(agents)}
+        rewards = dict(zip(agents, result.rewards.tolist()))
         terminations = {a: terminated for a in agents}
         truncations = {a: truncated for a in agents}
-        infos = {a: {"decision": bool(self.masks[i].sum() >= 2) and not (terminated or truncated),
-                     "forbidden": bool(result.forbidden[i]), "executed": int(result.executed[i]),
-                     "stopped": self._stop_reason(i, truncated),
-                     "reward_components": result.components} for i, a in enumerate(agents)}
+        decisions = ((self.masks.sum(axis=1) >= 2) & (not (terminated or truncated))).tolist()
+        components = result.components
+        infos = {a: {"decision": decision, "forbidden": forbidden, "executed": executed, "stopped": stopped,
+                     "reward_components": components}
+                 for a, decision, forbidden, executed, stopped in zip(
+                     agents, decisions, result.forbidden.tolist(), result.executed.tolist(),
+                     self._stop_reasons(truncated))}
         observations = self._observations()
         if terminated or truncated:
             self.agents = []
@@ -128,11 +131,13 @@ class MappohrEnv(ParallelEnv):
         self.world.set_guides(paths)
         self._refresh()
 
-    def _stop_reason(self, i: int, truncated: bool) -> str | None:
-        """Why agent i no longer moves: arrived, collided, capped, or (at a truncation while it
-        still could) the tick limit; None while it goes on."""
-        reason = self.world.agents[i].stop_reason
-        return reason if reason or not truncated else "tick limit"
+    def _stop_reasons(self, truncated: bool) -> list[str | None]:
+        """Why each agent no longer moves: arrived, collided, capped, or (at a truncation while
+        it still could) the tick limit; None while it goes on."""
+        world = self.world
+        reasons = np.select([world.collided, world.arrived, world.capped], ["collided", "arrived", "capped"],
+                            "tick limit" if truncated else "")
+        return [reason or None for reason in reasons.tolist()]
 
     def _refresh(self) -> None:
         self.masks = action_masks(self.world)

@@ -1,16 +1,14 @@
 """What an episode leaves behind: each agent's trajectory and the counters of its metrics.
 
-The world's dynamics decide what happens; an :class:`AgentRecord` only writes it down, tick by
-tick, for ``metrics`` (Added, Planning, Waiting) and the trajectories file (see docs/model.md,
-"Metrics" and "File formats").
+The world's dynamics decide what happens and write it down tick by tick in arrays over the
+agents (:meth:`World._record`); :attr:`World.records` turns them into one :class:`AgentRecord`
+per agent for ``metrics`` (Added, Planning, Waiting) and the trajectories file (see
+docs/model.md, "Metrics" and "File formats").
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-
-Cell = tuple[int, int]
 
 
 @dataclass
@@ -26,23 +24,3 @@ class AgentRecord:
     expansions: int = 0           # node expansions of every Replan
     replan_time: float = 0.0      # seconds spent replanning
     budget_hits: int = 0          # Replans that ran out of their expansion budget
-
-    @classmethod
-    def starting(cls, cell: Cell, heading: int, arrived: bool) -> "AgentRecord":
-        """The record of an agent at its start (arrived when it starts on its goal)."""
-        return cls(states=[[0, cell[0], cell[1], heading]], arrival_tick=0 if arrived else None)
-
-    def tick(self, t: int, before: Cell, cell: Cell, heading: int, action: str, arrived_before: bool) -> None:
-        """Write down tick ``t``'s outcome: where the agent is now and what it executed."""
-        self.travelled += math.dist(before, cell)
-        if not arrived_before and cell == before:
-            self.waiting += 1
-        self.states.append([t, cell[0], cell[1], heading])
-        self.actions.append(action)
-
-    def replanned(self, expansions: int, seconds: float, budget_hit: bool) -> None:
-        """Count one Replan."""
-        self.replans += 1
-        self.expansions += expansions
-        self.replan_time += seconds
-        self.budget_hits += budget_hit

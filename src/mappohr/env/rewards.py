@@ -8,39 +8,33 @@ on the state the actions were chosen in.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .actions import BACK, MOVE, REPLAN, WAIT
 from .settings import RewardSettings
 
 
-def base_rewards(reward: RewardSettings, before: list, after: list, collided_now: list[int],
-                 arrived_now: list[int]) -> tuple[list[float], dict]:
-    """Each agent's reward of the tick and the components, averaged over the agents, for logs.
+def base_rewards(reward: RewardSettings, before: np.ndarray, arrived_before: np.ndarray, left: np.ndarray,
+                 after: np.ndarray, collided_now: np.ndarray, arrived_now: np.ndarray) -> tuple[np.ndarray, dict]:
+    """(N,) each agent's reward of the tick, and the components averaged over the agents, for logs.
 
-    ``before[i]`` is (cell, arrived, L) at the start of the tick, ``after[i]`` the cell at its end.
+    At the start of the tick agent i was at ``before[i]`` (N, 2), had arrived or not
+    (``arrived_before``) and had ``left[i]`` = L to go; ``after`` is its cell at the end;
+    ``collided_now`` / ``arrived_now`` (N,) bool flag this tick's collisions and arrivals.
     """
     count = len(before)
-    base = [0.0] * count
-    step_term = 0.0
-    for i, (cell, arrived, left) in enumerate(before):
-        if arrived:
-            continue  # arrived before this tick: nothing more
-        if reward.preset == "paper":
-            term = -1.0 / max(left, 1.0)
-        else:  # "metric": -(step length) for a move, -1 for an idle tick
-            moved = math.dist(cell, after[i])
-            term = -moved if moved else -1.0
-        base[i] += term
-        step_term += term
-    for i in collided_now:
-        base[i] += reward.collision
-    for i in arrived_now:
-        base[i] += reward.arrival
-    return base, {"step": step_term / count, "collision": reward.collision * len(collided_now) / count,
-                  "arrival": reward.arrival * len(arrived_now) / count}
+    if reward.preset == "paper":
+        terms = -1.0 / np.maximum(left, 1.0)
+    else:  # "metric": -(step length) for a move, -1 for an idle tick
+        step = after - before
+        moved = np.sqrt((step * step).sum(axis=1))
+        terms = np.where(moved > 0, -moved, -1.0)
+    terms = np.where(arrived_before, 0.0, terms)  # arrived before this tick: nothing more
+    # The same additions in the same order as term, then penalty, then bonus, agent by agent.
+    base = terms + np.where(collided_now, reward.collision, 0.0) + np.where(arrived_now, reward.arrival, 0.0)
+    collided, arrived = int(collided_now.sum()), int(arrived_now.sum())
+    return base, {"step": sum(terms.tolist()) / count, "collision": reward.collision * collided / count,
+                  "arrival": reward.arrival * arrived / count}
 
 
 def rule_rewards(reward: RewardSettings, executed: list[int], unfinished: np.ndarray,

@@ -24,15 +24,6 @@ def _hit(table, reach, h, other_h, dx, dy):
     return -reach <= dx <= reach and -reach <= dy <= reach and table[h, other_h, dy + reach, dx + reach]
 
 
-@numba.njit(cache=True)
-def _against_others(table, reach, i, x, y, h, pos, head):
-    """Whether agent i at (x, y, h) collides with another agent at its current cell."""
-    for j in range(pos.shape[0]):
-        if j != i and _hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - y):
-            return True
-    return False
-
-
 @numba.njit(cache=True, inline="always")
 def _off_map(cspace, x, y, h):
     return not (0 <= x < cspace.shape[2] and 0 <= y < cspace.shape[1]) or cspace[h, y, x]
@@ -51,30 +42,32 @@ def probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, ba
       (+y), collides with the map or with another agent's current raster;
     - ``back_risk[i]``: the Back target, at its heading, collides with another agent at its cell
       or next node.
+
+    A coarse pre-filter first: only the agents within ``reach`` (+ 1 for a next node) of the box
+    around i's probes can meet them, so the exact look-ups run for those alone.
     """
     count = pos.shape[0]
+    near = np.empty(count, np.int64)
     for i in range(count):
         for k in range(probes.shape[1]):
             guide_risk[i, k] = False
         for j in range(count):
-            cell_bits, next_bits = np.uint64(0), np.uint64(0)
-            if j != i:
-                for k in range(counts[i]):
-                    x, y, h = probes[i, k, 0], probes[i, k, 1], probes[i, k, 2]
-                    bit = np.uint64(1) << np.uint64(k)
-                    if _hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - y):
-                        cell_bits |= bit
-                        guide_risk[i, k] = True
-                    if has_next[j] and _hit(table, reach, h, nxt[j, 2], nxt[j, 0] - x, nxt[j, 1] - y):
-                        next_bits |= bit
-                        guide_risk[i, k] = True
-            at_cell[i, j], at_next[i, j] = cell_bits, next_bits
+            at_cell[i, j], at_next[i, j] = np.uint64(0), np.uint64(0)
+        if counts[i] > 0:
+            _guide_probes(table, reach, i, pos, head, nxt, has_next, probes, counts[i], near,
+                          at_cell, at_next, guide_risk)
         x, y, h = pos[i, 0], pos[i, 1], head[i]
+        found = _near_box(pos, i, x, x, y - lookahead, y + lookahead, reach, near)
         for k in range(lookahead):
             for side in range(2):
                 cy = y - (k + 1) if side == 0 else y + (k + 1)
-                updown[i, side * lookahead + k] = _off_map(cspace, x, cy, h) or \
-                    _against_others(table, reach, i, x, cy, h, pos, head)
+                blocked = _off_map(cspace, x, cy, h)
+                for m in range(found):
+                    if blocked:
+                        break
+                    j = near[m]
+                    blocked = _hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - cy)
+                updown[i, side * lookahead + k] = blocked
         back_risk[i] = False
         if has_back[i]:
             bx, by = back[i, 0], back[i, 1]
@@ -82,6 +75,41 @@ def probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, ba
                 if j != i and (_hit(table, reach, h, head[j], pos[j, 0] - bx, pos[j, 1] - by) or (
                         has_next[j] and _hit(table, reach, h, nxt[j, 2], nxt[j, 0] - bx, nxt[j, 1] - by))):
                     back_risk[i] = True
+
+
+@numba.njit(cache=True, inline="always")
+def _near_box(pos, i, x0, x1, y0, y1, margin, near):
+    """Write into ``near`` the agents other than i whose cell lies within ``margin`` of the box
+    [x0, x1] x [y0, y1]; return how many."""
+    found = 0
+    for j in range(pos.shape[0]):
+        if j != i and x0 - margin <= pos[j, 0] <= x1 + margin and y0 - margin <= pos[j, 1] <= y1 + margin:
+            near[found] = j
+            found += 1
+    return found
+
+
+@numba.njit(cache=True)
+def _guide_probes(table, reach, i, pos, head, nxt, has_next, probes, count, near, at_cell, at_next, guide_risk):
+    """The guide-node part of :func:`probe_all` for agent i (``count`` probes)."""
+    x0, x1, y0, y1 = probes[i, 0, 0], probes[i, 0, 0], probes[i, 0, 1], probes[i, 0, 1]
+    for k in range(1, count):
+        x0, x1 = min(x0, probes[i, k, 0]), max(x1, probes[i, k, 0])
+        y0, y1 = min(y0, probes[i, k, 1]), max(y1, probes[i, k, 1])
+    found = _near_box(pos, i, x0, x1, y0, y1, reach + 1, near)  # + 1: a next node is one step away
+    for m in range(found):
+        j = near[m]
+        cell_bits, next_bits = np.uint64(0), np.uint64(0)
+        for k in range(count):
+            x, y, h = probes[i, k, 0], probes[i, k, 1], probes[i, k, 2]
+            bit = np.uint64(1) << np.uint64(k)
+            if _hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - y):
+                cell_bits |= bit
+                guide_risk[i, k] = True
+            if has_next[j] and _hit(table, reach, h, nxt[j, 2], nxt[j, 0] - x, nxt[j, 1] - y):
+                next_bits |= bit
+                guide_risk[i, k] = True
+        at_cell[i, j], at_next[i, j] = cell_bits, next_bits
 
 
 @numba.njit(cache=True)

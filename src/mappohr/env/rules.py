@@ -23,65 +23,53 @@ from __future__ import annotations
 
 import numpy as np
 
-from .world import BACK, MOVE, REPLAN, WAIT, Team, World
+from .world import BACK, MOVE, REPLAN, WAIT, World
 
 
-def validity_mask(world: World, i: int) -> np.ndarray:
-    """Step 0 alone: the actions that are possible at all."""
-    agent = world.agents[i]
-    mask = np.zeros(world.n_actions, dtype=np.int8)
-    wait = WAIT if world.settings.mode == "guided" else world.n_actions - 1
-    mask[wait] = 1
-    if not agent.active:
-        return mask
+def validity_masks(world: World) -> np.ndarray:
+    """(N, A) int8: step 0 alone, the actions that are possible at all, for every agent."""
+    count, active = len(world.agents), world.active
+    masks = np.zeros((count, world.n_actions), dtype=np.int8)
     if world.settings.mode == "grid":
-        for move in range(world.n_actions - 1):
-            mask[move] = world.grid_move_valid(i, move)
-        return mask
-    mask[MOVE] = agent.next_node is not None
-    mask[BACK] = world.back_valid(i) and not world.back_risk[i]
-    mask[REPLAN] = 1
-    return mask
+        masks[:, :-1] = world.grid_moves_valid() & active[:, None]
+        masks[:, -1] = 1
+        return masks
+    masks[:, WAIT] = 1
+    masks[:, MOVE] = active & (world.k + 1 < world.path_len)
+    masks[:, BACK] = active & world.backs_valid() & ~world.back_risk
+    masks[:, REPLAN] = active
+    return masks
 
 
-def rule_mask(world: World, i: int, team: Team | None = None) -> np.ndarray:
-    """Steps 0 to 6 (guided mode; in grid mode the rules have no actions to act on). ``team``
-    is ``world.team()``, passed in when masks are built for every agent at once."""
-    mask = validity_mask(world, i)
-    agent = world.agents[i]
-    if world.settings.mode != "guided" or not agent.active:
-        return mask
-    team = team or world.team()
-    # Step 2: alone on the field, take the shortest way, once.
-    if world.alone_off_the_shortest_way(i, team):
-        return _only(mask, REPLAN)
-    # Step 3: nothing ahead within n nodes: follow the guide.
-    risks = world.guide_risk[i]
-    if not risks.any():  # past the goal the probes are False
-        mask = _only(mask, MOVE)
+def rule_masks(world: World) -> np.ndarray:
+    """(N, A) int8: steps 0 to 6 for every agent (guided mode; in grid mode the rules have no
+    actions to act on)."""
+    masks = validity_masks(world)
+    if world.settings.mode != "guided":
+        return masks
+    active, team = world.active, world.team()
+    # Step 2: alone on the field, take the shortest way, once (and skip steps 3 to 6).
+    alone = world.alone_off_the_shortest_ways(team)
+    ruled = active & ~alone
+    risks = world.guide_risk
+    # Step 3: nothing ahead within n nodes: follow the guide (past the goal the probes are False).
+    free = ruled & ~risks.any(axis=1)
+    masks[free, WAIT] = masks[free, BACK] = masks[free, REPLAN] = 0
     # Step 4: a risk at the next node forbids Move.
-    if risks[0]:
-        mask[MOVE] = 0
+    masks[ruled & risks[:, 0], MOVE] = 0
     # Step 5: no second Back in a row.
-    if agent.last_action == BACK:
-        mask[BACK] = 0
+    masks[ruled & (world.last_action == BACK), BACK] = 0
     # Step 6: if everyone else who could move waited, do not wait (or back) too.
-    if team.others_all_waited(agent):
-        mask[WAIT] = mask[BACK] = 0
-    if not mask.any():
-        mask[WAIT] = 1
-    return mask
-
-
-def _only(mask: np.ndarray, action: int) -> np.ndarray:
-    out = np.zeros_like(mask)
-    out[action] = mask[action]
-    return out
+    movers = team.active - active
+    waited = team.active_waited - (active & (world.last_action == WAIT))
+    idle_others = ruled & (movers > 0) & (waited == movers)
+    masks[idle_others, WAIT] = masks[idle_others, BACK] = 0
+    masks[ruled & ~masks.any(axis=1), WAIT] = 1
+    masks[alone] = 0
+    masks[alone, REPLAN] = 1  # an active agent may always Replan
+    return masks
 
 
 def action_masks(world: World) -> np.ndarray:
     """(N, A) int8: every agent's mask under the world's settings (a capped agent has only Wait)."""
-    if not world.settings.rule_mask:
-        return np.stack([validity_mask(world, i) for i in range(len(world.agents))])
-    team = world.team()
-    return np.stack([rule_mask(world, i, team) for i in range(len(world.agents))])
+    return rule_masks(world) if world.settings.rule_mask else validity_masks(world)
