@@ -19,7 +19,7 @@ ratio of the medians:
 - **validate**: ``mappohr validate`` of a 32-aircraft trajectory over 1,000 ticks on
   ../shared/data/airports/lax_342x222.map (made once per invocation: starts and goals placed
   apart greedily, since the case generator rarely clears 32 aircraft at once; every agent
-  follows its guide path, moving on a tick with probability 0.3, so that the episode lasts).
+  follows its guide path, moving on a tick with probability 0.1, so that the episode lasts).
 
 What "same work" means here: one joint step for every agent, random actions drawn uniformly
 by the driver (POGEMA: over its 5 actions; mappohr crowd: over its 5, an invalid one becomes
@@ -201,8 +201,8 @@ WORKERS = {"crowd": work_crowd, "aircraft": work_aircraft, "pogema": work_pogema
 # --- the trajectories file of the validation figure ----------------------------------------
 
 
-def make_trajectories(path: Path, agents: int, ticks: int, seed: int) -> dict:
-    """A trajectories file of ``agents`` aircraft over (up to) ``ticks`` ticks on the LAX map."""
+def make_trajectories(path: Path, map_path: Path, agents: int, ticks: int, seed: int) -> dict:
+    """A trajectories file of ``agents`` aircraft over (up to) ``ticks`` ticks on ``map_path``."""
     import numpy as np
 
     from mappohr import Footprint, load_map, make_env
@@ -211,15 +211,16 @@ def make_trajectories(path: Path, agents: int, ticks: int, seed: int) -> dict:
     from mappohr.metrics import case_metrics
     from mappohr.scenario import AgentSpec, Scenario
 
-    grid = load_map(LAX)
+    grid = load_map(map_path)
     probe = Scenario("probe", grid, (AgentSpec((0, 0), (0, 0)),), Footprint.preset("aircraft"), 1.0, 8)
     model = probe.collision
-    spacing = 2 * model.reach + 1  # farther apart than this on either axis, two agents cannot collide
+    reach, clash = model.reach, model.offset_table.any(axis=(0, 1))  # a collision at some pair of headings
     rng = np.random.default_rng(seed)
     free = np.argwhere(~model.cspace.any(axis=0))
     chosen: list[tuple[int, int]] = []
     for y, x in free[rng.permutation(len(free))]:
-        if all(max(abs(x - cx), abs(y - cy)) > spacing for cx, cy in chosen):
+        if all(not (abs(cx - x) <= reach and abs(cy - y) <= reach and clash[cy - y + reach, cx - x + reach])
+               for cx, cy in chosen):
             chosen.append((int(x), int(y)))
         if len(chosen) == 2 * agents:
             break
@@ -228,7 +229,7 @@ def make_trajectories(path: Path, agents: int, ticks: int, seed: int) -> dict:
     env = make_env([scenario], mode="guided", rule_mask=False, decision_cap=None, tick_limit=ticks)
     observations, _ = env.reset(seed=seed)
     while env.agents:  # follow the guide, slowly
-        moves = rng.random(len(env.agents)) < 0.3
+        moves = rng.random(len(env.agents)) < 0.1
         observations, *_ = env.step({a: MOVE if m else WAIT for a, m in zip(env.agents, moves)})
     world = env.world
     record = trajectory(world, case_metrics(world, "slow-follow"))
@@ -265,6 +266,7 @@ def main() -> None:
                         help="an interpreter that imports pogema 1.4 (default: this one; skipped if it cannot)")
     parser.add_argument("--before-src", type=Path, help="a second mappohr source tree to measure alternately")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--map", type=Path, default=LAX, help="the validation figure's map (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--only", nargs="*", choices=("crowd", "aircraft", "dstar", "validate"),
                         default=["crowd", "aircraft", "dstar", "validate"])
@@ -305,7 +307,7 @@ def measure(args) -> None:
         jobs += [("dstar", s, py, src, "dstar", ["--episodes", str(args.dstar_episodes)]) for s, py, src in sides]
     if "validate" in args.only:
         path = Path(os.environ.get("TMPDIR", "/tmp")) / "mappohr-bench-scale-trajectories.json"
-        made = make_trajectories(path, 32, 1000, args.seed)
+        made = make_trajectories(path, args.map, 32, 1000, args.seed)
         print(f"validation file: {made['agents']} aircraft, {made['ticks']} ticks, {made['arrived']} arrived, "
               f"{made['collided']} collided")
         jobs += [("validate", s, py, src, "validate", ["--trajectories", str(path)]) for s, py, src in sides]

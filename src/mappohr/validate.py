@@ -30,6 +30,8 @@ import numpy as np
 import shapely
 
 TOLERANCE = 1e-9
+BOX_SLACK = 1e-6  # the pre-filter keeps pairs whose boxes are this much beyond d: it can only keep too many
+PAIR_CHUNK = 256  # ticks per vectorized pass over the pairs (bounds the memory)
 STEPS = {(1, 0): 0, (1, -1): 1, (0, -1): 2, (-1, -1): 3, (-1, 0): 4, (-1, 1): 5, (0, 1): 6, (1, 1): 7}
 DIRECTION = {h: step for step, h in STEPS.items()}
 NAMES = ("E", "NE", "N", "NW", "W", "SW", "S", "SE")
@@ -81,10 +83,31 @@ class Geometry:
         self.inside = shapely.box(0, 0, width, height)
         self.outside = shapely.box(-1e4, -1e4, width + 1e4, height + 1e4).difference(self.inside)
         self._clear: dict = {}
+        self._shapes: dict = {}
+        self._extent: dict = {}  # heading -> the rotated polygon's (x0, y0, x1, y1) about the reference cell's centre
 
     def shape(self, cell, heading) -> shapely.Polygon:
         """The polygon with its reference cell at ``cell``, in world coordinates."""
         return shapely.Polygon(rotated(self.polygon, heading, self.turns) + (cell[0] + 0.5, cell[1] + 0.5))
+
+    def placed(self, cell, heading) -> shapely.Polygon:
+        """:meth:`shape`, cached per (cell, heading): stopped agents stand for many ticks."""
+        key = (int(cell[0]), int(cell[1]), int(heading))
+        shape = self._shapes.get(key)
+        if shape is None:
+            shape = self._shapes[key] = self.shape(key[:2], key[2])
+        return shape
+
+    def boxes(self, cells: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """(M, 4) the bounding boxes (x0, y0, x1, y1) of the polygon at ``cells`` (M, 2) and ``headings``."""
+        out = np.empty((len(cells), 4))
+        for heading in np.unique(headings).tolist():
+            if heading not in self._extent:
+                vertices = rotated(self.polygon, heading, self.turns)
+                self._extent[heading] = np.concatenate([vertices.min(axis=0), vertices.max(axis=0)])
+            rows = headings == heading
+            out[rows] = self._extent[heading] + np.tile(cells[rows] + 0.5, 2)
+        return out
 
     def too_close(self, a: shapely.Geometry, b: shapely.Geometry) -> bool:
         """Closer than d (overlapping with positive area at d = 0)."""
@@ -179,20 +202,50 @@ def _move_problem(g: Geometry, before, after, action) -> str | None:
 
 
 def _check_pairs(report: CaseReport, geometries, states, d: float) -> None:
+    """Every two agents at the end of every tick: closer than d, or swapped cells.
+
+    A coarse pre-filter first: the distance between two placed polygons is at least that of
+    their bounding boxes, so the exact (shapely) test runs only for the pairs whose boxes are
+    closer than d (touching, at d = 0), all of them in one vectorized call. The problems come
+    out in the order of a plain loop over ticks, then pairs, then the two tests."""
     count = len(states)
     horizon = max((len(s) for s in states), default=0)
-    for t in range(horizon):
-        at = [s[min(t, len(s) - 1)] for s in states]
-        for i in range(count):
-            for j in range(i + 1, count):
-                a, b = at[i], at[j]
-                if geometries[i].too_close(geometries[i].shape(a[1:3], a[3]), geometries[j].shape(b[1:3], b[3])):
-                    report.problems.append(f"tick {t}: agents {i} and {j} are closer than {d:g}")
-                if t > 0:
-                    pa = states[i][min(t - 1, len(states[i]) - 1)]
-                    pb = states[j][min(t - 1, len(states[j]) - 1)]
-                    if tuple(a[1:3]) == tuple(pb[1:3]) and tuple(b[1:3]) == tuple(pa[1:3]) and tuple(a[1:3]) != tuple(b[1:3]):
-                        report.problems.append(f"tick {t - 1} -> {t}: agents {i} and {j} swap cells")
+    if count < 2 or horizon == 0:
+        return
+    first, second = np.triu_indices(count, 1)  # every pair i < j, i first
+    events = []  # (tick, pair, kind): kind 0 too close at the end of tick, 1 swap into tick
+    for start in range(0, horizon, PAIR_CHUNK):
+        ticks = np.arange(start, min(horizon, start + PAIR_CHUNK))
+        at = np.stack([s[np.minimum(ticks, len(s) - 1)] for s in states], axis=1)  # (T, N, 4)
+        boxes = np.stack([g.boxes(at[:, i, 1:3], at[:, i, 3]) for i, g in enumerate(geometries)], axis=1)
+        a, b = boxes[:, first], boxes[:, second]  # (T, P, 4): x0, y0, x1, y1
+        gap_x = np.maximum(0.0, np.maximum(a[..., 0] - b[..., 2], b[..., 0] - a[..., 2]))
+        gap_y = np.maximum(0.0, np.maximum(a[..., 1] - b[..., 3], b[..., 1] - a[..., 3]))
+        t, pair = np.nonzero(np.hypot(gap_x, gap_y) < d + BOX_SLACK)
+        if len(t):
+            i, j = first[pair], second[pair]
+            shapes_a = [geometries[m].placed(at[k, m, 1:3], at[k, m, 3]) for k, m in zip(t.tolist(), i.tolist())]
+            shapes_b = [geometries[m].placed(at[k, m, 1:3], at[k, m, 3]) for k, m in zip(t.tolist(), j.tolist())]
+            close = too_close_many(np.array(shapes_a, dtype=object), np.array(shapes_b, dtype=object), d)
+            events += [(ticks[k], p, 0) for k, p in zip(t[close].tolist(), pair[close].tolist())]
+        previous = np.stack([s[np.minimum(np.maximum(ticks - 1, 0), len(s) - 1)] for s in states], axis=1)
+        cells, before = at[..., 1:3], previous[..., 1:3]
+        swap = (cells[:, first] == before[:, second]).all(axis=2) & (cells[:, second] == before[:, first]).all(axis=2) & \
+            (cells[:, first] != cells[:, second]).any(axis=2) & (ticks > 0)[:, None]
+        events += [(ticks[k], p, 1) for k, p in zip(*np.nonzero(swap))]
+    for tick, pair, kind in sorted(events):
+        i, j = int(first[pair]), int(second[pair])
+        if kind == 0:
+            report.problems.append(f"tick {tick}: agents {i} and {j} are closer than {d:g}")
+        else:
+            report.problems.append(f"tick {tick - 1} -> {tick}: agents {i} and {j} swap cells")
+
+
+def too_close_many(a: np.ndarray, b: np.ndarray, d: float) -> np.ndarray:
+    """:meth:`Geometry.too_close` of arrays of geometries, elementwise, in one shapely call."""
+    if d > 0:
+        return shapely.distance(a, b) < d - TOLERANCE
+    return shapely.area(shapely.intersection(a, b)) > TOLERANCE
 
 
 def validate_file(path: str | Path) -> list[CaseReport]:
