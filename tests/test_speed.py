@@ -5,7 +5,6 @@ observations and the recorded trajectories. No wall-clock times here: benchmarks
 import math
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import env_oracle as oracle

@@ -34,7 +34,7 @@ import numba
 import numpy as np
 
 from .risk import _hit
-from .world import RAYS, STEP_OF, World
+from .world import STEP_OF, World
 
 PROGRESS_CLIP = 2.0  # what is left can exceed the start's after replans, backs or detours
 
@@ -114,42 +114,58 @@ def layout_of(world: World) -> ObservationLayout:
 
 
 def observe(world: World) -> np.ndarray:
-    """(N, D) float32: every agent's observation of the current state, array by array."""
+    """(N, D) float32: every agent's observation of the current state, in one compiled pass."""
     layout = layout_of(world)
     count = len(world.agents)
     width, height = world.scenario.map.width, world.scenario.map.height
     out = np.zeros((count, layout.size), dtype=np.float32)
-    out[:, layout.path] = world.guide_risk if world.settings.mode == "guided" else _cost_ahead(world)
-    out[:, layout.updown] = world.updown
-    cells = world.cells
-    out[:, 0] = (world.goals[:, 0] - cells[:, 0]) / width
-    out[:, 1] = (world.goals[:, 1] - cells[:, 1]) / height
-    out[:, 2] = np.minimum(PROGRESS_CLIP, _progress_left(world))
-    slots = min(layout.k_nearest, count - 1)
-    if slots > 0:
-        _neighbours(world, layout, out, slots)
+    model, data = world.model, world.data
+    _, _, nxt, has_next = world._probe_in[:4]
+    _observe(world.guided, world.cells, world.headings, world.goals, width, height, world.k, world.path_len,
+             world.path_cumulative, data.guide_length_array, data.cost_stack, data.start_costs, world.guide_risk,
+             world.updown, nxt, has_next, world.active, world.last_action, world.graph.static_edges,
+             world._grid_headings, STEP_OF, model.offset_table, model.reach, min(layout.k_nearest, count - 1),
+             PROGRESS_CLIP, out, layout.path.start, layout.updown.start, layout.neighbours.start, layout.neighbour_size)
     return out
 
 
-def _neighbours(world: World, layout: ObservationLayout, out: np.ndarray, slots: int) -> None:
-    """Fill ``o_d``: the ``slots`` nearest other agents of every agent (ties: lower index)."""
-    width, height = world.scenario.map.width, world.scenario.map.height
-    model, guided = world.model, world.settings.mode == "guided"
-    places, place_headings = world.next_placements() if guided else (world.cells, world.headings)
-    moves = world.grid_moves_valid() if not guided else np.zeros((len(world.agents), 0), bool)
-    move_headings = np.asarray(world.grid_moves, np.int64)
-    _neighbour_features(world.cells, world.headings, places, place_headings, world.active, world.last_action,
-                        moves, move_headings, STEP_OF, guided, model.offset_table, model.reach, slots, width, height,
-                        math.hypot(width, height), out, layout.neighbours.start, layout.neighbour_size)
+@numba.njit(cache=True)
+def _observe(guided, cells, headings, goals, width, height, k, path_len, path_cumulative, guide_lengths, fields,
+             initial, guide_risk, updown, nxt, has_next, active, last_action, static_edges, grid_headings, steps,
+             table, reach, slots, clip, out, path_start, updown_start, neighbours_start, neighbour_size):
+    """Every block of every agent's vector (see the table above), into ``out`` (zeros on entry)."""
+    count, lookahead = cells.shape[0], updown.shape[1] // 2
+    for i in range(count):
+        x, y = cells[i, 0], cells[i, 1]
+        out[i, 0] = (goals[i, 0] - x) / width
+        out[i, 1] = (goals[i, 1] - y) / height
+        if guided:
+            remaining = path_cumulative[i, path_len[i] - 1] - path_cumulative[i, k[i]]
+            out[i, 2] = min(clip, remaining / guide_lengths[i] if guide_lengths[i] > 0 else 0.0)
+            for m in range(lookahead):
+                out[i, path_start + m] = guide_risk[i, m]
+        else:
+            out[i, 2] = _cost_ratio_at(fields, initial, i, x, y, clip)
+            h = headings[i]
+            for m in range(lookahead):
+                out[i, path_start + m] = _cost_ratio_at(fields, initial, i, x + (m + 1) * steps[h, 0],
+                                                        y + (m + 1) * steps[h, 1], clip)
+        for m in range(2 * lookahead):
+            out[i, updown_start + m] = updown[i, m]
+    if slots > 0:
+        _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
+                            steps, table, reach, slots, width, height, np.hypot(width, height), out,
+                            neighbours_start, neighbour_size)
 
 
 @numba.njit(cache=True)
-def _neighbour_features(cells, headings, places, place_headings, active, last_action, moves, move_headings, steps,
-                        guided, table, reach, slots, width, height, diagonal, out, start, size):
+def _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
+                        steps, table, reach, slots, width, height, diagonal, out, start, size):
     """For every agent i, its ``slots`` nearest others j (by distance, ties: lower index), in
     ``out[i, start + s * size:]``: dx / W, dy / H, distance / diagonal, collision possible, j's
-    last action one-hot. Collision possible, guided: i's next placement against j's; grid (i
-    able to move): i at its cell or after any of its valid moves against j at its cell."""
+    last action one-hot. Collision possible, guided: i at its next guide node (or its cell)
+    against j the same way; grid (i able to move): i at its cell or after any of its valid
+    moves against j at its cell."""
     count = cells.shape[0]
     best, best_squared = np.empty(slots, np.int64), np.empty(slots, np.int64)
     for i in range(count):
@@ -175,67 +191,51 @@ def _neighbour_features(cells, headings, places, place_headings, active, last_ac
             out[i, base] = (cells[j, 0] - cells[i, 0]) / width
             out[i, base + 1] = (cells[j, 1] - cells[i, 1]) / height
             out[i, base + 2] = np.sqrt(best_squared[s]) / diagonal
-            if guided:
-                possible = _hit(table, reach, place_headings[i], place_headings[j],
-                                places[j, 0] - places[i, 0], places[j, 1] - places[i, 1])
-            else:
-                possible = active[i] and _hit(table, reach, headings[i], headings[j],
-                                              cells[j, 0] - cells[i, 0], cells[j, 1] - cells[i, 1])
-                for m in range(moves.shape[1]):
-                    if possible or not active[i]:
-                        break
-                    h = move_headings[m]
-                    possible = moves[i, m] and _hit(table, reach, h, headings[j], cells[j, 0] - cells[i, 0] - steps[h, 0],
-                                                    cells[j, 1] - cells[i, 1] - steps[h, 1])
-            out[i, base + 3] = possible
+            out[i, base + 3] = _collision_possible(guided, i, j, cells, headings, nxt, has_next, active,
+                                                   static_edges, grid_headings, steps, table, reach)
             if last_action[j] >= 0:
                 out[i, base + 4 + last_action[j]] = 1.0
+
+
+@numba.njit(cache=True)
+def _collision_possible(guided, i, j, cells, headings, nxt, has_next, active, static_edges, grid_headings, steps,
+                        table, reach):
+    """Guided: my next guide node against its next (or its cell). Grid: any of my moves against its cell."""
+    if guided:
+        ax, ay, ah = (nxt[i, 0], nxt[i, 1], nxt[i, 2]) if has_next[i] else (cells[i, 0], cells[i, 1], headings[i])
+        bx, by, bh = (nxt[j, 0], nxt[j, 1], nxt[j, 2]) if has_next[j] else (cells[j, 0], cells[j, 1], headings[j])
+        return _hit(table, reach, ah, bh, bx - ax, by - ay)
+    if not active[i]:
+        return False
+    x, y = cells[i, 0], cells[i, 1]
+    dx, dy = cells[j, 0] - x, cells[j, 1] - y
+    if _hit(table, reach, headings[i], headings[j], dx, dy):
+        return True
+    for m in range(grid_headings.shape[0]):
+        h = grid_headings[m]
+        if static_edges[y, x, h] and _hit(table, reach, h, headings[j], dx - steps[h, 0], dy - steps[h, 1]):
+            return True
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def _cost_ratio_at(fields, initial, i, x, y, clip):
+    """Agent i's static cost-to-go at (x, y) over its initial one, clipped to ``clip``; a cell
+    off the map, blocked or with no way to the goal counts as ``clip``, as far as the feature
+    goes; an agent that started on its goal has 0 left (where the goal can be reached)."""
+    height, width = fields.shape[1], fields.shape[2]
+    left = fields[i, y, x] if 0 <= x < width and 0 <= y < height else np.inf
+    if not np.isfinite(left):
+        return clip
+    if initial[i] <= 0:
+        return 0.0
+    return min(left / initial[i], clip)
 
 
 def _distances(cells) -> np.ndarray:
     """(N, N) Euclidean distances between cells."""
     offsets = np.asarray(cells, np.float64).reshape(-1, 1, 2) - np.asarray(cells, np.float64).reshape(1, -1, 2)
     return np.sqrt((offsets ** 2).sum(axis=2))
-
-
-def _progress_left(world: World) -> np.ndarray:
-    """(N,) guided: the guide length left over the initial one; grid: the same of the cost-to-go."""
-    if world.settings.mode == "guided":
-        initial = np.array(world.data.guide_lengths)
-        return np.where(initial > 0, world.distances_left() / np.where(initial > 0, initial, 1.0), 0.0)
-    return _cost_ratio(world, world.cells[:, None, :])[:, 0]
-
-
-def _cost_ratio(world: World, cells: np.ndarray) -> np.ndarray:
-    """(N, M): agent i's static cost-to-go at ``cells[i]`` (N, M, 2) over its initial one, in
-    0..2; a cell off the map, blocked or with no way to the goal counts as 2, as far as the
-    feature goes."""
-    out = np.empty(cells.shape[:2])
-    _cost_ratios(world.data.cost_stack, world.data.start_costs, np.ascontiguousarray(cells), PROGRESS_CLIP, out)
-    return out
-
-
-@numba.njit(cache=True)
-def _cost_ratios(fields, initial, cells, clip, out):
-    """``out[i, m]``: field i at ``cells[i, m]`` over ``initial[i]``, clipped to ``clip``; off
-    the map or unreachable counts as ``clip``; an agent that started on its goal has 0 left."""
-    height, width = fields.shape[1], fields.shape[2]
-    for i in range(cells.shape[0]):
-        for m in range(cells.shape[1]):
-            x, y = cells[i, m, 0], cells[i, m, 1]
-            left = fields[i, y, x] if 0 <= x < width and 0 <= y < height else np.inf
-            if not np.isfinite(left):
-                out[i, m] = clip
-            elif initial[i] <= 0:
-                out[i, m] = 0.0
-            else:
-                out[i, m] = min(left / initial[i], clip)
-
-
-def _cost_ahead(world: World) -> np.ndarray:
-    """(N, n): grid mode's ``o_p``, the cost-to-go ratio of the n cells ahead along the heading."""
-    n = world.settings.lookahead
-    return _cost_ratio(world, world.cells[:, None, :] + RAYS[world.headings, :n])
 
 
 def critic_observation(observations: np.ndarray, world: World, i: int) -> np.ndarray:

@@ -134,10 +134,9 @@ class MappohrEnv(ParallelEnv):
     def _stop_reasons(self, truncated: bool) -> list[str | None]:
         """Why each agent no longer moves: arrived, collided, capped, or (at a truncation while
         it still could) the tick limit; None while it goes on."""
-        world = self.world
-        reasons = np.select([world.collided, world.arrived, world.capped], ["collided", "arrived", "capped"],
-                            "tick limit" if truncated else "")
-        return [reason or None for reason in reasons.tolist()]
+        world, limit = self.world, "tick limit" if truncated else None
+        return ["collided" if c else "arrived" if a else "capped" if p else limit
+                for c, a, p in zip(world.collided.tolist(), world.arrived.tolist(), world.capped.tolist())]
 
     def _refresh(self) -> None:
         self.masks = action_masks(self.world)

@@ -126,3 +126,32 @@ def collisions(table, reach, pos, head, previous, hit):
                 not (pos[i, 0] == pos[j, 0] and pos[i, 1] == pos[j, 1])
             if swap or _hit(table, reach, head[i], head[j], pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]):
                 hit[i] = hit[j] = True
+
+
+@numba.njit(cache=True)
+def probe_world(table, reach, cspace, guided, lookahead, cells, headings, k, path_cells, path_headings, path_len,
+                active, history_cells, history_len, pos, head, nxt, has_next, probes, counts, back, has_back,
+                at_cell, at_next, guide_risk, updown, back_risk, pair_risk):
+    """Gather the probe inputs from the world's arrays (each agent's next ``lookahead`` guide
+    nodes, its next node if it can move there, its Back target), run :func:`probe_all`, and
+    fill ``pair_risk[i, j]``: i's next step (if it can take one) meets j at j's cell or next node."""
+    count = cells.shape[0]
+    for i in range(count):
+        pos[i, 0], pos[i, 1], head[i] = cells[i, 0], cells[i, 1], headings[i]
+        counts[i] = min(lookahead, path_len[i] - 1 - k[i]) if guided else 0  # grid mode: no guide probes
+        for m in range(counts[i]):
+            node = k[i] + 1 + m
+            probes[i, m, 0], probes[i, m, 1], probes[i, m, 2] = path_cells[i, node, 0], path_cells[i, node, 1], \
+                path_headings[i, node]
+        has_next[i] = counts[i] > 0 and active[i]
+        if has_next[i]:
+            nxt[i, 0], nxt[i, 1], nxt[i, 2] = probes[i, 0, 0], probes[i, 0, 1], probes[i, 0, 2]
+        has_back[i] = history_len[i] > 0
+        if has_back[i]:
+            back[i, 0], back[i, 1] = history_cells[i, history_len[i] - 1, 0], history_cells[i, history_len[i] - 1, 1]
+        back[i, 2] = headings[i]
+    probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, back, has_back, lookahead,
+              at_cell, at_next, guide_risk, updown, back_risk)
+    for i in range(count):
+        for j in range(count):
+            pair_risk[i, j] = has_next[i] and ((at_cell[i, j] | at_next[i, j]) & np.uint64(1)) != 0

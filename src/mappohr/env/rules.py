@@ -21,55 +21,81 @@ A tick is a *decision* for an agent when its mask leaves two or more actions.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
+from .tick import LENGTH_TOLERANCE
 from .world import BACK, MOVE, REPLAN, WAIT, World
 
 
-def validity_masks(world: World) -> np.ndarray:
-    """(N, A) int8: step 0 alone, the actions that are possible at all, for every agent."""
-    count, active = len(world.agents), world.active
-    masks = np.zeros((count, world.n_actions), dtype=np.int8)
-    if world.settings.mode == "grid":
-        masks[:, :-1] = world.grid_moves_valid() & active[:, None]
-        masks[:, -1] = 1
-        return masks
-    masks[:, WAIT] = 1
-    masks[:, MOVE] = active & (world.k + 1 < world.path_len)
-    masks[:, BACK] = active & world.backs_valid() & ~world.back_risk
-    masks[:, REPLAN] = active
-    return masks
-
-
-def rule_masks(world: World) -> np.ndarray:
-    """(N, A) int8: steps 0 to 6 for every agent (guided mode; in grid mode the rules have no
-    actions to act on)."""
-    masks = validity_masks(world)
-    if world.settings.mode != "guided":
-        return masks
-    active, team = world.active, world.team()
-    # Step 2: alone on the field, take the shortest way, once (and skip steps 3 to 6).
-    alone = world.alone_off_the_shortest_ways(team)
-    ruled = active & ~alone
-    risks = world.guide_risk
-    # Step 3: nothing ahead within n nodes: follow the guide (past the goal the probes are False).
-    free = ruled & ~risks.any(axis=1)
-    masks[free, WAIT] = masks[free, BACK] = masks[free, REPLAN] = 0
-    # Step 4: a risk at the next node forbids Move.
-    masks[ruled & risks[:, 0], MOVE] = 0
-    # Step 5: no second Back in a row.
-    masks[ruled & (world.last_action == BACK), BACK] = 0
-    # Step 6: if everyone else who could move waited, do not wait (or back) too.
-    movers = team.active - active
-    waited = team.active_waited - (active & (world.last_action == WAIT))
-    idle_others = ruled & (movers > 0) & (waited == movers)
-    masks[idle_others, WAIT] = masks[idle_others, BACK] = 0
-    masks[ruled & ~masks.any(axis=1), WAIT] = 1
-    masks[alone] = 0
-    masks[alone, REPLAN] = 1  # an active agent may always Replan
-    return masks
-
-
 def action_masks(world: World) -> np.ndarray:
-    """(N, A) int8: every agent's mask under the world's settings (a capped agent has only Wait)."""
-    return rule_masks(world) if world.settings.rule_mask else validity_masks(world)
+    """(N, A) int8: every agent's mask under the world's settings (a capped agent has only Wait),
+    in one compiled pass over the agents."""
+    out = np.zeros((len(world.agents), world.n_actions), dtype=np.int8)
+    _masks(world.guided, world.settings.rule_mask, world.arrived, world.collided, world.capped, world.cells,
+           world.headings, world.k, world.path_len, world.path_cumulative, world.history_cells, world.history_len,
+           world.graph.static_edges, world._grid_headings, STEPS, world.back_risk, world.guide_risk,
+           world.replanned_alone, world.data.cost_stack, world.last_action, out)
+    return out
+
+
+STEPS = np.array([(1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1)], np.int64)
+
+
+@numba.njit(cache=True)
+def _masks(guided, rule_mask, arrived, collided, capped, cells, headings, k, path_len, path_cumulative,
+           history_cells, history_len, static_edges, grid_headings, steps, back_risk, guide_risk, replanned_alone,
+           cost_stack, last_action, out):
+    """Steps 0 (validity) to 6 for every agent, into ``out`` (zeros on entry)."""
+    count, n_actions = out.shape
+    arrived_total, active_total, active_waited = 0, 0, 0
+    for i in range(count):
+        arrived_total += arrived[i]
+        if not (arrived[i] or collided[i] or capped[i]):
+            active_total += 1
+            active_waited += last_action[i] == WAIT
+    for i in range(count):
+        active = not (arrived[i] or collided[i] or capped[i])
+        x, y, h = cells[i, 0], cells[i, 1], headings[i]
+        if not guided:
+            out[i, n_actions - 1] = 1
+            if active:
+                for m in range(n_actions - 1):
+                    out[i, m] = static_edges[y, x, grid_headings[m]]
+            continue
+        out[i, WAIT] = 1
+        if not active:
+            continue
+        # Step 0: Move while the path goes on; Back into the history's top cell, exactly against
+        # the heading (the forward move from there valid), not at risk; Replan always.
+        out[i, MOVE] = k[i] + 1 < path_len[i]
+        if history_len[i] > 0 and not back_risk[i]:
+            tx, ty = history_cells[i, history_len[i] - 1, 0], history_cells[i, history_len[i] - 1, 1]
+            out[i, BACK] = tx - x == -steps[h, 0] and ty - y == -steps[h, 1] and static_edges[ty, tx, h]
+        out[i, REPLAN] = 1
+        if not rule_mask:
+            continue
+        # Step 2: alone on the field, take the shortest way, once (and skip steps 3 to 6).
+        remaining = path_cumulative[i, path_len[i] - 1] - path_cumulative[i, k[i]]
+        if not replanned_alone[i] and arrived_total - arrived[i] == count - 1 and \
+                remaining > cost_stack[i, y, x] + LENGTH_TOLERANCE:
+            out[i, MOVE] = out[i, WAIT] = out[i, BACK] = 0
+            continue
+        # Step 3: nothing ahead within n nodes: follow the guide (past the goal the probes are False).
+        at_risk = False
+        for m in range(guide_risk.shape[1]):
+            at_risk |= guide_risk[i, m]
+        if not at_risk:
+            out[i, WAIT] = out[i, BACK] = out[i, REPLAN] = 0
+        # Step 4: a risk at the next node forbids Move.
+        if guide_risk[i, 0]:
+            out[i, MOVE] = 0
+        # Step 5: no second Back in a row.
+        if last_action[i] == BACK:
+            out[i, BACK] = 0
+        # Step 6: if everyone else who could move waited, do not wait (or back) too.
+        movers, waited = active_total - 1, active_waited - (last_action[i] == WAIT)
+        if movers > 0 and waited == movers:
+            out[i, WAIT] = out[i, BACK] = 0
+        if out[i, MOVE] + out[i, WAIT] + out[i, BACK] + out[i, REPLAN] == 0:
+            out[i, WAIT] = 1

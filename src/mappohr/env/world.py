@@ -29,15 +29,15 @@ from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
 from ..planning.graph import cost_to_go
 from ..planning.result import BUDGET
 from ..scenario import Scenario
-from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT
+from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT  # noqa: F401 (re-exported)
 from .recording import AgentRecord
-from .rewards import base_rewards, rule_rewards
-from .risk import collisions, probe_all
+from .rewards import base_rewards, components
+from .risk import probe_world
 from .settings import EnvSettings
+from .tick import begin_tick, finish_tick
 from .view import WorldView
 
 REPLAN_CHUNK = 100_000  # expansions between two looks at the wall clock
-LENGTH_TOLERANCE = 1e-9  # a guide path this much longer than the shortest way is the shortest way
 
 Cell = tuple[int, int]
 
@@ -62,6 +62,11 @@ class CaseData:
     def cost_stack(self) -> np.ndarray:
         """(N, H, W): the cost-to-go fields stacked, for look-ups of every agent at once."""
         return np.stack(self.cost_to_go)
+
+    @functools.cached_property
+    def guide_length_array(self) -> np.ndarray:
+        """(N,): the guide lengths as an array."""
+        return np.array(self.guide_lengths, np.float64)
 
     @functools.cached_property
     def start_costs(self) -> np.ndarray:
@@ -112,7 +117,6 @@ class GuidePath:
         return int(self.cells[k, 0]), int(self.cells[k, 1])
 
 
-RAYS = np.array([[(k * dx, k * dy) for k in range(1, 257)] for dx, dy in DIRECTIONS], dtype=np.int64)
 STEP_OF = np.array(DIRECTIONS, dtype=np.int64)  # (8, 2): the unit step of each heading
 _HEADING_OF_STEP = np.full((3, 3), -1, dtype=np.int64)  # [dy + 1, dx + 1] -> heading
 for _h, (_dx, _dy) in enumerate(DIRECTIONS):
@@ -184,25 +188,6 @@ class AgentState:
             "last_action", "replanned_alone", "replan_failed")}
 
 
-@dataclass(frozen=True)
-class Team:
-    """How many agents there are, have arrived, can move, and can move but Waited last tick."""
-
-    size: int
-    arrived: int
-    active: int
-    active_waited: int
-
-    def others_arrived(self, agent: AgentState) -> bool:
-        """Every agent but ``agent`` is at its goal."""
-        return self.arrived - agent.arrived == self.size - 1
-
-    def others_all_waited(self, agent: AgentState) -> bool:
-        """Some other agent can move, and every such one Waited on the previous tick."""
-        movers = self.active - agent.active
-        return movers > 0 and self.active_waited - (agent.active and agent.last_action == WAIT) == movers
-
-
 @dataclass
 class TickResult:
     """What happened in one tick."""
@@ -211,6 +196,17 @@ class TickResult:
     executed: np.ndarray       # (N,) the actions executed
     forbidden: np.ndarray      # (N,) the given action was masked and replaced by Wait
     components: dict           # reward components summed over the agents, for logs
+
+
+class _TickBuffers:
+    """Scratch arrays of one tick, filled by the compiled halves of :meth:`World.step`."""
+
+    def __init__(self, count: int):
+        self.executed, self.forbidden = np.zeros(count, np.int64), np.zeros(count, bool)
+        self.left, self.counts = np.zeros(count), np.zeros(3, np.int64)
+        self.before, self.arrived_before = np.zeros((count, 2), np.int64), np.zeros(count, bool)
+        self.collided_now, self.arrived_now = np.zeros(count, bool), np.zeros(count, bool)
+        self.terms, self.base = np.zeros(count), np.zeros(count)
 
 
 class World:
@@ -275,8 +271,8 @@ class World:
         """Agent i's guide path := ``cells``, at its node 0 (the rows grow when it is longer)."""
         cells, headings, cumulative = path_arrays(cells)
         size = len(cells)
-        if size > self.path_cells.shape[1]:
-            grow = max(size, 2 * self.path_cells.shape[1]) - self.path_cells.shape[1]
+        if size + 1 > self.path_cells.shape[1]:  # + 1: room for the node a Back puts in front
+            grow = max(size + 1, 2 * self.path_cells.shape[1]) - self.path_cells.shape[1]
             self.path_cells = np.pad(self.path_cells, ((0, 0), (0, grow), (0, 0)))
             self.path_headings = np.pad(self.path_headings, ((0, 0), (0, grow)), constant_values=-1)
             self.path_cumulative = np.pad(self.path_cumulative, ((0, 0), (0, grow)))
@@ -284,35 +280,38 @@ class World:
             cells, headings, cumulative
         self.path_len[i], self.k[i] = size, 0
 
-    def _push_history(self, movers: np.ndarray) -> None:
-        """The movers' current cells onto their history stacks."""
-        if not len(movers):
-            return
-        depth = self.history_len[movers]
-        if depth.max() + 1 > self.history_cells.shape[1]:
-            self.history_cells = np.pad(self.history_cells, ((0, 0), (0, self.history_cells.shape[1]), (0, 0)))
-        self.history_cells[movers, depth] = self.cells[movers]
-        self.history_len[movers] = depth + 1
-
     def _start_records(self) -> None:
         """The trajectories start: one state per agent, counters at zero."""
         count = self.data.agents
-        self._trail = [(self.cells.copy(), self.headings.copy())]
-        self._trail_actions: list[np.ndarray] = []
+        rows = self.data.tick_limit + 1
+        self._trail_cells, self._trail_headings = np.zeros((rows, count, 2), np.int64), np.zeros((rows, count), np.int64)
+        self._trail_actions = np.zeros((rows, count), np.int64)  # row t: executed from state t to t + 1
+        self._trail_cells[0], self._trail_headings[0] = self.cells, self.headings
         self.travelled, self.waiting = np.zeros(count), np.zeros(count, np.int64)
         self.arrival_tick = np.where(self.arrived, 0, -1)
         self._replans = [[0, 0, 0.0, 0] for _ in range(count)]  # replans, expansions, seconds, budget hits
         self._records: tuple[int, list[AgentRecord]] | None = None
 
+    def _make_room(self) -> None:
+        """Room for one more tick in the record and on every history stack (at most one push a tick)."""
+        if self.tick + 1 >= len(self._trail_cells):
+            rows = len(self._trail_cells)
+            self._trail_cells = np.pad(self._trail_cells, ((0, rows), (0, 0), (0, 0)))
+            self._trail_headings = np.pad(self._trail_headings, ((0, rows), (0, 0)))
+            self._trail_actions = np.pad(self._trail_actions, ((0, rows), (0, 0)))
+        if self.tick + 1 >= self.history_cells.shape[1]:
+            self.history_cells = np.pad(self.history_cells, ((0, 0), (0, self.history_cells.shape[1]), (0, 0)))
+
     @property
     def records(self) -> list[AgentRecord]:
         """Each agent's trajectory and metric counters so far (built from the world's arrays)."""
         if self._records is None or self._records[0] != self.tick:
-            cells = np.stack([c for c, _ in self._trail], axis=1)  # (N, T + 1, 2)
-            headings = np.stack([h for _, h in self._trail], axis=1)
-            ticks = np.broadcast_to(np.arange(cells.shape[1]), headings.shape)
-            states = np.concatenate([ticks[..., None], cells, headings[..., None]], axis=2).tolist()
-            actions = np.stack(self._trail_actions, axis=1).tolist() if self._trail_actions else [[]] * len(states)
+            ticks = self.tick + 1
+            cells = self._trail_cells[:ticks].transpose(1, 0, 2)  # (N, T + 1, 2)
+            headings = self._trail_headings[:ticks].T
+            times = np.broadcast_to(np.arange(ticks), headings.shape)
+            states = np.concatenate([times[..., None], cells, headings[..., None]], axis=2).tolist()
+            actions = self._trail_actions[:ticks - 1].T.tolist()
             names = self._action_names
             self._records = (self.tick, [
                 AgentRecord(states[i], [names[a] for a in actions[i]], float(self.travelled[i]), int(self.waiting[i]),
@@ -330,34 +329,11 @@ class World:
                               np.zeros((count, 3), np.int64), np.zeros(count, bool))
             self.at_cell, self.at_next = np.zeros((count, count), np.uint64), np.zeros((count, count), np.uint64)
             self.guide_risk, self.updown = np.zeros((count, n), bool), np.zeros((count, 2 * n), bool)
-            self.back_risk = np.zeros(count, bool)
-        pos, head, nxt, has_next, probes, counts, back, has_back = self._probe_in
-        pos[:], head[:] = self.cells, self.headings
-        rows = np.arange(count)
-        if self.guided:
-            counts[:] = np.minimum(n, self.path_len - 1 - self.k)
-            nodes = np.minimum(self.k[:, None] + 1 + np.arange(n), self.path_len[:, None] - 1)
-            probes[:, :, :2] = self.path_cells[rows[:, None], nodes]
-            probes[:, :, 2] = self.path_headings[rows[:, None], nodes]
-            has_next[:] = (counts > 0) & self.active
-            nxt[:] = probes[:, 0]
-        else:
-            counts[:] = 0  # grid mode: no guide path, so no guide probes
-            has_next[:] = False
-        has_back[:] = self.history_len > 0
-        back[:, :2] = self.history_cells[rows, np.maximum(self.history_len - 1, 0)]
-        back[:, 2] = self.headings
-        probe_all(self.model.offset_table, self.model.reach, self.model.cspace, pos, head, nxt, has_next,
-                  probes, counts, back, has_back, n, self.at_cell, self.at_next, self.guide_risk, self.updown,
-                  self.back_risk)
-        # Agent i's next step (if it can take one) meets j at j's cell or next node.
-        self.pair_risk = has_next[:, None] & (((self.at_cell | self.at_next) & np.uint64(1)) != 0)
-
-    def next_placements(self) -> tuple[np.ndarray, np.ndarray]:
-        """(N, 2) cells and (N,) headings: each agent at its next guide node if it can move
-        there (active, not at the end of its path), else where it stands."""
-        pos, head, nxt, has_next = self._probe_in[:4]
-        return np.where(has_next[:, None], nxt[:, :2], pos), np.where(has_next, nxt[:, 2], head)
+            self.back_risk, self.pair_risk = np.zeros(count, bool), np.zeros((count, count), bool)
+        probe_world(self.model.offset_table, self.model.reach, self.model.cspace, self.guided, n, self.cells,
+                    self.headings, self.k, self.path_cells, self.path_headings, self.path_len, self.active,
+                    self.history_cells, self.history_len, *self._probe_in, self.at_cell, self.at_next,
+                    self.guide_risk, self.updown, self.back_risk, self.pair_risk)
 
     def view(self) -> WorldView:
         """The read-only snapshot of this tick that controllers read."""
@@ -374,141 +350,50 @@ class World:
         """Agent i's next step risks agent j, or j's risks i."""
         return bool(self.pair_risk[i, j] or self.pair_risk[j, i])
 
-    def distance_left(self, i: int) -> float:
-        """The reward's L: guided, the guide path still ahead; grid, the static cost-to-go."""
-        return float(self.distances_left()[i])
-
-    def distances_left(self) -> np.ndarray:
-        """(N,) every agent's :meth:`distance_left`."""
-        rows = np.arange(self.data.agents)
-        if self.guided:
-            return self.path_cumulative[rows, self.path_len - 1] - self.path_cumulative[rows, self.k]
-        left = self.data.cost_stack[rows, self.cells[:, 1], self.cells[:, 0]]
-        return np.where(np.isfinite(left), left, 1.0)  # no way home: every tick costs the most
-
-    def team(self) -> "Team":
-        """Counts over all agents that the rules compare each agent against (O(N), once a tick)."""
-        active = self.active
-        return Team(self.data.agents, int(self.arrived.sum()), int(active.sum()),
-                    int((active & (self.last_action == WAIT)).sum()))
-
-    def alone_off_the_shortest_way(self, i: int, team: "Team | None" = None) -> bool:
-        """Rule 2's condition: every other agent is at its goal, my guide path is longer than the
-        static shortest way from my cell, and I have not yet replanned for this reason."""
-        return bool(self.alone_off_the_shortest_ways(team)[i])
-
-    def alone_off_the_shortest_ways(self, team: "Team | None" = None) -> np.ndarray:
-        """(N,) bool: :meth:`alone_off_the_shortest_way` of every agent."""
-        team = team or self.team()
-        others_arrived = team.arrived - self.arrived == team.size - 1
-        candidates = ~self.replanned_alone & self.active & others_arrived
-        if not candidates.any():
-            return candidates
-        rows = np.arange(self.data.agents)
-        shortest = self.data.cost_stack[rows, self.cells[:, 1], self.cells[:, 0]]
-        remaining = self.path_cumulative[rows, self.path_len - 1] - self.path_cumulative[rows, self.k]
-        return candidates & (remaining > shortest + LENGTH_TOLERANCE)
-
-    def back_valid(self, i: int) -> bool:
-        """Back is possible: history, the move exactly opposite the heading, valid as a move."""
-        return bool(self.backs_valid()[i])
-
-    def backs_valid(self) -> np.ndarray:
-        """(N,) bool: :meth:`back_valid` of every agent."""
-        target = self.history_cells[np.arange(self.data.agents), np.maximum(self.history_len - 1, 0)]
-        reverse = (target - self.cells == -STEP_OF[self.headings]).all(axis=1)
-        # Reversing from v to u at heading h covers the cells of the forward move u -> v along h.
-        return (self.history_len > 0) & reverse & self.graph.static_edges[target[:, 1], target[:, 0], self.headings]
-
-    def grid_move_valid(self, i: int, move: int) -> bool:
-        """Whether grid action ``move`` (an index into the move headings) is a valid move."""
-        x, y = self.agents[i].cell
-        return bool(self.graph.static_edges[y, x, self.grid_moves[move]])
-
-    def grid_moves_valid(self) -> np.ndarray:
-        """(N, moves) bool: :meth:`grid_move_valid` of every agent and grid move."""
-        return self.graph.static_edges[self.cells[:, 1], self.cells[:, 0]][:, self._grid_headings]
-
     # --- a tick ----------------------------------------------------------------------------
 
     def step(self, actions, masks: np.ndarray) -> TickResult:
         """Execute one tick: forbidden actions become Wait, then moves, collisions, arrivals."""
-        count = self.data.agents
-        wait = WAIT if self.guided else self.n_actions - 1
-        actions = np.array([int(a) for a in actions], np.int64) if not isinstance(actions, np.ndarray) else \
-            actions.astype(np.int64).reshape(count)
-        in_range = (actions >= 0) & (actions < self.n_actions)
-        forbidden = ~in_range
-        forbidden[in_range] = masks[np.flatnonzero(in_range), actions[in_range]] == 0
-        executed = np.where(forbidden, wait, actions)
-        before, arrived_before, left = self.cells.copy(), self.arrived.copy(), self.distances_left()
-        rule_terms = rule_rewards(self.settings.reward, executed, self.active, self.pair_risk) \
-            if self.settings.reward.rule_rewards and self.guided else {}
-        if self.settings.rule_mask and self.guided:
-            # An agent that Replans under rule 2's condition has replanned for that reason, once.
-            self.replanned_alone |= (executed == REPLAN) & self.alone_off_the_shortest_ways()
-        self.decisions += np.asarray(masks).sum(axis=1) >= 2
-        self._execute(executed)
+        count, guided, reward = self.data.agents, self.guided, self.settings.reward
+        actions = np.asarray(actions if isinstance(actions, np.ndarray) else [int(a) for a in actions], np.int64)
+        masks = np.asarray(masks)
+        b = self._buffers
+        begin_tick(actions, masks, self.n_actions, WAIT if guided else self.n_actions - 1, guided,
+                   self.settings.rule_mask, self.cells, self.k, self.path_len, self.path_cumulative,
+                   self.data.cost_stack, self.arrived, self.collided, self.capped, self.replanned_alone,
+                   self.decisions, self.pair_risk, b.executed, b.forbidden, b.left, b.counts)
+        executed = b.executed.copy()
+        rule_terms = {"all_wait": reward.all_wait if b.counts[0] else 0.0,
+                      "all_replan": reward.all_replan if b.counts[1] else 0.0,
+                      "replan_against_move": reward.replan_against_move * int(b.counts[2]) if b.counts[2] else 0.0} \
+            if reward.rule_rewards and guided else {}
+        if guided and REPLAN in executed:
+            # Replans first: each sees the others where they stood when the actions were chosen.
+            for i in np.flatnonzero(executed == REPLAN).tolist():
+                self.replan(i)
+        self._make_room()
         self.tick += 1
-        collided_now = self._collisions(before)
-        at_end = (self.cells == self.goals).all(axis=1)
-        if self.guided:  # an offline plan may pass through the goal and leave it again
-            at_end &= self.k == self.path_len - 1
-        arrived_now = at_end & ~self.arrived & ~self.collided
-        self.arrived |= arrived_now
-        self.arrival_tick[arrived_now] = self.tick
-        # The cap's last decision is executed; from the next tick on the agent only Waits.
-        if self.settings.cap is not None:
-            self.capped |= self.active & (self.decisions >= self.settings.cap)
+        cap = self.settings.cap
+        finish_tick(executed, guided, self.n_actions, self._grid_headings, STEP_OF, self.cells, self.headings,
+                    self.k, self.path_cells, self.path_headings, self.path_cumulative, self.path_len,
+                    self.history_cells, self.history_len, self.replan_failed, self.goals, self.model.offset_table,
+                    self.model.reach, self.arrived, self.collided, self.capped, self.decisions,
+                    -1 if cap is None else cap, self.tick, self.arrival_tick, self.travelled, self.waiting,
+                    self._trail_cells, self._trail_headings, self._trail_actions, b.before, b.arrived_before,
+                    b.collided_now, b.arrived_now)
         self.last_action = executed
-        self._record(before, arrived_before, executed)
-        base, components = base_rewards(self.settings.reward, before, arrived_before, left, self.cells,
-                                        collided_now, arrived_now)
-        components.update(rule_terms)
-        team = sum(base.tolist()) / count + sum(rule_terms.values())
+        base_rewards(reward.preset == "paper", reward.collision, reward.arrival, b.before, b.arrived_before, b.left,
+                     self.cells, b.collided_now, b.arrived_now, b.terms, b.base)
+        parts = components(reward, b.terms, b.collided_now, b.arrived_now)
+        parts.update(rule_terms)
+        team = sum(b.base.tolist()) / count + sum(rule_terms.values())
         self.probe()
-        return TickResult(np.full(count, team, dtype=np.float32), executed, forbidden, components)
+        return TickResult(np.full(count, team, dtype=np.float32), executed, b.forbidden.copy(), parts)
 
-    def _execute(self, executed: np.ndarray) -> None:
-        """Every agent's action; Replans first, each seeing the others where they stood when the
-        actions were chosen."""
-        if not self.guided:
-            movers = np.flatnonzero(executed < self.n_actions - 1)
-            headings = self._grid_headings[executed[movers]]
-            self._push_history(movers)
-            self.cells[movers] += STEP_OF[headings]
-            self.headings[movers], self.replan_failed[movers] = headings, False
-            return
-        for i in np.flatnonzero(executed == REPLAN).tolist():
-            self.replan(i)
-        movers = np.flatnonzero(executed == MOVE)
-        self._push_history(movers)
-        nodes = self.k[movers] + 1
-        self.cells[movers], self.headings[movers] = self.path_cells[movers, nodes], self.path_headings[movers, nodes]
-        self.k[movers], self.replan_failed[movers] = nodes, False
-        for i in np.flatnonzero(executed == BACK).tolist():
-            self._back(i)
-
-    def _back(self, i: int) -> None:
-        """Pop the history and reverse into that cell, keeping the heading; the cell left goes
-        back on the front of the guide path."""
-        self.history_len[i] -= 1
-        target = self.history_cells[i, self.history_len[i]].copy()
-        self.replan_failed[i] = False
-        self.cells[i] = target  # the heading stays: the vehicle reverses
-        k = self.k[i]
-        if k > 0 and (self.path_cells[i, k - 1] == target).all():
-            self.k[i] = k - 1
-        else:
-            self._set_path(i, np.concatenate([target[None], self.path_cells[i, k:self.path_len[i]]]))
-
-    def _record(self, before: np.ndarray, arrived_before: np.ndarray, executed: np.ndarray) -> None:
-        """Write down the tick for the trajectories and the metrics."""
-        step = self.cells - before
-        self.travelled += np.sqrt((step * step).sum(axis=1))
-        self.waiting += ~arrived_before & ~step.any(axis=1)
-        self._trail.append((self.cells.copy(), self.headings.copy()))
-        self._trail_actions.append(executed)
+    @functools.cached_property
+    def _buffers(self) -> "_TickBuffers":
+        """The tick's scratch arrays, made once."""
+        return _TickBuffers(self.data.agents)
 
     def set_guides(self, paths) -> None:
         """Replace every agent's guide path before the first tick (an offline plan to follow)."""
@@ -552,15 +437,6 @@ class World:
         self.replan_failed[i] = not result.found
         if result.found:
             self._set_path(i, result.path)
-
-    def _collisions(self, before: np.ndarray) -> np.ndarray:
-        """(N,) bool: the agents that collide for the first time at the end of this tick (grid
-        test, or a swap); they are flagged collided."""
-        hit = np.zeros(self.data.agents, bool)
-        collisions(self.model.offset_table, self.model.reach, self.cells, self.headings, before, hit)
-        new = hit & ~self.collided
-        self.collided |= new
-        return new
 
     # --- the end ---------------------------------------------------------------------------
 
