@@ -39,8 +39,9 @@ def base_rewards(paper, collision, arrival, before, arrived_before, left, after,
         base[i] = term + (collision if collided_now[i] else 0.0) + (arrival if arrived_now[i] else 0.0)
 
 
-def components(reward: RewardSettings, terms: np.ndarray, collided_now: np.ndarray, arrived_now: np.ndarray) -> dict:
-    """The reward components averaged over the agents, for logs."""
+def components(reward: RewardSettings, terms: np.ndarray, collided: int, arrived: int) -> dict:
+    """The reward components averaged over the agents, for logs (``collided`` / ``arrived``:
+    this tick's collisions and arrivals)."""
     count = len(terms)
-    return {"step": sum(terms.tolist()) / count, "collision": reward.collision * int(collided_now.sum()) / count,
-            "arrival": reward.arrival * int(arrived_now.sum()) / count}
+    return {"step": sum(terms.tolist()) / count, "collision": reward.collision * collided / count,
+            "arrival": reward.arrival * arrived / count}

@@ -75,10 +75,13 @@ def begin_tick(actions, masks, n_actions, wait, guided, rule_mask, cells, k, pat
 def finish_tick(executed, guided, n_actions, grid_headings, steps, cells, headings, k, path_cells, path_headings,
                 path_cumulative, path_len, history_cells, history_len, replan_failed, goals, table, reach,
                 arrived, collided, capped, decisions, cap, tick, arrival_tick, travelled, waiting,
-                trail_cells, trail_headings, trail_actions, before, arrived_before, collided_now, arrived_now):
+                trail_cells, trail_headings, trail_actions, before, arrived_before, collided_now, arrived_now,
+                active, summary, counts):
     """Execute every Move, Back and grid move (Replans are done), then flag this tick's
     collisions (grid test or swap) and arrivals, apply the cap, write the record of ``tick``.
-    The history and path rows must have room for one more entry (the world sees to it)."""
+    The history and path rows must have room for one more entry (the world sees to it).
+    Then ``active`` and ``summary`` = [arrived and not collided, collided, active] over the
+    agents; ``counts[3:5]`` = this tick's collisions and arrivals."""
     count = executed.shape[0]
     for i in range(count):
         before[i, 0], before[i, 1] = cells[i, 0], cells[i, 1]
@@ -116,6 +119,14 @@ def finish_tick(executed, guided, n_actions, grid_headings, steps, cells, headin
             waiting[i] += 1
         trail_cells[tick, i, 0], trail_cells[tick, i, 1], trail_headings[tick, i] = cells[i, 0], cells[i, 1], headings[i]
         trail_actions[tick - 1, i] = executed[i]
+    summary[0], summary[1], summary[2], counts[3], counts[4] = 0, 0, 0, 0, 0
+    for i in range(count):
+        active[i] = not (arrived[i] or collided[i] or capped[i])
+        summary[0] += arrived[i] and not collided[i]
+        summary[1] += collided[i]
+        summary[2] += active[i]
+        counts[3] += collided_now[i]
+        counts[4] += arrived_now[i]
 
 
 @numba.njit(cache=True, inline="always")

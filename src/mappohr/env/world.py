@@ -203,7 +203,7 @@ class _TickBuffers:
 
     def __init__(self, count: int):
         self.executed, self.forbidden = np.zeros(count, np.int64), np.zeros(count, bool)
-        self.left, self.counts = np.zeros(count), np.zeros(3, np.int64)
+        self.left, self.counts = np.zeros(count), np.zeros(5, np.int64)
         self.before, self.arrived_before = np.zeros((count, 2), np.int64), np.zeros(count, bool)
         self.collided_now, self.arrived_now = np.zeros(count, bool), np.zeros(count, bool)
         self.terms, self.base = np.zeros(count), np.zeros(count)
@@ -250,12 +250,13 @@ class World:
         self._set_paths(self.data.guides)
         self.agents = [AgentState(self, i) for i in range(count)]
         self._start_records()
+        self._summarize()
         self.probe()
 
-    @property
-    def active(self) -> np.ndarray:
-        """(N,) bool: still able to move (not arrived, collided or capped)."""
-        return ~(self.arrived | self.collided | self.capped)
+    def _summarize(self) -> None:
+        """``active`` and the counts :meth:`status` reads, from the flags (finish_tick keeps them after a tick)."""
+        self.active = ~(self.arrived | self.collided | self.capped)
+        self._summary = np.array([(self.arrived & ~self.collided).sum(), self.collided.sum(), self.active.sum()])
 
     def _set_paths(self, paths) -> None:
         """Every agent's guide path as the rows of padded arrays."""
@@ -339,7 +340,7 @@ class World:
         """The read-only snapshot of this tick that controllers read."""
         return WorldView(
             self.tick, self.data.tick_limit, self.scenario, self.data.headings, self.cells.copy(),
-            self.headings.copy(), self.active, self.replan_failed.copy(), self.settings.lookahead,
+            self.headings.copy(), self.active.copy(), self.replan_failed.copy(), self.settings.lookahead,
             self.at_cell.copy(), self.at_next.copy())
 
     def risk(self, i: int, k: int = 1) -> bool:
@@ -380,11 +381,11 @@ class World:
                     self.model.reach, self.arrived, self.collided, self.capped, self.decisions,
                     -1 if cap is None else cap, self.tick, self.arrival_tick, self.travelled, self.waiting,
                     self._trail_cells, self._trail_headings, self._trail_actions, b.before, b.arrived_before,
-                    b.collided_now, b.arrived_now)
+                    b.collided_now, b.arrived_now, self.active, self._summary, b.counts)
         self.last_action = executed
         base_rewards(reward.preset == "paper", reward.collision, reward.arrival, b.before, b.arrived_before, b.left,
                      self.cells, b.collided_now, b.arrived_now, b.terms, b.base)
-        parts = components(reward, b.terms, b.collided_now, b.arrived_now)
+        parts = components(reward, b.terms, int(b.counts[3]), int(b.counts[4]))
         parts.update(rule_terms)
         team = sum(b.base.tolist()) / count + sum(rule_terms.values())
         self.probe()
@@ -408,6 +409,7 @@ class World:
         self._set_paths(paths)
         self.arrived = self.path_len == 1
         self._start_records()
+        self._summarize()
         self.probe()
 
     def replan(self, i: int) -> None:
@@ -442,10 +444,11 @@ class World:
 
     def status(self) -> tuple[bool, bool]:
         """(terminated, truncated) for the episode as a whole (docs/model.md#the-episode)."""
-        if (self.arrived & ~self.collided).all():
+        arrived_clear, collided, active = self._summary.tolist()
+        if arrived_clear == self.data.agents:
             return True, False
-        if self.settings.collision == "end" and self.collided.any():
+        if self.settings.collision == "end" and collided:
             return True, False
-        if self.tick >= self.data.tick_limit or not self.active.any():
+        if self.tick >= self.data.tick_limit or not active:
             return False, True
         return False, False
