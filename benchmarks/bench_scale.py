@@ -120,12 +120,9 @@ def work_aircraft(args) -> dict:
     rng = np.random.default_rng(args.seed)
 
     def draw(observations):
-        actions = {}
-        for agent in env.agents:
-            mask = observations[agent]["action_mask"]
-            allowed = np.flatnonzero(mask[:REPLAN]) if mask[:REPLAN].any() else np.flatnonzero(mask)
-            actions[agent] = int(allowed[rng.integers(len(allowed))])
-        return actions
+        # Uniform over the allowed of Move, Wait, Back (Wait is always allowed), vectorized as POGEMA's draw is.
+        masks = np.stack([observations[a]["action_mask"][:REPLAN] for a in env.agents])
+        return dict(zip(env.agents, np.argmax(masks * rng.random(masks.shape), axis=1).tolist()))
 
     timed_steps(env, 200, draw)
     return {"steps_per_s": timed_steps(env, args.steps, draw)}

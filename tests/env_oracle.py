@@ -178,3 +178,51 @@ def observations(world, guide_risk, updown):
             if b.last_action >= 0:
                 row[base + 4 + b.last_action] = 1.0
     return out
+
+
+def distance_left(world, i):
+    """The reward's L: guided, the guide path ahead; grid, the static cost-to-go (1 with no way home)."""
+    agent = world.agents[i]
+    if world.settings.mode == "guided":
+        return agent.remaining_length()
+    left = float(world.data.cost_to_go[i][agent.cell[1], agent.cell[0]])
+    return left if math.isfinite(left) else 1.0
+
+
+def before_tick(world):
+    """What the rewards of the coming tick depend on: each agent's cell, arrived, L and
+    activity, and the pairs at risk of each other."""
+    agents = world.agents
+    return {"cells": [a.cell for a in agents], "arrived": [a.arrived for a in agents],
+            "collided": [a.collided for a in agents], "active": [a.active for a in agents],
+            "left": [distance_left(world, i) for i in range(len(agents))],
+            "risk": [[world.at_risk_of_each_other(i, j) for j in range(len(agents))] for i in range(len(agents))]}
+
+
+def team_reward(world, before, executed):
+    """The tick's team reward from the definitions (docs/model.md#rewards), agent by agent."""
+    reward, agents = world.settings.reward, world.agents
+    count = len(agents)
+    base = []
+    for i, a in enumerate(agents):
+        term = 0.0
+        if not before["arrived"][i]:
+            if reward.preset == "paper":
+                term = -1.0 / max(before["left"][i], 1.0)
+            else:
+                moved = math.dist(before["cells"][i], a.cell)
+                term = -moved if moved else -1.0
+        term += reward.collision if a.collided and not before["collided"][i] else 0.0
+        term += reward.arrival if a.arrived and not before["arrived"][i] else 0.0
+        base.append(term)
+    team = sum(base) / count
+    if reward.rule_rewards and world.settings.mode == "guided":
+        unfinished = [i for i in range(count) if before["active"][i]]
+        if unfinished and all(executed[i] == WAIT for i in unfinished):
+            team += reward.all_wait
+        if unfinished and all(executed[i] == REPLAN for i in unfinished):
+            team += reward.all_replan
+        team += reward.replan_against_move * sum(
+            1 for i in unfinished for j in unfinished
+            if executed[i] in (MOVE, BACK) and executed[j] == REPLAN and before["risk"][i][j])
+    return team

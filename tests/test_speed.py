@@ -66,9 +66,12 @@ def play(env, seed, ticks):
             break
         before = [a.cell for a in world.agents]
         collided = world.collided.copy()
+        state = oracle.before_tick(world)
         actions = {a: int(rng.choice(np.flatnonzero(observations[a]["action_mask"]))) for a in env.agents}
-        observations, *_ = env.step(actions)
+        observations, rewards, _, _, infos = env.step(actions)
         assert (world.collided == collided | oracle.end_of_tick_collisions(world, before)).all()
+        executed = [infos[a]["executed"] for a in env.possible_agents]
+        assert rewards["agent_0"] == np.float32(oracle.team_reward(world, state, executed))
         for i, a in enumerate(world.agents):
             trail[i].append([world.tick, *a.cell, a.heading])
             travelled[i] += math.dist(before[i], a.cell)
@@ -78,7 +81,9 @@ def play(env, seed, ticks):
 
 
 SETTINGS = st.sampled_from([{}, {"rule_mask": False}, {"mode": "grid", "rule_mask": False},
-                            {"k_nearest": 3, "lookahead": 4}, {"mode": "grid", "k_nearest": 2, "lookahead": 6}])
+                            {"k_nearest": 3, "lookahead": 4}, {"mode": "grid", "k_nearest": 2, "lookahead": 6},
+                            {"decision_cap": 3, "reward": "metric"}, {"collision": "end", "rule_mask": False},
+                            {"mode": "grid", "rule_mask": False, "reward": "metric"}])
 
 
 @settings(max_examples=12, suppress_health_check=[HealthCheck.too_slow])
