@@ -14,6 +14,11 @@ At the end of the tick two agents collide when the grid test fails or they swapp
 goal is final. The world holds the dynamics only: the tick's rewards come from
 :mod:`.rewards`, and what metrics and trajectories need is written down by :mod:`.recording`.
 Controllers read :meth:`World.view`, never the world itself.
+
+The state of every agent lives in arrays over the agents, and a tick is a few compiled calls
+(:mod:`.tick`, :mod:`.risk`) with no Python loop over agents or pairs, except for the Replans
+(D* Lite): the same world for training, evaluation and tests, at 2 agents or at 64
+(benchmarks/bench_scale.py).
 """
 
 from __future__ import annotations
@@ -125,8 +130,8 @@ for _h, (_dx, _dy) in enumerate(DIRECTIONS):
 
 class AgentState:
     """Agent i of a world, read through: node ``k`` of ``path`` is its current cell on the guide
-    path. The world keeps every agent's state in arrays over the agents (one numpy operation per
-    tick instead of a Python loop per agent); this is the per-agent view of them."""
+    path. The world keeps every agent's state in arrays over the agents (compiled calls per
+    tick instead of Python loops over the agents); this is the per-agent view of them, read-only."""
 
     __slots__ = ("_world", "_i")
 
