@@ -36,11 +36,19 @@ colliders), and both count a step the same.
 ``--before-src DIR/src``), alternated with the others: the "before" and "after" figures below
 come from one invocation. The validator's reports are compared too (they must be identical).
 
-Figures (2 cores shared with other work, so noisy; medians of 5 rounds, one invocation,
-``python benchmarks/bench_scale.py --pogema-python /work/pogema-venv/bin/python
---before-src /tmp/speed/base/src``):
+Figures of 2026-12-15 (2 cores shared with other work, so noisy; medians of 5 rounds, one
+invocation: ``python benchmarks/bench_scale.py --pogema-python /work/pogema-venv/bin/python
+--before-src /tmp/speed/base/src --map /work/shared/data/airports/lax_342x222.map``; "before"
+is commit 3ce9d09)::
 
-FIGURES
+    workload    before               after                POGEMA     goal
+    crowd       365 steps/s (0.16x)  3,340 (1.43x)        2,343      >= 1x POGEMA: met
+    aircraft    7,889 (0.85x)        17,376 (1.87x)       9,301      >= 4x POGEMA: not met
+    dstar       4.6 ms per tick      3.5 ms (act 0.12)    -          <= 20 ms: met
+    validate    17.0 s               0.4 s                -          <= 10 s: met (same 2,138 problems)
+
+An earlier invocation of the same code gave 1.62x and 2.22x POGEMA (crowd, aircraft), 4.8 ms
+and 0.4 s (23.8 s before): the ratios move by about 0.3 from run to run on this machine.
 """
 
 from __future__ import annotations
