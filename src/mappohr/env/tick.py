@@ -28,7 +28,8 @@ def begin_tick(actions, masks, n_actions, wait, guided, rule_mask, cells, k, pat
     ``left`` (each agent's L: guided, its guide path ahead; grid, its static cost-to-go, 1 where
     there is no way home); mark rule 2's once-only Replan; count the decisions (masks with two
     or more actions). ``counts`` receives, over the agents able to move: [all Wait, all Replan,
-    ordered pairs at risk of each other where one Moves or Backs and the other Replans]."""
+    ordered pairs at risk of each other where one Moves or Backs and the other Replans], and
+    ``counts[5]`` the number of Replans executed."""
     count = actions.shape[0]
     arrived_total = 0
     for i in range(count):
@@ -69,6 +70,9 @@ def begin_tick(actions, masks, n_actions, wait, guided, rule_mask, cells, k, pat
     counts[0] = unfinished > 0 and all_wait
     counts[1] = unfinished > 0 and all_replan
     counts[2] = pairs
+    counts[5] = 0
+    for i in range(count):
+        counts[5] += executed[i] == REPLAN
 
 
 @numba.njit(cache=True)

@@ -208,7 +208,7 @@ class _TickBuffers:
 
     def __init__(self, count: int):
         self.executed, self.forbidden = np.zeros(count, np.int64), np.zeros(count, bool)
-        self.left, self.counts = np.zeros(count), np.zeros(5, np.int64)
+        self.left, self.counts = np.zeros(count), np.zeros(6, np.int64)
         self.before, self.arrived_before = np.zeros((count, 2), np.int64), np.zeros(count, bool)
         self.collided_now, self.arrived_now = np.zeros(count, bool), np.zeros(count, bool)
         self.terms, self.base = np.zeros(count), np.zeros(count)
@@ -226,6 +226,7 @@ class World:
         self.data, self.settings = data, settings
         self.scenario = data.scenario
         self.model = self.scenario.collision
+        self._table, self._reach = self.model.offset_table, self.model.reach  # read every tick
         self.graph = scenario_graph(self.scenario)
         self.grid_moves = range(8) if self.scenario.connectivity == 8 else (0, 2, 4, 6)
         self.n_actions = 4 if settings.mode == "guided" else len(self.grid_moves) + 1
@@ -336,7 +337,7 @@ class World:
             self.at_cell, self.at_next = np.zeros((count, count), np.uint64), np.zeros((count, count), np.uint64)
             self.guide_risk, self.updown = np.zeros((count, n), bool), np.zeros((count, 2 * n), bool)
             self.back_risk, self.pair_risk = np.zeros(count, bool), np.zeros((count, count), bool)
-        probe_world(self.model.offset_table, self.model.reach, self.model.cspace, self.guided, n, self.cells,
+        probe_world(self._table, self._reach, self.model.cspace, self.guided, n, self.cells,
                     self.headings, self.k, self.path_cells, self.path_headings, self.path_len, self.active,
                     self.history_cells, self.history_len, *self._probe_in, self.at_cell, self.at_next,
                     self.guide_risk, self.updown, self.back_risk, self.pair_risk)
@@ -368,12 +369,12 @@ class World:
                    self.settings.rule_mask, self.cells, self.k, self.path_len, self.path_cumulative,
                    self.data.cost_stack, self.arrived, self.collided, self.capped, self.replanned_alone,
                    self.decisions, self.pair_risk, b.executed, b.forbidden, b.left, b.counts)
-        executed = b.executed.copy()
-        rule_terms = {"all_wait": reward.all_wait if b.counts[0] else 0.0,
-                      "all_replan": reward.all_replan if b.counts[1] else 0.0,
-                      "replan_against_move": reward.replan_against_move * int(b.counts[2]) if b.counts[2] else 0.0} \
+        executed, counts = b.executed.copy(), b.counts.tolist()
+        rule_terms = {"all_wait": reward.all_wait if counts[0] else 0.0,
+                      "all_replan": reward.all_replan if counts[1] else 0.0,
+                      "replan_against_move": reward.replan_against_move * counts[2] if counts[2] else 0.0} \
             if reward.rule_rewards and guided else {}
-        if guided and REPLAN in executed:
+        if guided and counts[5]:
             # Replans first: each sees the others where they stood when the actions were chosen.
             for i in np.flatnonzero(executed == REPLAN).tolist():
                 self.replan(i)
@@ -382,15 +383,15 @@ class World:
         cap = self.settings.cap
         finish_tick(executed, guided, self.n_actions, self._grid_headings, STEP_OF, self.cells, self.headings,
                     self.k, self.path_cells, self.path_headings, self.path_cumulative, self.path_len,
-                    self.history_cells, self.history_len, self.replan_failed, self.goals, self.model.offset_table,
-                    self.model.reach, self.arrived, self.collided, self.capped, self.decisions,
+                    self.history_cells, self.history_len, self.replan_failed, self.goals, self._table,
+                    self._reach, self.arrived, self.collided, self.capped, self.decisions,
                     -1 if cap is None else cap, self.tick, self.arrival_tick, self.travelled, self.waiting,
                     self._trail_cells, self._trail_headings, self._trail_actions, b.before, b.arrived_before,
                     b.collided_now, b.arrived_now, self.active, self._summary, b.counts)
         self.last_action = executed
         base_rewards(reward.preset == "paper", reward.collision, reward.arrival, b.before, b.arrived_before, b.left,
                      self.cells, b.collided_now, b.arrived_now, b.terms, b.base)
-        parts = components(reward, b.terms, int(b.counts[3]), int(b.counts[4]))
+        parts = components(reward, b.terms, *b.counts[3:5].tolist())
         parts.update(rule_terms)
         team = sum(b.base.tolist()) / count + sum(rule_terms.values())
         self.probe()
