@@ -30,10 +30,11 @@ import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from ..geometry import DIRECTIONS
-from .world import RAYS, World
+from .risk import _hit
+from .world import STEP_OF, World
 
 PROGRESS_CLIP = 2.0  # what is left can exceed the start's after replans, backs or detours
 
@@ -113,99 +114,128 @@ def layout_of(world: World) -> ObservationLayout:
 
 
 def observe(world: World) -> np.ndarray:
-    """(N, D) float32: every agent's observation of the current state."""
+    """(N, D) float32: every agent's observation of the current state, in one compiled pass."""
     layout = layout_of(world)
     count = len(world.agents)
     width, height = world.scenario.map.width, world.scenario.map.height
-    diagonal = math.hypot(width, height)
     out = np.zeros((count, layout.size), dtype=np.float32)
-    out[:, layout.path] = world.guide_risk if world.settings.mode == "guided" else _cost_ahead(world)
-    out[:, layout.updown] = world.updown
-    cells = [a.cell for a in world.agents]
-    distances = _distances(cells)
-    np.fill_diagonal(distances, np.inf)
-    nearest = np.argsort(distances, axis=1, kind="stable")[:, :min(layout.k_nearest, count - 1)]  # ties: lower index
-    for i, agent in enumerate(world.agents):
-        row = out[i]
-        x, y = agent.cell
-        row[0] = (agent.goal[0] - x) / width
-        row[1] = (agent.goal[1] - y) / height
-        row[2] = min(PROGRESS_CLIP, _progress_left(world, i))
-        for slot, j in enumerate(nearest[i].tolist()):
-            distance = distances[i, j]
-            base = layout.neighbours.start + slot * layout.neighbour_size
-            row[base] = (cells[j][0] - x) / width
-            row[base + 1] = (cells[j][1] - y) / height
-            row[base + 2] = distance / diagonal
-            row[base + 3] = _collision_possible(world, i, j)
-            if world.agents[j].last_action >= 0:
-                row[base + 4 + world.agents[j].last_action] = 1.0
+    model, data = world.model, world.data
+    _, _, nxt, has_next = world._probe_in[:4]
+    _observe(world.guided, world.cells, world.headings, world.goals, width, height, world.k, world.path_len,
+             world.path_cumulative, data.guide_length_array, data.cost_stack, data.start_costs, world.guide_risk,
+             world.updown, nxt, has_next, world.active, world.last_action, world.graph.static_edges,
+             world._grid_headings, STEP_OF, model.offset_table, model.reach, min(layout.k_nearest, count - 1),
+             PROGRESS_CLIP, out, layout.path.start, layout.updown.start, layout.neighbours.start, layout.neighbour_size)
     return out
+
+
+@numba.njit(cache=True)
+def _observe(guided, cells, headings, goals, width, height, k, path_len, path_cumulative, guide_lengths, fields,
+             initial, guide_risk, updown, nxt, has_next, active, last_action, static_edges, grid_headings, steps,
+             table, reach, slots, clip, out, path_start, updown_start, neighbours_start, neighbour_size):
+    """Every block of every agent's vector (see the table above), into ``out`` (zeros on entry)."""
+    count, lookahead = cells.shape[0], updown.shape[1] // 2
+    for i in range(count):
+        x, y = cells[i, 0], cells[i, 1]
+        out[i, 0] = (goals[i, 0] - x) / width
+        out[i, 1] = (goals[i, 1] - y) / height
+        if guided:
+            remaining = path_cumulative[i, path_len[i] - 1] - path_cumulative[i, k[i]]
+            out[i, 2] = min(clip, remaining / guide_lengths[i] if guide_lengths[i] > 0 else 0.0)
+            for m in range(lookahead):
+                out[i, path_start + m] = guide_risk[i, m]
+        else:
+            out[i, 2] = _cost_ratio_at(fields, initial, i, x, y, clip)
+            h = headings[i]
+            for m in range(lookahead):
+                out[i, path_start + m] = _cost_ratio_at(fields, initial, i, x + (m + 1) * steps[h, 0],
+                                                        y + (m + 1) * steps[h, 1], clip)
+        for m in range(2 * lookahead):
+            out[i, updown_start + m] = updown[i, m]
+    if slots > 0:
+        _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
+                            steps, table, reach, slots, width, height, np.hypot(width, height), out,
+                            neighbours_start, neighbour_size)
+
+
+@numba.njit(cache=True)
+def _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
+                        steps, table, reach, slots, width, height, diagonal, out, start, size):
+    """For every agent i, its ``slots`` nearest others j (by distance, ties: lower index), in
+    ``out[i, start + s * size:]``: dx / W, dy / H, distance / diagonal, collision possible, j's
+    last action one-hot. Collision possible, guided: i at its next guide node (or its cell)
+    against j the same way; grid (i able to move): i at its cell or after any of its valid
+    moves against j at its cell."""
+    count = cells.shape[0]
+    best, best_squared = np.empty(slots, np.int64), np.empty(slots, np.int64)
+    for i in range(count):
+        found = 0
+        for j in range(count):
+            if j == i:
+                continue
+            dx, dy = cells[j, 0] - cells[i, 0], cells[j, 1] - cells[i, 1]
+            squared = dx * dx + dy * dy  # exact on integer cells
+            if found < slots:
+                slot = found
+                found += 1
+            elif squared < best_squared[slots - 1]:  # a tie keeps the lower index already in
+                slot = slots - 1
+            else:
+                continue
+            while slot > 0 and best_squared[slot - 1] > squared:
+                best[slot], best_squared[slot] = best[slot - 1], best_squared[slot - 1]
+                slot -= 1
+            best[slot], best_squared[slot] = j, squared
+        for s in range(found):
+            j, base = best[s], start + s * size
+            out[i, base] = (cells[j, 0] - cells[i, 0]) / width
+            out[i, base + 1] = (cells[j, 1] - cells[i, 1]) / height
+            out[i, base + 2] = np.sqrt(best_squared[s]) / diagonal
+            out[i, base + 3] = _collision_possible(guided, i, j, cells, headings, nxt, has_next, active,
+                                                   static_edges, grid_headings, steps, table, reach)
+            if last_action[j] >= 0:
+                out[i, base + 4 + last_action[j]] = 1.0
+
+
+@numba.njit(cache=True)
+def _collision_possible(guided, i, j, cells, headings, nxt, has_next, active, static_edges, grid_headings, steps,
+                        table, reach):
+    """Guided: my next guide node against its next (or its cell). Grid: any of my moves against its cell."""
+    if guided:
+        ax, ay, ah = (nxt[i, 0], nxt[i, 1], nxt[i, 2]) if has_next[i] else (cells[i, 0], cells[i, 1], headings[i])
+        bx, by, bh = (nxt[j, 0], nxt[j, 1], nxt[j, 2]) if has_next[j] else (cells[j, 0], cells[j, 1], headings[j])
+        return _hit(table, reach, ah, bh, bx - ax, by - ay)
+    if not active[i]:
+        return False
+    x, y = cells[i, 0], cells[i, 1]
+    dx, dy = cells[j, 0] - x, cells[j, 1] - y
+    if _hit(table, reach, headings[i], headings[j], dx, dy):
+        return True
+    for m in range(grid_headings.shape[0]):
+        h = grid_headings[m]
+        if static_edges[y, x, h] and _hit(table, reach, h, headings[j], dx - steps[h, 0], dy - steps[h, 1]):
+            return True
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def _cost_ratio_at(fields, initial, i, x, y, clip):
+    """Agent i's static cost-to-go at (x, y) over its initial one, clipped to ``clip``; a cell
+    off the map, blocked or with no way to the goal counts as ``clip``, as far as the feature
+    goes; an agent that started on its goal has 0 left (where the goal can be reached)."""
+    height, width = fields.shape[1], fields.shape[2]
+    left = fields[i, y, x] if 0 <= x < width and 0 <= y < height else np.inf
+    if not np.isfinite(left):
+        return clip
+    if initial[i] <= 0:
+        return 0.0
+    return min(left / initial[i], clip)
 
 
 def _distances(cells) -> np.ndarray:
     """(N, N) Euclidean distances between cells."""
     offsets = np.asarray(cells, np.float64).reshape(-1, 1, 2) - np.asarray(cells, np.float64).reshape(1, -1, 2)
     return np.sqrt((offsets ** 2).sum(axis=2))
-
-
-def _progress_left(world: World, i: int) -> float:
-    """Guided: the guide length left over the initial one; grid: the same of the cost-to-go."""
-    agent = world.agents[i]
-    if world.settings.mode == "guided":
-        initial = world.data.guide_lengths[i]
-        return agent.remaining_length() / initial if initial > 0 else 0.0
-    return float(_cost_ratio(world, i, np.array([agent.cell]))[0])
-
-
-def _cost_ratio(world: World, i: int, cells: np.ndarray) -> np.ndarray:
-    """Agent i's static cost-to-go at ``cells`` (M, 2) over its initial one, in 0..2; a cell off
-    the map, blocked or with no way to the goal counts as 2, as far as the feature goes."""
-    field = world.data.cost_to_go[i]
-    start = world.scenario.agents[i].start
-    initial = field[start[1], start[0]]
-    height, width = field.shape
-    inside = (cells[:, 0] >= 0) & (cells[:, 0] < width) & (cells[:, 1] >= 0) & (cells[:, 1] < height)
-    left = np.full(len(cells), np.inf)
-    left[inside] = field[cells[inside, 1], cells[inside, 0]]
-    if initial <= 0:  # started on the goal: nothing left, except from where it is unreachable
-        return np.where(np.isfinite(left), 0.0, PROGRESS_CLIP)
-    return np.minimum(np.where(np.isfinite(left), left / initial, PROGRESS_CLIP), PROGRESS_CLIP)
-
-
-def _cost_ahead(world: World) -> np.ndarray:
-    """(N, n): grid mode's ``o_p``, the cost-to-go ratio of the n cells ahead along the heading."""
-    n = world.settings.lookahead
-    return np.stack([_cost_ratio(world, i, np.asarray(a.cell) + RAYS[a.heading, :n])
-                     for i, a in enumerate(world.agents)])
-
-
-def _collision_possible(world: World, i: int, j: int) -> bool:
-    """Guided: my next guide node against its next (or its cell). Grid: any of my moves against its cell."""
-    me, other = world.agents[i], world.agents[j]
-    model = world.model
-    if world.settings.mode == "guided":
-        mine = _next_placement(me)
-        theirs = _next_placement(other)
-        return model.agents_collide(mine[0], mine[1], theirs[0], theirs[1])
-    if not me.active:
-        return False
-    x, y = me.cell
-    if model.agents_collide(me.cell, me.heading, other.cell, other.heading):
-        return True
-    for move, h in enumerate(world.grid_moves):
-        if world.grid_move_valid(i, move):
-            dx, dy = DIRECTIONS[h]
-            if model.agents_collide((x + dx, y + dy), h, other.cell, other.heading):
-                return True
-    return False
-
-
-def _next_placement(agent) -> tuple[tuple[int, int], int]:
-    node = agent.next_node if agent.active else None
-    if node is None:
-        return agent.cell, agent.heading
-    return node, int(agent.path.headings[agent.k + 1])
 
 
 def critic_observation(observations: np.ndarray, world: World, i: int) -> np.ndarray:

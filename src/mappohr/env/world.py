@@ -14,13 +14,18 @@ At the end of the tick two agents collide when the grid test fails or they swapp
 goal is final. The world holds the dynamics only: the tick's rewards come from
 :mod:`.rewards`, and what metrics and trajectories need is written down by :mod:`.recording`.
 Controllers read :meth:`World.view`, never the world itself.
+
+The state of every agent lives in arrays over the agents, and a tick is a few compiled calls
+(:mod:`.tick`, :mod:`.risk`) with no Python loop over agents or pairs, except for the Replans
+(D* Lite): the same world for training, evaluation and tests, at 2 agents or at 64
+(benchmarks/bench_scale.py).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,15 +34,15 @@ from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
 from ..planning.graph import cost_to_go
 from ..planning.result import BUDGET
 from ..scenario import Scenario
-from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT
+from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT  # noqa: F401 (re-exported)
 from .recording import AgentRecord
-from .rewards import base_rewards, rule_rewards
-from .risk import collisions, probe_all
+from .rewards import base_rewards, components
+from .risk import probe_world
 from .settings import EnvSettings
+from .tick import begin_tick, finish_tick
 from .view import WorldView
 
 REPLAN_CHUNK = 100_000  # expansions between two looks at the wall clock
-LENGTH_TOLERANCE = 1e-9  # a guide path this much longer than the shortest way is the shortest way
 
 Cell = tuple[int, int]
 
@@ -58,6 +63,22 @@ class CaseData:
         """Number of agents."""
         return len(self.scenario.agents)
 
+    @functools.cached_property
+    def cost_stack(self) -> np.ndarray:
+        """(N, H, W): the cost-to-go fields stacked, for look-ups of every agent at once."""
+        return np.stack(self.cost_to_go)
+
+    @functools.cached_property
+    def guide_length_array(self) -> np.ndarray:
+        """(N,): the guide lengths as an array."""
+        return np.array(self.guide_lengths, np.float64)
+
+    @functools.cached_property
+    def start_costs(self) -> np.ndarray:
+        """(N,): each agent's static cost-to-go from its start."""
+        starts = np.array([a.start for a in self.scenario.agents], np.int64).reshape(-1, 2)
+        return self.cost_stack[np.arange(len(starts)), starts[:, 1], starts[:, 0]]
+
 
 @functools.lru_cache(maxsize=256)
 def case_data(scenario: Scenario, tick_limit: int | None = None) -> CaseData:
@@ -76,16 +97,22 @@ def case_data(scenario: Scenario, tick_limit: int | None = None) -> CaseData:
         tuple(cost_to_go(graph, a.goal) for a in scenario.agents), limit)
 
 
+def path_arrays(cells) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A guide path's cells (L, 2), the heading of the step into each node (-1 at the first),
+    and the cumulative Euclidean length at each node."""
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    steps = np.diff(cells, axis=0)
+    headings = np.concatenate([[-1], _HEADING_OF_STEP[steps[:, 1] + 1, steps[:, 0] + 1]]).astype(np.int64)
+    return cells, headings, np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
+
+
 class GuidePath:
     """A guide path as arrays: cells, the heading of the step into each node, cumulative length."""
 
     __slots__ = ("cells", "headings", "cumulative")
 
     def __init__(self, cells):
-        self.cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-        steps = np.diff(self.cells, axis=0)
-        self.headings = np.concatenate([[-1], _HEADING_OF_STEP[steps[:, 1] + 1, steps[:, 0] + 1]]).astype(np.int64)
-        self.cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
+        self.cells, self.headings, self.cumulative = path_arrays(cells)
 
     def __len__(self) -> int:
         return len(self.cells)
@@ -95,30 +122,46 @@ class GuidePath:
         return int(self.cells[k, 0]), int(self.cells[k, 1])
 
 
-RAYS = np.array([[(k * dx, k * dy) for k in range(1, 257)] for dx, dy in DIRECTIONS], dtype=np.int64)
+STEP_OF = np.array(DIRECTIONS, dtype=np.int64)  # (8, 2): the unit step of each heading
 _HEADING_OF_STEP = np.full((3, 3), -1, dtype=np.int64)  # [dy + 1, dx + 1] -> heading
 for _h, (_dx, _dy) in enumerate(DIRECTIONS):
     _HEADING_OF_STEP[_dy + 1, _dx + 1] = _h
 
 
-@dataclass
 class AgentState:
-    """One agent during an episode; node ``k`` of ``path`` is its current cell on the guide path."""
+    """Agent i of a world, read through: node ``k`` of ``path`` is its current cell on the guide
+    path. The world keeps every agent's state in arrays over the agents (compiled calls per
+    tick instead of Python loops over the agents); this is the per-agent view of them, read-only."""
 
-    cell: Cell
-    heading: int
-    goal: Cell
-    path: GuidePath
-    k: int = 0
-    history: list[Cell] = field(default_factory=list)
-    arrived: bool = False
-    collided: bool = False
-    capped: bool = False
-    decisions: int = 0
-    last_action: int = -1           # executed; -1 before the first tick
-    replanned_alone: bool = False   # rule 2 has made it replan
-    replan_failed: bool = False     # its last Replan found no path, and it has not moved since
-    planner: DStarLite | None = None
+    __slots__ = ("_world", "_i")
+
+    def __init__(self, world: "World", i: int):
+        self._world, self._i = world, i
+
+    cell = property(lambda self: (int(self._world.cells[self._i, 0]), int(self._world.cells[self._i, 1])))
+    heading = property(lambda self: int(self._world.headings[self._i]))
+    goal = property(lambda self: (int(self._world.goals[self._i, 0]), int(self._world.goals[self._i, 1])))
+    k = property(lambda self: int(self._world.k[self._i]))
+    arrived = property(lambda self: bool(self._world.arrived[self._i]))
+    collided = property(lambda self: bool(self._world.collided[self._i]))
+    capped = property(lambda self: bool(self._world.capped[self._i]))
+    decisions = property(lambda self: int(self._world.decisions[self._i]))
+    last_action = property(lambda self: int(self._world.last_action[self._i]), doc="executed; -1 before the first tick")
+    replanned_alone = property(lambda self: bool(self._world.replanned_alone[self._i]), doc="rule 2 made it replan")
+    replan_failed = property(lambda self: bool(self._world.replan_failed[self._i]),
+                             doc="its last Replan found no path, and it has not moved since")
+    planner = property(lambda self: self._world.planners[self._i])
+
+    @property
+    def path(self) -> GuidePath:
+        """The guide path (a copy of the world's row)."""
+        return GuidePath(self._world.path_cells[self._i, :self._world.path_len[self._i]])
+
+    @property
+    def history(self) -> list[Cell]:
+        """The cells moved out of, oldest first; Back pops the last."""
+        w, i = self._world, self._i
+        return [tuple(c) for c in w.history_cells[i, :w.history_len[i]].tolist()]
 
     @property
     def active(self) -> bool:
@@ -133,30 +176,21 @@ class AgentState:
     @property
     def next_node(self) -> Cell | None:
         """The next node of the guide path (None at its end)."""
-        return self.path.cell(self.k + 1) if self.k + 1 < len(self.path) else None
+        w, i = self._world, self._i
+        k = int(w.k[i])
+        return (int(w.path_cells[i, k + 1, 0]), int(w.path_cells[i, k + 1, 1])) if k + 1 < w.path_len[i] else None
 
     def remaining_length(self) -> float:
         """Euclidean length of the guide path still ahead."""
-        return float(self.path.cumulative[-1] - self.path.cumulative[self.k])
+        w, i = self._world, self._i
+        return float(w.path_cumulative[i, w.path_len[i] - 1] - w.path_cumulative[i, w.k[i]])
 
-
-@dataclass(frozen=True)
-class Team:
-    """How many agents there are, have arrived, can move, and can move but Waited last tick."""
-
-    size: int
-    arrived: int
-    active: int
-    active_waited: int
-
-    def others_arrived(self, agent: AgentState) -> bool:
-        """Every agent but ``agent`` is at its goal."""
-        return self.arrived - agent.arrived == self.size - 1
-
-    def others_all_waited(self, agent: AgentState) -> bool:
-        """Some other agent can move, and every such one Waited on the previous tick."""
-        movers = self.active - agent.active
-        return movers > 0 and self.active_waited - (agent.active and agent.last_action == WAIT) == movers
+    @property
+    def __dict__(self) -> dict:
+        # vars(agent): its state as plain data, as the dataclass it once was gave it.
+        return {name: getattr(self, name) for name in (
+            "cell", "heading", "goal", "k", "history", "arrived", "collided", "capped", "decisions",
+            "last_action", "replanned_alone", "replan_failed")}
 
 
 @dataclass
@@ -169,71 +203,151 @@ class TickResult:
     components: dict           # reward components summed over the agents, for logs
 
 
+class _TickBuffers:
+    """Scratch arrays of one tick, filled by the compiled halves of :meth:`World.step`."""
+
+    def __init__(self, count: int):
+        self.executed, self.forbidden = np.zeros(count, np.int64), np.zeros(count, bool)
+        self.left, self.counts = np.zeros(count), np.zeros(6, np.int64)
+        self.before, self.arrived_before = np.zeros((count, 2), np.int64), np.zeros(count, bool)
+        self.collided_now, self.arrived_now = np.zeros(count, bool), np.zeros(count, bool)
+        self.terms, self.base = np.zeros(count), np.zeros(count)
+
+
 class World:
-    """One case in play: ``reset()``, then ``step(actions)`` with actions already masked or not."""
+    """One case in play: ``reset()``, then ``step(actions)`` with actions already masked or not.
+
+    The state of the N agents is held in arrays over the agents (``cells`` (N, 2), ``headings``,
+    ``arrived``, ``k``, the guide paths as padded rows ``path_cells`` (N, L, 2), ...), so that a
+    tick is a few numpy operations and compiled calls whatever N; ``agents[i]`` reads agent i.
+    """
 
     def __init__(self, data: CaseData, settings: EnvSettings):
         self.data, self.settings = data, settings
         self.scenario = data.scenario
         self.model = self.scenario.collision
+        self._table, self._reach = self.model.offset_table, self.model.reach  # read every tick
         self.graph = scenario_graph(self.scenario)
         self.grid_moves = range(8) if self.scenario.connectivity == 8 else (0, 2, 4, 6)
         self.n_actions = 4 if settings.mode == "guided" else len(self.grid_moves) + 1
+        self.guided = settings.mode == "guided"
+        self._grid_headings = np.array(self.grid_moves, dtype=np.int64)
+        self._action_names = GUIDED_ACTIONS if self.guided else \
+            tuple(HEADING_NAMES[h] for h in self.grid_moves) + ("Wait",)
         self.reset()
 
     # --- state -----------------------------------------------------------------------------
 
     def reset(self) -> None:
         """Every agent at its start, on its global guide path."""
+        count = self.data.agents
         self.tick = 0
-        self.agents = [
-            AgentState(cell=a.start, heading=h, goal=a.goal, path=GuidePath(guide))
-            for a, guide, h in zip(self.scenario.agents, self.data.guides, self.data.headings)]
-        for agent in self.agents:
-            agent.arrived = agent.cell == agent.goal
-        self.records = [AgentRecord.starting(a.cell, a.heading, a.arrived) for a in self.agents]
+        self.cells = np.array([a.start for a in self.scenario.agents], np.int64).reshape(-1, 2)
+        self.goals = np.array([a.goal for a in self.scenario.agents], np.int64).reshape(-1, 2)
+        self.headings = np.array(self.data.headings, np.int64)
+        self.k = np.zeros(count, np.int64)
+        self.decisions = np.zeros(count, np.int64)
+        self.last_action = np.full(count, -1, np.int64)
+        self.arrived = (self.cells == self.goals).all(axis=1)
+        self.collided, self.capped = np.zeros(count, bool), np.zeros(count, bool)
+        self.replanned_alone, self.replan_failed = np.zeros(count, bool), np.zeros(count, bool)
+        self.history_cells, self.history_len = np.zeros((count, 16, 2), np.int64), np.zeros(count, np.int64)
+        self.planners: list[DStarLite | None] = [None] * count
+        self._set_paths(self.data.guides)
+        self.agents = [AgentState(self, i) for i in range(count)]
+        self._start_records()
+        self._summarize()
         self.probe()
+
+    def _summarize(self) -> None:
+        """``active`` and the counts :meth:`status` reads, from the flags (finish_tick keeps them after a tick)."""
+        self.active = ~(self.arrived | self.collided | self.capped)
+        self._summary = np.array([(self.arrived & ~self.collided).sum(), self.collided.sum(), self.active.sum()])
+
+    def _set_paths(self, paths) -> None:
+        """Every agent's guide path as the rows of padded arrays."""
+        count, longest = self.data.agents, max(len(p) for p in paths)
+        self.path_cells = np.zeros((count, longest, 2), np.int64)
+        self.path_headings = np.full((count, longest), -1, np.int64)
+        self.path_cumulative = np.zeros((count, longest), np.float64)
+        self.path_len = np.zeros(count, np.int64)
+        for i, cells in enumerate(paths):
+            self._set_path(i, cells)
+
+    def _set_path(self, i: int, cells) -> None:
+        """Agent i's guide path := ``cells``, at its node 0 (the rows grow when it is longer)."""
+        cells, headings, cumulative = path_arrays(cells)
+        size = len(cells)
+        if size + 1 > self.path_cells.shape[1]:  # + 1: room for the node a Back puts in front
+            grow = max(size + 1, 2 * self.path_cells.shape[1]) - self.path_cells.shape[1]
+            self.path_cells = np.pad(self.path_cells, ((0, 0), (0, grow), (0, 0)))
+            self.path_headings = np.pad(self.path_headings, ((0, 0), (0, grow)), constant_values=-1)
+            self.path_cumulative = np.pad(self.path_cumulative, ((0, 0), (0, grow)))
+        self.path_cells[i, :size], self.path_headings[i, :size], self.path_cumulative[i, :size] = \
+            cells, headings, cumulative
+        self.path_len[i], self.k[i] = size, 0
+
+    def _start_records(self) -> None:
+        """The trajectories start: one state per agent, counters at zero."""
+        count = self.data.agents
+        rows = self.data.tick_limit + 1
+        self._trail_cells, self._trail_headings = np.zeros((rows, count, 2), np.int64), np.zeros((rows, count), np.int64)
+        self._trail_actions = np.zeros((rows, count), np.int64)  # row t: executed from state t to t + 1
+        self._trail_cells[0], self._trail_headings[0] = self.cells, self.headings
+        self.travelled, self.waiting = np.zeros(count), np.zeros(count, np.int64)
+        self.arrival_tick = np.where(self.arrived, 0, -1)
+        self._replans = [[0, 0, 0.0, 0] for _ in range(count)]  # replans, expansions, seconds, budget hits
+        self._records: tuple[int, list[AgentRecord]] | None = None
+
+    def _make_room(self) -> None:
+        """Room for one more tick in the record and on every history stack (at most one push a tick)."""
+        if self.tick + 1 >= len(self._trail_cells):
+            rows = len(self._trail_cells)
+            self._trail_cells = np.pad(self._trail_cells, ((0, rows), (0, 0), (0, 0)))
+            self._trail_headings = np.pad(self._trail_headings, ((0, rows), (0, 0)))
+            self._trail_actions = np.pad(self._trail_actions, ((0, rows), (0, 0)))
+        if self.tick + 1 >= self.history_cells.shape[1]:
+            self.history_cells = np.pad(self.history_cells, ((0, 0), (0, self.history_cells.shape[1]), (0, 0)))
+
+    @property
+    def records(self) -> list[AgentRecord]:
+        """Each agent's trajectory and metric counters so far (built from the world's arrays)."""
+        if self._records is None or self._records[0] != self.tick:
+            ticks = self.tick + 1
+            cells = self._trail_cells[:ticks].transpose(1, 0, 2)  # (N, T + 1, 2)
+            headings = self._trail_headings[:ticks].T
+            times = np.broadcast_to(np.arange(ticks), headings.shape)
+            states = np.concatenate([times[..., None], cells, headings[..., None]], axis=2).tolist()
+            actions = self._trail_actions[:ticks - 1].T.tolist()
+            names = self._action_names
+            self._records = (self.tick, [
+                AgentRecord(states[i], [names[a] for a in actions[i]], float(self.travelled[i]), int(self.waiting[i]),
+                            None if self.arrival_tick[i] < 0 else int(self.arrival_tick[i]),
+                            replans, expansions, seconds, hits)
+                for i, (replans, expansions, seconds, hits) in enumerate(self._replans)])
+        return self._records[1]
 
     def probe(self) -> None:
         """Recompute every risk probe for the current state (one compiled call)."""
-        n, count = self.settings.lookahead, len(self.agents)
+        n, count = self.settings.lookahead, self.data.agents
         if not hasattr(self, "_probe_in"):  # buffers, reused every tick
             self._probe_in = (np.zeros((count, 2), np.int64), np.zeros(count, np.int64), np.zeros((count, 3), np.int64),
                               np.zeros(count, bool), np.zeros((count, n, 3), np.int64), np.zeros(count, np.int64),
                               np.zeros((count, 3), np.int64), np.zeros(count, bool))
             self.at_cell, self.at_next = np.zeros((count, count), np.uint64), np.zeros((count, count), np.uint64)
             self.guide_risk, self.updown = np.zeros((count, n), bool), np.zeros((count, 2 * n), bool)
-            self.back_risk = np.zeros(count, bool)
-        pos, head, nxt, has_next, probes, counts, back, has_back = self._probe_in
-        has_next[:] = has_back[:] = False
-        guided = self.settings.mode == "guided"
-        for i, agent in enumerate(self.agents):
-            pos[i] = agent.cell
-            head[i] = agent.heading
-            counts[i] = 0  # grid mode: no guide path, so no guide probes
-            if guided:
-                path, k = agent.path, agent.k
-                counts[i] = c = min(n, len(path) - 1 - k)
-                probes[i, :c, :2] = path.cells[k + 1:k + 1 + c]
-                probes[i, :c, 2] = path.headings[k + 1:k + 1 + c]
-                if c and agent.active:
-                    nxt[i], has_next[i] = probes[i, 0], True
-            if agent.history:
-                back[i], has_back[i] = (*agent.history[-1], agent.heading), True
-        probe_all(self.model.offset_table, self.model.reach, self.model.cspace, pos, head, nxt, has_next,
-                  probes, counts, back, has_back, n, self.at_cell, self.at_next, self.guide_risk, self.updown,
-                  self.back_risk)
-        # Agent i's next step (if it can take one) meets j at j's cell or next node.
-        self.pair_risk = has_next[:, None] & (((self.at_cell | self.at_next) & np.uint64(1)) != 0)
+            self.back_risk, self.pair_risk = np.zeros(count, bool), np.zeros((count, count), bool)
+        probe_world(self._table, self._reach, self.model.cspace, self.guided, n, self.cells,
+                    self.headings, self.k, self.path_cells, self.path_headings, self.path_len, self.active,
+                    self.history_cells, self.history_len, *self._probe_in, self.at_cell, self.at_next,
+                    self.guide_risk, self.updown, self.back_risk, self.pair_risk)
 
     def view(self) -> WorldView:
         """The read-only snapshot of this tick that controllers read."""
-        agents = self.agents
         return WorldView(
-            self.tick, self.data.tick_limit, self.scenario, self.data.headings,
-            np.array([a.cell for a in agents]).reshape(-1, 2), np.array([a.heading for a in agents]),
-            np.array([a.active for a in agents]), np.array([a.replan_failed for a in agents]),
-            self.settings.lookahead, self.at_cell.copy(), self.at_next.copy())
+            self.tick, self.data.tick_limit, self.scenario, self.data.headings, self.cells.copy(),
+            self.headings.copy(), self.active.copy(), self.replan_failed.copy(), self.settings.lookahead,
+            self.at_cell.copy(), self.at_next.copy())
 
     def risk(self, i: int, k: int = 1) -> bool:
         """``risk(i, k)`` for k = 1..n (docs/model.md#collision-risk)."""
@@ -243,190 +357,104 @@ class World:
         """Agent i's next step risks agent j, or j's risks i."""
         return bool(self.pair_risk[i, j] or self.pair_risk[j, i])
 
-    def distance_left(self, i: int) -> float:
-        """The reward's L: guided, the guide path still ahead; grid, the static cost-to-go."""
-        agent = self.agents[i]
-        if self.settings.mode == "guided":
-            return agent.remaining_length()
-        left = float(self.data.cost_to_go[i][agent.cell[1], agent.cell[0]])
-        return left if math.isfinite(left) else 1.0  # no way home: every tick costs the most
-
-    def team(self) -> "Team":
-        """Counts over all agents that the rules compare each agent against (O(N), once a tick)."""
-        arrived = active = waited = 0
-        for a in self.agents:
-            arrived += a.arrived
-            if a.active:
-                active += 1
-                waited += a.last_action == WAIT
-        return Team(len(self.agents), arrived, active, waited)
-
-    def alone_off_the_shortest_way(self, i: int, team: "Team | None" = None) -> bool:
-        """Rule 2's condition: every other agent is at its goal, my guide path is longer than the
-        static shortest way from my cell, and I have not yet replanned for this reason."""
-        agent = self.agents[i]
-        if agent.replanned_alone or not agent.active or not (team or self.team()).others_arrived(agent):
-            return False
-        shortest = self.data.cost_to_go[i][agent.cell[1], agent.cell[0]]
-        return agent.remaining_length() > shortest + LENGTH_TOLERANCE
-
-    def back_valid(self, i: int) -> bool:
-        """Back is possible: history, the move exactly opposite the heading, valid as a move."""
-        agent = self.agents[i]
-        if not agent.history:
-            return False
-        target = agent.history[-1]
-        dx, dy = DIRECTIONS[agent.heading]
-        if (target[0] - agent.cell[0], target[1] - agent.cell[1]) != (-dx, -dy):
-            return False
-        # Reversing from v to u at heading h covers the cells of the forward move u -> v along h.
-        return bool(self.graph.static_edges[target[1], target[0], agent.heading])
-
-    def grid_move_valid(self, i: int, move: int) -> bool:
-        """Whether grid action ``move`` (an index into the move headings) is a valid move."""
-        x, y = self.agents[i].cell
-        return bool(self.graph.static_edges[y, x, self.grid_moves[move]])
-
     # --- a tick ----------------------------------------------------------------------------
 
     def step(self, actions, masks: np.ndarray) -> TickResult:
         """Execute one tick: forbidden actions become Wait, then moves, collisions, arrivals."""
-        count = len(self.agents)
-        guided = self.settings.mode == "guided"
-        wait = WAIT if guided else self.n_actions - 1
-        allowed = masks.tolist()
-        forbidden = [not (0 <= int(a) < self.n_actions and allowed[i][int(a)]) for i, a in enumerate(actions)]
-        executed = [wait if bad else int(a) for a, bad in zip(actions, forbidden)]
-        before = [(a.cell, a.arrived, self.distance_left(i)) for i, a in enumerate(self.agents)]
-        rule_terms = rule_rewards(self.settings.reward, executed, np.array([a.active for a in self.agents]),
-                                  self.pair_risk) if self.settings.reward.rule_rewards and guided else {}
-        self._remember_rule_two(executed)
-        for i, agent in enumerate(self.agents):
-            if sum(allowed[i]) >= 2:
-                agent.decisions += 1
-        # Replans first: each sees the others where they stood when the actions were chosen.
-        for i in sorted(range(count), key=lambda i: executed[i] != REPLAN or not guided):
-            self._execute(i, executed[i])
+        count, guided, reward = self.data.agents, self.guided, self.settings.reward
+        actions = np.asarray(actions if isinstance(actions, np.ndarray) else [int(a) for a in actions], np.int64)
+        masks = np.asarray(masks)
+        b = self._buffers
+        begin_tick(actions, masks, self.n_actions, WAIT if guided else self.n_actions - 1, guided,
+                   self.settings.rule_mask, self.cells, self.k, self.path_len, self.path_cumulative,
+                   self.data.cost_stack, self.arrived, self.collided, self.capped, self.replanned_alone,
+                   self.decisions, self.pair_risk, b.executed, b.forbidden, b.left, b.counts)
+        executed, counts = b.executed.copy(), b.counts.tolist()
+        rule_terms = {"all_wait": reward.all_wait if counts[0] else 0.0,
+                      "all_replan": reward.all_replan if counts[1] else 0.0,
+                      "replan_against_move": reward.replan_against_move * counts[2] if counts[2] else 0.0} \
+            if reward.rule_rewards and guided else {}
+        if guided and counts[5]:
+            # Replans first: each sees the others where they stood when the actions were chosen.
+            for i in np.flatnonzero(executed == REPLAN).tolist():
+                self.replan(i)
+        self._make_room()
         self.tick += 1
-        collided_now = self._collisions([b[0] for b in before])
-        arrived_now = []
-        for i, agent in enumerate(self.agents):
-            if not agent.arrived and not agent.collided and self._at_end(agent):
-                agent.arrived, self.records[i].arrival_tick = True, self.tick
-                arrived_now.append(i)
-            # The cap's last decision is executed; from the next tick on the agent only Waits.
-            cap = self.settings.cap
-            if cap is not None and agent.active and agent.decisions >= cap:
-                agent.capped = True
-            agent.last_action = executed[i]
-            self.records[i].tick(self.tick, before[i][0], agent.cell, agent.heading,
-                                 self._action_name(executed[i]), before[i][1])
-        base, components = base_rewards(self.settings.reward, before, [a.cell for a in self.agents],
-                                        collided_now, arrived_now)
-        components.update(rule_terms)
-        team = sum(base) / count + sum(rule_terms.values())
+        cap = self.settings.cap
+        finish_tick(executed, guided, self.n_actions, self._grid_headings, STEP_OF, self.cells, self.headings,
+                    self.k, self.path_cells, self.path_headings, self.path_cumulative, self.path_len,
+                    self.history_cells, self.history_len, self.replan_failed, self.goals, self._table,
+                    self._reach, self.arrived, self.collided, self.capped, self.decisions,
+                    -1 if cap is None else cap, self.tick, self.arrival_tick, self.travelled, self.waiting,
+                    self._trail_cells, self._trail_headings, self._trail_actions, b.before, b.arrived_before,
+                    b.collided_now, b.arrived_now, self.active, self._summary, b.counts)
+        self.last_action = executed
+        base_rewards(reward.preset == "paper", reward.collision, reward.arrival, b.before, b.arrived_before, b.left,
+                     self.cells, b.collided_now, b.arrived_now, b.terms, b.base)
+        parts = components(reward, b.terms, *b.counts[3:5].tolist())
+        parts.update(rule_terms)
+        team = sum(b.base.tolist()) / count + sum(rule_terms.values())
         self.probe()
-        return TickResult(np.full(count, team, dtype=np.float32), np.array(executed), np.array(forbidden), components)
+        return TickResult(np.full(count, team, dtype=np.float32), executed, b.forbidden.copy(), parts)
 
-    def _remember_rule_two(self, executed: list[int]) -> None:
-        """An agent that Replans under rule 2's condition has replanned for that reason, once."""
-        if self.settings.rule_mask and self.settings.mode == "guided":
-            team = self.team()
-            for i, agent in enumerate(self.agents):
-                if executed[i] == REPLAN and self.alone_off_the_shortest_way(i, team):
-                    agent.replanned_alone = True
-
-    def _at_end(self, agent: AgentState) -> bool:
-        """Arrived for good: at the goal and, in guided mode, at the end of the guide path (an
-        offline plan may pass through the goal and leave it again)."""
-        return agent.cell == agent.goal and (self.settings.mode == "grid" or agent.k == len(agent.path) - 1)
+    @functools.cached_property
+    def _buffers(self) -> "_TickBuffers":
+        """The tick's scratch arrays, made once."""
+        return _TickBuffers(self.data.agents)
 
     def set_guides(self, paths) -> None:
         """Replace every agent's guide path before the first tick (an offline plan to follow)."""
         if self.tick:
             raise RuntimeError("guide paths can only be replaced before the first tick")
-        for agent, cells in zip(self.agents, paths, strict=True):
-            if tuple(cells[0]) != agent.cell or tuple(cells[-1]) != agent.goal:
+        paths = list(paths)
+        if len(paths) != self.data.agents:
+            raise ValueError("set_guides needs one guide path per agent")
+        for i, cells in enumerate(paths):
+            if tuple(cells[0]) != self.agents[i].cell or tuple(cells[-1]) != self.agents[i].goal:
                 raise ValueError("a guide path must run from the agent's start to its goal")
-            agent.path, agent.k = GuidePath(cells), 0
-            agent.arrived = len(cells) == 1
-        self.records = [AgentRecord.starting(a.cell, a.heading, a.arrived) for a in self.agents]
+        self._set_paths(paths)
+        self.arrived = self.path_len == 1
+        self._start_records()
+        self._summarize()
         self.probe()
-
-    def _action_name(self, action: int) -> str:
-        if self.settings.mode == "guided":
-            return GUIDED_ACTIONS[action]
-        return "Wait" if action == self.n_actions - 1 else HEADING_NAMES[self.grid_moves[action]]
-
-    def _execute(self, i: int, action: int) -> None:
-        agent = self.agents[i]
-        if self.settings.mode == "grid":
-            if action < self.n_actions - 1:
-                h = self.grid_moves[action]
-                self._move_to(agent, (agent.cell[0] + DIRECTIONS[h][0], agent.cell[1] + DIRECTIONS[h][1]), h)
-            return
-        if action == MOVE:
-            self._move_to(agent, agent.path.cell(agent.k + 1), int(agent.path.headings[agent.k + 1]))
-            agent.k += 1
-        elif action == BACK:
-            target = agent.history.pop()
-            agent.replan_failed = False
-            agent.cell = target  # the heading stays: the vehicle reverses
-            if agent.k > 0 and agent.path.cell(agent.k - 1) == target:
-                agent.k -= 1
-            else:
-                agent.path, agent.k = GuidePath([target] + agent.path.cells[agent.k:].tolist()), 0
-        elif action == REPLAN:
-            self.replan(i)
-
-    @staticmethod
-    def _move_to(agent: AgentState, target: Cell, heading: int) -> None:
-        agent.replan_failed = False
-        agent.history.append(agent.cell)
-        agent.cell, agent.heading = target, heading
 
     def replan(self, i: int) -> None:
         """D* Lite from the current cell, the other agents at their cells as obstacles."""
         agent = self.agents[i]
-        others = [(*a.cell, a.heading) for j, a in enumerate(self.agents) if j != i]
+        others = [(x, y, h) for j, (x, y, h) in enumerate(np.column_stack([self.cells, self.headings]).tolist())
+                  if j != i]
         budget = self.settings.replan_budget
         chunk = REPLAN_CHUNK if budget is None else min(budget, REPLAN_CHUNK)
-        if agent.planner is None:
-            agent.planner = DStarLite(self.graph, agent.cell, agent.goal, others, budget=chunk)
-            result = agent.planner.plan()
+        planner = self.planners[i]
+        if planner is None:
+            planner = self.planners[i] = DStarLite(self.graph, agent.cell, agent.goal, others, budget=chunk)
+            result = planner.plan()
         else:
-            agent.planner.budget = chunk
-            result = agent.planner.replan(agent.cell, others)
+            planner.budget = chunk
+            result = planner.replan(agent.cell, others)
         spent, took = result.expansions, result.time_s
         while result.status == BUDGET and took < self.settings.replan_time_cap and (budget is None or spent < budget):
-            agent.planner.budget = chunk if budget is None else min(chunk, budget - spent)
-            result = agent.planner.plan()
+            planner.budget = chunk if budget is None else min(chunk, budget - spent)
+            result = planner.plan()
             spent, took = spent + result.expansions, took + result.time_s
-        self.records[i].replanned(spent, took, result.status == BUDGET)
-        agent.replan_failed = not result.found
+        counters = self._replans[i]
+        counters[0] += 1
+        counters[1] += spent
+        counters[2] += took
+        counters[3] += result.status == BUDGET
+        self.replan_failed[i] = not result.found
         if result.found:
-            agent.path, agent.k = GuidePath(result.path), 0
-
-    def _collisions(self, before: list[Cell]) -> list[int]:
-        """Flag the agents that collide at the end of this tick (grid test, or a swap)."""
-        pos, head = self._probe_in[0], self._probe_in[1]
-        for i, agent in enumerate(self.agents):
-            pos[i], head[i] = agent.cell, agent.heading
-        hit = np.zeros(len(self.agents), bool)
-        collisions(self.model.offset_table, self.model.reach, pos, head, np.array(before, np.int64).reshape(-1, 2), hit)
-        new = [i for i in np.flatnonzero(hit).tolist() if not self.agents[i].collided]
-        for i in new:
-            self.agents[i].collided = True
-        return new
+            self._set_path(i, result.path)
 
     # --- the end ---------------------------------------------------------------------------
 
     def status(self) -> tuple[bool, bool]:
         """(terminated, truncated) for the episode as a whole (docs/model.md#the-episode)."""
-        if all(a.arrived and not a.collided for a in self.agents):
+        arrived_clear, collided, active = self._summary.tolist()
+        if arrived_clear == self.data.agents:
             return True, False
-        if self.settings.collision == "end" and any(a.collided for a in self.agents):
+        if self.settings.collision == "end" and collided:
             return True, False
-        if self.tick >= self.data.tick_limit or not any(a.active for a in self.agents):
+        if self.tick >= self.data.tick_limit or not active:
             return False, True
         return False, False
