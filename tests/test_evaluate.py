@@ -89,11 +89,25 @@ def test_validate_refutes_each_kind_of_fault(dstar_run):
     def into_a_wall(agents):
         agents[0]["states"][3][1:3] = [1, 1]
 
+    def arrived_early(agents):
+        agents[0]["actions"][0] = "arrived"
+
     for fault, expected in ((teleport, "jumped"), (turn_in_place, "turned"), (collide, "closer than"),
-                            (wrong_goal, "reached its goal"), (into_a_wall, "blocked cell")):
+                            (wrong_goal, "reached its goal"), (into_a_wall, "blocked cell"),
+                            (arrived_early, "recorded as arrived")):
         report = validate_case(corrupt(case, fault), out)
         assert report.refuted, fault.__name__
         assert any(expected in p for p in report.problems), (fault.__name__, report.problems[:3])
+
+
+def test_after_arriving_an_agent_is_recorded_as_arrived(dstar_run):
+    _, out = dstar_run
+    for case in json.loads((out / "trajectories.json").read_text())["cases"]:
+        for agent in case["agents"]:
+            arrival = agent["arrival_tick"]
+            assert set(agent["actions"][arrival:]) <= {"arrived"}
+            assert "arrived" not in agent["actions"][:arrival]
+            assert agent["states"][arrival][1:3] == agent["goal"]
 
 
 def test_validate_finds_swaps():

@@ -160,7 +160,10 @@ def validate_case(case: dict, base: Path) -> CaseReport:
             if not g.clear_of_map((x, y), h):
                 bad(f"{who}: tick {t}: at ({x}, {y}) heading {NAMES[h]} it is closer than {d:g} to a blocked cell or the edge")
         for t in range(1, len(s)):
-            problem = _move_problem(g, s[t - 1], s[t], a["actions"][t - 1] if t - 1 < len(a["actions"]) else None)
+            action = a["actions"][t - 1] if t - 1 < len(a["actions"]) else None
+            problem = _move_problem(g, s[t - 1], s[t], action)
+            if action == "arrived" and tuple(s[t - 1, 1:3]) != tuple(a["goal"]):
+                problem = f"recorded as arrived at {s[t - 1, 1:3].tolist()}, not at its goal {a['goal']}"
             if problem:
                 bad(f"{who}: tick {t - 1} -> {t}: {problem}")
         if a.get("reached_goal") and tuple(s[-1, 1:3]) != tuple(a["goal"]):
@@ -177,7 +180,7 @@ def _move_problem(g: Geometry, before, after, action) -> str | None:
     if (dx, dy) == (0, 0):
         if h1 != h0:
             return f"it turned from {NAMES[h0]} to {NAMES[h1]} without moving"
-        if action not in (None, "Wait", "Replan"):
+        if action not in (None, "Wait", "Replan", "arrived"):
             return f"action {action} but it did not move"
         return None
     if (dx, dy) not in STEPS:

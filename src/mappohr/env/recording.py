@@ -10,13 +10,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+ARRIVED = "arrived"  # the action recorded for an agent at its goal, from its arrival on
+
 
 @dataclass
 class AgentRecord:
     """One agent's trajectory and counters over an episode."""
 
     states: list[list[int]] = field(default_factory=list)  # [t, x, y, heading], one per tick from t = 0
-    actions: list[str] = field(default_factory=list)       # executed from state t to state t + 1
+    actions: list[str] = field(default_factory=list)       # executed from state t to state t + 1 (ARRIVED after)
     travelled: float = 0.0        # length of the cells moved through
     waiting: int = 0              # ticks before the final arrival without a change of cell
     arrival_tick: int | None = None

@@ -35,7 +35,7 @@ from ..planning.graph import cost_to_go
 from ..planning.result import BUDGET
 from ..scenario import Scenario
 from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT  # noqa: F401 (re-exported)
-from .recording import AgentRecord
+from .recording import ARRIVED, AgentRecord
 from .rewards import base_rewards, components
 from .risk import probe_world
 from .settings import EnvSettings
@@ -321,7 +321,8 @@ class World:
             actions = self._trail_actions[:ticks - 1].T.tolist()
             names = self._action_names
             self._records = (self.tick, [
-                AgentRecord(states[i], [names[a] for a in actions[i]], float(self.travelled[i]), int(self.waiting[i]),
+                AgentRecord(states[i], _named(actions[i], names, int(self.arrival_tick[i])), float(self.travelled[i]),
+                            int(self.waiting[i]),
                             None if self.arrival_tick[i] < 0 else int(self.arrival_tick[i]),
                             replans, expansions, seconds, hits)
                 for i, (replans, expansions, seconds, hits) in enumerate(self._replans)])
@@ -458,3 +459,12 @@ class World:
         if self.tick >= self.data.tick_limit or not active:
             return False, True
         return False, False
+
+
+def _named(actions: list[int], names: tuple[str, ...], arrival_tick: int) -> list[str]:
+    """The actions by name; from its arrival on, an agent's entries say ``arrived`` (it stays
+    at its goal, whatever the controller chose for it)."""
+    named = [names[a] for a in actions]
+    if arrival_tick >= 0:
+        named[arrival_tick:] = [ARRIVED] * (len(named) - arrival_tick)
+    return named
