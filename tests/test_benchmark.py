@@ -79,7 +79,7 @@ def test_jobs_cover_every_controller_case_and_seed_longest_first(suites, local):
     # The tick limit the order uses is the episode's: an episode that ran out of time ran that many ticks.
     out, _ = local
     rows = {key(r): r for r in read_rows(out / "results.csv")}
-    timed_out = [j for j in jobs if rows[j.key]["reason"] == "tick limit"]
+    timed_out = [j for j in jobs if rows[j.key]["reason"] == "tick_limit"]
     assert timed_out and all(int(rows[j.key]["ticks"]) == j.tick_limit for j in timed_out)
     assert all(int(rows[j.key]["n_agents"]) == j.agents for j in jobs)
 
@@ -90,12 +90,12 @@ def test_a_row_is_evaluates_row_of_the_case_with_the_seed_s_plus_i(suites, local
     assert tuple(rows[0]) == RESULT_COLUMNS and len(rows) == len(CONTROLLERS) * 4 * SEEDS
     assert result.ran == len(rows) and result.kept == 0
     for row in rows:
-        assert (row["reason"] == "arrived") == (row["success"] == "1"), row
-        assert row["reason"] in ("arrived", "collision", "decision cap", "tick limit"), row
+        assert (row["reason"] == "goal") == (row["success"] == "1"), row
+        assert row["reason"] in ("goal", "collision", "decision_cap", "tick_limit", "stuck"), row
         assert (row["solve_s"] != "") == (row["controller"] == "pp")
         assert float(row["tick_ms_p99"]) >= float(row["tick_ms_p50"]) > 0
         assert row["map"] == "airport" and row["validated"] == ""
-    assert {r["reason"] for r in rows if r["controller"] == "random"} != {"arrived"}
+    assert {r["reason"] for r in rows if r["controller"] == "random"} != {"goal"}
     seed = 1
     for controller in CONTROLLERS:
         for suite in suites:

@@ -35,8 +35,16 @@ def test_result_files_follow_the_spec(dstar_run):
     with open(out / "results.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert list(rows[0]) == ["case", "controller", "added", "planning", "waiting", "total", "success",
-                             "expansions", "ticks", "decisions"]
+                             "expansions", "ticks", "decisions", "n_agents", "seed", "reason", "solve_s"]
     assert len(rows) == 10 and {r["success"] for r in rows} == {"1"} and rows[0]["controller"] == "dstar"
+    assert {(r["n_agents"], r["seed"], r["reason"], r["solve_s"]) for r in rows} == {("2", "0", "goal", "")}
+    with open(out / "agents.csv") as handle:
+        agents = list(csv.DictReader(handle))
+    assert len(agents) == 20 and {a["reason"] for a in agents} == {"goal"}
+    for row in rows:  # the agents' Added and Waiting sum to the case's
+        mine = [a for a in agents if a["case"] == row["case"]]
+        assert sum(float(a["added"]) for a in mine) == pytest.approx(float(row["added"]), abs=1e-5)
+        assert sum(int(a["waiting"]) for a in mine) == float(row["waiting"])
     data = json.loads((out / "trajectories.json").read_text())
     case = data["cases"][0]
     assert {"name", "map", "connectivity", "safety_distance", "success", "metrics", "agents"} <= set(case)
@@ -45,6 +53,16 @@ def test_result_files_follow_the_spec(dstar_run):
             "collided"} <= set(agent)
     assert len(agent["actions"]) == len(agent["states"]) - 1 and agent["states"][0][0] == 0
     assert case["map"].endswith("airport.map")
+
+
+def test_a_failed_episode_says_why(tmp_path):
+    result = evaluate("follow", "airport-examples")  # both cases conflict: always Move collides
+    result.write(tmp_path)
+    with open(tmp_path / "results.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert {r["reason"] for r in rows} == {"collision"} and {r["success"] for r in rows} == {"0"}
+    with open(tmp_path / "agents.csv") as handle:
+        assert "collision" in {a["reason"] for a in csv.DictReader(handle)}
 
 
 def test_follow_fails_exactly_on_the_conflicting_cases():

@@ -8,8 +8,8 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
 - Jobs run longest first, by agents x tick limit (how POGEMA's evaluation toolbox orders its
   jobs): the long ones do not end up alone at the end while the other workers idle.
 - ``OUT/results.csv`` holds one row per episode (:data:`RESULT_COLUMNS`: those of ``evaluate``,
-  then ``suite``, ``map``, ``n_agents``, ``seed``, ``reason``, ``solve_s``, ``tick_ms_p50``,
-  ``tick_ms_p99``, ``validated``), rewritten atomically as jobs finish (at most once a second, and
+  ``n_agents``, ``seed``, ``reason`` and ``solve_s`` among them, then ``suite``, ``map``,
+  ``tick_ms_p50``, ``tick_ms_p99``, ``validated``), rewritten atomically as jobs finish (at most once a second, and
   at the end, whether the run finished, failed or was interrupted). A rerun keeps the rows
   already there and runs only the missing jobs; ``OUT/benchmark.json`` records what the rows
   depend on beside the job (each solver's time limit, each learned controller's policy file,
@@ -19,7 +19,7 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
   the controller's time to choose every agent's action (``act``; the environment's step, which
   computes the observations and masks, is not in it); ``solve_s``: an offline
   solver's seconds before the first tick (empty for an online controller, whose thinking is all
-  in its ticks). ``reason``: why the episode ended (:func:`episode_reason`).
+  in its ticks). ``reason``: why the episode ended (:data:`mappohr.evaluate.REASONS`).
 - ``--validate`` re-checks every episode with the exact-geometry validator inside its job (so it
   runs in parallel too); ``validated`` says ``confirmed``, ``refuted: <the first problem>`` or
   ``not a success``, and a refuted success counts as a failure in the summary.
@@ -57,14 +57,13 @@ from tqdm import tqdm
 
 from .control.registry import controller_spec, controllers_taking, make_controller
 from .errors import InputError
-from .evaluate import Episode, run_case
+from .evaluate import COLUMNS, Episode, run_case
 from .executors import Execution, run_jobs
 from .files import atomic_write_text
 from .maps import GridMap, save_map
-from .metrics import COLUMNS
 from .scenario import Scenario, load_cases
 
-EXTRA_COLUMNS = ("suite", "map", "n_agents", "seed", "reason", "solve_s", "tick_ms_p50", "tick_ms_p99", "validated")
+EXTRA_COLUMNS = ("suite", "map", "tick_ms_p50", "tick_ms_p99", "validated")
 RESULT_COLUMNS = COLUMNS + EXTRA_COLUMNS
 KEY = ("controller", "suite", "case", "seed")  # one job, one row
 # Measured wall time: these differ from run to run, everything else is fixed by the seeds.
@@ -271,32 +270,10 @@ def episode_row(job: Job, episode: Episode, validated: str = "") -> dict:
     scenario = episode.world.scenario
     ticks = np.asarray(episode.tick_seconds) * 1000.0
     p50, p99 = np.percentile(ticks, [50, 99]) if len(ticks) else (math.nan, math.nan)
-    solution = episode.solution
-    row = {**episode.metrics.row(), "suite": job.suite, "map": scenario.map.name or _stem(scenario.map.path),
-           "n_agents": len(scenario.agents), "seed": job.seed, "reason": episode_reason(episode),
-           "solve_s": solution.seconds if solution is not None else math.nan, "tick_ms_p50": p50, "tick_ms_p99": p99,
+    row = {**episode.metrics.row(), **episode.facts, "seed": job.seed, "suite": job.suite,
+           "map": scenario.map.name or _stem(scenario.map.path), "tick_ms_p50": p50, "tick_ms_p99": p99,
            "validated": validated}
     return {k: _text(row[k]) for k in RESULT_COLUMNS}
-
-
-def episode_reason(episode: Episode) -> str:
-    """Why the episode ended, the first that applies: ``solver <status>`` (an offline solver
-    failed: ``timeout`` or ``infeasible``; its agents then wait out the tick limit), ``arrived``
-    (every agent at its goal: a success), ``collision``, ``decision cap`` (an agent used up its
-    decisions before its goal), ``tick limit``."""
-    from .planning.cbs import SOLVED
-
-    world, solution = episode.world, episode.solution
-    if solution is not None and solution.status != SOLVED:
-        return f"solver {solution.status}"
-    agents = world.agents
-    if all(a.arrived and not a.collided for a in agents):
-        return "arrived"
-    if any(a.collided for a in agents):
-        return "collision"
-    if any(a.capped for a in agents):
-        return "decision cap"
-    return "tick limit"
 
 
 def validation(record: dict, grid: GridMap) -> str:

@@ -1,6 +1,6 @@
-"""Run a controller over a suite: the paper's table, ``results.csv`` and ``trajectories.json``.
+"""Run a controller over a suite: the paper's table, ``results.csv``, ``agents.csv`` and ``trajectories.json``.
 
-Both files follow docs/model.md#file-formats and are written atomically. Every episode is seeded: case i runs
+The files follow docs/model.md#file-formats and are replaced together. Every episode is seeded: case i runs
 with seed ``seed + i``, so the same seed gives the same results.
 """
 
@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -21,17 +22,29 @@ from .control import Controller, make_controller
 from .env import make_env
 from .env.world import World
 from .files import replace_together
-from .metrics import COLUMNS, CaseMetrics, case_metrics
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .metrics import CaseMetrics, agent_costs, case_metrics
 from .scenario import Scenario, load_cases
+
+
+#: results.csv: the metrics, then what else an analysis of many runs needs.
+COLUMNS = METRIC_COLUMNS + ("n_agents", "seed", "reason", "solve_s")
+AGENT_COLUMNS = ("case", "agent", "start_x", "start_y", "goal_x", "goal_y", "arrival_tick", "added", "waiting",
+                 "reason")
+#: Why an episode ended (the first that applies): an offline solver's failure, every agent at
+#: its goal, a collision, a decision cap used up, the tick limit, or no agent able to go on.
+REASONS = ("timeout", "infeasible", "goal", "collision", "decision_cap", "tick_limit", "stuck")
 
 
 @dataclass
 class Evaluation:
-    """Per-case metrics and trajectories of one controller on one suite."""
+    """Per-case metrics, facts and trajectories of one controller on one suite; ``facts[i]``
+    holds case i's ``n_agents``, ``seed``, ``reason``, ``solve_s`` and its agents' rows."""
 
     controller: str
     rows: list[CaseMetrics]
     cases: list[dict]
+    facts: list[dict] = field(default_factory=list)
 
     def table(self) -> str:
         """The paper's table: each case, then Total and Mean rows."""
@@ -55,17 +68,32 @@ class Evaluation:
         return sum(r.success for r in self.rows)
 
     def write(self, out: str | os.PathLike) -> tuple[Path, Path]:
-        """Write ``results.csv`` and ``trajectories.json`` into ``out``, together: a crash leaves
-        the old pair or the new one (:func:`mappohr.files.replace_together`)."""
-        buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
-        writer.writeheader()
-        for r in self.rows:
-            writer.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in r.row().items()})
+        """Write ``results.csv``, ``agents.csv`` and ``trajectories.json`` into ``out``, together: a
+        crash leaves the old set or the new one (:func:`mappohr.files.replace_together`). Returns
+        the paths of results.csv and trajectories.json."""
+        results = [{**r.row(), **{k: f[k] for k in COLUMNS[len(METRIC_COLUMNS):]}} for r, f in zip(self.rows, self.facts)]
+        agents = [row for f in self.facts for row in f["agents"]]
         trajectories = json.dumps({"controller": self.controller, "cases": self.cases})
-        results, trajectories = replace_together(out, {"results.csv": buffer.getvalue(),
-                                                       "trajectories.json": trajectories})
-        return results, trajectories
+        written = replace_together(out, {"results.csv": csv_text(COLUMNS, results),
+                                         "agents.csv": csv_text(AGENT_COLUMNS, agents),
+                                         "trajectories.json": trajectories})
+        return written[0], written[2]
+
+
+def csv_text(columns: Sequence[str], rows: Sequence[dict]) -> str:
+    """Rows as CSV text: floats to 6 decimals, NaN and None as empty cells."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _cell(row[k]) for k in columns})
+    return buffer.getvalue()
+
+
+def _cell(value):
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    return round(value, 6) if isinstance(value, float) else value
 
 
 def run_episode(env, controller: Controller, case: int, seed: int, tick_seconds: list[float] | None = None) -> World:
@@ -95,6 +123,7 @@ class Episode:
     record: dict
     solution: object | None = None
     tick_seconds: list[float] = field(default_factory=list)
+    facts: dict = field(default_factory=dict)
 
 
 def run_case(controller: Controller, scenario: Scenario, seed: int) -> Episode:
@@ -109,7 +138,39 @@ def run_case(controller: Controller, scenario: Scenario, seed: int) -> Episode:
     if solution is not None:
         record["solver"] = {"status": solution.status, "seconds": solution.seconds, "nodes": solution.nodes,
                             "expansions": solution.expansions}
-    return Episode(world, metrics, record, solution, ticks)
+    return Episode(world, metrics, record, solution, ticks, episode_facts(world, solution))
+
+
+def episode_facts(world: World, solution) -> dict:
+    """What results.csv (but the run's seed) and agents.csv say of an episode beside its metrics."""
+    reasons = [agent_reason(world, i, solution) for i in range(len(world.agents))]
+    failed = [r for r in reasons if r != "goal"]
+    reason = min(failed, key=REASONS.index) if failed else "goal"
+    agents = [{"case": world.scenario.name, "agent": i, "start_x": spec.start[0], "start_y": spec.start[1],
+               "goal_x": spec.goal[0], "goal_y": spec.goal[1], "arrival_tick": record.arrival_tick,
+               "added": added, "waiting": waiting, "reason": why}
+              for i, (spec, record, (added, waiting), why)
+              in enumerate(zip(world.scenario.agents, world.records, agent_costs(world), reasons))]
+    return {"n_agents": len(world.agents), "reason": reason,
+            "solve_s": solution.seconds if solution is not None else math.nan, "agents": agents}
+
+
+def agent_reason(world: World, i: int, solution=None) -> str:
+    """Why agent i's episode ended (:data:`REASONS`): an offline solver's failure (its agents
+    then wait out the tick limit), its goal, a collision, its decision cap, the tick limit, or
+    stuck (the episode ended, every agent arrived, collided or capped, before it got there)."""
+    from .planning.cbs import SOLVED
+
+    agent = world.agents[i]
+    if solution is not None and solution.status != SOLVED:
+        return solution.status
+    if agent.collided:
+        return "collision"
+    if agent.arrived:
+        return "goal"
+    if agent.capped:
+        return "decision_cap"
+    return "tick_limit" if world.tick >= world.data.tick_limit else "stuck"
 
 
 def trajectory(world: World, metrics: CaseMetrics) -> dict:
@@ -153,9 +214,7 @@ def evaluate(controller: str | Controller, cases: str | os.PathLike | Sequence[S
     if isinstance(controller, str):
         controller = make_controller(controller, checkpoint, time_limit, sample)
     scenarios = load_cases(cases) if isinstance(cases, (str, os.PathLike)) else list(cases)
-    rows, records = [], []
-    for i, scenario in enumerate(tqdm(scenarios, desc=controller.name, disable=not progress, leave=False)):
-        episode = run_case(controller, scenario, seed + i)
-        rows.append(episode.metrics)
-        records.append(episode.record)
-    return Evaluation(controller.name, rows, records)
+    episodes = [run_case(controller, scenario, seed + i)
+                for i, scenario in enumerate(tqdm(scenarios, desc=controller.name, disable=not progress, leave=False))]
+    return Evaluation(controller.name, [e.metrics for e in episodes], [e.record for e in episodes],
+                      [{**e.facts, "seed": seed} for e in episodes])  # the run's seed: case i ran with seed + i

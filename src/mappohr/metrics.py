@@ -45,15 +45,8 @@ def case_metrics(world: World, controller: str, offline: tuple[float, int] | Non
     """The metrics of a finished episode. An offline solver gives ``offline`` = (its seconds, its
     node expansions): the seconds fill the planning column (times v) and stay out of Total, which
     is then Added + Waiting."""
-    added = waiting = 0.0
-    for i, (agent, record) in enumerate(zip(world.agents, world.records)):
-        guide = world.data.guide_lengths[i]
-        if agent.arrived and not agent.collided:
-            added += record.travelled - guide
-            waiting += record.waiting
-        else:
-            added += max(0.0, record.travelled + _distance_left(world, i) - guide)
-            waiting += record.waiting + max(0, world.data.tick_limit - world.tick)
+    costs = agent_costs(world)
+    added, waiting = sum(a for a, _ in costs), float(sum(w for _, w in costs))
     success = all(a.arrived and not a.collided for a in world.agents)
     expansions = sum(r.expansions for r in world.records)
     if offline is None:
@@ -63,6 +56,19 @@ def case_metrics(world: World, controller: str, offline: tuple[float, int] | Non
         planning, total, expansions = offline[0] * world.settings.speed, added + waiting, offline[1]
     return CaseMetrics(world.scenario.name, controller, added, planning, waiting, total, int(success),
                        expansions, world.tick, sum(a.decisions for a in world.agents))
+
+
+def agent_costs(world: World) -> list[tuple[float, int]]:
+    """Each agent's (Added, Waiting): what :func:`case_metrics` sums over the agents."""
+    costs = []
+    for i, (agent, record) in enumerate(zip(world.agents, world.records)):
+        guide = world.data.guide_lengths[i]
+        if agent.arrived and not agent.collided:
+            costs.append((record.travelled - guide, record.waiting))
+        else:
+            costs.append((max(0.0, record.travelled + _distance_left(world, i) - guide),
+                          record.waiting + max(0, world.data.tick_limit - world.tick)))
+    return costs
 
 
 def _distance_left(world: World, i: int) -> float:

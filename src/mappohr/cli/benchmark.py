@@ -76,8 +76,8 @@ COMMAND = Command(
     "benchmark", "every controller x case x seed, locally or on a Dask cluster: results, summary, figures",
     "Play every controller on every case of every suite for every seed, one job per episode, longest first "
     "(agents x tick limit), in this process, in --workers local processes or on a Dask cluster (--cluster). "
-    "OUT/results.csv gets one row per episode (the columns of evaluate, then suite, map, n_agents, seed, reason, "
-    "solve_s, tick_ms_p50, tick_ms_p99, validated), rewritten as jobs finish; a rerun keeps the rows there and "
+    "OUT/results.csv gets one row per episode (the columns of evaluate, n_agents, seed, reason and solve_s among "
+    "them, then suite, map, tick_ms_p50, tick_ms_p99, validated), rewritten as jobs finish; a rerun keeps the rows there and "
     "runs only the missing ones. OUT/summary.csv and summary.md give per controller and suite the success rate and "
     "mean Added, Waiting and Total over all episodes and over those every controller solved, and solve and tick "
     "times; OUT/benchmark.png draws success rate, Total and tick time against the number of agents.",
