@@ -52,7 +52,7 @@ def test_result_files_follow_the_spec(dstar_run):
     assert {"id", "polygon", "turns", "start", "goal", "guide_path", "states", "actions", "reached_goal",
             "collided"} <= set(agent)
     assert len(agent["actions"]) == len(agent["states"]) - 1 and agent["states"][0][0] == 0
-    assert case["map"].endswith("airport.map")
+    assert case["map"] == "airport" and case["scenario"] == "package:suites/airport-test/case-00.toml"
 
 
 def test_a_failed_episode_says_why(tmp_path):
@@ -162,3 +162,78 @@ def test_evaluate_and_validate_cli(tmp_path, capsys):
     assert "unknown controller 'nope'" in capsys.readouterr().err
     assert main(["evaluate", "--controller", "dstar", "--cases", str(tmp_path / "none")]) == 2
     assert main(["validate", str(tmp_path / "missing.json")]) == 2
+
+
+def rewritten(case, change):
+    fake = copy.deepcopy(case)
+    change(fake)
+    return fake
+
+
+def test_validate_re_derives_what_the_file_could_fake(dstar_run, tmp_path):
+    """Each fake passed the old validator as a success; each is caught now."""
+    _, out = dstar_run
+    case = json.loads((out / "trajectories.json").read_text())["cases"][3]
+    assert not validate_case(case, out).problems
+    failed = json.loads(json.dumps(evaluate("follow", "airport-test").cases[3]))  # a failure to dress up
+    failed["map"], failed["scenario"] = case["map"], case["scenario"]
+    free = tmp_path / "free.map"
+    free.write_text("type octile\nheight 111\nwidth 171\nmap\n" + ("." * 171 + "\n") * 111)
+
+    def no_agents(c):
+        c["agents"] = []
+
+    def negative_d(c):
+        c["safety_distance"] = -5
+
+    def fractional(c):
+        c["agents"][0]["states"][4][1] += 0.5
+
+    def past_the_limit(c):
+        c["tick_limit"] = len(c["agents"][0]["states"]) - 5
+
+    def faked_metrics(c):
+        c["metrics"]["waiting"] -= 3
+        c["metrics"]["total"] -= 3
+
+    def faked_added(c):
+        c["metrics"]["added"] -= 10
+        c["metrics"]["total"] -= 10
+
+    def other_map(c):
+        c["map"] = str(free)
+
+    def longer_guide_claimed_short(c):
+        c["agents"][0]["guide_path"] = c["agents"][0]["guide_path"][:-3]
+
+    def goals_moved_to_the_ends(c):  # a failed run made to look solved
+        for agent in c["agents"]:
+            agent["goal"] = agent["states"][-1][1:3]
+            agent["reached_goal"], agent["collided"] = True, False
+            agent["arrival_tick"] = len(agent["states"]) - 1
+            agent["actions"] = [a if a != "arrived" else "Wait" for a in agent["actions"]]
+        c["success"] = True
+
+    for fault, source, expected in ((no_agents, case, "no agents"), (negative_d, case, "safety distance -5"),
+                                    (fractional, case, "whole numbers"), (past_the_limit, case, "past the tick limit"),
+                                    (faked_metrics, case, "Waiting is"), (faked_added, case, "Added is"),
+                                    (other_map, case, "its map is not the record's"),
+                                    (longer_guide_claimed_short, case, "guide path"),
+                                    (goals_moved_to_the_ends, failed, "starts and goals are not the record's")):
+        report = validate_case(rewritten(source, fault), out)
+        assert any(expected in p for p in report.problems), (fault.__name__, report.problems[:4])
+
+
+@pytest.mark.parametrize("change", [
+    lambda c: c.pop("agents"), lambda c: c.update(agents="x"), lambda c: c["agents"][0].update(states=[]),
+    lambda c: c["agents"][0].update(states=[[0, 1]]), lambda c: c["agents"][0].pop("polygon"),
+    lambda c: c["agents"][0]["states"][2].__setitem__(3, 9), lambda c: c.update(map=7),
+    lambda c: c.update(safety_distance="far"), lambda c: c["agents"][0].update(actions=None),
+    lambda c: c.update(scenario="missing.toml"), lambda c: c.update(metrics=[]),
+])
+def test_a_malformed_record_is_a_problem_not_a_crash(dstar_run, change):
+    _, out = dstar_run
+    case = json.loads((out / "trajectories.json").read_text())["cases"][0]
+    change(case)
+    report = validate_case(case, out)
+    assert report.problems and report.refuted

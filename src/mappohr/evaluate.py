@@ -13,6 +13,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Sequence
 
@@ -22,11 +23,13 @@ from .control import Controller, make_controller
 from .env import make_env
 from .env.world import World
 from .files import replace_together
+from .maps import BUILTIN_MAPS
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import CaseMetrics, agent_costs, case_metrics
 from .scenario import Scenario, load_cases
 
 
+PACKAGE = "package:"  # a reference to a file of the package's data folder, wherever it is installed
 #: results.csv: the metrics, then what else an analysis of many runs needs.
 COLUMNS = METRIC_COLUMNS + ("n_agents", "seed", "reason", "solve_s")
 AGENT_COLUMNS = ("case", "agent", "start_x", "start_y", "goal_x", "goal_y", "arrival_tick", "added", "waiting",
@@ -73,11 +76,32 @@ class Evaluation:
         the paths of results.csv and trajectories.json."""
         results = [{**r.row(), **{k: f[k] for k in COLUMNS[len(METRIC_COLUMNS):]}} for r, f in zip(self.rows, self.facts)]
         agents = [row for f in self.facts for row in f["agents"]]
-        trajectories = json.dumps({"controller": self.controller, "cases": self.cases})
+        cases = [portable(case, Path(out)) for case in self.cases]
+        trajectories = json.dumps({"controller": self.controller, "cases": cases})
         written = replace_together(out, {"results.csv": csv_text(COLUMNS, results),
                                          "agents.csv": csv_text(AGENT_COLUMNS, agents),
                                          "trajectories.json": trajectories})
         return written[0], written[2]
+
+
+def portable(case: dict, folder: Path) -> dict:
+    """A trajectories record whose map and scenario references survive moving the run folder: a
+    built-in map by its name, a package file as ``package:<path in the package's data>``, any
+    other file by its path relative to ``folder`` (where the record is written)."""
+    data = Path(str(resources.files("mappohr") / "data")).resolve()
+
+    def reference(path: str | None, builtin_name: bool) -> str | None:
+        if path is None:
+            return None
+        path = Path(path).resolve()
+        if path.is_relative_to(data):
+            inside = path.relative_to(data)
+            if builtin_name and inside.parent == Path("maps") and inside.stem in BUILTIN_MAPS:
+                return inside.stem
+            return f"{PACKAGE}{inside.as_posix()}"
+        return os.path.relpath(path, folder.resolve())
+
+    return {**case, "map": reference(case["map"], True), "scenario": reference(case.get("scenario"), False)}
 
 
 def csv_text(columns: Sequence[str], rows: Sequence[dict]) -> str:
@@ -180,6 +204,7 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
     return {
         "name": scenario.name,
         "map": str(scenario.map.path) if scenario.map.path else None,
+        "scenario": str(scenario.source) if scenario.source else None,
         "connectivity": scenario.connectivity,
         "safety_distance": scenario.safety_distance,
         "mode": world.settings.mode,

@@ -31,7 +31,7 @@ from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from .files import finish_interrupted  # noqa: E402
 from .geometry import HEADING_NAMES, rotate  # noqa: E402
-from .maps import load_map  # noqa: E402
+from .maps import BUILTIN_MAPS, load_map  # noqa: E402
 
 COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 MARKS = {"Wait": ("o", "waited"), "Back": ("v", "backed off"), "Replan": ("*", "replanned")}
@@ -69,6 +69,9 @@ def pick_case(cases: list[dict], which: str | int) -> dict:
 
 
 def _blocked(case: dict, base: Path) -> np.ndarray:
+    """The record's map: a built-in name, or a path (relative ones to the trajectories file)."""
+    if case["map"] in BUILTIN_MAPS:
+        return load_map(case["map"]).blocked
     path = Path(case["map"])
     return load_map(path if path.is_absolute() else base / path).blocked
 

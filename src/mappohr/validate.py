@@ -13,7 +13,14 @@ against the exact semantics (docs/model.md#collision-model), not the grid code:
 - agents: at the end of every tick every two polygons are no closer than d (no overlap at
   d = 0), and no two agents swap cells;
 - goals: an agent said to have reached its goal ends there; a claimed success needs all of
-  that, for every agent, with no collision.
+  that, for every agent, with no collision;
+- the file itself: at least one agent, d >= 0, whole-number states, no more ticks than the
+  tick limit, a guide path that is a valid path from start to goal; the metrics re-derived
+  from the states (Waiting exactly, Added exactly for an agent that arrived and as a lower
+  bound otherwise, Total as their sum) must equal the recorded ones;
+- the scenario: where the record names its scenario file, the map, safety distance,
+  connectivity, footprint, starts and goals are read from it (TOML, read here) and must be
+  the record's, so that a file whose goals or map were rewritten is caught.
 
 Distances within 1e-9 of d count as equal to d (no collision), as in docs/model.md#collision-model.
 """
@@ -29,12 +36,20 @@ from pathlib import Path
 import numpy as np
 import shapely
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
 TOLERANCE = 1e-9
 BOX_SLACK = 1e-6  # the pre-filter keeps pairs whose boxes are this much beyond d: it can only keep too many
 PAIR_CHUNK = 256  # ticks per vectorized pass over the pairs (bounds the memory)
 STEPS = {(1, 0): 0, (1, -1): 1, (0, -1): 2, (-1, -1): 3, (-1, 0): 4, (-1, 1): 5, (0, 1): 6, (1, 1): 7}
 DIRECTION = {h: step for step, h in STEPS.items()}
 NAMES = ("E", "NE", "N", "NW", "W", "SW", "S", "SE")
+PACKAGE_DATA = Path(__file__).resolve().parent / "data"  # built-in maps and suites, found without importing
+AIRCRAFT = ((3.0, 0.0), (-1.0, 3.5), (-3.0, 0.5), (-3.0, -0.5), (-1.0, -3.5))  # the preset, written down again
+METRIC_TOLERANCE = 1e-4
 
 
 @dataclass
@@ -132,23 +147,51 @@ class Geometry:
 
 
 def validate_case(case: dict, base: Path) -> CaseReport:
-    """Re-check one case of a trajectories file (``base``: the file's folder, for relative map paths)."""
-    report = CaseReport(case.get("name", "?"), bool(case.get("success")))
+    """Re-check one case of a trajectories file (``base``: the file's folder, for relative
+    references). A record that cannot be read as one is a problem, not a crash."""
+    report = CaseReport(str(case.get("name", "?")) if isinstance(case, dict) else "?",
+                        bool(case.get("success")) if isinstance(case, dict) else False)
+    try:
+        _check_case(case, base, report)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, OSError, tomllib.TOMLDecodeError) as err:
+        report.problems.append(f"the record is malformed: {type(err).__name__}: {err}")
+    return report
+
+
+def resolve(reference: str, base: Path, is_map: bool = False) -> Path:
+    """A map or scenario reference of a record: a built-in map name, ``package:<path>`` in the
+    package's data folder, or a path (relative ones to ``base``)."""
+    if reference.startswith("package:"):
+        return PACKAGE_DATA / reference[len("package:"):]
+    if is_map and "/" not in reference and not reference.endswith(".map"):
+        return PACKAGE_DATA / "maps" / f"{reference}.map"
+    path = Path(reference)
+    return path if path.is_absolute() else base / path
+
+
+def _check_case(case: dict, base: Path, report: CaseReport) -> None:
     bad = report.problems.append
-    map_path = Path(case["map"])
-    if not map_path.is_absolute():
-        map_path = base / map_path
-    blocked = read_blocked(map_path)
+    blocked = read_blocked(resolve(case["map"], base, is_map=True))
     height, width = blocked.shape
     d = float(case["safety_distance"])
     agents = case["agents"]
+    if not math.isfinite(d) or d < 0:
+        return bad(f"safety distance {d:g}: expected a finite number >= 0")
+    if not agents:
+        return bad("the case has no agents")
+    tick_limit = case.get("tick_limit")
+    raw = [np.array(a["states"], dtype=float).reshape(-1, 4) for a in agents]
+    if any((r != np.round(r)).any() for r in raw):
+        return bad("states must be whole numbers [t, x, y, heading]")
     geometries = [Geometry(blocked, a["polygon"], bool(a["turns"]), d) for a in agents]
-    states = [np.array(a["states"], dtype=np.int64).reshape(-1, 4) for a in agents]
+    states = [r.astype(np.int64) for r in raw]
     for a, g, s in zip(agents, geometries, states):
         who = f"agent {a['id']}"
         if len(s) == 0 or list(s[:, 0]) != list(range(len(s))):
             bad(f"{who}: states are not one per tick from t = 0")
             continue
+        if tick_limit is not None and len(s) - 1 > tick_limit:
+            bad(f"{who}: {len(s) - 1} ticks, past the tick limit {tick_limit}")
         if len(a["actions"]) != len(s) - 1:
             bad(f"{who}: {len(a['actions'])} actions for {len(s)} states (expected one fewer)")
         if tuple(s[0, 1:3]) != tuple(a["start"]):
@@ -170,8 +213,108 @@ def validate_case(case: dict, base: Path) -> CaseReport:
             bad(f"{who}: said to have reached its goal {a['goal']} but ends at {s[-1, 1:3].tolist()}")
         if report.claimed_success and not a.get("reached_goal"):
             bad(f"{who}: the case claims success but the agent did not reach its goal")
+        guide = _guide_problem(g, a)
+        if guide:
+            bad(f"{who}: guide path: {guide}")
     _check_pairs(report, geometries, states, d)
-    return report
+    if all(len(s) for s in states):
+        report.problems += _metric_problems(case, agents, states)
+    if case.get("scenario"):
+        report.problems += _scenario_problems(case, resolve(case["scenario"], base), blocked)
+
+
+def _guide_problem(g: "Geometry", agent: dict) -> str | None:
+    """Whether the record's guide path goes from the start to the goal by valid moves."""
+    path = np.array(agent["guide_path"], dtype=np.int64).reshape(-1, 2)
+    if len(path) == 0 or tuple(path[0]) != tuple(agent["start"]) or tuple(path[-1]) != tuple(agent["goal"]):
+        return f"does not run from the start {agent['start']} to the goal {agent['goal']}"
+    for (x0, y0), (x1, y1) in zip(path[:-1], path[1:]):
+        step = (int(x1 - x0), int(y1 - y0))
+        if step not in STEPS:
+            return f"jumps from ({x0}, {y0}) to ({x1}, {y1})"
+        h = STEPS[step]
+        problem = _move_problem(g, (0, x0, y0, h), (1, x1, y1, h), "Move")
+        if problem:
+            return f"({x0}, {y0}) -> ({x1}, {y1}): {problem}"
+    return None
+
+
+def _length(cells: np.ndarray) -> float:
+    steps = np.abs(np.diff(cells, axis=0))
+    return float(np.sqrt((steps ** 2).sum(axis=1)).sum())
+
+
+def _metric_problems(case: dict, agents: list[dict], states: list[np.ndarray]) -> list[str]:
+    """The recorded Added, Waiting and Total against those re-derived from the states."""
+    metrics, limit = case["metrics"], case.get("tick_limit")
+    added = waiting = 0.0
+    exact = True  # Added is exact when every agent arrived; otherwise a lower bound
+    for a, s in zip(agents, states):
+        cells = s[:, 1:3]
+        moved = (np.diff(cells, axis=0) != 0).any(axis=1)
+        travelled, guide = _length(cells), _length(np.array(a["guide_path"], dtype=float))
+        # Waiting stops at an arrival (even one hit afterwards); a failure also waits out the limit.
+        reached = bool(a.get("reached_goal"))
+        waiting += int((~moved[:int(a["arrival_tick"])] if reached else ~moved).sum())
+        if reached and not a.get("collided"):
+            added += travelled - guide
+        else:
+            exact = False
+            waiting += max(0, (limit if limit is not None else len(s) - 1) - (len(s) - 1))
+            dx, dy = np.abs(cells[-1] - np.array(a["goal"]))
+            octile = math.sqrt(2) * min(dx, dy) + abs(dx - dy)  # no path to the goal is shorter
+            added += max(0.0, travelled + octile - guide)
+    problems = []
+    if abs(metrics["waiting"] - waiting) > METRIC_TOLERANCE:
+        problems.append(f"metrics: Waiting is {metrics['waiting']:g}, the states give {waiting:g}")
+    if exact and abs(metrics["added"] - added) > METRIC_TOLERANCE:
+        problems.append(f"metrics: Added is {metrics['added']:g}, the states give {added:g}")
+    if not exact and metrics["added"] < added - METRIC_TOLERANCE:
+        problems.append(f"metrics: Added is {metrics['added']:g}, less than the states allow ({added:g})")
+    total = metrics["added"] + metrics["waiting"] + (0.0 if "solver" in case else metrics["planning"])
+    if abs(metrics["total"] - total) > METRIC_TOLERANCE:
+        problems.append(f"metrics: Total is {metrics['total']:g}, not the sum of its parts ({total:g})")
+    succeeded = all(a.get("reached_goal") and not a.get("collided") for a in agents)
+    if bool(case.get("success")) != succeeded or bool(metrics.get("success", succeeded)) != succeeded:
+        problems.append(f"success is {case.get('success')}, but the agents say {succeeded}")
+    return problems
+
+
+def _scenario_problems(case: dict, path: Path, blocked: np.ndarray) -> list[str]:
+    """The record against the scenario file it names (read here): map, d, connectivity, footprint, tasks."""
+    if path.suffix != ".toml":
+        return []  # a MovingAI .scen: its tasks are the file's first lines, checked by their starts
+    scenario = tomllib.loads(path.read_text(encoding="utf-8"))
+    problems = []
+    own_map = read_blocked(resolve(scenario["map"], path.parent, is_map=True))
+    if own_map.shape != blocked.shape or (own_map != blocked).any():
+        problems.append(f"scenario {path.name}: its map is not the record's map")
+    if float(scenario.get("safety_distance", 1.0)) != float(case["safety_distance"]):
+        problems.append(f"scenario {path.name}: safety distance {scenario.get('safety_distance', 1.0)}, "
+                        f"the record says {case['safety_distance']}")
+    if int(scenario.get("connectivity", 8)) != int(case["connectivity"]):
+        problems.append(f"scenario {path.name}: connectivity {scenario.get('connectivity', 8)}, "
+                        f"the record says {case['connectivity']}")
+    tasks = [(list(t["start"]), list(t["goal"])) for t in scenario["agents"]]
+    if tasks != [(list(a["start"]), list(a["goal"])) for a in case["agents"]]:
+        problems.append(f"scenario {path.name}: its starts and goals are not the record's")
+    polygon = _footprint(scenario.get("footprint", "aircraft"))
+    if polygon is not None and any(not np.allclose(polygon, np.array(a["polygon"], dtype=float)) for a in case["agents"]):
+        problems.append(f"scenario {path.name}: its footprint is not the record's polygon")
+    return problems
+
+
+def _footprint(spec) -> np.ndarray | None:
+    """A scenario's footprint as vertices (None for a name this validator does not know)."""
+    if isinstance(spec, list):
+        return np.array(spec, dtype=float)
+    if spec == "aircraft":
+        return np.array(AIRCRAFT)
+    size = 1 if spec == "point" else int(spec.removeprefix("square-")) if spec.startswith("square-") else None
+    if size is None:
+        return None
+    h = size / 2
+    return np.array([(-h, -h), (h, -h), (h, h), (-h, h)])
 
 
 def _move_problem(g: Geometry, before, after, action) -> str | None:
