@@ -80,3 +80,112 @@ def test_train_refuses_a_setting_out_of_range_in_one_line(path, flag, value, tmp
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and flag in err and "Traceback" not in err, err
     assert not out.exists()
+
+
+# --- Trajectory files: validate, plot and animate on broken files -----------------------------
+
+def _mutations():
+    """(name, change of a trajectories dict): each makes the file wrong in its own way."""
+    def agent0(key, value):
+        return lambda d: d["cases"][0]["agents"][0].__setitem__(key, value)
+
+    return [
+        ("no cases key", lambda d: d.pop("cases")), ("cases not a list", lambda d: d.__setitem__("cases", 5)),
+        ("a case not a dict", lambda d: d["cases"].__setitem__(0, "x")),
+        ("no agents", lambda d: d["cases"][0].__setitem__("agents", [])),
+        ("agents not a list", lambda d: d["cases"][0].__setitem__("agents", "x")),
+        ("no map", lambda d: d["cases"][0].pop("map")), ("map missing", lambda d: d["cases"][0].__setitem__("map", "nope.map")),
+        ("map a number", lambda d: d["cases"][0].__setitem__("map", 7)),
+        ("d negative", lambda d: d["cases"][0].__setitem__("safety_distance", -5)),
+        ("d text", lambda d: d["cases"][0].__setitem__("safety_distance", "far")),
+        ("states empty", agent0("states", [])), ("states short rows", agent0("states", [[0, 1]])),
+        ("states text", agent0("states", "abc")), ("heading 9", lambda d: d["cases"][0]["agents"][0]["states"][1].__setitem__(3, 9)),
+        ("fractional state", lambda d: d["cases"][0]["agents"][0]["states"][1].__setitem__(1, 2.5)),
+        ("no polygon", lambda d: d["cases"][0]["agents"][0].pop("polygon")), ("polygon junk", agent0("polygon", [[1]])),
+        ("actions missing", lambda d: d["cases"][0]["agents"][0].pop("actions")), ("actions number", agent0("actions", 3)),
+        ("guide path junk", agent0("guide_path", "x")), ("no metrics", lambda d: d["cases"][0].pop("metrics")),
+        ("turns missing", lambda d: d["cases"][0]["agents"][0].pop("turns")),
+    ]
+
+
+@pytest.fixture(scope="module")
+def good_trajectories(tmp_path_factory):
+    from mappohr.evaluate import evaluate
+
+    out = tmp_path_factory.mktemp("good")
+    evaluate("follow", "airport-examples").write(out)
+    return out
+
+
+def _broken_files(folder, good):
+    import json
+
+    data = json.loads((good / "trajectories.json").read_text())
+    files = []
+    for name, change in _mutations():
+        broken = json.loads(json.dumps(data))
+        try:
+            change(broken)
+        except (KeyError, IndexError, TypeError):
+            continue
+        path = folder / f"{name.replace(' ', '-')}.json"
+        path.write_text(json.dumps(broken))
+        files.append(path)
+    for name, text in (("not-json", "{"), ("a-list", "[1, 2]"), ("empty", ""), ("binary", "\x00\x01")):
+        (folder / f"{name}.json").write_text(text)
+        files.append(folder / f"{name}.json")
+    files += [folder / "missing.json", folder]  # no such file; a folder
+    return files
+
+
+# Wrong for the validator, but nothing a picture needs: plot and animate may draw these.
+DRAWABLE = {"no-metrics"}
+
+COMMANDS_ON_TRAJECTORIES = {
+    "validate": lambda path, out: ["validate", str(path)],
+    "plot": lambda path, out: ["plot", str(path), "--out", str(out)],
+    "animate": lambda path, out: ["animate", str(path), "--case", "0", "--out", str(out / "a.gif")],
+}
+
+
+@pytest.mark.parametrize("command", list(COMMANDS_ON_TRAJECTORIES))
+def test_broken_trajectory_files_give_clear_errors(command, good_trajectories, tmp_path, capsys):
+    files = _broken_files(tmp_path, good_trajectories)
+    assert len(files) >= 25
+    for path in files:
+        status = main(COMMANDS_ON_TRAJECTORIES[command](path, tmp_path / "out"))
+        out, err = capsys.readouterr()
+        if command != "validate" and path.stem in DRAWABLE:
+            assert status == 0, f"{command} {path.name}: {err}"
+            continue
+        assert status != 0, f"{command} {path.name}: accepted"
+        assert "Traceback" not in err + out and (err + out).strip(), f"{command} {path.name}: {err}"
+        if command != "validate":  # validate prints a report, one line per problem, on stdout
+            assert err.count("\n") == 1, f"{command} {path.name}: {err}"
+
+
+# --- Output paths: a file, or a path under a file, before any work --------------------------
+
+OUTPUTS = {
+    "cases generate": ["cases", "generate", "--map", "airport", "--count", "1", "--out"],
+    "evaluate": ["evaluate", "--controller", "follow", "--cases", "airport-examples", "--out"],
+    "benchmark": ["benchmark", "--controllers", "follow", "--cases", "airport-examples", "--out"],
+    "train": ["train", "--cases", "airport-examples", "--steps", "10", "--out"],
+    "compare": ["compare", "--algos", "mappohr", "--cases", "airport-train", "--steps", "10", "--out"],
+    "demo": ["demo", "--out"],
+    "plot-map": ["plot-map", "airport", "--out"],
+}
+
+
+@pytest.mark.parametrize("command", list(OUTPUTS))
+@pytest.mark.parametrize("where", ["a file", "under a file"])
+def test_an_output_path_that_cannot_be_written_is_refused_first(command, where, tmp_path, capsys):
+    blocker = tmp_path / "taken"
+    blocker.write_text("mine")
+    target = {"a file": blocker, "under a file": blocker / "sub" / "x.png"}[where]
+    if command == "plot-map" and where == "a file":
+        target = tmp_path  # plot-map writes a file: a folder will not do
+    assert main([*OUTPUTS[command], str(target)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert blocker.read_text() == "mine"

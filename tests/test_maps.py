@@ -150,3 +150,9 @@ def test_builtin_airports_carry_their_attribution():
     assert "© OpenStreetMap contributors" in notice and "ODbL" in notice
     for name in ("lax", "atl", "dfw", "atl-crop"):
         assert f"| {name} |" in notice
+
+
+def test_a_map_too_large_is_refused_before_reading_it(tmp_path):
+    (tmp_path / "huge.map").write_text("type octile\nheight 100000\nwidth 100000\nmap\n")
+    with pytest.raises(InputError, match="more than the 16,777,216 cells allowed"):
+        load_map(tmp_path / "huge.map")

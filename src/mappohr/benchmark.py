@@ -423,6 +423,8 @@ def check_settings(settings: BenchmarkSettings) -> None:
         problems.append(f"--time-limit: expected a finite number of seconds > 0, got {limit:g}")
     if settings.out.exists() and not settings.out.is_dir():
         problems.append(f"--out: {settings.out} is a file, not a folder")
+    elif any(p.exists() and not p.is_dir() for p in settings.out.parents):
+        problems.append(f"--out: {settings.out} lies under a file, not a folder")
     usable = limit if limit is not None and math.isfinite(limit) and limit > 0 else None
     for name in dict.fromkeys(settings.controllers):
         try:

@@ -40,6 +40,9 @@ BLOCKED_CHARS = frozenset("@OTW")
 AIRPORT_FILES = {"lax": "lax_342x222.map", "atl": "atl_342x222.map", "dfw": "dfw_342x222.map",
                  "atl-crop": "atl_crop_171x111.map"}
 BUILTIN_MAPS = ("airport", *AIRPORT_FILES)
+#: The most cells a map may have: the C-space (8 layers), the move graph and the cost-to-go
+#: tables grow with it; 4096 x 4096 is four times the largest MovingAI benchmark map.
+MAX_CELLS = 4096 * 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +110,8 @@ def parse_map(text: str, source: str = "<map>", name: str = "", path: Path | Non
         if not header[key].isdigit() or int(header[key]) < 1:
             raise InputError.one(source, key, f"expected a positive whole number, got {header[key]!r}")
     height, width = int(header["height"]), int(header["width"])
+    if height * width > MAX_CELLS:
+        raise InputError.one(source, "height/width", f"{width} x {height} is more than the {MAX_CELLS:,} cells allowed")
     if len(lines) < 4 or lines[3].strip() != "map":
         raise InputError.one(source, "line 4", f"expected 'map', got {_show(lines, 4)}")
     rows = [line.rstrip("\r\n") for line in lines[4:]]

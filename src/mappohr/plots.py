@@ -52,7 +52,37 @@ def load_trajectories(path: str | os.PathLike) -> tuple[list[dict], Path]:
     """The cases of a trajectories file and its folder (for relative map paths)."""
     path = Path(path)
     finish_interrupted(path.parent)  # an evaluation's files are replaced together
-    return json.loads(path.read_text(encoding="utf-8"))["cases"], path.parent
+    data = json.loads(path.read_text(encoding="utf-8"))
+    if not isinstance(data, dict) or not isinstance(data.get("cases"), list):
+        raise ValueError('expected a JSON object {"controller": ..., "cases": [...]}')
+    for case in data["cases"]:
+        drawable(case)
+    return data["cases"], path.parent
+
+
+def drawable(case: dict) -> None:
+    """What drawing a case needs of it (ValueError naming the first thing missing or wrong)."""
+    if not isinstance(case, dict):
+        raise ValueError(f"a case must be an object, got {case!r:.40}")
+    name = case.get("name", "?")
+    d = case.get("safety_distance")
+    if not isinstance(d, (int, float)) or not math.isfinite(d) or d < 0:
+        raise ValueError(f"case {name}: safety_distance must be a number >= 0, got {d!r}")
+    agents = case.get("agents")
+    if not isinstance(agents, list) or not agents:
+        raise ValueError(f"case {name}: agents must be a non-empty list")
+    for agent in agents:
+        states = np.asarray(agent["states"], dtype=float)
+        if states.ndim != 2 or states.shape[1] != 4 or len(states) == 0:
+            raise ValueError(f"case {name}: agent {agent.get('id')}: states must be [t, x, y, heading] rows")
+        if (states != np.round(states)).any() or not ((states[:, 3] >= 0) & (states[:, 3] < 8)).all():
+            raise ValueError(f"case {name}: agent {agent.get('id')}: states must be whole numbers, headings 0 to 7")
+        actions = agent.get("actions")
+        if not isinstance(actions, list) or len(actions) != len(states) - 1:
+            raise ValueError(f"case {name}: agent {agent.get('id')}: actions must be a list, one fewer than the states")
+        polygon = np.asarray(agent["polygon"], dtype=float)
+        if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
+            raise ValueError(f"case {name}: agent {agent.get('id')}: polygon must be three or more [x, y] vertices")
 
 
 def pick_case(cases: list[dict], which: str | int) -> dict:

@@ -59,11 +59,17 @@ class CaseReport:
     name: str
     claimed_success: bool
     problems: list[str] = field(default_factory=list)
+    faulty: bool = False  # the record itself is wrong (malformed, or its figures or scenario disagree)
 
     @property
     def refuted(self) -> bool:
         """A success was claimed and something contradicts it."""
         return self.claimed_success and bool(self.problems)
+
+    def fault(self, problem: str) -> None:
+        """A problem of the file, not of the run it describes: the file is not to be trusted."""
+        self.problems.append(problem)
+        self.faulty = True
 
 
 def read_blocked(path: Path) -> np.ndarray:
@@ -154,7 +160,7 @@ def validate_case(case: dict, base: Path) -> CaseReport:
     try:
         _check_case(case, base, report)
     except (KeyError, TypeError, ValueError, IndexError, AttributeError, OSError, tomllib.TOMLDecodeError) as err:
-        report.problems.append(f"the record is malformed: {type(err).__name__}: {err}")
+        report.fault(f"the record is malformed: {type(err).__name__}: {err}")
     return report
 
 
@@ -176,13 +182,13 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
     d = float(case["safety_distance"])
     agents = case["agents"]
     if not math.isfinite(d) or d < 0:
-        return bad(f"safety distance {d:g}: expected a finite number >= 0")
+        return report.fault(f"safety distance {d:g}: expected a finite number >= 0")
     if not agents:
-        return bad("the case has no agents")
+        return report.fault("the case has no agents")
     tick_limit = case.get("tick_limit")
     raw = [np.array(a["states"], dtype=float).reshape(-1, 4) for a in agents]
     if any((r != np.round(r)).any() for r in raw):
-        return bad("states must be whole numbers [t, x, y, heading]")
+        return report.fault("states must be whole numbers [t, x, y, heading]")
     geometries = [Geometry(blocked, a["polygon"], bool(a["turns"]), d) for a in agents]
     states = [r.astype(np.int64) for r in raw]
     for a, g, s in zip(agents, geometries, states):
@@ -191,7 +197,7 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
             bad(f"{who}: states are not one per tick from t = 0")
             continue
         if tick_limit is not None and len(s) - 1 > tick_limit:
-            bad(f"{who}: {len(s) - 1} ticks, past the tick limit {tick_limit}")
+            report.fault(f"{who}: {len(s) - 1} ticks, past the tick limit {tick_limit}")
         if len(a["actions"]) != len(s) - 1:
             bad(f"{who}: {len(a['actions'])} actions for {len(s)} states (expected one fewer)")
         if tuple(s[0, 1:3]) != tuple(a["start"]):
@@ -215,12 +221,13 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
             bad(f"{who}: the case claims success but the agent did not reach its goal")
         guide = _guide_problem(g, a)
         if guide:
-            bad(f"{who}: guide path: {guide}")
+            report.fault(f"{who}: guide path: {guide}")
     _check_pairs(report, geometries, states, d)
-    if all(len(s) for s in states):
-        report.problems += _metric_problems(case, agents, states)
+    found = _metric_problems(case, agents, states) if all(len(s) for s in states) else []
     if case.get("scenario"):
-        report.problems += _scenario_problems(case, resolve(case["scenario"], base), blocked)
+        found += _scenario_problems(case, resolve(case["scenario"], base), blocked)
+    for problem in found:
+        report.fault(problem)
 
 
 def _guide_problem(g: "Geometry", agent: dict) -> str | None:
@@ -398,6 +405,8 @@ def validate_file(path: str | Path) -> list[CaseReport]:
     """Re-check every case of a trajectories file."""
     path = Path(path)
     data = json.loads(path.read_text(encoding="utf-8"))
+    if not isinstance(data, dict) or not isinstance(data.get("cases"), list):
+        raise ValueError('expected a JSON object {"controller": ..., "cases": [...]}')
     return [validate_case(case, path.parent) for case in data["cases"]]
 
 
@@ -411,14 +420,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def report(cases: list[CaseReport]) -> int:
-    """Print the findings; exit status 1 when a claimed success is refuted."""
+    """Print the findings; exit status 1 when a claimed success is refuted or a record is faulty."""
     for case in cases:
         for problem in case.problems:
             print(f"{case.name}: {problem}")
     claimed = sum(c.claimed_success for c in cases)
     refuted = sum(c.refuted for c in cases)
-    print(f"{len(cases)} cases, {claimed} claimed successes, {claimed - refuted} confirmed, {refuted} refuted")
-    return 1 if refuted else 0
+    faulty = sum(c.faulty for c in cases)
+    print(f"{len(cases)} cases, {claimed} claimed successes, {claimed - refuted} confirmed, {refuted} refuted"
+          + (f"; {faulty} faulty records (the file is not to be trusted)" if faulty else ""))
+    return 1 if refuted or faulty else 0
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ def run(args) -> int:
 
     try:
         files = plot_trajectories(args.trajectories, output_folder(args.out), args.case)
-    except (OSError, ValueError, KeyError) as err:
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as err:
         raise trajectories_problem(args.trajectories, err) from None
     print("\n".join(str(f) for f in files))
     return 0

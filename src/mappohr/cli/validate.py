@@ -19,7 +19,9 @@ def run(args) -> int:
         return report(validate_file(args.trajectories))
     except FileNotFoundError:
         raise InputError.one(args.trajectories, "", "no such file") from None
-    except (ValueError, KeyError, TypeError) as err:
+    except IsADirectoryError:
+        raise InputError.one(args.trajectories, "", "is a folder: give its trajectories.json") from None
+    except (ValueError, KeyError, TypeError, OSError) as err:
         raise InputError.one(args.trajectories, "", f"not a trajectories file: {err}") from None
 
 
