@@ -27,22 +27,13 @@ def as_set(cells, at=(0, 0)):
 
 def conflicts_by_rasters(scenario):
     """Guide-following re-simulated with the raster sets of the collision model (not the offset table)."""
-    paths = [g.path for g in guide_paths(scenario)]
     fp, d = scenario.footprint, scenario.safety_distance
-    headings = [start_heading(a, p) for a, p in zip(scenario.agents, paths)]
-    previous = None
-    for tick in range(max(len(p) for p in paths)):
-        now = [follow(p, h, tick) for p, h in zip(paths, headings)]
-        for i in range(len(now)):
-            for j in range(i + 1, len(now)):
-                (a, ha), (b, hb) = now[i], now[j]
-                if as_set(fp.cells(ha, d), a) & as_set(fp.cells(hb, 0.0), b) or \
-                        as_set(fp.cells(hb, d), b) & as_set(fp.cells(ha, 0.0), a):
-                    return True
-                if previous and previous[i][0] == b and previous[j][0] == a:
-                    return True
-        previous = now
-    return False
+
+    def rasters_meet(a, ha, b, hb):
+        return bool(as_set(fp.cells(ha, d), a) & as_set(fp.cells(hb, 0.0), b) or
+                    as_set(fp.cells(hb, d), b) & as_set(fp.cells(ha, 0.0), a))
+
+    return first_conflict_pairwise(scenario, [g.path for g in guide_paths(scenario)], rasters_meet) is not None
 
 
 def open_scenario(agents, footprint="point", d=0.0, size=(5, 12)):
@@ -177,9 +168,10 @@ def endpoints_clear(case) -> bool:
     return True
 
 
-def first_conflict_pairwise(scenario, paths):
-    """Oracle: the first conflict, pair by pair in order (collision before swap)."""
-    model = scenario.collision
+def first_conflict_pairwise(scenario, paths, collide=None):
+    """Oracle: the first conflict, pair by pair in order (collision before swap), by ``collide``
+    (default: the collision model's offset table)."""
+    collide = collide or scenario.collision.agents_collide
     headings = [start_heading(a, p) for a, p in zip(scenario.agents, paths)]
     previous = None
     for tick in range(max(len(p) for p in paths)):
@@ -187,7 +179,7 @@ def first_conflict_pairwise(scenario, paths):
         for i in range(len(now)):
             for j in range(i + 1, len(now)):
                 (a, ha), (b, hb) = now[i], now[j]
-                if model.agents_collide(a, ha, b, hb):
+                if collide(a, ha, b, hb):
                     return (tick, i, j, "collision")
                 if previous and previous[i][0] == b and previous[j][0] == a and a != b:
                     return (tick, i, j, "swap")
