@@ -237,3 +237,13 @@ def test_a_malformed_record_is_a_problem_not_a_crash(dstar_run, change):
     change(case)
     report = validate_case(case, out)
     assert report.problems and report.refuted
+
+
+def test_a_tick_s_time_holds_its_replans():
+    from mappohr.evaluate import run_case
+    from mappohr.control import make_controller
+
+    episode = run_case(make_controller("dstar"), load_cases("airport-test")[4], seed=4)
+    assert episode.world.replan_seconds > 0, "D* Lite replanned in this case"
+    assert len(episode.tick_seconds) == episode.world.tick
+    assert sum(episode.tick_seconds) >= episode.world.replan_seconds

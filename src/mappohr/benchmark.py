@@ -16,8 +16,9 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
   each case's content) and a rerun that differs where rows depend on it is refused rather than
   mixing two benchmarks in one table.
 - ``tick_ms_p50``/``tick_ms_p99``: the median and 99th percentile over the episode's ticks of
-  the controller's time to choose every agent's action (``act``; the environment's step, which
-  computes the observations and masks, is not in it); ``solve_s``: an offline
+  the controller's thinking time for every agent at once: ``act`` and the tick's Replans (which
+  the environment runs for a guided controller; the rest of the environment's step, moves,
+  observations and masks, is not in it); ``solve_s``: an offline
   solver's seconds before the first tick (empty for an online controller, whose thinking is all
   in its ticks). ``reason``: why the episode ended (:data:`mappohr.evaluate.REASONS`).
 - ``--validate`` re-checks every episode with the exact-geometry validator inside its job (so it

@@ -122,17 +122,19 @@ def _cell(value):
 
 def run_episode(env, controller: Controller, case: int, seed: int, tick_seconds: list[float] | None = None) -> World:
     """One episode of ``controller`` on case ``case``; returns the finished world. ``tick_seconds``,
-    when given, gets the wall time of each tick's ``controller.act`` (every agent's action at once;
-    ``reset``, where an offline solver plans, is not a tick)."""
+    when given, gets each tick's thinking time for every agent at once: the wall time of
+    ``controller.act`` plus the tick's Replans, which the environment runs for a guided
+    controller (``reset``, where an offline solver plans, is not a tick)."""
     observations, infos = env.reset(seed=seed, options={"case": case})
     controller.reset(env, seed)
     clock = time.perf_counter
     while env.agents:
         started = clock()
         actions = controller.act(env, observations, infos)
-        if tick_seconds is not None:
-            tick_seconds.append(clock() - started)
+        chose, planned = clock() - started, env.world.replan_seconds
         observations, _, _, _, infos = env.step(actions)
+        if tick_seconds is not None:
+            tick_seconds.append(chose + env.world.replan_seconds - planned)
     return env.world
 
 

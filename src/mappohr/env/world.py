@@ -328,6 +328,11 @@ class World:
                 for i, (replans, expansions, seconds, hits) in enumerate(self._replans)])
         return self._records[1]
 
+    @property
+    def replan_seconds(self) -> float:
+        """Seconds every agent's Replans have taken so far (the planning of guided controllers)."""
+        return sum(counters[2] for counters in self._replans)
+
     def probe(self) -> None:
         """Recompute every risk probe for the current state (one compiled call)."""
         n, count = self.settings.lookahead, self.data.agents
