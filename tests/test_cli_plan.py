@@ -87,3 +87,17 @@ def test_a_movingai_scen_file_is_taken_wherever_scenarios_are(tmp_path, capsys):
     assert len(rows) == 2 and rows[1].startswith("room-32-32-4-random-1-3,")
     assert main(["check", scen]) == 2
     assert capsys.readouterr().err.strip().endswith("agents: a MovingAI .scen file needs a number of agents (--agents N)")
+
+
+def test_a_scen_file_trains_benchmarks_and_makes_an_environment(tmp_path, capsys):
+    from mappohr import make_env
+
+    scen = str(shared_data("movingai", "room-32-32-4-random-1.scen"))
+    env = make_env(scen, agents=4)
+    assert len(env.possible_agents) == 4
+    assert main(["benchmark", "--controllers", "follow", "--cases", scen, "--agents", "2",
+                 "--out", str(tmp_path / "bench")]) == 0
+    rows = (tmp_path / "bench" / "results.csv").read_text().splitlines()
+    assert len(rows) == 2 and ",2," in rows[1]
+    assert main(["train", "--cases", scen, "--agents", "2", "--steps", "64", "--set", "ticks_per_update=64",
+                 "--out", str(tmp_path / "run"), "--quiet"]) == 0

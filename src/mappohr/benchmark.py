@@ -84,8 +84,9 @@ class BenchmarkSettings:
     """What ``mappohr benchmark`` was asked: the controllers, the suites (anything
     :func:`~mappohr.scenario.load_cases` takes: built-in suite names, folders, files), the output
     folder, the number of seeds, the offline solvers' time limit (None: each one's default),
-    whether to validate, where the jobs run, and the checkpoint of a learned controller by name
-    (one that is not named plays its shipped policy)."""
+    whether to validate, where the jobs run, the checkpoint of a learned controller by name
+    (one that is not named plays its shipped policy), and how many of a MovingAI ``.scen``
+    file's tasks make its one case."""
 
     controllers: tuple[str, ...]
     cases: tuple[str, ...]
@@ -96,6 +97,7 @@ class BenchmarkSettings:
     execution: Execution = field(default_factory=Execution)
     progress: bool = False
     checkpoints: Mapping[str, str] = field(default_factory=dict)
+    scen_agents: int | None = None
 
 
 @dataclass(frozen=True)
@@ -181,7 +183,7 @@ class Benchmark:
 
 # --- the jobs ---------------------------------------------------------------------------------
 
-def load_suites(specs: Sequence[str]) -> dict[str, list[Scenario]]:
+def load_suites(specs: Sequence[str], scen_agents: int | None = None) -> dict[str, list[Scenario]]:
     """The scenarios of each suite spec, in its order; every problem of every spec in one error."""
     suites, problems = {}, []
     for spec in specs:
@@ -189,7 +191,7 @@ def load_suites(specs: Sequence[str]) -> dict[str, list[Scenario]]:
             problems.append(f"--cases: {spec}: named twice")
             continue
         try:
-            suites[spec] = load_cases(spec)
+            suites[spec] = load_cases(spec, scen_agents)
         except InputError as err:
             problems.extend(err.problems)
             continue
@@ -454,7 +456,7 @@ def _known(name: str) -> bool:
 def benchmark(settings: BenchmarkSettings) -> Benchmark:
     """Run the jobs not yet in ``settings.out``, then write the summary and the figure."""
     check_settings(settings)
-    suites = load_suites(settings.cases)
+    suites = load_suites(settings.cases, settings.scen_agents)
     out = settings.out
     options = read_options(out)
     rows = read_results(out / RESULTS_FILE)

@@ -35,6 +35,8 @@ def arguments(parser) -> None:
                         help=f"the policy a learned controller plays "
                              f"({', '.join(controllers_taking('takes_checkpoint'))}); "
                              "repeat for several; default: the shipped one, where there is one")
+    parser.add_argument("--agents", type=bounded(int, 1, 100_000), metavar="N",
+                        help="a MovingAI .scen file among the suites: its first N tasks as one case (point agents)")
     parser.add_argument("--validate", action="store_true",
                         help="re-check every episode with the exact-geometry validator (in its job); "
                              "a refuted success counts as a failure")
@@ -63,7 +65,7 @@ def run(args) -> int:
     settings = BenchmarkSettings(tuple(c.strip() for c in args.controllers.split(",") if c.strip()),
                                  tuple(args.cases), Path(args.out), args.seeds, args.time_limit, args.validate,
                                  Execution(1 if args.workers is None else args.workers, args.cluster), progress=True,
-                                 checkpoints=checkpoints(args.checkpoint))
+                                 checkpoints=checkpoints(args.checkpoint), scen_agents=args.agents)
     result = benchmark(settings)
     print(summary_markdown(result.summary))
     where = settings.execution.describe()

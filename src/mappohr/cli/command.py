@@ -126,6 +126,8 @@ def refuse_test_suite(cases: list[str]) -> None:
     from ..scenario import load_cases, suite_files, test_suite_holding
 
     for spec in cases:
+        if str(spec).endswith(".scen"):
+            continue  # a MovingAI scenario: never one of the project's test suites
         for file in suite_files(spec):
             suite = test_suite_holding(load_cases(file)[0])
             if suite:

@@ -8,7 +8,7 @@ from ..learn.config import MAX_ENVS, PRESETS, SettingError, parse_value
 from ..learn.registry import LEARNERS
 from ..scenario import load_cases
 from ..errors import InputError
-from .command import Command, refuse_test_suite
+from .command import Command, bounded, refuse_test_suite
 
 # The settings that have a flag of their own; every other one is --set NAME=VALUE.
 FLAGS = {"steps": "--steps", "seed": "--seed", "num_envs": "--num-envs", "lr": "--lr", "entropy": "--entropy",
@@ -20,6 +20,8 @@ def arguments(parser) -> None:
     parser.add_argument("--algo", default="mappohr", choices=tuple(LEARNERS))
     parser.add_argument("--cases", nargs="+", default=["airport-train"], metavar="CASES",
                         help="suites, folders or files to train on (default airport-train)")
+    parser.add_argument("--agents", type=bounded(int, 1, 100_000), metavar="N",
+                        help="a MovingAI .scen file among the cases: its first N tasks (point agents)")
     parser.add_argument("--steps", type=int, metavar="N", help="environment ticks (default: the preset's)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--out", required=True, metavar="DIR", help="run folder")
@@ -92,7 +94,7 @@ def run(args) -> int:
         raise InputError.one("--force", "", "not with --resume: --resume continues the run, --force deletes it")
     settings = overrides(args)
     refuse_test_suite(args.cases)
-    cases = load_cases(args.cases)
+    cases = load_cases(args.cases, args.agents)
     try:
         checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, resume=args.resume,
                                 force=args.force, progress_bar=not args.quiet, **settings)

@@ -159,8 +159,9 @@ class MappohrEnv(ParallelEnv):
 
 
 def make_env(cases: str | os.PathLike | Iterable[Scenario] | Scenario = "airport-train",
-             settings: EnvSettings | None = None, **fields) -> MappohrEnv:
-    """The environment on a suite (name, folder, file) or on loaded scenarios.
+             settings: EnvSettings | None = None, agents: int | None = None, **fields) -> MappohrEnv:
+    """The environment on a suite (name, folder, file, or a MovingAI ``.scen`` file with its
+    first ``agents`` tasks) or on loaded scenarios.
 
     Settings are :class:`EnvSettings` fields by name (``mode="grid"``, ``rule_mask=False``,
     ``reward="metric"`` or a :class:`RewardSettings`); their defaults are MAPPOHR's.
@@ -168,7 +169,7 @@ def make_env(cases: str | os.PathLike | Iterable[Scenario] | Scenario = "airport
     if isinstance(cases, Scenario):
         scenarios = [cases]
     elif isinstance(cases, (str, os.PathLike)):
-        scenarios = load_cases(cases)
+        scenarios = load_cases(cases, agents)
     else:
         scenarios = list(cases)
     if isinstance(fields.get("reward"), str):
