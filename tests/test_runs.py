@@ -51,7 +51,8 @@ def one_line_error(argv, capsys) -> str:
     assert main(argv) == 2
     err = capsys.readouterr().err
     # evaluate's progress bar may have started: its frames are not error lines
-    lines = [line for line in err.splitlines() if line.strip() and "it/s]" not in line]
+    lines = [line for line in err.splitlines() if line.strip() and not re.search(r"\d+/\d+ \[", line)]
+    # (splitlines also splits at the carriage returns with which a progress bar redraws and clears)
     assert len(lines) == 1 and "Traceback" not in err, err
     return lines[0]
 

@@ -241,7 +241,7 @@ def evaluate(controller: str | Controller, cases: str | os.PathLike | Sequence[S
     if isinstance(controller, str):
         controller = make_controller(controller, checkpoint, time_limit, sample)
     scenarios = load_cases(cases) if isinstance(cases, (str, os.PathLike)) else list(cases)
-    episodes = [run_case(controller, scenario, seed + i)
-                for i, scenario in enumerate(tqdm(scenarios, desc=controller.name, disable=not progress, leave=False))]
+    with tqdm(scenarios, desc=controller.name, disable=not progress, leave=False) as bar:  # closed on errors too
+        episodes = [run_case(controller, scenario, seed + i) for i, scenario in enumerate(bar)]
     return Evaluation(controller.name, [e.metrics for e in episodes], [e.record for e in episodes],
                       [{**e.facts, "seed": seed} for e in episodes])  # the run's seed: case i ran with seed + i
