@@ -290,3 +290,24 @@ def test_training_plot_draws_the_logged_values(tmp_path, captured):
             np.testing.assert_allclose(mean.get_ydata(), expected)
             assert mean.get_label() == f"run{k}"
             assert raw.get_color() == mean.get_color() == plots.COLOURS[k]
+
+
+def test_a_path_plot_draws_every_agent_in_its_own_colour_with_cell_ticks(tmp_path, monkeypatch):
+    from mappohr import load_map
+    from mappohr.cases import generate_cases
+    from mappohr.evaluate import evaluate
+
+    grid = load_map(save_map(GridMap(np.zeros((30, 45), bool)), tmp_path / "open.map"))
+    cases = generate_cases(grid, 40, 1, None, seed=1, footprint=Footprint.preset("point"), safety_distance=0.0,
+                           min_length=5)
+    evaluate("follow", cases).write(tmp_path)
+    drawn = {}
+    monkeypatch.setattr(plots, "save_figure", lambda fig, out: drawn.setdefault("fig", fig) and out)
+    plots.plot_trajectories(tmp_path / "trajectories.json", tmp_path / "plots")
+    ax = drawn["fig"].axes[0]
+    paths = [line for line in ax.lines if line.get_linestyle() == "-" and len(line.get_xdata()) > 1]
+    assert len(paths) == 40, "nobody is dropped"
+    assert len({line.get_color() for line in paths}) == 40, "nobody shares a colour"
+    assert ax.get_title().startswith("follow on case-00")
+    labels = [t.get_text() for t in ax.get_xticklabels()]
+    assert labels[0] == "0" and all(float(p) == int(text) + 0.5 for p, text in zip(ax.get_xticks(), labels))

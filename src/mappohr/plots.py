@@ -35,6 +35,7 @@ from .maps import BUILTIN_MAPS, load_map  # noqa: E402
 
 COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 MARKS = {"Wait": ("o", "waited"), "Back": ("v", "backed off"), "Replan": ("*", "replanned")}
+LEGEND_AGENTS = 16  # agents named one by one in a picture's legend
 MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.35, 0.35, 0.38]])
 
 
@@ -57,6 +58,7 @@ def load_trajectories(path: str | os.PathLike) -> tuple[list[dict], Path]:
         raise ValueError('expected a JSON object {"controller": ..., "cases": [...]}')
     for case in data["cases"]:
         drawable(case)
+        case.setdefault("controller", data.get("controller"))  # for the pictures' titles
     return data["cases"], path.parent
 
 
@@ -113,14 +115,34 @@ def _placed(agent: dict, x: int, y: int, heading: int) -> np.ndarray:
     return vertices + (x + 0.5, y + 0.5)
 
 
+def agent_colours(count: int) -> list:
+    """``count`` distinct colours: the eight of :data:`COLOURS`, then matplotlib's tab20, tab20b
+    and tab20c (60 in all), then evenly spaced hues: nobody shares a colour, nobody is left out."""
+    if count <= len(COLOURS):
+        return list(COLOURS[:count])
+    import matplotlib.colors as mcolors
+
+    table = [mcolors.to_hex(c) for name in ("tab20", "tab20b", "tab20c") for c in matplotlib.colormaps[name].colors]
+    if count <= len(table):
+        return table[:count]
+    return [mcolors.to_hex(matplotlib.colormaps["hsv"](k / count)) for k in range(count)]
+
+
+def _cell_ticks(ax, width: int, height: int) -> None:
+    """Axis ticks at cell centres, labelled with the cells' x and y as scenarios give them."""
+    for size, place in ((width, ax.set_xticks), (height, ax.set_yticks)):
+        step = next(s for s in (1, 2, 5, 10, 20, 25, 50, 100, 200, 500, 1000, 10**9) if size / s <= 12)
+        cells = np.arange(0, size, step)
+        place(cells + 0.5, [str(c) for c in cells], fontsize=7)
+
+
 def _draw_map(ax, blocked: np.ndarray) -> None:
     height, width = blocked.shape
     ax.imshow(MAP_COLOURS[blocked.astype(int)], extent=(0, width, height, 0), interpolation="nearest")
     ax.set_xlim(0, width)
     ax.set_ylim(height, 0)
     ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
+    _cell_ticks(ax, width, height)
 
 
 def _closest(case: dict) -> tuple[int, int, int, float] | None:
@@ -144,7 +166,8 @@ def _closest(case: dict) -> tuple[int, int, int, float] | None:
 def _title(case: dict) -> str:
     m = case.get("metrics", {})
     outcome = "success" if case.get("success") else "failed"
-    return (f"{case['name']}: {outcome}; Added {m.get('added', 0):.1f}, Planning {m.get('planning', 0):.2f}, "
+    who = f"{case['controller']} on " if case.get("controller") else ""
+    return (f"{who}{case['name']}: {outcome}; Added {m.get('added', 0):.1f}, Planning {m.get('planning', 0):.2f}, "
             f"Waiting {m.get('waiting', 0):.0f}, Total {m.get('total', 0):.1f}, {m.get('ticks', 0)} ticks")
 
 
@@ -154,11 +177,13 @@ def plot_case(case: dict, base: Path, out: str | os.PathLike, every: int = 15, d
     height, width = blocked.shape
     fig, ax = plt.subplots(figsize=(max(6.0, width / 14), max(4.0, height / 14)), dpi=dpi)
     _draw_map(ax, blocked)
-    for agent, colour in zip(case["agents"], COLOURS * 4):
+    named = len(case["agents"]) <= LEGEND_AGENTS  # beyond that the colours speak for themselves
+    for agent, colour in zip(case["agents"], agent_colours(len(case["agents"]))):
         guide = np.array(agent["guide_path"], dtype=float) + 0.5
         states = np.array(agent["states"], dtype=float)
         ax.plot(guide[:, 0], guide[:, 1], "--", color=colour, lw=1.2, alpha=0.7)
-        ax.plot(states[:, 1] + 0.5, states[:, 2] + 0.5, "-", color=colour, lw=2.0, label=f"agent {agent['id']}")
+        ax.plot(states[:, 1] + 0.5, states[:, 2] + 0.5, "-", color=colour, lw=2.0,
+                label=f"agent {agent['id']}" if named else None)
         marked = set()
         for t, (_, x, y, h) in enumerate(agent["states"]):
             action = agent["actions"][t - 1] if t > 0 else None
@@ -212,10 +237,11 @@ def animate_case(case: dict, base: Path, out: str | os.PathLike, fps: int = 12, 
     height, width = blocked.shape
     fig, ax = plt.subplots(figsize=(max(5.0, width / 18), max(3.5, height / 18)), dpi=dpi)
     _draw_map(ax, blocked)
+    ax.set_title(_title(case), fontsize=8)
     agents = case["agents"]
     d = case["safety_distance"]
     bodies, zones = [], []
-    for agent, colour in zip(agents, COLOURS * 4):
+    for agent, colour in zip(agents, agent_colours(len(agents))):
         guide = np.array(agent["guide_path"], dtype=float) + 0.5
         ax.plot(guide[:, 0], guide[:, 1], "--", color=colour, lw=1.0, alpha=0.5)
         bodies.append(ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fc=colour, ec="black", alpha=0.8)))
