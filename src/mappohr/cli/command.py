@@ -17,7 +17,7 @@ from ..geometry import Footprint
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with its errors in one line (``mappohr plan: --budget: ...``), exit status 2."""
+    """argparse with its errors in one line (``mappohr plan: argument --budget: ...``), exit status 2."""
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: {message}\n")
