@@ -23,7 +23,7 @@ from mappohr.benchmark import (RESULT_COLUMNS, SUMMARY_COLUMNS, TIME_COLUMNS, Be
 from mappohr.cases import generate_cases, write_cases
 from mappohr.cli import main
 from mappohr.errors import InputError
-from mappohr.evaluate import evaluate
+from mappohr.evaluate import cell_text, evaluate
 from mappohr.executors import connect
 
 CONTROLLERS = ("dstar", "random", "pp", "mappohr")  # classic, seeded, offline, learned
@@ -100,7 +100,7 @@ def test_a_row_is_evaluates_row_of_the_case_with_the_seed_s_plus_i(suites, local
     for controller in CONTROLLERS:
         for suite in suites:
             evaluation = evaluate(controller, suite, seed=seed)
-            expected = [{k: bench._text(v) for k, v in r.row().items()} for r in evaluation.rows]
+            expected = [{k: cell_text(v) for k, v in r.row().items()} for r in evaluation.rows]
             mine = [{k: r[k] for k in expected[0]} for r in rows
                     if (r["controller"], r["suite"], r["seed"]) == (controller, suite, str(seed))]
             assert timeless(mine) == timeless(expected), (controller, suite)

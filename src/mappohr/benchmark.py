@@ -41,7 +41,6 @@ from __future__ import annotations
 import atexit
 import csv
 import hashlib
-import io
 import json
 import math
 import shutil
@@ -58,7 +57,7 @@ from tqdm import tqdm
 
 from .control.registry import controller_spec, controllers_taking, make_controller
 from .errors import InputError
-from .evaluate import COLUMNS, Episode, run_case
+from .evaluate import COLUMNS, Episode, cell_text, csv_text, run_case
 from .executors import Execution, run_jobs
 from .files import atomic_write_text
 from .maps import GridMap, save_map
@@ -276,7 +275,7 @@ def episode_row(job: Job, episode: Episode, validated: str = "") -> dict:
     row = {**episode.metrics.row(), **episode.facts, "seed": job.seed, "suite": job.suite,
            "map": scenario.map.name or _stem(scenario.map.path), "tick_ms_p50": p50, "tick_ms_p99": p99,
            "validated": validated}
-    return {k: _text(row[k]) for k in RESULT_COLUMNS}
+    return {k: cell_text(row[k]) for k in RESULT_COLUMNS}
 
 
 def validation(record: dict, grid: GridMap) -> str:
@@ -315,15 +314,6 @@ def _stem(path: Path | None) -> str:
     return path.stem if path else ""
 
 
-def _text(value) -> str:
-    """A value as results.csv writes it: floats to 6 decimals, NaN and None as empty."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return ""
-    if isinstance(value, (float, np.floating)):
-        return repr(round(float(value), 6))
-    return str(value)
-
-
 # --- the folder: rows, options, resume --------------------------------------------------------
 
 def read_results(path: Path) -> dict[tuple, dict]:
@@ -339,11 +329,8 @@ def read_results(path: Path) -> dict[tuple, dict]:
 
 def write_results(path: Path, rows: Iterable[dict]) -> Path:
     """Every row, sorted by controller, suite, case and seed, written atomically."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=RESULT_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(sorted(rows, key=lambda r: (r["controller"], r["suite"], r["case"], int(r["seed"]))))
-    return atomic_write_text(path, buffer.getvalue())
+    ordered = sorted(rows, key=lambda r: (r["controller"], r["suite"], r["case"], int(r["seed"])))
+    return atomic_write_text(path, csv_text(RESULT_COLUMNS, ordered))
 
 
 def case_digest(scenario: Scenario) -> str:
@@ -547,11 +534,7 @@ def _median(rows, column: str) -> float:
 
 def write_summary(path: Path, summary: Sequence[dict]) -> Path:
     """summary.csv, atomically; empty cells where there is nothing to average."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows({k: _text(v) for k, v in row.items()} for row in summary)
-    return atomic_write_text(path, buffer.getvalue())
+    return atomic_write_text(path, csv_text(SUMMARY_COLUMNS, summary))
 
 
 def summary_markdown(summary: Sequence[dict]) -> str:

@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
 from tqdm import tqdm
 
 from .control import Controller, make_controller
@@ -110,14 +111,17 @@ def csv_text(columns: Sequence[str], rows: Sequence[dict]) -> str:
     writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: _cell(row[k]) for k in columns})
+        writer.writerow({k: cell_text(row[k]) for k in columns})
     return buffer.getvalue()
 
 
-def _cell(value):
+def cell_text(value) -> str:
+    """A value as the CSV files hold it: floats to 6 decimals, NaN and None as empty."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return ""
-    return round(value, 6) if isinstance(value, float) else value
+    if isinstance(value, (float, np.floating)):
+        return repr(round(float(value), 6))
+    return str(value)
 
 
 def run_episode(env, controller: Controller, case: int, seed: int, tick_seconds: list[float] | None = None) -> World:
