@@ -258,7 +258,7 @@ def test_training_refuses_every_test_case_wherever_it_lies(tmp_path, capsys):
     (copy / "mine.toml").write_text(suite_files("lax-16")[3].read_text().replace('name = "case-03"', 'name = "x"'))
     for spec in ("airport-test", "atl-crop-8", str(copy)):
         with pytest.raises(InputError, match="test suite"):
-            refuse_test_suite([spec])
-    refuse_test_suite(["airport-train", "lax-16-train"])  # training suites pass
+            refuse_test_suite(load_cases(spec))
+    refuse_test_suite(load_cases(["airport-train", "lax-16-train"]))  # training suites pass
     assert main(["train", "--cases", str(copy), "--steps", "10", "--out", str(tmp_path / "run")]) == 2
     assert "case of the test suite lax-16" in capsys.readouterr().err

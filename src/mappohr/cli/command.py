@@ -120,19 +120,16 @@ def footprint(name: str | None, flag: str = "--footprint") -> Footprint | None:
         raise InputError.one(flag, "", str(err)) from None
 
 
-def refuse_test_suite(cases: list[str]) -> None:
+def refuse_test_suite(scenarios) -> None:
     """Learners never train on a test case (the comparison would be worthless): a case of a
     built-in test suite is refused by its content, wherever it lies and whatever its name."""
-    from ..scenario import load_cases, test_suite_holding
+    from ..scenario import test_suite_holding
 
-    for spec in cases:
-        if str(spec).endswith(".scen"):
-            continue  # a MovingAI scenario: never one of the project's test suites
-        for scenario in load_cases(spec):
-            suite = test_suite_holding(scenario)
-            if suite:
-                raise InputError.one("--cases", str(scenario.source), f"this is a case of the test suite {suite}: "
-                                     "train on a -train suite or generated cases")
+    for scenario in scenarios:
+        suite = test_suite_holding(scenario)
+        if suite:
+            raise InputError.one("--cases", str(scenario.source), f"this is a case of the test suite {suite}: "
+                                 "train on a -train suite or generated cases")
 
 
 def trajectories_problem(path: str, err: Exception) -> InputError:

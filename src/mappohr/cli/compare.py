@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..errors import InputError
 from ..learn.registry import LEARNERS
+from ..scenario import load_cases
 from .command import Command, bounded, output_folder, refuse_test_suite
 
 
@@ -26,7 +27,7 @@ def run(args) -> int:
     """Train, evaluate, draw; print the table."""
     from ..compare import compare, markdown
 
-    refuse_test_suite(args.cases)
+    refuse_test_suite(load_cases(args.cases))  # the trainings load them again, in their workers
     out = output_folder(args.out)
     try:
         table = compare(args.algos.split(","), args.cases, args.steps, args.seeds, out, args.test_cases,

@@ -93,8 +93,8 @@ def run(args) -> int:
     if args.force and args.resume:  # one keeps the old run, the other deletes it
         raise InputError.one("--force", "", "not with --resume: --resume continues the run, --force deletes it")
     settings = overrides(args)
-    refuse_test_suite(args.cases)
     cases = load_cases(args.cases, args.agents)
+    refuse_test_suite(cases)
     try:
         checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, resume=args.resume,
                                 force=args.force, progress_bar=not args.quiet, **settings)
