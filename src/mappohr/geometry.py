@@ -247,6 +247,17 @@ class CollisionModel:
         out[i, j] = self.offset_table[headings[i], headings[j], dy[i, j] + m, dx[i, j] + m]
         return out
 
+    def collisions_with(self, cells: np.ndarray, headings: np.ndarray, cell: tuple[int, int], heading: int) -> np.ndarray:
+        """(K,) bool: whether an agent at ``cells[k]``, ``headings[k]`` collides with one at
+        ``cell``, ``heading`` (grid test), for every k at once."""
+        cells, headings = np.asarray(cells, np.int64).reshape(-1, 2), np.asarray(headings, np.int64)
+        m = self.reach
+        dx, dy = cells[:, 0] - cell[0], cells[:, 1] - cell[1]
+        near = (np.abs(dx) <= m) & (np.abs(dy) <= m)
+        out = np.zeros(len(cells), bool)
+        out[near] = self.offset_table[heading, headings[near], dy[near] + m, dx[near] + m]
+        return out
+
     def offsets(self, ha: int, hb: int) -> np.ndarray:
         """The (dx, dy) offsets ``p_b - p_a`` at which the agents collide, shape (k, 2)."""
         ys, xs = np.nonzero(self.offset_table[ha, hb])

@@ -138,6 +138,16 @@ def _pp(problem, time_limit, seed):
     return prioritized(problem, time_limit, seed=seed or 0)
 
 
+def _lacam(problem, time_limit, seed):
+    from ..planning.lacam import lacam
+    return lacam(problem, time_limit, seed=seed or 0)
+
+
+def _rhcr(options: Options) -> Controller:
+    from .rolling import RollingHorizonController
+    return RollingHorizonController()
+
+
 def _mappo_policy(name: str) -> Callable[[Options], Controller]:
     def make(options: Options) -> Controller:
         from .learned import LearnedController  # torch: only when a learned controller is built
@@ -178,5 +188,10 @@ register(ControllerSpec("cbs", "conflict-based search: the optimal plan, solved 
                         PLAN, _plan_first("cbs", _cbs), time_limit=PLAN_TIME_LIMIT))
 register(ControllerSpec("pp", "prioritized planning: a fast suboptimal plan, solved first, then played",
                         PLAN, _plan_first("pp", _pp), time_limit=PLAN_TIME_LIMIT))
+register(ControllerSpec("lacam", "LaCAM* for large agents over independent subproblems: a first plan fast, "
+                                 "improved until the time limit, then played", PLAN, _plan_first("lacam", _lacam),
+                        time_limit=PLAN_TIME_LIMIT))
+register(ControllerSpec("rhcr", "rolling-horizon collision resolution: every 5 ticks a conflict-free window of "
+                                "20 ticks for everyone, played online", VALIDITY, _rhcr))
 for _learner in LEARNERS.values():
     register(playing(_learner))

@@ -126,8 +126,10 @@ class MappohrEnv(ParallelEnv):
         return self.world.view()
 
     def set_guides(self, paths) -> None:
-        """Before the first tick: replace every agent's guide path (cells from start to goal),
-        for a controller that plans offline and then plays its plan with Move and Wait."""
+        """Replace guide paths, for a controller that plans and then plays its plan with Move
+        and Wait: before the first tick every agent's (cells from start to goal); later, one
+        entry per agent, None to keep it, a new one from the agent's current cell to its goal
+        (see :meth:`World.set_guides`)."""
         self.world.set_guides(paths)
         self._refresh()
 

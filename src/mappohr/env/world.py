@@ -409,18 +409,34 @@ class World:
         return _TickBuffers(self.data.agents)
 
     def set_guides(self, paths) -> None:
-        """Replace every agent's guide path before the first tick (an offline plan to follow)."""
-        if self.tick:
-            raise RuntimeError("guide paths can only be replaced before the first tick")
+        """Replace guide paths, for a controller that plans and then plays its plan with Move and
+        Wait. Before the first tick: one path per agent from its start to its goal. Later (a
+        rolling-horizon plan): one entry per agent, None to keep its guide; a new one must run
+        from the agent's current cell to its goal, and only an agent that can still move gets
+        one. An agent given a one-cell path (it stands at its goal) has arrived."""
         paths = list(paths)
         if len(paths) != self.data.agents:
-            raise ValueError("set_guides needs one guide path per agent")
-        for i, cells in enumerate(paths):
-            if tuple(cells[0]) != self.agents[i].cell or tuple(cells[-1]) != self.agents[i].goal:
-                raise ValueError("a guide path must run from the agent's start to its goal")
-        self._set_paths(paths)
-        self.arrived = self.path_len == 1
-        self._start_records()
+            raise ValueError("set_guides needs one entry per agent")
+        if not self.tick:
+            if any(cells is None for cells in paths):
+                raise ValueError("before the first tick set_guides needs a guide path for every agent")
+            for i, cells in enumerate(paths):
+                if tuple(cells[0]) != self.agents[i].cell or tuple(cells[-1]) != self.agents[i].goal:
+                    raise ValueError("a guide path must run from the agent's start to its goal")
+            self._set_paths(paths)
+            self.arrived = self.path_len == 1
+            self._start_records()
+        else:
+            for i, cells in enumerate(paths):
+                if cells is None:
+                    continue
+                if not self.active[i]:
+                    raise ValueError(f"agent {i} can no longer move: its guide path cannot be replaced")
+                if tuple(cells[0]) != self.agents[i].cell or tuple(cells[-1]) != self.agents[i].goal:
+                    raise ValueError("a guide path must run from the agent's current cell to its goal")
+                self._set_path(i, cells)
+                if len(cells) == 1:
+                    self.arrived[i], self.arrival_tick[i] = True, self.tick
         self._summarize()
         self.probe()
 

@@ -1,0 +1,109 @@
+"""``rhcr``: Rolling-Horizon Collision Resolution (Li et al. 2021), the way a ground controller works.
+
+Every ``replan_every`` ticks (h) the controller plans, from where the agents are now, a window
+of ``window`` ticks (w >= h) for all of them at once, conflict-free within the window (beyond
+it nobody's path is checked against anybody's). The planner is the windowed
+:func:`mappohr.planning.lacam.lacam`: independence detection over the agents, each alone by
+space-time A*, conflicting groups together by LaCAM. Agents that can no longer move (arrived,
+collided, capped) are obstacles where they stand.
+
+The environment plays the plan as it plays an offline one: each agent's guide path becomes its
+planned cells over the window followed by its shortest path from the window's end to its
+goal, and the controller chooses Move when the plan moves on a tick and Wait when it stays.
+Collisions are checked as for anyone. When a planning fails (its time limit), everybody Waits
+that tick and the controller plans again on the next.
+
+Planning time counts in the tick's time (the benchmark's ``tick_ms``): a rolling-horizon
+controller is online.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..env.actions import MOVE, WAIT
+from ..planning import scenario_graph
+from ..planning.cbs import SOLVED, Problem
+from ..planning.graph import STEP_COST, STEPS, cost_to_go
+from ..planning.lacam import lacam
+
+
+@dataclass(frozen=True)
+class RollingHorizon:
+    """RHCR's settings: plan every ``replan_every`` ticks a window of ``window`` ticks, each
+    planning within ``time_limit`` seconds. h = 5 and w = 20 are within the ranges the RHCR
+    paper uses (h <= w); the corridor tests need w longer than the way into a passing place."""
+
+    replan_every: int = 5
+    window: int = 20
+    time_limit: float = 1.0
+
+    def __post_init__(self):
+        if not 1 <= self.replan_every <= self.window:
+            raise ValueError(f"rhcr needs 1 <= replan_every <= window, got {self.replan_every} and {self.window}")
+
+
+class RollingHorizonController:
+    """Plan a window for everyone every few ticks, then Move or Wait by the plan."""
+
+    settings = {"mode": "guided", "rule_mask": False, "decision_cap": None}
+
+    def __init__(self, name: str = "rhcr", horizon: RollingHorizon = RollingHorizon()):
+        self.name, self.horizon = name, horizon
+        self.plan: list | None = None
+        self.planned_at = 0
+        self.seed = 0
+
+    def reset(self, env, seed):
+        """Forget the plan; the seed drives the planner's draws."""
+        self.plan, self.planned_at, self.seed = None, 0, seed or 0
+
+    def act(self, env, observations, infos):
+        """Plan when the plan is h ticks old (or missing), then Move where it moves."""
+        view = env.view()
+        if self.plan is None or view.tick - self.planned_at >= self.horizon.replan_every:
+            self._plan(env, view)
+        if self.plan is None:
+            return {a: WAIT for a in env.agents}
+        step = view.tick - self.planned_at
+        actions = {}
+        for name, path in zip(env.agents, self.plan):
+            moves = step < path.arrival and (path.cells[step + 1] != path.cells[step]).any()
+            actions[name] = MOVE if moves else WAIT
+        return actions
+
+    def _plan(self, env, view) -> None:
+        scenario = view.scenario
+        graph = scenario_graph(scenario)
+        goals = tuple(a.goal for a in scenario.agents)
+        problem = Problem(graph, tuple(map(tuple, view.cells.tolist())), tuple(view.headings.tolist()), goals,
+                          max(1, view.tick_limit - view.tick))
+        solution = lacam(problem, self.horizon.time_limit, self.seed + view.tick, fixed=~view.active,
+                         window=self.horizon.window, anytime=False)
+        if solution.status != SOLVED:
+            self.plan = None
+            return
+        self.plan, self.planned_at = solution.paths, view.tick
+        env.set_guides([_guide(graph, path, goal) if active else None
+                        for path, goal, active in zip(solution.paths, goals, view.active.tolist())])
+
+
+def _guide(graph, path, goal) -> list[tuple[int, int]]:
+    """The window's cells (waits dropped), then down the static distance to the goal."""
+    cells = path.moves()
+    dist = cost_to_go(graph, goal)
+    x, y = cells[-1]
+    static = graph.static_edges
+    while (x, y) != goal:
+        here = dist[y, x]
+        for d in graph.headings:
+            if static[y, x, d]:
+                vx, vy = x + int(STEPS[d, 0]), y + int(STEPS[d, 1])
+                if abs(here - STEP_COST[d] - dist[vy, vx]) < 1e-9:
+                    x, y = vx, vy
+                    break
+        else:
+            raise RuntimeError(f"no way from {cells[-1]} to the goal {goal}")  # the planner keeps to reachable cells
+        cells.append((x, y))
+    return cells
+

@@ -1,0 +1,436 @@
+"""LaCAM* for large agents: a search over configurations, PIBT proposing each next one.
+
+LaCAM (Okumura, AAAI 2023) searches the space of *configurations*, every agent's placement
+(cell and heading) at one tick, depth first. A configuration's successors are generated
+lazily: each high-level node keeps a queue of *constraints* ("agent i goes to placement v",
+built one agent at a time, breadth first, in the node's priority order), and each time the
+node is visited the next constraint is handed to PIBT (:mod:`.pibt`), which completes it
+into a whole next configuration or fails. Because every combination of moves is eventually
+tried as a constraint, the search is complete on a finite graph: it finds a solution when one
+exists and reports ``infeasible`` when the whole space is exhausted.
+
+LaCAM* (Okumura, IJCAI 2023) makes it anytime and eventually optimal: the search goes on
+after the first solution, a configuration reached again by a cheaper way is rewired with its
+descendants (a Dijkstra update over the edges seen), and nodes that cannot beat the best
+solution are dropped. The cost minimized is the *sum of loss*: each tick, every agent pays its
+move's length (1 or sqrt 2), or 1 when it stays anywhere but at its goal. That equals Added +
+Waiting (docs/model.md#metrics) except when an agent rests at its goal and leaves it later
+(sum of loss does not charge those ticks at the goal, the metric does); the paths returned
+are costed by the metric itself.
+
+Priorities are PIBT's: an agent's grows by one each tick it is not at its goal and drops back
+below one when it arrives; they start at the agent's distance to its goal over the largest
+one, so that far agents go first, with a seeded draw for ties. Every random draw (the order
+of candidate placements, PIBT's ties) comes from one generator seeded by ``seed``.
+
+Agents may be *fixed* (``fixed[i]``): they stay where they are, obstacles for the others; the
+rolling-horizon controller uses that for agents the environment no longer moves.
+"""
+
+from __future__ import annotations
+
+import collections
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .cbs import INFEASIBLE, SOLVED, TIMEOUT, Problem, Solution, reservations
+from .graph import STEPS, cost_to_go, tiny_graph
+from .pibt import UNDECIDED, next_configuration
+from .spacetime import NO_PATH, Constraints, TimedPath, _headings_of_moves, path_cost, plan_timed
+
+# The low-level constraints a node queues: who is constrained so far and where each goes.
+_Constraint = tuple[tuple[int, ...], tuple[int, ...]]
+
+
+@dataclass(eq=False)
+class _Node:
+    """A high-level node: one configuration and how it was reached."""
+
+    config: np.ndarray           # (N,) packed placements
+    priority: np.ndarray         # (N,) PIBT priorities
+    order: np.ndarray            # agents by priority, highest first
+    parent: "_Node | None"
+    g: float                     # cost from the start (sum of loss)
+    h: float                     # sum of the agents' distances to their goals
+    depth: int                   # ticks from the start along ``parent``
+    constraints: collections.deque = field(default_factory=lambda: collections.deque([((), ())]))
+    neighbours: dict = field(default_factory=dict)  # id -> _Node: successors seen, for rewiring
+
+    @property
+    def f(self) -> float:
+        return self.g + self.h
+
+
+class _Search:
+    """One LaCAM* search over the agents of ``group``, around the timed paths ``around`` of
+    others (obstacles that move as those paths say, then rest at their ends).
+
+    A configuration holds the group's placements, then the others'. Until the last of the
+    others rests (``horizon``), configurations are told apart by their tick too."""
+
+    def __init__(self, problem: Problem, group, around, seed: int, window: int | None = None):
+        graph = problem.graph
+        self.problem, self.group = problem, list(group)
+        self.rng = np.random.default_rng(seed)
+        height, width = graph.shape
+        self.width, self.height, self.turns = width, height, graph.model.footprint.turns
+        self.static, self.table, self.reach, self.headings = graph.compiled
+        self.count, others = len(self.group), len(around)
+        self.goals = np.array([problem.goals[i][1] * width + problem.goals[i][0] for i in self.group], np.int64)
+        self.rows = np.arange(self.count)
+        dist = [cost_to_go(graph, problem.goals[i]).ravel() for i in self.group]
+        self.dist = np.stack(dist + [np.zeros(height * width)] * others) if dist or others \
+            else np.zeros((0, height * width))
+        self.horizon = max((p.arrival for p in around), default=0)
+        self.window = window
+        canon = (lambda h: h) if self.turns else (lambda h: 0)
+        # The others' placements tick by tick, resting after their arrival.
+        self.moving = np.array([[(y * width + x) * 8 + canon(h) for x, y, h in (p.state(t) for p in around)]
+                                for t in range(self.horizon + 1)], np.int64).reshape(self.horizon + 1, others)
+        self.occ_here = np.full(height * width, -1, np.int64)
+        self.occ_there = np.full(height * width, -1, np.int64)
+        self.undo = np.full(self.count + others, -1, np.int64)
+        self.first = np.concatenate([np.array([(problem.starts[i][1] * width + problem.starts[i][0]) * 8
+                                               + canon(problem.headings[i]) for i in self.group], np.int64),
+                                     self.moving[0]])
+
+    def others_at(self, depth: int) -> np.ndarray:
+        return self.moving[min(depth, self.horizon)]
+
+    def key(self, config: np.ndarray, depth: int) -> bytes:
+        """Configurations are the same node when the group's placements are, and (while the
+        others still move) the tick."""
+        mine = config[:self.count].tobytes()
+        return mine + depth.to_bytes(4, "little") if depth < self.horizon else mine
+
+    def h_value(self, config: np.ndarray) -> float:
+        return float(self.dist[self.rows, config[:self.count] >> 3].sum())
+
+    def done(self, node: _Node) -> bool:
+        """A solution: the group at its goals with nobody moving any more, or the window's end."""
+        if self.window is not None and node.depth >= self.window:
+            return True
+        return node.depth >= self.horizon and np.array_equal(node.config[:self.count] >> 3, self.goals)
+
+    def root(self) -> _Node:
+        far = self.dist[self.rows, self.first[:self.count] >> 3]
+        top = far.max() if self.count and far.max() > 0 else 1.0
+        priority = far / top + 1e-3 * self.rng.random(self.count)
+        return self.node(self.first, priority, None, 0.0)
+
+    def node(self, config, priority, parent: _Node | None, g: float) -> _Node:
+        order = np.argsort(-priority, kind="stable")
+        return _Node(config, priority, order, parent, g, self.h_value(config), 0 if parent is None else parent.depth + 1)
+
+    def child(self, parent: _Node, config: np.ndarray) -> _Node:
+        arrived = (config[:self.count] >> 3) == self.goals
+        priority = np.where(arrived, parent.priority - np.floor(parent.priority), parent.priority + 1)
+        return self.node(config, priority, parent, parent.g + self.edge_cost(parent.config, config))
+
+    def edge_cost(self, a: np.ndarray, b: np.ndarray) -> float:
+        """Sum of loss of the group over one tick from configuration a to b."""
+        na, nb = a[:self.count] >> 3, b[:self.count] >> 3
+        moved = na != nb
+        diagonal = moved & ((na % self.width) != (nb % self.width)) & ((na // self.width) != (nb // self.width))
+        idle = ~moved & (na != self.goals)
+        return float(np.count_nonzero(moved) + (math.sqrt(2) - 1) * np.count_nonzero(diagonal) + np.count_nonzero(idle))
+
+    def placements_from(self, i: int, here: int) -> list[int]:
+        """Agent i's stay, then its valid moves out of a packed placement (heading := the move's)
+        towards cells from which its goal can be reached."""
+        node = here >> 3
+        out = [here]
+        for d in self.headings.tolist():
+            if self.static[node, d]:
+                v = node + STEPS[d, 1] * self.width + STEPS[d, 0]
+                if np.isfinite(self.dist[i, v]):
+                    out.append(v * 8 + (d if self.turns else 0))
+        return out
+
+    def generate(self, node: _Node, constraint: _Constraint) -> np.ndarray | None:
+        """PIBT's next configuration under ``constraint`` (None: none)."""
+        there = np.full(len(node.config), UNDECIDED, np.int64)
+        there[self.count:] = self.others_at(node.depth + 1)
+        who, where = constraint
+        there[list(who)] = where
+        ties = self.rng.random((len(node.config), len(self.headings) + 1))
+        ok = next_configuration(self.static, self.table, self.reach, self.width, self.height, self.headings,
+                                self.turns, self.dist, ties, node.config, there, node.order, self.occ_here,
+                                self.occ_there, self.undo)
+        return there if ok else None
+
+    def seed_with(self, paths: Sequence[TimedPath], explored: dict) -> _Node:
+        """Enter a known solution of the group as a chain of nodes; returns its last node."""
+        canon = (lambda h: h) if self.turns else (lambda h: 0)
+        end = max(max(p.arrival for p in paths), self.horizon)
+        node = explored[self.key(self.first, 0)]
+        for t in range(1, end + 1):
+            config = np.concatenate([np.array([(y * self.width + x) * 8 + canon(h) for x, y, h in
+                                               (p.state(t) for p in paths)], np.int64), self.others_at(t)])
+            key = self.key(config, t)
+            known = explored.get(key)
+            if known is None:
+                known = explored[key] = self.child(node, config)
+            node.neighbours[id(known)] = known
+            node = known
+        return node
+
+    def search(self, deadline: float, anytime: bool, known: Sequence[TimedPath] | None = None):
+        """LaCAM* until ``deadline`` (perf_counter seconds): (best goal node or None, whether the
+        space was exhausted, nodes explored, configurations generated)."""
+        root = self.root()
+        explored = {self.key(root.config, 0): root}
+        best = self.seed_with(known, explored) if known is not None else None
+        stack = [root]
+        generated = 0
+        while stack:
+            if time.perf_counter() > deadline:
+                break
+            node = stack[-1]
+            if best is None and self.done(node):
+                best = node
+                if not anytime:
+                    break
+            if (best is not None and best.g <= node.f + 1e-9) or not node.constraints \
+                    or node.depth >= self.problem.tick_limit or (self.window is not None and node.depth >= self.window):
+                stack.pop()
+                continue
+            who, where = constraint = node.constraints.popleft()
+            if len(who) < self.count:
+                i = int(node.order[len(who)])
+                options = self.placements_from(i, int(node.config[i]))
+                self.rng.shuffle(options)
+                node.constraints.extend((who + (i,), where + (v,)) for v in options)
+            generated += 1
+            config = self.generate(node, constraint)
+            if config is None:
+                continue
+            key = self.key(config, node.depth + 1)
+            known_node = explored.get(key)
+            if known_node is not None:
+                node.neighbours[id(known_node)] = known_node
+                stack.append(known_node)
+                _rewire(self, node, best, stack)
+                continue
+            child = self.child(node, config)
+            node.neighbours[id(child)] = child
+            explored[key] = child
+            stack.append(child)
+        return best, not stack, len(explored), generated
+
+    def paths(self, goal: _Node) -> list[TimedPath]:
+        """Each agent's timed path along the solution, cut at its final arrival (at the window's
+        end, when the search had one)."""
+        configs = []
+        node: _Node | None = goal
+        while node is not None:
+            configs.append(node.config[:self.count])
+            node = node.parent
+        configs = np.stack(configs[::-1])  # (T, group)
+        nodes, width = configs >> 3, self.width
+        out = []
+        for k, i in enumerate(self.group):
+            away = np.flatnonzero(nodes[:, k] != self.goals[k])
+            arrival = len(nodes) - 1 if self.window is not None else (int(away[-1]) + 1 if len(away) else 0)
+            cells = np.stack([nodes[:arrival + 1, k] % width, nodes[:arrival + 1, k] // width], axis=1)
+            headings = configs[:arrival + 1, k] & 7 if self.turns \
+                else _headings_of_moves(cells, self.problem.headings[i])
+            out.append(TimedPath(cells, np.asarray(headings, np.int64), path_cost(cells)))
+        return out
+
+
+def _rewire(search: _Search, start: _Node, best: _Node | None, stack) -> None:
+    """LaCAM*'s Dijkstra update: propagate a cheaper cost through the successors seen."""
+    queue = collections.deque([start])
+    while queue:
+        node = queue.popleft()
+        for child in node.neighbours.values():
+            g = node.g + search.edge_cost(node.config, child.config)
+            if g < child.g - 1e-9:
+                child.g, child.parent, child.depth = g, node, node.depth + 1
+                queue.append(child)
+                if best is not None and child.f < best.g:
+                    stack.append(child)
+
+
+@functools.cache
+def load_compiled_code() -> None:
+    """Compile (or load from numba's cache) PIBT once per process, before any clock starts."""
+    search = _Search(Problem(tiny_graph(), ((0, 0), (2, 0)), (0, 0), ((2, 2), (0, 2))), (0, 1), (), 0)
+    search.generate(search.root(), ((), ()))
+
+
+def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequence[bool] | None = None,
+          window: int | None = None, anytime: bool = True) -> Solution:
+    """A plan for every agent: the first by LaCAM over independent subproblems, then, when
+    ``anytime``, improved by LaCAM* over all agents until ``time_limit`` seconds.
+
+    ``fixed[i]``: agent i stays where it is, an obstacle for ever. ``window``: only conflicts
+    up to that tick are resolved (rolling-horizon planning); paths then end at the window."""
+    load_compiled_code()
+    deadline = time.perf_counter() + time_limit
+    started = time.perf_counter()
+    subproblems = _Decomposition(problem, seed, fixed, window, deadline)
+    paths = subproblems.solve()
+    stats = dict(expansions=subproblems.generated, nodes=subproblems.explored)
+    if paths is None:
+        status = INFEASIBLE if subproblems.exhausted else TIMEOUT
+        return Solution(status, None, time.perf_counter() - started, **stats)
+    if anytime and window is None and len(subproblems.free) > 1 and time.perf_counter() < deadline:
+        search = _Search(problem, subproblems.free, subproblems.resting, subproblems.seed(), None)
+        best, _, explored, generated = search.search(deadline, True, [paths[i] for i in subproblems.free])
+        better = search.paths(best)
+        if sum(p.cost for p in better) < sum(paths[i].cost for i in subproblems.free) - 1e-9:
+            paths.update(zip(subproblems.free, better))
+        stats = dict(expansions=stats["expansions"] + generated, nodes=stats["nodes"] + explored)
+    return Solution(SOLVED, [paths[i] for i in range(len(problem.starts))], time.perf_counter() - started, **stats)
+
+
+class _Decomposition:
+    """Independence detection (Standley 2010) with LaCAM as the group solver.
+
+    Every agent starts in a group of its own with its shortest timed path. While two groups'
+    paths conflict, one of them is planned again around everybody else's paths (an agent alone
+    by space-time A*, a group by LaCAM around the others' timed paths); two groups that
+    conflicted before, or that neither can be planned around the rest, are merged and planned
+    together. Each group search gets a share of the time left, so that one hard group does not
+    take it all."""
+
+    def __init__(self, problem: Problem, seed: int, fixed, window: int | None, deadline: float):
+        count = len(problem.starts)
+        fixed = [False] * count if fixed is None else list(fixed)
+        self.problem, self.window, self.deadline = problem, window, deadline
+        self.free = [i for i in range(count) if not fixed[i]]
+        self.fixed = {i for i in range(count) if fixed[i]}
+        self.paths: dict[int, TimedPath] = {i: _standing(problem, i) for i in sorted(self.fixed)}
+        self.resting = [self.paths[i] for i in range(count) if fixed[i]]
+        self.seeds = np.random.SeedSequence(seed)
+        self.generated = self.explored = 0
+        self.exhausted = False
+
+    def seed(self) -> int:
+        return int(self.seeds.spawn(1)[0].generate_state(1)[0])
+
+    def solve(self) -> dict[int, TimedPath] | None:
+        groups = {i: (i,) for i in self.free}  # agent -> its group
+        for i in self.free:
+            if not self.plan((i,), self.resting):
+                return None
+        met: set[tuple[tuple[int, ...], tuple[int, ...]]] = set()
+        while True:
+            conflict = self.first_conflict()
+            if conflict is None:
+                return self.paths
+            a, b = groups[conflict[0]], groups[conflict[1]]
+            pair = (min(a, b), max(a, b))
+            if pair not in met:
+                met.add(pair)
+                if any(self.plan(g, self.around(g)) for g in (a, b)):
+                    continue
+            merged = tuple(sorted(a + b))
+            for i in merged:
+                groups[i] = merged
+            if not (self.plan(merged, self.around(merged)) or self.plan(merged, self.resting)):
+                return None
+
+    def around(self, group) -> list[TimedPath]:
+        """Everybody's current paths but the group's."""
+        return [p for i, p in self.paths.items() if i not in group]
+
+    def plan(self, group, around) -> bool:
+        """Plan ``group`` around ``around``; on success its paths replace the old ones."""
+        left = self.deadline - time.perf_counter()
+        if left <= 0:
+            return False
+        if len(group) == 1:
+            (i,) = group
+            constraints = reservations(around) if self.window is None else self.windowed(i, group)
+            path, status, spent = plan_timed(self.problem.graph, self.problem.starts[i], self.problem.headings[i],
+                                             self.problem.goals[i], constraints, self.problem.tick_limit,
+                                             stop_at=self.deadline)
+            self.generated += spent
+            if path is None:
+                self.exhausted = status == NO_PATH
+                return False
+            self.paths[i] = path
+            return True
+        search = _Search(self.problem, group, around, self.seed(), self.window)
+        share = left if len(group) == len(self.free) else max(min(left, 1.0), left / 4)
+        best, exhausted, explored, generated = search.search(time.perf_counter() + share, False)
+        self.explored += explored
+        self.generated += generated
+        if best is None:
+            self.exhausted = exhausted
+            return False
+        self.paths.update(zip(group, search.paths(best)))
+        return True
+
+    def windowed(self, i: int, group) -> Constraints:
+        """Agent i's constraints in rolling-horizon planning: clear of the others' states up to
+        the window's end; clear for ever of those at rest by then (the environment keeps an
+        arrived agent where it is); and no rest at its goal before the last tick at which
+        another's path, followed beyond the window, passes there."""
+        window, model = self.window, self.problem.graph.model
+        goal = self.problem.goals[i]
+        obstacles, resting, moves, no_rest = [], [], [], []
+        headings = range(8) if model.footprint.turns else (0,)
+        for j, p in self.paths.items():
+            if j in group:
+                continue
+            end = min(p.arrival, window + 1)
+            obstacles += [(t, *p.state(t)) for t in range(end)]
+            moves += [(t, int(p.cells[t, 0]), int(p.cells[t, 1]), int(p.cells[t - 1, 0]), int(p.cells[t - 1, 1]))
+                      for t in range(1, end) if (p.cells[t] != p.cells[t - 1]).any()]
+            if j in self.fixed or (p.arrival <= window and tuple(p.cells[-1]) == self.problem.goals[j]):
+                resting.append((p.arrival, *p.state(p.arrival)))
+            elif p.arrival > window:
+                for h in headings:
+                    hits = np.flatnonzero(model.collisions_with(p.cells, p.headings, goal, h))
+                    if len(hits):
+                        no_rest.append((int(hits[-1]), h))
+        return Constraints(obstacles=tuple(obstacles), resting=tuple(resting), forbidden_moves=tuple(moves),
+                           no_rest=tuple(no_rest))
+
+    def first_conflict(self) -> tuple[int, int] | None:
+        """The agents of the earliest conflict between free agents' paths (or with a fixed one)."""
+        agents = sorted(self.paths)
+        paths = [self.paths[i] for i in agents]
+        found = first_conflict(self.problem.graph, paths, self.window)
+        return None if found is None else (agents[found[0]], agents[found[1]])
+
+
+def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None) -> tuple[int, int] | None:
+    """The pair (i, j) of the earliest conflict among timed paths (a collision by the grid test,
+    or a swap), up to tick ``window`` if given; None when there is none. Vectorized over ticks
+    and pairs."""
+    horizon = max(p.arrival for p in paths) + 1
+    if window is not None:
+        horizon = min(horizon, window + 1)
+    states = np.stack([np.array([p.state(t) for t in range(horizon)]) for p in paths], axis=1)  # (T, N, 3)
+    model = graph.model
+    reach, table = model.reach, model.offset_table
+    count = len(paths)
+    upper = np.triu(np.ones((count, count), bool), k=1)
+    dx = states[:, None, :, 0] - states[:, :, None, 0]
+    dy = states[:, None, :, 1] - states[:, :, None, 1]
+    near = (np.abs(dx) <= reach) & (np.abs(dy) <= reach) & upper
+    t, i, j = np.nonzero(near)
+    hit = np.zeros(near.shape, bool)
+    hit[t, i, j] = table[states[t, i, 2], states[t, j, 2], dy[t, i, j] + reach, dx[t, i, j] + reach]
+    cells = states[:, :, :2]
+    swap = np.zeros_like(hit)
+    swap[1:] = ((cells[1:, :, None] == cells[:-1, None, :]).all(-1) & (cells[:-1, :, None] == cells[1:, None, :]).all(-1)
+                & ~(cells[1:, :, None] == cells[1:, None, :]).all(-1) & upper)
+    found = np.argwhere(hit | swap)
+    return None if not len(found) else (int(found[0, 1]), int(found[0, 2]))
+
+
+def _standing(problem: Problem, i: int) -> TimedPath:
+    """Agent i where it is, for ever."""
+    return TimedPath(np.array([problem.starts[i]], np.int64), np.array([problem.headings[i]], np.int64), 0.0)
+
