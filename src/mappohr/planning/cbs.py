@@ -39,6 +39,8 @@ from typing import Sequence
 import numpy as np
 
 from .graph import MoveGraph
+from .sipp import load_compiled_code as load_sipp_code
+from .sipp import plan_sipp, reserve
 from .spacetime import BUDGET, OK, OUT_OF_TIME, Constraints, TimedPath, load_compiled_code, plan_pair, plan_timed
 
 SOLVED, TIMEOUT, INFEASIBLE = "solved", "timeout", "infeasible"
@@ -284,9 +286,20 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
 
 
 def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, seed: int = 0,
-                orders: int = 20) -> Solution:
-    """Prioritized planning: agents in index order, then seeded random orders, until one works."""
+                orders: int = 20, low_level: str = "sipp") -> Solution:
+    """Prioritized planning: agents in index order, then seeded random orders, until one works.
+
+    Each agent gets its cheapest path around the reserved paths of those before it (their states
+    tick by tick, their rest at their goals, no swaps with their moves). ``low_level`` picks the
+    single-agent search: ``"sipp"`` (default), Safe Interval Path Planning over placements
+    (:mod:`.sipp`); ``"spacetime"``, the time-expanded A* of :mod:`.spacetime` around
+    :func:`reservations`, kept as the reference the tests and ``benchmarks/bench_pp.py`` compare
+    with. Both return the optimal cost for each agent, so the two differ only in speed (and in
+    which of equally cheap paths they pick)."""
+    if low_level not in ("sipp", "spacetime"):
+        raise ValueError(f"low_level must be 'sipp' or 'spacetime', got {low_level!r}")
     load_compiled_code()  # once per process, before the clock starts
+    load_sipp_code()
     started = time.perf_counter()
     count = len(problem.starts)
     rng = np.random.default_rng(seed)
@@ -297,10 +310,20 @@ def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_
         for a in order:
             if time.perf_counter() - started > time_limit:
                 return Solution(TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
-            try:
-                planned, spent = problem.plan((a,), {a: reservations(paths.values())}, budget, started + time_limit)
-            except OutOfBudget as stop:
-                return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0], attempt + 1)
+            if low_level == "sipp":
+                planned, status, spent = plan_sipp(problem.graph, problem.starts[a], problem.headings[a],
+                                                   problem.goals[a], reserve(problem.graph, paths.values()),
+                                                   problem.tick_limit, budget, started + time_limit)
+                if status in (BUDGET, OUT_OF_TIME):
+                    return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + spent, attempt + 1)
+                planned = [planned] if planned is not None else None
+            else:
+                try:
+                    planned, spent = problem.plan((a,), {a: reservations(paths.values())}, budget,
+                                                  started + time_limit)
+                except OutOfBudget as stop:
+                    return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0],
+                                    attempt + 1)
             expansions += spent
             if planned is None:
                 break
