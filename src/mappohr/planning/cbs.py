@@ -1,6 +1,6 @@
 """Offline solvers with full knowledge of every agent: CBS (optimal) and prioritized planning.
 
-Both plan timed paths (:mod:`.spacetime`) whose conflicts are those of the collision model: at
+Both plan timed paths (:mod:`.spacetime`, :mod:`.sipp`) whose conflicts are those of the collision model: at
 the end of a tick two agents collide by the grid test, or they swapped cells. An agent that has
 arrived rests at its goal for ever and is still an obstacle. The cost of a solution is the sum
 over agents of moves' lengths and idle ticks before the final arrival, i.e. Added + Waiting
@@ -18,7 +18,10 @@ over agents of moves' lengths and idle ticks before the final arrival, i.e. Adde
   conflict-free node is optimal for the sum of costs.
 - :func:`prioritized`: each agent in turn, cheapest around the reserved paths of those before
   it (and their rest at their goals); orders after the first are drawn from a seeded generator
-  until one succeeds or the time runs out.
+  until one succeeds or the time runs out. Its low level is SIPP over placements
+  (:mod:`.sipp`), which returns the same optimal cost per agent as space-time A* around
+  :func:`reservations` in a fraction of the time; ``low_level="spacetime"`` keeps the old one,
+  the reference of the tests and of ``benchmarks/bench_pp.py``.
 
 Both stop at a wall-clock limit and then report failure (``timeout``), never a solution they
 have not proved conflict-free. The limit is looked at between CBS nodes and inside every

@@ -47,12 +47,18 @@ pops a label at the goal whose interval runs for ever (the agent may rest there:
 agent collides with it there later). Hence the cost is exactly the optimum of
 :func:`.spacetime.plan_timed` under ``reservations(paths)``; the tests check that on random cases.
 
-**Limits, as in space-time A*.** States are generated up to ``tick_limit`` only inside the window:
-space-time A* completes a path that reaches the tick after the window along static distances,
-without the limit, and so does this (a label past the window is only limited when the limit lies
-before the window's end). The search gives up with BUDGET after ``budget`` expansions and with
-OUT_OF_TIME once ``time.perf_counter()`` passes ``stop_at``, looked at every ``CLOCK_EVERY``
-expansions from the compiled code (:func:`.spacetime._now`).
+**Limits, as in space-time A*.** The tick limit binds as it does there: space-time A* generates
+states up to ``tick_limit``, but a state one tick past the window is completed along static
+distances whatever the limit, so a path is cut by the limit only when the limit comes before the
+window ends (and then it must rest at its goal by the limit). SIPP applies the same rule: labels
+arrive by ``tick_limit`` when ``tick_limit <= window``, and are not limited otherwise. The search
+gives up with BUDGET after ``budget`` expansions and with OUT_OF_TIME once
+``time.perf_counter()`` passes ``stop_at``, looked at every ``CLOCK_EVERY`` expansions from the
+compiled code (:func:`.spacetime._now`).
+
+**Cost of a search.** Safe intervals are computed for the placements the search reaches only;
+the cache (one int per placement) and the labels live for one search. Memory grows with the
+labels, a few tens of bytes each: a budget of 5 million expansions means some hundreds of MB.
 """
 
 from __future__ import annotations
@@ -209,7 +215,7 @@ def _search(static, table, reach, width, height, headings, turns, start, h0, goa
     alive.append(True)
     lnext.append(-1)
     heads[j0] = 1
-    heap = [(h_static[start], 0.0, 1)]
+    heap = [(np.floor(h_static[start] * 1e9 + 0.5), 0.0, 1)]
     expansions = 0
     while heap:
         _, _, n = heapq.heappop(heap)
@@ -295,7 +301,9 @@ def _search(static, table, reach, width, height, headings, turns, start, h0, goa
                 alive.append(True)
                 lnext.append(heads[jj])
                 heads[jj] = len(lkey) - 1
-                heapq.heappush(heap, (g1 + h_v, -g1, len(lkey) - 1))
+                # f rounded to 1e-9, so that equal costs summed in another order tie and the
+                # tie-break (deeper first) decides, not floating-point noise.
+                heapq.heappush(heap, (np.floor((g1 + h_v) * 1e9 + 0.5), -g1, len(lkey) - 1))
     return NO_PATH, empty, empty, expansions
 
 
