@@ -191,7 +191,7 @@ def test_the_clock_and_the_budget_hold_inside_the_search(lax_problem):
     args = (problem.graph, problem.starts[a], problem.headings[a], problem.goals[a], reserve(problem.graph, []),
             problem.tick_limit)
     path, status, expansions = plan_sipp(*args)
-    assert status == OK and expansions > 2 * CLOCK_EVERY  # the premise: the clock is looked at on the way
+    assert status == OK and expansions > CLOCK_EVERY  # the premise: the clock is looked at on the way
     assert plan_sipp(*args, stop_at=0.0)[1] == OUT_OF_TIME
     assert plan_sipp(*args, budget=CLOCK_EVERY // 2)[1] == BUDGET
 

@@ -79,6 +79,9 @@ from .spacetime import BUDGET, CLOCK_EVERY, NO_PATH, OK, OUT_OF_TIME, TimedPath,
 #: A tick no interval reaches: "for ever".
 FOREVER = 1 << 40
 DIAGONAL_EXTRA = math.sqrt(2.0) - 1.0
+_HEADING_OF_STEP = np.zeros((3, 3), dtype=np.int64)  # [dx + 1, dy + 1]: the heading of a unit step
+for _k, (_dx, _dy) in enumerate(DIRECTIONS):
+    _HEADING_OF_STEP[_dx + 1, _dy + 1] = _k
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +106,6 @@ def reserve(graph: MoveGraph, paths: Iterable[TimedPath]) -> Reserved:
     turns = graph.model.footprint.turns
     nodes, xs, ticks, headings, resting, swaps = [], [], [], [], [], []
     window = -1
-    step_heading = {step: k for k, step in enumerate(DIRECTIONS)}
     for p in paths:
         cells = np.asarray(p.cells, dtype=np.int64)
         hs = np.asarray(p.headings, dtype=np.int64) if turns else np.zeros(len(cells), dtype=np.int64)
@@ -117,10 +119,10 @@ def reserve(graph: MoveGraph, paths: Iterable[TimedPath]) -> Reserved:
         rest[-1] = True
         resting.append(rest)
         step = cells[:-1] - cells[1:]  # from where it ended a tick back to where it began it
-        for t in np.flatnonzero(np.any(step != 0, axis=1)) + 1:
-            v = cells[t, 1] * width + cells[t, 0]
-            k = step_heading[int(step[t - 1, 0]), int(step[t - 1, 1])]
-            swaps.append((int(t) * size + int(v)) * 8 + k)
+        moved = np.flatnonzero(np.any(step != 0, axis=1))
+        t = moved + 1
+        k = _HEADING_OF_STEP[step[moved, 0] + 1, step[moved, 1] + 1]
+        swaps.append((t * size + nodes[-1][t]) * 8 + k)
     cat = lambda parts, dtype: np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)  # noqa: E731
     nodes, xs, ticks = cat(nodes, np.int64), cat(xs, np.int64), cat(ticks, np.int64)
     headings, resting = cat(headings, np.int64), cat(resting, bool)
@@ -131,7 +133,7 @@ def reserve(graph: MoveGraph, paths: Iterable[TimedPath]) -> Reserved:
     box = np.zeros((height + 1, width + 1), dtype=np.int64)
     box[1:, 1:] = counts.reshape(height, width).cumsum(axis=0).cumsum(axis=1)
     return Reserved(ptr, xs[order], ticks[order], headings[order], resting[order], box,
-                    np.array(sorted(swaps), dtype=np.int64), window)
+                    np.sort(cat(swaps, np.int64)), window)
 
 
 @numba.njit(cache=True)
