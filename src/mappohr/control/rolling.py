@@ -32,11 +32,17 @@ from ..planning.lacam import lacam
 class RollingHorizon:
     """RHCR's settings: plan every ``replan_every`` ticks a window of ``window`` ticks, each
     planning within ``time_limit`` seconds. h = 5 and w = 20 are within the ranges the RHCR
-    paper uses (h <= w); the corridor tests need w longer than the way into a passing place."""
+    paper uses (h <= w).
+
+    A window can lead into a deadlock: every agent waits, each window's best being to wait
+    for the others to go first (the RHCR paper's own caveat). When a window's plan brings no
+    agent closer to its goal, the controller plans the whole way instead (no window, within
+    ``escalation_time_limit`` seconds) and plays that plan to its end."""
 
     replan_every: int = 5
     window: int = 20
     time_limit: float = 1.0
+    escalation_time_limit: float = 10.0
 
     def __post_init__(self):
         if not 1 <= self.replan_every <= self.window:
@@ -53,15 +59,16 @@ class RollingHorizonController:
         self.plan: list | None = None
         self.planned_at = 0
         self.seed = 0
+        self.whole_way = False  # playing a plan of the whole way, after a window led nowhere
 
     def reset(self, env, seed):
         """Forget the plan; the seed drives the planner's draws."""
-        self.plan, self.planned_at, self.seed = None, 0, seed or 0
+        self.plan, self.planned_at, self.seed, self.whole_way = None, 0, seed or 0, False
 
     def act(self, env, observations, infos):
         """Plan when the plan is h ticks old (or missing), then Move where it moves."""
         view = env.view()
-        if self.plan is None or view.tick - self.planned_at >= self.horizon.replan_every:
+        if self.plan is None or (not self.whole_way and view.tick - self.planned_at >= self.horizon.replan_every):
             self._plan(env, view)
         if self.plan is None:
             return {a: WAIT for a in env.agents}
@@ -78,14 +85,28 @@ class RollingHorizonController:
         goals = tuple(a.goal for a in scenario.agents)
         problem = Problem(graph, tuple(map(tuple, view.cells.tolist())), tuple(view.headings.tolist()), goals,
                           max(1, view.tick_limit - view.tick))
-        solution = lacam(problem, self.horizon.time_limit, self.seed + view.tick, fixed=~view.active,
-                         window=self.horizon.window, anytime=False)
+        seed, fixed = self.seed + view.tick, ~view.active
+        solution = lacam(problem, self.horizon.time_limit, seed, fixed=fixed, window=self.horizon.window,
+                         anytime=False)
+        if solution.status != SOLVED or not _progress(graph, goals, view, solution.paths):
+            solution = lacam(problem, self.horizon.escalation_time_limit, seed, fixed=fixed, anytime=False)
+            self.whole_way = solution.status == SOLVED
         if solution.status != SOLVED:
             self.plan = None
             return
         self.plan, self.planned_at = solution.paths, view.tick
         env.set_guides([_guide(graph, path, goal) if active else None
                         for path, goal, active in zip(solution.paths, goals, view.active.tolist())])
+
+
+def _progress(graph, goals, view, paths) -> bool:
+    """Whether the plan brings some agent that can still move closer to its goal."""
+    for (x, y), goal, path, active in zip(view.cells.tolist(), goals, paths, view.active.tolist()):
+        dist = cost_to_go(graph, goal)
+        ex, ey = path.cells[-1]
+        if active and dist[ey, ex] < dist[y, x] - 1e-9:
+            return True
+    return False
 
 
 def _guide(graph, path, goal) -> list[tuple[int, int]]:

@@ -38,9 +38,11 @@ from typing import Sequence
 
 import numpy as np
 
-from .cbs import INFEASIBLE, SOLVED, TIMEOUT, Problem, Solution, reservations
+from .cbs import INFEASIBLE, SOLVED, TIMEOUT, Problem, Solution
 from .graph import STEPS, cost_to_go, tiny_graph
 from .pibt import UNDECIDED, next_configuration
+from . import sipp, spacetime
+from .sipp import plan_sipp, reserve
 from .spacetime import NO_PATH, Constraints, TimedPath, _headings_of_moves, path_cost, plan_timed
 
 # The low-level constraints a node queues: who is constrained so far and where each goes.
@@ -104,9 +106,11 @@ class _Search:
 
     def key(self, config: np.ndarray, depth: int) -> bytes:
         """Configurations are the same node when the group's placements are, and (while the
-        others still move) the tick."""
+        others still move, or within a window, where waiting is a way to the window's end) the
+        tick."""
         mine = config[:self.count].tobytes()
-        return mine + depth.to_bytes(4, "little") if depth < self.horizon else mine
+        until = self.horizon if self.window is None else max(self.horizon, self.window)
+        return mine + depth.to_bytes(4, "little") if depth < until else mine
 
     def h_value(self, config: np.ndarray) -> float:
         return float(self.dist[self.rows, config[:self.count] >> 3].sum())
@@ -119,6 +123,7 @@ class _Search:
 
     def root(self) -> _Node:
         far = self.dist[self.rows, self.first[:self.count] >> 3]
+        far = np.where(np.isfinite(far), far, 0.0)  # an unreachable goal: the search will say so
         top = far.max() if self.count and far.max() > 0 else 1.0
         priority = far / top + 1e-3 * self.rng.random(self.count)
         return self.node(self.first, priority, None, 0.0)
@@ -260,7 +265,10 @@ def _rewire(search: _Search, start: _Node, best: _Node | None, stack) -> None:
 
 @functools.cache
 def load_compiled_code() -> None:
-    """Compile (or load from numba's cache) PIBT once per process, before any clock starts."""
+    """Compile (or load from numba's cache) PIBT and the single-agent searches once per
+    process, before any clock starts."""
+    sipp.load_compiled_code()
+    spacetime.load_compiled_code()
     search = _Search(Problem(tiny_graph(), ((0, 0), (2, 0)), (0, 0), ((2, 2), (0, 2))), (0, 1), (), 0)
     search.generate(search.root(), ((), ()))
 
@@ -282,7 +290,7 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
         status = INFEASIBLE if subproblems.exhausted else TIMEOUT
         return Solution(status, None, time.perf_counter() - started, **stats)
     if anytime and window is None and len(subproblems.free) > 1 and time.perf_counter() < deadline:
-        search = _Search(problem, subproblems.free, subproblems.resting, subproblems.seed(), None)
+        search = _Search(problem, subproblems.free, list(subproblems.resting.values()), subproblems.seed(), None)
         best, _, explored, generated = search.search(deadline, True, [paths[i] for i in subproblems.free])
         better = search.paths(best)
         if sum(p.cost for p in better) < sum(paths[i].cost for i in subproblems.free) - 1e-9:
@@ -296,7 +304,7 @@ class _Decomposition:
 
     Every agent starts in a group of its own with its shortest timed path. While two groups'
     paths conflict, one of them is planned again around everybody else's paths (an agent alone
-    by space-time A*, a group by LaCAM around the others' timed paths); two groups that
+    by SIPP, a group by LaCAM around the others' timed paths); two groups that
     conflicted before, or that neither can be planned around the rest, are merged and planned
     together. Each group search gets a share of the time left, so that one hard group does not
     take it all."""
@@ -308,7 +316,7 @@ class _Decomposition:
         self.free = [i for i in range(count) if not fixed[i]]
         self.fixed = {i for i in range(count) if fixed[i]}
         self.paths: dict[int, TimedPath] = {i: _standing(problem, i) for i in sorted(self.fixed)}
-        self.resting = [self.paths[i] for i in range(count) if fixed[i]]
+        self.resting = {i: self.paths[i] for i in sorted(self.fixed)}
         self.seeds = np.random.SeedSequence(seed)
         self.generated = self.explored = 0
         self.exhausted = False
@@ -338,28 +346,31 @@ class _Decomposition:
             if not (self.plan(merged, self.around(merged)) or self.plan(merged, self.resting)):
                 return None
 
-    def around(self, group) -> list[TimedPath]:
+    def around(self, group) -> dict[int, TimedPath]:
         """Everybody's current paths but the group's."""
-        return [p for i, p in self.paths.items() if i not in group]
+        return {i: p for i, p in self.paths.items() if i not in group}
 
-    def plan(self, group, around) -> bool:
+    def plan(self, group, around: dict[int, TimedPath]) -> bool:
         """Plan ``group`` around ``around``; on success its paths replace the old ones."""
         left = self.deadline - time.perf_counter()
         if left <= 0:
             return False
         if len(group) == 1:
             (i,) = group
-            constraints = reservations(around) if self.window is None else self.windowed(i, group)
-            path, status, spent = plan_timed(self.problem.graph, self.problem.starts[i], self.problem.headings[i],
-                                             self.problem.goals[i], constraints, self.problem.tick_limit,
-                                             stop_at=self.deadline)
+            where = (self.problem.graph, self.problem.starts[i], self.problem.headings[i], self.problem.goals[i])
+            if self.window is None:
+                path, status, spent = plan_sipp(*where, reserve(self.problem.graph, list(around.values())),
+                                                self.problem.tick_limit, stop_at=self.deadline)
+            else:  # a window: space-time A*, whose constraints say what holds up to the window's end
+                path, status, spent = plan_timed(*where, self.windowed(i, around), self.problem.tick_limit,
+                                                 stop_at=self.deadline)
             self.generated += spent
             if path is None:
                 self.exhausted = status == NO_PATH
                 return False
             self.paths[i] = path
             return True
-        search = _Search(self.problem, group, around, self.seed(), self.window)
+        search = _Search(self.problem, group, list(around.values()), self.seed(), self.window)
         share = left if len(group) == len(self.free) else max(min(left, 1.0), left / 4)
         best, exhausted, explored, generated = search.search(time.perf_counter() + share, False)
         self.explored += explored
@@ -370,7 +381,7 @@ class _Decomposition:
         self.paths.update(zip(group, search.paths(best)))
         return True
 
-    def windowed(self, i: int, group) -> Constraints:
+    def windowed(self, i: int, around: dict[int, TimedPath]) -> Constraints:
         """Agent i's constraints in rolling-horizon planning: clear of the others' states up to
         the window's end; clear for ever of those at rest by then (the environment keeps an
         arrived agent where it is); and no rest at its goal before the last tick at which
@@ -379,9 +390,7 @@ class _Decomposition:
         goal = self.problem.goals[i]
         obstacles, resting, moves, no_rest = [], [], [], []
         headings = range(8) if model.footprint.turns else (0,)
-        for j, p in self.paths.items():
-            if j in group:
-                continue
+        for j, p in around.items():
             end = min(p.arrival, window + 1)
             obstacles += [(t, *p.state(t)) for t in range(end)]
             moves += [(t, int(p.cells[t, 0]), int(p.cells[t, 1]), int(p.cells[t - 1, 0]), int(p.cells[t - 1, 1]))

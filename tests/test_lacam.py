@@ -1,0 +1,215 @@
+"""Footprint PIBT, LaCAM* over independent subproblems, and the rolling-horizon controller:
+configurations that never collide, plans never cheaper than CBS's optimum and validated by
+exact geometry, and no deadlock where a passing place exists."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mappohr import Footprint, GridMap, make_env
+from mappohr.control.registry import make_controller
+from mappohr.env.actions import WAIT
+from mappohr.evaluate import evaluate
+from mappohr.geometry import DIRECTIONS, collision_model
+from mappohr.planning.cbs import SOLVED, Problem, cbs, conflicts
+from mappohr.planning.graph import move_graph
+from mappohr.planning.lacam import _Search, first_conflict, lacam
+from mappohr.planning.spacetime import TimedPath, path_cost
+from mappohr.scenario import AgentSpec, Scenario
+from mappohr.validate import validate_file
+
+from test_offline import assert_valid_plan
+
+SHAPES = {"point": (Footprint.preset("point"), 0.0),
+          "turning": (Footprint(((-0.5, -0.5), (1.5, -0.5), (1.5, 0.5), (-0.5, 0.5)), turns=True), 0.0),
+          "square": (Footprint.preset("square-3"), 0.5)}
+
+
+def random_world(draw, shape: str):
+    """A small map with some blocked cells and agents placed clear of each other."""
+    width, height = draw(st.integers(5, 9)), draw(st.integers(4, 7))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    grid = rng.random((height, width)) < draw(st.sampled_from([0.0, 0.1, 0.2]))
+    footprint, d = SHAPES[shape]
+    model = collision_model(GridMap(grid), footprint, d)
+    graph = move_graph(model, draw(st.sampled_from([4, 8])))
+    placements = []
+    for _ in range(draw(st.integers(1, 6))):
+        free = [(x, y, h) for y in range(height) for x in range(width)
+                for h in (range(8) if footprint.turns else (0,)) if model.admissible(x, y, h)]
+        free = [p for p in free if not any(model.agents_collide(p[:2], p[2], q[:2], q[2]) for q in placements)]
+        if not free:
+            break
+        placements.append(free[rng.integers(len(free))])
+    return graph, placements, rng
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data(), st.sampled_from(sorted(SHAPES)))
+def test_a_pibt_step_never_collides_and_moves_only_along_valid_edges(data, shape):
+    graph, placements, rng = random_world(data.draw, shape)
+    if not placements:
+        return
+    starts = tuple((x, y) for x, y, _ in placements)
+    goals = tuple(starts[rng.permutation(len(starts))[k]] for k in range(len(starts)))
+    problem = Problem(graph, starts, tuple(h for _, _, h in placements), goals)
+    search = _Search(problem, range(len(starts)), (), seed=int(rng.integers(1000)))
+    node = search.root()
+    constraint = ((), ())
+    if data.draw(st.booleans()):  # LaCAM's constraint on the first agent of the order
+        i = int(node.order[0])
+        options = search.placements_from(i, int(node.config[i]))
+        constraint = ((i,), (options[int(rng.integers(len(options)))],))
+    config = search.generate(node, constraint)
+    if config is None:
+        return
+    width, model = graph.shape[1], graph.model
+    cells = np.stack([(config >> 3) % width, (config >> 3) // width], axis=1)
+    headings = config & 7
+    assert not model.collisions(cells, headings).any()
+    for i, (x, y, h) in enumerate(placements):
+        u, v = (x, y), tuple(int(c) for c in cells[i])
+        if u == v:
+            assert headings[i] == (h if graph.model.footprint.turns else 0)  # staying keeps the heading
+        else:
+            assert graph.is_move(u, v)
+            assert not model.footprint.turns or headings[i] == DIRECTIONS.index((v[0] - u[0], v[1] - u[1]))
+        for j in range(len(placements)):  # no swaps
+            assert i == j or not (v == starts[j] and tuple(cells[j]) == u)
+    for i, v in zip(*constraint):
+        assert config[i] == v
+
+
+def point_problem(width, height, starts, goals, blocked=(), connectivity=4):
+    grid = np.zeros((height, width), dtype=bool)
+    for x, y in blocked:
+        grid[y, x] = True
+    graph = move_graph(collision_model(GridMap(grid), Footprint.preset("point"), 0.0), connectivity)
+    return Problem(graph, tuple(starts), (0,) * len(starts), tuple(goals))
+
+
+TINY = [  # (width, height, starts, goals, blocked): swaps, a corridor with a bay, a crossing
+    (4, 2, [(0, 0), (3, 0)], [(3, 0), (0, 0)], ()),
+    (5, 2, [(0, 0), (4, 0)], [(4, 0), (0, 0)], [(0, 1), (1, 1), (3, 1), (4, 1)]),
+    (3, 3, [(0, 1), (1, 0), (2, 1)], [(2, 1), (1, 2), (0, 1)], ()),
+    (4, 3, [(0, 0), (3, 2), (0, 2)], [(3, 2), (0, 0), (3, 0)], [(1, 1), (2, 1)]),
+]
+
+
+@pytest.mark.parametrize("case", TINY)
+def test_lacam_reaches_cbs_optimum_on_tiny_cases_and_never_goes_below_it(case):
+    problem = point_problem(*case)
+    best = cbs(problem, time_limit=30)
+    found = lacam(problem, time_limit=10, seed=0)
+    assert best.status == SOLVED
+    assert_valid_plan(problem.graph, problem, found)
+    assert math.isclose(found.cost, best.cost)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.integers(2, 4), st.sampled_from([4, 8]))
+def test_lacam_plans_are_valid_and_never_cheaper_than_the_optimum(seed, count, connectivity):
+    rng = np.random.default_rng(seed)
+    grid = rng.random((5, 6)) < 0.15
+    free = [(int(x), int(y)) for y, x in np.argwhere(~grid)]
+    if len(free) < 2 * count:
+        return
+    picks = rng.choice(len(free), 2 * count, replace=False)
+    graph = move_graph(collision_model(GridMap(grid), Footprint.preset("point"), 0.0), connectivity)
+    problem = Problem(graph, tuple(free[k] for k in picks[:count]), (0,) * count, tuple(free[k] for k in picks[count:]))
+    found = lacam(problem, time_limit=2, seed=seed)
+    best = cbs(problem, time_limit=20)
+    if found.status == SOLVED:
+        assert_valid_plan(graph, problem, found)
+        if best.status == SOLVED:
+            assert found.cost >= best.cost - 1e-9
+    else:  # LaCAM is complete: it gives up only on a case without a solution
+        assert best.status != SOLVED
+
+
+def test_the_same_seed_gives_the_same_plan():
+    problem = point_problem(*TINY[3])
+    a, b = lacam(problem, 1.0, seed=3, anytime=False), lacam(problem, 1.0, seed=3, anytime=False)
+    assert all(np.array_equal(p.cells, q.cells) for p, q in zip(a.paths, b.paths))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([None, 3, 6]))
+def test_first_conflict_is_the_earliest_of_cbs_conflicts(seed, window):
+    rng = np.random.default_rng(seed)
+    graph = move_graph(collision_model(GridMap(np.zeros((6, 6), bool)), SHAPES["turning"][0], 0.0), 8)
+    paths = []
+    for _ in range(int(rng.integers(2, 5))):
+        cells = np.cumsum(np.vstack([rng.integers(0, 6, (1, 2)), rng.integers(-1, 2, (int(rng.integers(1, 9)), 2))]),
+                          axis=0).clip(0, 5)
+        paths.append(TimedPath(cells, rng.integers(0, 8, len(cells)), path_cost(cells)))
+    found = [c for c in conflicts(graph, paths) if window is None or c.t <= window]
+    expected = (found[0].i, found[0].j) if found else None
+    assert first_conflict(graph, paths, window) == expected
+
+
+def test_lacam_with_fixed_agents_keeps_them_where_they_are():
+    problem = point_problem(5, 3, [(0, 1), (2, 0), (4, 1)], [(4, 1), (2, 0), (0, 1)])
+    found = lacam(problem, 2.0, seed=0, fixed=[False, True, False])
+    assert_valid_plan(problem.graph, problem, found)
+    assert len(found.paths[1].cells) == 1
+
+
+# --- on the airport, with exact geometry -------------------------------------------------------
+
+@pytest.mark.parametrize("controller", ["lacam", "rhcr"])
+def test_large_agent_plans_are_played_collision_free_and_validated(controller, tmp_path):
+    kwargs = {"time_limit": 5} if controller == "lacam" else {}
+    result = evaluate(controller, "airport-examples", **kwargs)
+    result.write(tmp_path)
+    reports = validate_file(tmp_path / "trajectories.json")
+    assert result.successes >= 1
+    assert all(not r.problems for r in reports)
+    assert sum(r.claimed_success for r in reports) == result.successes
+
+
+# --- rolling horizon: head-on in a one-lane corridor with a bay --------------------------------
+
+def corridor_with_bay(agents) -> Scenario:
+    """A corridor 9 cells high (one aircraft with its safety distance) and 60 long, with a bay
+    above its middle where two aircraft can wait side by side."""
+    grid = np.ones((17, 60), dtype=bool)
+    grid[8:17, :] = False        # the corridor: rows 8 to 16
+    grid[0:8, 20:42] = False     # the bay
+    return Scenario("corridor", GridMap(grid), tuple(agents), Footprint.preset("aircraft"), 1.0, 4)
+
+
+HEAD_ON = {
+    2: [AgentSpec((4, 12), (55, 12), heading=0), AgentSpec((55, 12), (4, 12), heading=4)],
+    4: [AgentSpec((4, 12), (45, 12), heading=0), AgentSpec((14, 12), (55, 12), heading=0),
+        AgentSpec((55, 12), (14, 12), heading=4), AgentSpec((45, 12), (4, 12), heading=4)],
+}
+
+
+@pytest.mark.parametrize("count", sorted(HEAD_ON))
+def test_rhcr_does_not_deadlock_head_on_where_a_bay_lets_them_pass(count):
+    case = corridor_with_bay(HEAD_ON[count])
+    controller = make_controller("rhcr")
+    env = make_env([case], **controller.settings)
+    observations, infos = env.reset(seed=0)
+    controller.reset(env, 0)
+    while env.agents:
+        observations, _, terminated, truncated, infos = env.step(controller.act(env, observations, infos))
+        if all(terminated.values()) or all(truncated.values()):
+            break
+    world = env.world
+    assert world.arrived.all() and not world.collided.any()
+
+
+def test_set_guides_mid_episode_checks_what_it_is_given():
+    case = corridor_with_bay(HEAD_ON[2])
+    env = make_env([case], mode="guided", rule_mask=False, decision_cap=None)
+    env.reset(seed=0)
+    env.step({a: WAIT for a in env.agents})
+    with pytest.raises(ValueError, match="current cell"):
+        env.set_guides([[(5, 12), (55, 12)], None])
+    with pytest.raises(ValueError, match="one entry per agent"):
+        env.set_guides([None])
