@@ -1,5 +1,7 @@
 """``rhcr``: Rolling-Horizon Collision Resolution (Li et al. 2021), the way a ground controller works.
 
+See docs/model.md#rolling-horizon-control.
+
 Every ``replan_every`` ticks (h) the controller plans, from where the agents are now, a window
 of ``window`` ticks (w >= h) for all of them at once, conflict-free within the window (beyond
 it nobody's path is checked against anybody's). The planner is the windowed
@@ -56,47 +58,52 @@ class RollingHorizonController:
 
     def __init__(self, name: str = "rhcr", horizon: RollingHorizon = RollingHorizon()):
         self.name, self.horizon = name, horizon
-        self.plan: list | None = None
-        self.planned_at = 0
-        self.seed = 0
-        self.whole_way = False  # playing a plan of the whole way, after a window led nowhere
+        self.reset(None, 0)
 
     def reset(self, env, seed):
         """Forget the plan; the seed drives the planner's draws."""
-        self.plan, self.planned_at, self.seed, self.whole_way = None, 0, seed or 0, False
+        self.plan: list | None = None
+        self.planned_at = 0      # the tick the plan starts at
+        self.next_plan = 0       # the tick to plan again at
+        self.next_escalation = 0  # no plan of the whole way before this tick (one failed before)
+        self.whole_way = False   # playing a plan of the whole way, after a window led nowhere
+        self.seed = seed or 0
 
     def act(self, env, observations, infos):
-        """Plan when the plan is h ticks old (or missing), then Move where it moves."""
+        """Plan every h ticks (unless playing a plan of the whole way), then Move where the plan moves."""
         view = env.view()
-        if self.plan is None or (not self.whole_way and view.tick - self.planned_at >= self.horizon.replan_every):
+        if view.tick >= self.next_plan and not self.whole_way:
             self._plan(env, view)
-        if self.plan is None:
-            return {a: WAIT for a in env.agents}
         step = view.tick - self.planned_at
         actions = {}
-        for name, path in zip(env.agents, self.plan):
+        for name, path in zip(env.agents, self.plan or ()):
             moves = step < path.arrival and (path.cells[step + 1] != path.cells[step]).any()
             actions[name] = MOVE if moves else WAIT
-        return actions
+        return actions if self.plan else {a: WAIT for a in env.agents}
 
     def _plan(self, env, view) -> None:
+        """A window for everyone; the whole way when the window brings nobody closer (at most
+        once a window's length of ticks, so that a hard case does not cost 10 s every tick)."""
+        horizon, tick = self.horizon, view.tick
         scenario = view.scenario
         graph = scenario_graph(scenario)
         goals = tuple(a.goal for a in scenario.agents)
         problem = Problem(graph, tuple(map(tuple, view.cells.tolist())), tuple(view.headings.tolist()), goals,
-                          max(1, view.tick_limit - view.tick))
-        seed, fixed = self.seed + view.tick, ~view.active
-        solution = lacam(problem, self.horizon.time_limit, seed, fixed=fixed, window=self.horizon.window,
-                         anytime=False)
-        if solution.status != SOLVED or not _progress(graph, goals, view, solution.paths):
-            solution = lacam(problem, self.horizon.escalation_time_limit, seed, fixed=fixed, anytime=False)
-            self.whole_way = solution.status == SOLVED
-        if solution.status != SOLVED:
-            self.plan = None
-            return
-        self.plan, self.planned_at = solution.paths, view.tick
-        env.set_guides([_guide(graph, path, goal) if active else None
-                        for path, goal, active in zip(solution.paths, goals, view.active.tolist())])
+                          max(1, view.tick_limit - tick))
+        seed, fixed = self.seed + tick, ~view.active
+        self.next_plan = tick + horizon.replan_every
+        solution = lacam(problem, horizon.time_limit, seed, fixed=fixed, window=horizon.window, anytime=False)
+        if tick >= self.next_escalation and (solution.status != SOLVED or not _progress(graph, goals, view,
+                                                                                        solution.paths)):
+            whole = lacam(problem, horizon.escalation_time_limit, seed, fixed=fixed, anytime=False)
+            self.next_escalation = tick + horizon.window
+            if whole.status == SOLVED:
+                solution, self.whole_way = whole, True
+        self.plan = solution.paths if solution.status == SOLVED else None
+        self.planned_at = tick
+        if self.plan:
+            env.set_guides([_guide(graph, path, goal) if active else None
+                            for path, goal, active in zip(self.plan, goals, view.active.tolist())])
 
 
 def _progress(graph, goals, view, paths) -> bool:

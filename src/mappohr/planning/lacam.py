@@ -1,5 +1,7 @@
 """LaCAM* for large agents: a search over configurations, PIBT proposing each next one.
 
+See docs/model.md#lacam-for-large-agents.
+
 LaCAM (Okumura, AAAI 2023) searches the space of *configurations*, every agent's placement
 (cell and heading) at one tick, depth first. A configuration's successors are generated
 lazily: each high-level node keeps a queue of *constraints* ("agent i goes to placement v",
@@ -61,7 +63,7 @@ class _Node:
     h: float                     # sum of the agents' distances to their goals
     depth: int                   # ticks from the start along ``parent``
     constraints: collections.deque = field(default_factory=lambda: collections.deque([((), ())]))
-    neighbours: dict = field(default_factory=dict)  # id -> _Node: successors seen, for rewiring
+    neighbours: dict = field(default_factory=dict)  # id -> (successor seen, edge cost): LaCAM*'s rewiring
 
     @property
     def f(self) -> float:
@@ -181,9 +183,14 @@ class _Search:
             known = explored.get(key)
             if known is None:
                 known = explored[key] = self.child(node, config)
-            node.neighbours[id(known)] = known
+            self.link(node, known)
             node = known
         return node
+
+    def link(self, node: _Node, successor: _Node) -> None:
+        """Remember an edge of the search (once), with its cost."""
+        if id(successor) not in node.neighbours:
+            node.neighbours[id(successor)] = (successor, self.edge_cost(node.config, successor.config))
 
     def search(self, deadline: float, anytime: bool, known: Sequence[TimedPath] | None = None):
         """LaCAM* until ``deadline`` (perf_counter seconds): (best goal node or None, whether the
@@ -218,12 +225,14 @@ class _Search:
             key = self.key(config, node.depth + 1)
             known_node = explored.get(key)
             if known_node is not None:
-                node.neighbours[id(known_node)] = known_node
                 stack.append(known_node)
-                _rewire(self, node, best, stack)
+                if anytime:  # costs matter once solutions are compared
+                    self.link(node, known_node)
+                    _rewire(node, best, stack)
                 continue
             child = self.child(node, config)
-            node.neighbours[id(child)] = child
+            if anytime:
+                self.link(node, child)
             explored[key] = child
             stack.append(child)
         return best, not stack, len(explored), generated
@@ -249,13 +258,13 @@ class _Search:
         return out
 
 
-def _rewire(search: _Search, start: _Node, best: _Node | None, stack) -> None:
+def _rewire(start: _Node, best: _Node | None, stack) -> None:
     """LaCAM*'s Dijkstra update: propagate a cheaper cost through the successors seen."""
     queue = collections.deque([start])
     while queue:
         node = queue.popleft()
-        for child in node.neighbours.values():
-            g = node.g + search.edge_cost(node.config, child.config)
+        for child, cost in node.neighbours.values():
+            g = node.g + cost
             if g < child.g - 1e-9:
                 child.g, child.parent, child.depth = g, node, node.depth + 1
                 queue.append(child)
@@ -273,30 +282,49 @@ def load_compiled_code() -> None:
     search.generate(search.root(), ((), ()))
 
 
+#: The share of the time limit that LaCAM over all the agents at once gets before the
+#: decomposition takes over: it is at home with one-cell agents (400 of them on
+#: random-32-32-10 in a few hundredths of a second), while with large agents it rarely
+#: finds anything, so it must not take much of their time.
+WHOLE_SHARE = 0.1
+
+
 def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequence[bool] | None = None,
           window: int | None = None, anytime: bool = True) -> Solution:
-    """A plan for every agent: the first by LaCAM over independent subproblems, then, when
-    ``anytime``, improved by LaCAM* over all agents until ``time_limit`` seconds.
+    """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time),
+    else over independent subproblems; then, when ``anytime``, improved by LaCAM* over all
+    agents until ``time_limit`` seconds (docs/model.md#lacam-for-large-agents).
 
     ``fixed[i]``: agent i stays where it is, an obstacle for ever. ``window``: only conflicts
-    up to that tick are resolved (rolling-horizon planning); paths then end at the window."""
+    up to that tick are resolved (rolling-horizon planning)."""
     load_compiled_code()
-    deadline = time.perf_counter() + time_limit
     started = time.perf_counter()
+    deadline = started + time_limit
     subproblems = _Decomposition(problem, seed, fixed, window, deadline)
-    paths = subproblems.solve()
-    stats = dict(expansions=subproblems.generated, nodes=subproblems.explored)
+    free, resting = subproblems.free, list(subproblems.resting.values())
+    paths, explored, generated = None, 0, 0
+    if window is None and len(free) > 1:
+        whole = _Search(problem, free, resting, subproblems.seed(), None)
+        best, exhausted, explored, generated = whole.search(started + WHOLE_SHARE * time_limit, False)
+        if best is not None:
+            paths = {**subproblems.paths, **dict(zip(free, whole.paths(best)))}
+        elif exhausted:
+            return Solution(INFEASIBLE, None, time.perf_counter() - started, generated, explored)
+    if paths is None:
+        paths = subproblems.solve()
+        explored, generated = explored + subproblems.explored, generated + subproblems.generated
     if paths is None:
         status = INFEASIBLE if subproblems.exhausted else TIMEOUT
-        return Solution(status, None, time.perf_counter() - started, **stats)
-    if anytime and window is None and len(subproblems.free) > 1 and time.perf_counter() < deadline:
-        search = _Search(problem, subproblems.free, list(subproblems.resting.values()), subproblems.seed(), None)
-        best, _, explored, generated = search.search(deadline, True, [paths[i] for i in subproblems.free])
+        return Solution(status, None, time.perf_counter() - started, generated, explored)
+    if anytime and window is None and len(free) > 1 and time.perf_counter() < deadline:
+        search = _Search(problem, free, resting, subproblems.seed(), None)
+        best, _, more, tried = search.search(deadline, True, [paths[i] for i in free])
         better = search.paths(best)
-        if sum(p.cost for p in better) < sum(paths[i].cost for i in subproblems.free) - 1e-9:
-            paths.update(zip(subproblems.free, better))
-        stats = dict(expansions=stats["expansions"] + generated, nodes=stats["nodes"] + explored)
-    return Solution(SOLVED, [paths[i] for i in range(len(problem.starts))], time.perf_counter() - started, **stats)
+        if sum(p.cost for p in better) < sum(paths[i].cost for i in free) - 1e-9:
+            paths.update(zip(free, better))
+        explored, generated = explored + more, generated + tried
+    return Solution(SOLVED, [paths[i] for i in range(len(problem.starts))], time.perf_counter() - started,
+                    generated, explored)
 
 
 class _Decomposition:
@@ -353,6 +381,7 @@ class _Decomposition:
     def plan(self, group, around: dict[int, TimedPath]) -> bool:
         """Plan ``group`` around ``around``; on success its paths replace the old ones."""
         left = self.deadline - time.perf_counter()
+        self.exhausted = False  # the last failed search says whether there is no plan at all
         if left <= 0:
             return False
         if len(group) == 1:
@@ -414,29 +443,40 @@ class _Decomposition:
 
 
 def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None) -> tuple[int, int] | None:
-    """The pair (i, j) of the earliest conflict among timed paths (a collision by the grid test,
-    or a swap), up to tick ``window`` if given; None when there is none. Vectorized over ticks
-    and pairs."""
+    """The pair (i, j), i < j, of the earliest conflict among timed paths (a collision by the
+    grid test, or a swap; the first pair in order within a tick), up to tick ``window`` if
+    given; None when there is none. Tick by tick, the pairs near enough to meet come from a k-d
+    tree (scipy's), so that hundreds of agents cost no N x N array."""
+    from scipy.spatial import cKDTree
+
     horizon = max(p.arrival for p in paths) + 1
     if window is not None:
         horizon = min(horizon, window + 1)
-    states = np.stack([np.array([p.state(t) for t in range(horizon)]) for p in paths], axis=1)  # (T, N, 3)
     model = graph.model
     reach, table = model.reach, model.offset_table
-    count = len(paths)
-    upper = np.triu(np.ones((count, count), bool), k=1)
-    dx = states[:, None, :, 0] - states[:, :, None, 0]
-    dy = states[:, None, :, 1] - states[:, :, None, 1]
-    near = (np.abs(dx) <= reach) & (np.abs(dy) <= reach) & upper
-    t, i, j = np.nonzero(near)
-    hit = np.zeros(near.shape, bool)
-    hit[t, i, j] = table[states[t, i, 2], states[t, j, 2], dy[t, i, j] + reach, dx[t, i, j] + reach]
-    cells = states[:, :, :2]
-    swap = np.zeros_like(hit)
-    swap[1:] = ((cells[1:, :, None] == cells[:-1, None, :]).all(-1) & (cells[:-1, :, None] == cells[1:, None, :]).all(-1)
-                & ~(cells[1:, :, None] == cells[1:, None, :]).all(-1) & upper)
-    found = np.argwhere(hit | swap)
-    return None if not len(found) else (int(found[0, 1]), int(found[0, 2]))
+    states = np.empty((horizon, len(paths), 3), np.int64)
+    for k, p in enumerate(paths):
+        end = min(p.arrival + 1, horizon)
+        states[:end, k, :2], states[:end, k, 2] = p.cells[:end], p.headings[:end]
+        states[end:, k] = states[end - 1, k]
+    for t in range(horizon):
+        cells = states[t, :, :2]
+        pairs = cKDTree(cells).query_pairs(r=max(reach, 1), p=np.inf, output_type="ndarray")
+        if not len(pairs):
+            continue
+        i, j = pairs[:, 0], pairs[:, 1]
+        offset = cells[j] - cells[i]
+        near = (np.abs(offset) <= reach).all(axis=1)
+        hit = np.zeros(len(pairs), bool)
+        hit[near] = table[states[t, i[near], 2], states[t, j[near], 2], offset[near, 1] + reach, offset[near, 0] + reach]
+        if t:
+            before = states[t - 1, :, :2]
+            hit |= ((cells[i] == before[j]).all(axis=1) & (cells[j] == before[i]).all(axis=1)
+                    & (cells[i] != cells[j]).any(axis=1))
+        if hit.any():
+            first = np.lexsort((j[hit], i[hit]))[0]
+            return int(i[hit][first]), int(j[hit][first])
+    return None
 
 
 def _standing(problem: Problem, i: int) -> TimedPath:

@@ -1,5 +1,7 @@
 """PIBT for large agents: one tick of every agent at once, the configuration generator of LaCAM.
 
+See docs/model.md#lacam-for-large-agents.
+
 Priority Inheritance with Backtracking (Okumura et al. 2022) decides every agent's next
 placement for one tick. Agents are taken in priority order; each tries its candidate
 placements (stay, or one valid move; heading := the move's direction) from the nearest to its
