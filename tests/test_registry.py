@@ -78,7 +78,7 @@ def test_unknown_names_and_options_are_answered_with_the_valid_ones(capsys):
     assert err.count("\n") == 1 and all(name in err for name in CONTROLLERS)
     for argv, expected in (
             (["--controller", "dstar", "--sample"], "takes no --sample (only mappohr, mappoh, mappo, ppohr do)"),
-            (["--controller", "rules", "--time-limit", "5"], "takes no --time-limit (only cbs, pp do)"),
+            (["--controller", "rules", "--time-limit", "5"], "takes no --time-limit (only cbs, pp, lacam do)"),
             (["--controller", "random", "--checkpoint", "x.pt"],
              "takes no --checkpoint (only mappohr, mappoh, mappo, ppohr, maddpg do)"),
             (["--controller", "cbs", "--time-limit", "0"], "--time-limit: expected a number greater than 0")):
