@@ -213,3 +213,21 @@ def test_set_guides_mid_episode_checks_what_it_is_given():
         env.set_guides([[(5, 12), (55, 12)], None])
     with pytest.raises(ValueError, match="one entry per agent"):
         env.set_guides([None])
+
+
+@pytest.mark.parametrize("case", TINY)
+def test_every_planner_in_the_environment_costs_at_least_cbs_and_lacam_its_optimum(case):
+    width, height, starts, goals, blocked = case
+    grid = np.zeros((height, width), dtype=bool)
+    for x, y in blocked:
+        grid[y, x] = True
+    scenario = Scenario("tiny", GridMap(grid), tuple(AgentSpec(s, g) for s, g in zip(starts, goals)),
+                        Footprint.preset("point"), 0.0, 4)
+    cost = {}
+    for name, limit in {"cbs": 10, "pp": 10, "lacam": 10, "rhcr": None}.items():
+        row = evaluate(name, [scenario], time_limit=limit).rows[0]
+        cost[name] = (row.success, row.added + row.waiting)
+    assert cost["cbs"][0] and cost["lacam"][0] and cost["rhcr"][0]
+    assert math.isclose(cost["lacam"][1], cost["cbs"][1], abs_tol=1e-9)
+    for name, (solved, total) in cost.items():
+        assert not solved or total >= cost["cbs"][1] - 1e-9, name

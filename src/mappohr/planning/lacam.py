@@ -25,8 +25,21 @@ below one when it arrives; they start at the agent's distance to its goal over t
 one, so that far agents go first, with a seeded draw for ties. Every random draw (the order
 of candidate placements, PIBT's ties) comes from one generator seeded by ``seed``.
 
-Agents may be *fixed* (``fixed[i]``): they stay where they are, obstacles for the others; the
-rolling-horizon controller uses that for agents the environment no longer moves.
+How :func:`lacam` makes a plan:
+
+1. LaCAM over all agents at once, for a tenth of the time limit (``WHOLE_SHARE``): where
+   LaCAM is at home, one-cell agents, that is all it takes.
+2. Otherwise independence detection (:class:`_Decomposition`, Standley 2010): agents alone
+   on their shortest timed paths; a group whose paths conflict with another's is planned
+   again around everybody else (one agent by SIPP, :mod:`.sipp`; several by LaCAM around
+   the others' timed paths), groups that keep conflicting are merged.
+3. Improvement: large-neighbourhood search over single agents and pairs (each replanned
+   optimally around the others, kept when cheaper), then LaCAM* over all agents, seeded with
+   the plan as a known solution, until the time limit.
+
+Agents may be *fixed* (``fixed[i]``): they stay where they are, obstacles for the others. With
+a ``window`` only conflicts up to that tick count (rolling-horizon planning, step 2 alone):
+the rolling-horizon controller (:mod:`mappohr.control.rolling`) uses both.
 """
 
 from __future__ import annotations
@@ -40,12 +53,12 @@ from typing import Sequence
 
 import numpy as np
 
-from .cbs import INFEASIBLE, SOLVED, TIMEOUT, Problem, Solution
+from . import sipp, spacetime
+from .cbs import INFEASIBLE, SOLVED, TIMEOUT, Problem, Solution, reservations
 from .graph import STEPS, cost_to_go, tiny_graph
 from .pibt import UNDECIDED, next_configuration
-from . import sipp, spacetime
 from .sipp import plan_sipp, reserve
-from .spacetime import NO_PATH, Constraints, TimedPath, _headings_of_moves, path_cost, plan_timed
+from .spacetime import NO_PATH, Constraints, TimedPath, _headings_of_moves, path_cost, plan_pair, plan_timed
 
 # The low-level constraints a node queues: who is constrained so far and where each goes.
 _Constraint = tuple[tuple[int, ...], tuple[int, ...]]
@@ -316,6 +329,8 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
     if paths is None:
         status = INFEASIBLE if subproblems.exhausted else TIMEOUT
         return Solution(status, None, time.perf_counter() - started, generated, explored)
+    if anytime and window is None and len(free) > 1:
+        generated += _improve_by_neighbourhoods(problem, paths, free, deadline)
     if anytime and window is None and len(free) > 1 and time.perf_counter() < deadline:
         search = _Search(problem, free, resting, subproblems.seed(), None)
         best, _, more, tried = search.search(deadline, True, [paths[i] for i in free])
@@ -325,6 +340,46 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
         explored, generated = explored + more, generated + tried
     return Solution(SOLVED, [paths[i] for i in range(len(problem.starts))], time.perf_counter() - started,
                     generated, explored)
+
+
+def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], free, deadline: float) -> int:
+    """Large-neighbourhood search (MAPF-LNS, Li et al. 2021) over the smallest neighbourhoods:
+    each delayed agent alone (SIPP), then each pair of them together (the pair search of CBS,
+    optimal for the two), planned again around everybody else's paths and kept when cheaper;
+    until a round improves nothing or ``deadline``. With two agents the pair is everybody: the
+    plan is then optimal. Returns the expansions spent; ``paths`` is improved in place."""
+    graph, spent = problem.graph, 0
+
+    def delay(i: int) -> float:
+        return paths[i].cost - cost_to_go(graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]]
+
+    def others(group) -> list[TimedPath]:
+        return [p for j, p in paths.items() if j not in group]
+
+    improved = True
+    while improved and time.perf_counter() < deadline:
+        improved = False
+        delayed = sorted((i for i in free if delay(i) > 1e-9), key=delay, reverse=True)
+        for i in delayed:
+            path, _, expansions = plan_sipp(graph, problem.starts[i], problem.headings[i], problem.goals[i],
+                                            reserve(graph, others((i,))), problem.tick_limit, stop_at=deadline)
+            spent += expansions
+            if path is not None and path.cost < paths[i].cost - 1e-9:
+                paths[i], improved = path, True
+        pairs = sorted(((i, j) for i in free for j in free if i < j and (i in delayed or j in delayed)),
+                       key=lambda pair: delay(pair[0]) + delay(pair[1]), reverse=True)
+        for pair in pairs:
+            if time.perf_counter() > deadline:
+                break
+            constraints = reservations(others(pair))
+            planned, _, expansions = plan_pair(graph, [problem.starts[i] for i in pair],
+                                               [problem.headings[i] for i in pair], [problem.goals[i] for i in pair],
+                                               [constraints, constraints], problem.tick_limit, stop_at=deadline)
+            spent += expansions
+            if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - 1e-9:
+                paths.update(zip(pair, planned))
+                improved = True
+    return spent
 
 
 class _Decomposition:
