@@ -168,6 +168,8 @@ def run_case(controller: Controller, scenario: Scenario, seed: int) -> Episode:
     if solution is not None:
         record["solver"] = {"status": solution.status, "seconds": solution.seconds, "nodes": solution.nodes,
                             "expansions": solution.expansions}
+    if getattr(controller, "report", None):  # what an online planner says of its episode
+        record["planner"] = dict(controller.report)
     return Episode(world, metrics, record, solution, ticks, episode_facts(world, solution))
 
 

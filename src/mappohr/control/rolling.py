@@ -68,6 +68,9 @@ class RollingHorizonController:
         self.next_escalation = 0  # no plan of the whole way before this tick (one failed before)
         self.whole_way = False   # playing a plan of the whole way, after a window led nowhere
         self.seed = seed or 0
+        # For the trajectories file: plannings, failed ones, plans of the whole way tried, and
+        # the tick from which one was played (None: never).
+        self.report = {"plans": 0, "failed": 0, "whole_way_tried": 0, "whole_way_from": None}
 
     def act(self, env, observations, infos):
         """Plan every h ticks (unless playing a plan of the whole way), then Move where the plan moves."""
@@ -97,8 +100,11 @@ class RollingHorizonController:
                                                                                         solution.paths)):
             whole = lacam(problem, horizon.escalation_time_limit, seed, fixed=fixed, anytime=False)
             self.next_escalation = tick + horizon.window
+            self.report["whole_way_tried"] += 1
             if whole.status == SOLVED:
-                solution, self.whole_way = whole, True
+                solution, self.whole_way, self.report["whole_way_from"] = whole, True, tick
+        self.report["plans"] += 1
+        self.report["failed"] += solution.status != SOLVED
         self.plan = solution.paths if solution.status == SOLVED else None
         self.planned_at = tick
         if self.plan:
