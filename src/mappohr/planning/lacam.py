@@ -33,9 +33,9 @@ How :func:`lacam` makes a plan:
    on their shortest timed paths; a group whose paths conflict with another's is planned
    again around everybody else (one agent by SIPP, :mod:`.sipp`; several by LaCAM around
    the others' timed paths), groups that keep conflicting are merged.
-3. Improvement: large-neighbourhood search over single agents and pairs (each replanned
-   optimally around the others, kept when cheaper), then LaCAM* over all agents, seeded with
-   the plan as a known solution, until the time limit.
+3. Improvement: large-neighbourhood search (a few agents at a time replanned around the
+   others, kept when cheaper) while it finds better plans, then LaCAM* over all agents,
+   seeded with the plan as a known solution, until the time limit.
 
 Agents may be *fixed* (``fixed[i]``): they stay where they are, obstacles for the others. With
 a ``window`` only conflicts up to that tick count (rolling-horizon planning, step 2 alone):
@@ -330,7 +330,8 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
         status = INFEASIBLE if subproblems.exhausted else TIMEOUT
         return Solution(status, None, time.perf_counter() - started, generated, explored)
     if anytime and window is None and len(free) > 1:
-        generated += _improve_by_neighbourhoods(problem, paths, free, deadline)
+        generated += _improve_by_neighbourhoods(problem, paths, free, deadline,
+                                                np.random.default_rng(subproblems.seed()))
     if anytime and window is None and len(free) > 1 and time.perf_counter() < deadline:
         search = _Search(problem, free, resting, subproblems.seed(), None)
         best, _, more, tried = search.search(deadline, True, [paths[i] for i in free])
@@ -342,12 +343,22 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
                     generated, explored)
 
 
-def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], free, deadline: float) -> int:
-    """Large-neighbourhood search (MAPF-LNS, Li et al. 2021) over the smallest neighbourhoods:
-    each delayed agent alone (SIPP), then each pair of them together (the pair search of CBS,
-    optimal for the two), planned again around everybody else's paths and kept when cheaper;
-    until a round improves nothing or ``deadline``. With two agents the pair is everybody: the
-    plan is then optimal. Returns the expansions spent; ``paths`` is improved in place."""
+#: Agents in a large neighbourhood (MAPF-LNS uses 8 to 32; small ones suit large agents, whose
+#: plans interact over few others).
+NEIGHBOURHOOD = 8
+
+
+def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], free, deadline: float,
+                               rng: np.random.Generator) -> int:
+    """Large-neighbourhood search (MAPF-LNS, Li et al. 2021): a few agents at a time planned
+    again around everybody else's paths and kept when cheaper, round after round until a round
+    improves nothing or ``deadline``. A round tries every delayed agent alone (SIPP, optimal
+    around the others), every pair with a delayed agent when there are at most four agents
+    (the pair search of CBS, optimal for the two: with two agents the plan is then optimal),
+    and as many neighbourhoods of up to ``NEIGHBOURHOOD`` agents as there are agents: a
+    delayed agent and those nearest its path, planned one after the other in a seeded random
+    order (prioritized planning by SIPP). Returns the expansions spent; ``paths`` is improved
+    in place."""
     graph, spent = problem.graph, 0
 
     def delay(i: int) -> float:
@@ -356,30 +367,61 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
     def others(group) -> list[TimedPath]:
         return [p for j, p in paths.items() if j not in group]
 
+    def replan_in_turn(group) -> int:
+        """The group one after the other around the rest; kept when cheaper in total."""
+        planned, used = {}, 0
+        for i in group:
+            around = others(group) + list(planned.values())
+            path, _, expansions = plan_sipp(graph, problem.starts[i], problem.headings[i], problem.goals[i],
+                                            reserve(graph, around), problem.tick_limit, stop_at=deadline)
+            used += expansions
+            if path is None:
+                return used
+            planned[i] = path
+        if sum(p.cost for p in planned.values()) < sum(paths[i].cost for i in group) - 1e-9:
+            paths.update(planned)
+            nonlocal improved
+            improved = True
+        return used
+
     improved = True
     while improved and time.perf_counter() < deadline:
         improved = False
         delayed = sorted((i for i in free if delay(i) > 1e-9), key=delay, reverse=True)
         for i in delayed:
-            path, _, expansions = plan_sipp(graph, problem.starts[i], problem.headings[i], problem.goals[i],
-                                            reserve(graph, others((i,))), problem.tick_limit, stop_at=deadline)
-            spent += expansions
-            if path is not None and path.cost < paths[i].cost - 1e-9:
-                paths[i], improved = path, True
-        pairs = sorted(((i, j) for i in free for j in free if i < j and (i in delayed or j in delayed)),
-                       key=lambda pair: delay(pair[0]) + delay(pair[1]), reverse=True)
-        for pair in pairs:
-            if time.perf_counter() > deadline:
-                break
-            constraints = reservations(others(pair))
-            planned, _, expansions = plan_pair(graph, [problem.starts[i] for i in pair],
-                                               [problem.headings[i] for i in pair], [problem.goals[i] for i in pair],
-                                               [constraints, constraints], problem.tick_limit, stop_at=deadline)
-            spent += expansions
-            if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - 1e-9:
-                paths.update(zip(pair, planned))
-                improved = True
+            spent += replan_in_turn((i,))
+        if len(free) <= 4:
+            for pair in ((i, j) for i in free for j in free if i < j and (i in delayed or j in delayed)):
+                if time.perf_counter() > deadline:
+                    break
+                constraints = reservations(others(pair))
+                planned, _, expansions = plan_pair(graph, [problem.starts[i] for i in pair],
+                                                   [problem.headings[i] for i in pair],
+                                                   [problem.goals[i] for i in pair], [constraints, constraints],
+                                                   problem.tick_limit, stop_at=deadline)
+                spent += expansions
+                if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - 1e-9:
+                    paths.update(zip(pair, planned))
+                    improved = True
+        elif delayed:
+            for _ in range(len(free)):
+                if time.perf_counter() > deadline:
+                    break
+                spent += replan_in_turn(_neighbourhood(paths, free, delayed, rng))
     return spent
+
+
+def _neighbourhood(paths: dict[int, TimedPath], free, delayed, rng: np.random.Generator) -> list[int]:
+    """A delayed agent (drawn, the more delayed the likelier) and the free agents whose paths
+    come nearest its own, in a random order."""
+    centre = delayed[min(int(rng.exponential(len(delayed) / 3)), len(delayed) - 1)]
+    mine = paths[centre].cells
+    distance = {j: min(np.abs(paths[j].cells[:, None, :] - mine[None, :, :]).max(axis=2).min(), 1 << 30)
+                for j in free if j != centre}
+    near = sorted(distance, key=distance.get)[:NEIGHBOURHOOD - 1]
+    group = [centre, *near]
+    rng.shuffle(group)
+    return group
 
 
 class _Decomposition:
@@ -468,8 +510,8 @@ class _Decomposition:
     def windowed(self, i: int, around: dict[int, TimedPath]) -> Constraints:
         """Agent i's constraints in rolling-horizon planning: clear of the others' states up to
         the window's end; clear for ever of those at rest by then (the environment keeps an
-        arrived agent where it is); and no rest at its goal before the last tick at which
-        another's path, followed beyond the window, passes there."""
+        arrived agent where it is); and no rest at its goal within the window when another's
+        path, followed beyond it, passes there later."""
         window, model = self.window, self.problem.graph.model
         goal = self.problem.goals[i]
         obstacles, resting, moves, no_rest = [], [], [], []
@@ -484,8 +526,8 @@ class _Decomposition:
             elif p.arrival > window:
                 for h in headings:
                     hits = np.flatnonzero(model.collisions_with(p.cells, p.headings, goal, h))
-                    if len(hits):
-                        no_rest.append((int(hits[-1]), h))
+                    if len(hits):  # clamped to the window's end: a later tick would stretch the search
+                        no_rest.append((min(int(hits[-1]), window + 1), h))
         return Constraints(obstacles=tuple(obstacles), resting=tuple(resting), forbidden_moves=tuple(moves),
                            no_rest=tuple(no_rest))
 
