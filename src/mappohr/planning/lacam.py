@@ -355,9 +355,9 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
     improves nothing or ``deadline``. A round tries every delayed agent alone (SIPP, optimal
     around the others), every pair with a delayed agent when there are at most four agents
     (the pair search of CBS, optimal for the two: with two agents the plan is then optimal),
-    and as many neighbourhoods of up to ``NEIGHBOURHOOD`` agents as there are agents: a
-    delayed agent and those nearest its path, planned one after the other in a seeded random
-    order (prioritized planning by SIPP). Returns the expansions spent; ``paths`` is improved
+    and (with three agents or more) as many neighbourhoods of up to ``NEIGHBOURHOOD`` agents
+    as there are agents: a delayed agent and those nearest its path, planned one after the
+    other in a seeded random order (prioritized planning by SIPP). Returns the expansions spent; ``paths`` is improved
     in place."""
     graph, spent = problem.graph, 0
 
@@ -403,7 +403,7 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
                 if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - 1e-9:
                     paths.update(zip(pair, planned))
                     improved = True
-        elif delayed:
+        if delayed and len(free) > 2:
             for _ in range(len(free)):
                 if time.perf_counter() > deadline:
                     break
