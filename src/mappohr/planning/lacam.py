@@ -29,7 +29,8 @@ How :func:`lacam` makes a plan:
 
 1. LaCAM over all agents at once, for a tenth of the time limit (``WHOLE_SHARE``): where
    LaCAM is at home, one-cell agents, that is all it takes.
-2. Otherwise independence detection (:class:`_Decomposition`, Standley 2010): agents alone
+2. Then (within half the time limit when step 1 found a plan; the cheaper first plan is kept)
+   independence detection (:class:`_Decomposition`, Standley 2010): agents alone
    on their shortest timed paths; a group whose paths conflict with another's is planned
    again around everybody else (one agent by SIPP, :mod:`.sipp`; several by LaCAM around
    the others' timed paths), groups that keep conflicting are merged.
@@ -300,12 +301,19 @@ def load_compiled_code() -> None:
 #: random-32-32-10 in a few hundredths of a second), while with large agents it rarely
 #: finds anything, so it must not take much of their time.
 WHOLE_SHARE = 0.1
+#: When LaCAM over all the agents found a plan, the decomposition may take up to this share of
+#: the time limit (from the start) for a cheaper first plan.
+DECOMPOSITION_SHARE = 0.5
+
+
+def _cost(paths: dict[int, TimedPath]) -> float:
+    return sum(p.cost for p in paths.values())
 
 
 def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequence[bool] | None = None,
           window: int | None = None, anytime: bool = True) -> Solution:
-    """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time),
-    else over independent subproblems; then, when ``anytime``, improved by LaCAM* over all
+    """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time)
+    and over independent subproblems, the cheaper kept; then, when ``anytime``, improved by LaCAM* over all
     agents until ``time_limit`` seconds (docs/model.md#lacam-for-large-agents).
 
     ``fixed[i]``: agent i stays where it is, an obstacle for ever. ``window``: only conflicts
@@ -323,9 +331,12 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
             paths = {**subproblems.paths, **dict(zip(free, whole.paths(best)))}
         elif exhausted:
             return Solution(INFEASIBLE, None, time.perf_counter() - started, generated, explored)
-    if paths is None:
-        paths = subproblems.solve()
-        explored, generated = explored + subproblems.explored, generated + subproblems.generated
+    if paths is not None:  # LaCAM's first plan is often far from the best: try the decomposition too
+        subproblems.deadline = min(deadline, started + DECOMPOSITION_SHARE * time_limit)
+    decomposed = subproblems.solve()
+    explored, generated = explored + subproblems.explored, generated + subproblems.generated
+    if decomposed is not None and (paths is None or _cost(decomposed) < _cost(paths)):
+        paths = decomposed
     if paths is None:
         status = INFEASIBLE if subproblems.exhausted else TIMEOUT
         return Solution(status, None, time.perf_counter() - started, generated, explored)
