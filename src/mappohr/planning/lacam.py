@@ -29,8 +29,8 @@ How :func:`lacam` makes a plan:
 
 1. LaCAM over all agents at once, for a tenth of the time limit (``WHOLE_SHARE``): where
    LaCAM is at home, one-cell agents, that is all it takes.
-2. Then (within half the time limit when step 1 found a plan; the cheaper first plan is kept)
-   independence detection (:class:`_Decomposition`, Standley 2010): agents alone
+2. Then (when step 1 found no plan; or, when the plan is to be improved, within half the
+   time limit, the cheaper first plan kept) independence detection (:class:`_Decomposition`, Standley 2010): agents alone
    on their shortest timed paths; a group whose paths conflict with another's is planned
    again around everybody else (one agent by SIPP, :mod:`.sipp`; several by LaCAM around
    the others' timed paths), groups that keep conflicting are merged.
@@ -312,8 +312,8 @@ def _cost(paths: dict[int, TimedPath]) -> float:
 
 def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequence[bool] | None = None,
           window: int | None = None, anytime: bool = True) -> Solution:
-    """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time)
-    and over independent subproblems, the cheaper kept; then, when ``anytime``, improved by LaCAM* over all
+    """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time),
+    else (or, when ``anytime``, also) over independent subproblems, the cheaper kept; then, when ``anytime``, improved by LaCAM* over all
     agents until ``time_limit`` seconds (docs/model.md#lacam-for-large-agents).
 
     ``fixed[i]``: agent i stays where it is, an obstacle for ever. ``window``: only conflicts
@@ -331,12 +331,13 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
             paths = {**subproblems.paths, **dict(zip(free, whole.paths(best)))}
         elif exhausted:
             return Solution(INFEASIBLE, None, time.perf_counter() - started, generated, explored)
-    if paths is not None:  # LaCAM's first plan is often far from the best: try the decomposition too
-        subproblems.deadline = min(deadline, started + DECOMPOSITION_SHARE * time_limit)
-    decomposed = subproblems.solve()
-    explored, generated = explored + subproblems.explored, generated + subproblems.generated
-    if decomposed is not None and (paths is None or _cost(decomposed) < _cost(paths)):
-        paths = decomposed
+    if paths is None or anytime:  # LaCAM's first plan is often far from the best: try the decomposition too
+        if paths is not None:
+            subproblems.deadline = min(deadline, started + DECOMPOSITION_SHARE * time_limit)
+        decomposed = subproblems.solve()
+        explored, generated = explored + subproblems.explored, generated + subproblems.generated
+        if decomposed is not None and (paths is None or _cost(decomposed) < _cost(paths)):
+            paths = decomposed
     if paths is None:
         status = INFEASIBLE if subproblems.exhausted else TIMEOUT
         return Solution(status, None, time.perf_counter() - started, generated, explored)
