@@ -63,6 +63,45 @@ def test_a_failed_episode_says_why(tmp_path):
     assert {r["reason"] for r in rows} == {"collision"} and {r["success"] for r in rows} == {"0"}
     with open(tmp_path / "agents.csv") as handle:
         assert "collision" in {a["reason"] for a in csv.DictReader(handle)}
+    # The tick each collided on, as the environment's infos say it, stepped here with Move.
+    from mappohr import make_env
+    from mappohr.control.classic import FollowController
+
+    env = make_env("airport-examples", **FollowController.settings)
+    for k, case in enumerate(json.loads((tmp_path / "trajectories.json").read_text())["cases"]):
+        env.reset(options={"case": k})
+        collided = {}
+        while env.agents:
+            _, _, _, _, infos = env.step({a: 0 for a in env.agents})
+            for i, a in enumerate(env.possible_agents):
+                if infos[a]["stopped"] == "collided":
+                    collided.setdefault(i, env.world.tick)
+        assert collided
+        assert {i: a["stopped_tick"] for i, a in enumerate(case["agents"]) if a["stopped_tick"] is not None} == collided
+
+
+def test_the_guide_log_holds_every_new_guide_from_the_state_it_took_effect(dstar_run, tmp_path):
+    _, out = dstar_run
+    replanned = 0
+    for case in json.loads((out / "trajectories.json").read_text())["cases"]:
+        for agent in case["agents"]:
+            first, *later = agent["guides"]
+            assert first == {"tick": 0, "path": agent["guide_path"]}
+            assert len(later) <= agent["replans"]
+            for entry in later:  # D* Lite from the cell where the agent replanned, to its goal
+                t, path = entry["tick"], entry["path"]
+                assert agent["actions"][t - 1] == "Replan"
+                assert path[0] == agent["states"][t][1:3] == agent["states"][t - 1][1:3] and path[-1] == agent["goal"]
+                assert all(max(abs(a - c), abs(b - d)) == 1 for (a, b), (c, d) in zip(path, path[1:]))
+            replanned += len(later)
+    assert replanned >= 5, "the baseline replans on airport-test"
+    evaluate("rhcr", "airport-examples").write(tmp_path)  # a new plan every few ticks
+    for case in json.loads((tmp_path / "trajectories.json").read_text())["cases"]:
+        for agent in case["agents"]:
+            assert len(agent["guides"]) > 1 and [g["tick"] for g in agent["guides"]] == \
+                sorted({g["tick"] for g in agent["guides"]})
+            for entry in agent["guides"]:
+                assert entry["path"][0] == agent["states"][entry["tick"]][1:3] and entry["path"][-1] == agent["goal"]
 
 
 def test_follow_fails_exactly_on_the_conflicting_cases():

@@ -51,7 +51,9 @@ def test_animate_writes_one_frame_per_tick(small_run, tmp_path):
     assert main(["animate", str(folder / "trajectories.json"), "--case", "0", "--out", str(out)]) == 0
     gif = Image.open(out)
     assert gif.format == "GIF" and gif.n_frames == result.rows[0].ticks + 1
-    assert gif.size == (400, 280), "5 x 3.5 inches at 80 dpi"
+    # At 80 dpi: margins 0.5 + 0.15 in, the map 4.5 in wide, one legend column of 1.5 in; the
+    # map's 2.0 in of height raised to 2.5, with 0.55 in above for the title and 0.6 below.
+    assert gif.size == (532, 292)
     assert main(["animate", str(folder / "trajectories.json"), "--case", "0", "--out", str(tmp_path / "x.avi")]) == 2
 
 

@@ -4,8 +4,10 @@
   global guide path dashed and its actual path solid in its colour, its footprint at the start,
   the goal, at intervals and where it waited, backed off or replanned (marked), the safety zone
   where two agents came closest; the case's metrics in the title.
-- :func:`animate_case`: the polygons and their safety zones moving one frame per tick, with
-  a tick counter and each agent's current action (GIF by Pillow, MP4 where ffmpeg exists).
+- :func:`animate_case`: one frame per tick (GIF by Pillow, MP4 where ffmpeg exists), drawn by a
+  :class:`Stage`: the polygons and their safety zones, each agent's current guide path (redrawn
+  after a Replan), its trail and goal, a caption under the map and a legend of each agent's last
+  action or status. ``env.render()`` draws its frames with the same :class:`Stage`.
 - :func:`plot_map`: where a footprint fits at each heading, for checking a new map.
 - :func:`plot_training`: return, success rate and Total against ticks, from training logs.
 """
@@ -13,11 +15,13 @@
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import matplotlib
 
@@ -85,6 +89,11 @@ def drawable(case: dict) -> None:
         polygon = np.asarray(agent["polygon"], dtype=float)
         if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
             raise ValueError(f"case {name}: agent {agent.get('id')}: polygon must be three or more [x, y] vertices")
+        guides = agent.get("guides") or [{"tick": 0, "path": agent["guide_path"]}]
+        for guide in [{"tick": 0, "path": agent["guide_path"]}, *guides]:
+            path = np.asarray(guide["path"], dtype=float)
+            if path.ndim != 2 or path.shape[1] != 2 or len(path) == 0 or not isinstance(guide["tick"], int):
+                raise ValueError(f"case {name}: agent {agent.get('id')}: a guide path must be [x, y] cells from a tick")
 
 
 def pick_case(cases: list[dict], which: str | int) -> dict:
@@ -224,51 +233,169 @@ def plot_trajectories(path: str | os.PathLike, out: str | os.PathLike, which: st
             for case in tqdm(chosen, desc="pictures", unit="case", disable=not progress, leave=False)]
 
 
+def footprint_shapes(polygon, turns: bool, safety_distance: float) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
+    """The footprint and its safety zone (the footprint grown by the safety distance, by shapely)
+    at each of the 8 headings, about the cell centre: a drawing places them by translation."""
+    return _shapes(tuple(map(tuple, np.asarray(polygon, dtype=float).tolist())), bool(turns), float(safety_distance))
+
+
+@functools.lru_cache(maxsize=64)
+def _shapes(polygon: tuple, turns: bool, d: float):
+    base = np.array(polygon)
+    bodies = [rotate(base, h) if turns else base for h in range(8)]
+    zones = [np.array(shapely.Polygon(b).buffer(d).exterior.coords) if d > 0 else None for b in bodies]
+    return bodies, zones
+
+
+@dataclass
+class Snapshot:
+    """One tick of a case as a picture needs it, whether read from a live world (``env.render``)
+    or from a trajectory (animations)."""
+
+    tick: int
+    states: np.ndarray          # (N, 3) x, y, heading
+    guides: list[np.ndarray]    # each agent's current guide path, cells (L, 2)
+    trails: list[np.ndarray]    # each agent's cells so far, (t + 1, 2)
+    labels: list[str]           # each agent's last action ("start" at tick 0) or its status
+
+
+STATUSES = ("arrived", "collided", "capped", "tick limit")
+LEGEND_ROWS, LEGEND_COLUMNS = 24, 4  # beyond 96 agents the legend panel counts them by status
+
+
+class Stage:
+    """A figure of one case redrawn tick by tick: the map; per agent its current guide path
+    (dashed), the path flown so far (solid), its goal (X), its safety zone (dotted) and its
+    footprint; the title; under the map a caption with the tick and the agents by status; on the
+    right a legend with each agent's last action or status. Animations and ``env.render`` draw
+    with it, so a frame looks the same from either."""
+
+    def __init__(self, blocked: np.ndarray, agents: Sequence[tuple[list, list]], goals: np.ndarray, title: str,
+                 dpi: int = 80):
+        height, width = blocked.shape
+        count = len(agents)
+        self.listed = count <= LEGEND_ROWS * LEGEND_COLUMNS
+        columns = -(-count // LEGEND_ROWS) if self.listed else 1
+        scale = min(max(1 / 18, 4.5 / max(width, height)), 14 / max(width, height))  # inches per cell
+        left, right, top, bottom, column = 0.5, 0.15, 0.55, 0.6, 1.5
+        map_w, map_h = width * scale, height * scale
+        fig_w, fig_h = left + map_w + right + column * columns, top + max(map_h, 2.5) + bottom
+        self.figure = plt.figure(figsize=(fig_w, fig_h), dpi=dpi)
+        ax = self.axes = self.figure.add_axes((left / fig_w, 1 - (top + map_h) / fig_h, map_w / fig_w, map_h / fig_h))
+        _draw_map(ax, blocked)
+        ax.set_title(title, fontsize=8, loc="left")
+        self.shapes = agents
+        colours = agent_colours(count)
+        self.guides = [ax.plot([], [], "--", color=c, lw=1.0, alpha=0.6, zorder=2)[0] for c in colours]
+        self.trails = [ax.plot([], [], "-", color=c, lw=1.6, zorder=3)[0] for c in colours]
+        for (gx, gy), c in zip(goals.tolist(), colours):
+            ax.plot(gx + 0.5, gy + 0.5, "X", color=c, ms=7, mec="black", mew=0.6, zorder=4)
+        self.zones = [ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fill=False, ec=c, ls=":", zorder=5))
+                      for c in colours]
+        self.bodies = [ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fc=c, ec="black", alpha=0.8, lw=0.6,
+                                                 zorder=6)) for c in colours]
+        self.caption = self.figure.text(left / fig_w, 0.12 / fig_h, "", fontsize=8, family="monospace")
+        panel = self.figure.add_axes(((left + map_w + right) / fig_w, bottom / fig_h, column * columns / fig_w,
+                                      1 - (top + bottom) / fig_h))
+        panel.set_axis_off()
+        self.legend = []
+        for i, c in enumerate(colours if self.listed else []):
+            x, y = (i // LEGEND_ROWS) / columns, 1 - (i % LEGEND_ROWS + 0.5) / LEGEND_ROWS
+            panel.text(x, y, "\u25a0", color=c, fontsize=8, va="center", transform=panel.transAxes)
+            self.legend.append(panel.text(x + 0.12 / columns, y, "", fontsize=7, family="monospace", va="center",
+                                          transform=panel.transAxes))
+        self.summary = None if self.listed else panel.text(0, 1, "", fontsize=8, va="top", family="monospace")
+
+    def draw(self, snapshot: Snapshot) -> list:
+        """Move every artist to ``snapshot``; the changed artists."""
+        for i, ((x, y, h), (bodies, zones)) in enumerate(zip(snapshot.states.tolist(), self.shapes)):
+            self.bodies[i].set_xy(bodies[h] + (x + 0.5, y + 0.5))
+            if zones[h] is not None:
+                self.zones[i].set_xy(zones[h] + (x + 0.5, y + 0.5))
+            guide, trail = snapshot.guides[i] + 0.5, snapshot.trails[i] + 0.5
+            self.guides[i].set_data(guide[:, 0], guide[:, 1])
+            self.trails[i].set_data(trail[:, 0], trail[:, 1])
+        counts = {status: snapshot.labels.count(status) for status in STATUSES}
+        moving = len(snapshot.labels) - sum(counts.values())
+        self.caption.set_text(f"tick {snapshot.tick}: {moving} on the way, "
+                              + ", ".join(f"{n} {status}" for status, n in counts.items() if n or status == "arrived"))
+        for i, (text, label) in enumerate(zip(self.legend, snapshot.labels)):
+            text.set_text(f"{i:>3} {label}")
+        if self.summary is not None:
+            self.summary.set_text(f"{len(snapshot.labels)} agents\n{moving} on the way\n"
+                                  + "\n".join(f"{n} {status}" for status, n in counts.items()))
+        return [*self.bodies, *self.zones, *self.guides, *self.trails, self.caption, *self.legend]
+
+    def rgb(self) -> np.ndarray:
+        """The figure as an H x W x 3 uint8 array."""
+        self.figure.canvas.draw()
+        return np.asarray(self.figure.canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        """Release the figure."""
+        plt.close(self.figure)
+
+
+def case_stage(case: dict, base: Path, dpi: int = 80) -> Stage:
+    """The :class:`Stage` of a trajectories case (controller, case and metrics in the title)."""
+    d = case["safety_distance"]
+    shapes = [footprint_shapes(a["polygon"], a["turns"], d) for a in case["agents"]]
+    goals = np.array([a["goal"] for a in case["agents"]], dtype=np.int64).reshape(-1, 2)
+    return Stage(_blocked(case, base), shapes, goals, _title(case), dpi)
+
+
+def case_snapshots(case: dict) -> tuple[int, Callable[[int], Snapshot]]:
+    """The number of frames of a trajectories case and its :class:`Snapshot` at frame t: the
+    guide path in force then (``guides``, redrawn after every Replan or new plan) ahead of the
+    agent, the cells flown, and each agent's last action or, from the tick it stopped on, its
+    status."""
+    agents = case["agents"]
+    frames = max(len(a["states"]) for a in agents)
+    states = [np.array(a["states"], dtype=np.int64)[:, 1:] for a in agents]
+    guides = [[(g["tick"], np.array(g["path"], dtype=np.int64).reshape(-1, 2)) for g in a.get("guides") or
+               [{"tick": 0, "path": a["guide_path"]}]] for a in agents]
+
+    def label(a: dict, t: int) -> str:
+        if a.get("arrival_tick") is not None and t >= a["arrival_tick"]:
+            return "arrived"
+        stopped = a.get("stopped")
+        if stopped in ("collided", "capped") and (t >= (a.get("stopped_tick") or frames - 1)):
+            return stopped
+        if stopped == "tick limit" and t == frames - 1:
+            return stopped
+        return a["actions"][t - 1] if 0 < t <= len(a["actions"]) else "start"
+
+    def ahead(g: list, cell: np.ndarray, t: int) -> np.ndarray:
+        """The guide path in force at frame t, from the agent's cell on (all of it when off it)."""
+        path = next((path for since, path in reversed(g) if since <= t), g[0][1])
+        on = np.flatnonzero((path == cell).all(axis=1))
+        return path[on[-1]:] if len(on) else path
+
+    def snapshot(t: int) -> Snapshot:
+        now = np.array([s[min(t, len(s) - 1)] for s in states])
+        return Snapshot(t, now, [ahead(g, xyh[:2], t) for g, xyh in zip(guides, now)],
+                        [s[:min(t, len(s) - 1) + 1, :2] for s in states], [label(a, t) for a in agents])
+
+    return frames, snapshot
+
+
 def animate_case(case: dict, base: Path, out: str | os.PathLike, fps: int = 12, dpi: int = 80,
                  progress: bool = False) -> Path:
-    """The case as an animation, one frame per tick: GIF (Pillow) or MP4 (ffmpeg); ``progress``
-    shows a bar of the frames drawn."""
+    """The case as an animation, one frame per tick (:class:`Stage`): GIF (Pillow) or MP4
+    (ffmpeg); ``progress`` shows a bar of the frames drawn."""
     out = Path(out)
     if out.suffix.lower() not in (".gif", ".mp4"):
         raise ValueError(f"{out}: the animation must be a .gif or an .mp4")
     if out.suffix.lower() == ".mp4" and not animation.writers.is_available("ffmpeg"):
         raise ValueError(f"{out}: MP4 needs ffmpeg, which is not installed; write a .gif instead")
-    blocked = _blocked(case, base)
-    height, width = blocked.shape
-    fig, ax = plt.subplots(figsize=(max(5.0, width / 18), max(3.5, height / 18)), dpi=dpi)
-    _draw_map(ax, blocked)
-    ax.set_title(_title(case), fontsize=8)
-    agents = case["agents"]
-    d = case["safety_distance"]
-    bodies, zones = [], []
-    for agent, colour in zip(agents, agent_colours(len(agents))):
-        guide = np.array(agent["guide_path"], dtype=float) + 0.5
-        ax.plot(guide[:, 0], guide[:, 1], "--", color=colour, lw=1.0, alpha=0.5)
-        bodies.append(ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fc=colour, ec="black", alpha=0.8)))
-        zones.append(ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fill=False, ec=colour, ls=":")))
-    label = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=8, family="monospace",
-                    bbox={"fc": "white", "alpha": 0.8, "ec": "none"})
-    frames = max(len(a["states"]) for a in agents)
-
-    def draw(t: int):
-        lines = [f"tick {t}"]
-        for agent, body, zone in zip(agents, bodies, zones):
-            _, x, y, h = agent["states"][min(t, len(agent["states"]) - 1)]
-            vertices = _placed(agent, x, y, h)
-            body.set_xy(vertices)
-            grown = shapely.Polygon(vertices).buffer(d) if d > 0 else shapely.Polygon(vertices)
-            zone.set_xy(np.array(grown.exterior.coords))
-            action = agent["actions"][t] if t < len(agent["actions"]) else "-"
-            lines.append(f"agent {agent['id']}: {action:<6} {HEADING_NAMES[h]}")
-        label.set_text("\n".join(lines))
-        return bodies + zones + [label]
-
-    movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    stage = case_stage(case, base, dpi)
+    frames, snapshot = case_snapshots(case)
+    movie = animation.FuncAnimation(stage.figure, lambda t: stage.draw(snapshot(t)), frames=frames, blit=False)
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = animation.FFMpegWriter(fps=fps) if out.suffix.lower() == ".mp4" else animation.PillowWriter(fps=fps)
     with tqdm(total=frames, desc="frames", unit="frame", disable=not progress, leave=False) as bar:
         movie.save(out, writer=writer, progress_callback=lambda i, n: bar.update())
-    plt.close(fig)
+    stage.close()
     return out
 
 

@@ -22,12 +22,15 @@ Conventions:
 - every agent receives the team reward (docs/model.md#rewards);
 - ``reset(options={"case": i})`` picks case i, otherwise a case is drawn with the seeded
   generator; unknown options are ignored;
-- ``state()`` is every observation in agent order; ``critic_observation(a)`` the critic input (docs/model.md#learning).
+- ``state()`` is every observation in agent order; ``critic_observation(a)`` the critic input (docs/model.md#learning);
+- ``make_env(..., render_mode="rgb_array")``: ``render()`` returns the tick as an H x W x 3
+  uint8 frame, drawn as the animations are; ``"human"`` shows it in a window (a display needed).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from typing import Iterable, Sequence
 
 import gymnasium
@@ -44,11 +47,18 @@ from .world import World, case_data
 class MappohrEnv(ParallelEnv):
     """Several robots on one case at a time; see the module docstring."""
 
-    metadata = {"name": "mappohr_v0", "render_modes": []}
+    metadata = {"name": "mappohr_v0", "render_modes": ["human", "rgb_array"], "render_fps": 12}
 
-    def __init__(self, cases: Sequence[Scenario], settings: EnvSettings | None = None):
+    def __init__(self, cases: Sequence[Scenario], settings: EnvSettings | None = None, render_mode: str | None = None):
         if not cases:
             raise ValueError("make_env needs at least one case")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if render_mode == "human" and sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ValueError("render_mode='human' needs a display, and DISPLAY is not set: use render_mode='rgb_array'")
+        self.render_mode = render_mode
+        self._stage = None  # the render's figure, for one case at a time
         counts = {len(c.agents) for c in cases}
         if len(counts) > 1:
             raise ValueError(f"every case of one environment needs the same number of agents, got {sorted(counts)}")
@@ -156,14 +166,82 @@ class MappohrEnv(ParallelEnv):
         """The critic input for ``agent``."""
         return critic_observation(self.vectors, self.world, self.possible_agents.index(agent))
 
+    def render(self):
+        """The current tick drawn as the animations draw it (map, footprints and safety zones,
+        current guide paths, trails, goals, each agent's last action or status): with
+        ``render_mode="rgb_array"`` an H x W x 3 uint8 array, with ``"human"`` in a window."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("You are calling render method without specifying any render mode.")
+            return None
+        if self.world is None:
+            raise RuntimeError("call reset() before render()")
+        stage = self._stage_of_case()
+        stage.draw(_snapshot(self.world))
+        if self.render_mode == "rgb_array":
+            return stage.rgb()
+        import matplotlib.pyplot as plt
+
+        plt.pause(1 / self.metadata["render_fps"])  # draws the window and lets it handle its events
+        return None
+
+    def _stage_of_case(self):
+        """The figure of the current case, made at its first render."""
+        from .. import plots  # matplotlib only when rendering
+
+        if self._stage is not None and self._stage[0] == self.case_index:
+            return self._stage[1]
+        self.close()
+        if self.render_mode == "human":
+            _window_backend()
+        scenario, d = self.world.scenario, self.world.scenario.safety_distance
+        shapes = plots.footprint_shapes(scenario.footprint.vertices, scenario.footprint.turns, d)
+        stage = plots.Stage(scenario.map.blocked, [shapes] * len(scenario.agents), self.world.goals,
+                            f"{scenario.name}: {len(scenario.agents)} agents, {self.settings.mode} mode")
+        if self.render_mode == "human":
+            stage.figure.show()
+        self._stage = (self.case_index, stage)
+        return stage
+
     def close(self) -> None:
-        """Nothing to release."""
+        """Close the render's figure, if any."""
+        if self._stage is not None:
+            self._stage[1].close()
+            self._stage = None
+
+
+def _snapshot(world: World):
+    """The world's current tick as the pictures draw it (a :class:`~mappohr.plots.Snapshot`)."""
+    from ..plots import Snapshot
+
+    names, tick = world._action_names, world.tick
+    labels = [agent.stop_reason or ("tick limit" if tick >= world.data.tick_limit else
+                                    names[agent.last_action] if agent.last_action >= 0 else "start")
+              for agent in world.agents]
+    trail = world._trail_cells[:tick + 1]
+    states = np.column_stack([world.cells, world.headings])
+    return Snapshot(tick, states, [world.path_cells[i, world.k[i]:world.path_len[i]] for i in range(len(labels))],
+                    [trail[:, i] for i in range(len(labels))], labels)
+
+
+def _window_backend() -> None:
+    """Switch matplotlib to the first interactive backend that loads (Qt, then Tk, then macOS)."""
+    import matplotlib.pyplot as plt
+
+    for backend in ("QtAgg", "TkAgg", "MacOSX"):
+        try:
+            plt.switch_backend(backend)
+            return
+        except (ImportError, RuntimeError):
+            continue
+    raise RuntimeError("render_mode='human' needs a GUI backend for matplotlib (Qt or Tk); use render_mode='rgb_array'")
 
 
 def make_env(cases: str | os.PathLike | Iterable[Scenario] | Scenario = "airport-train",
-             settings: EnvSettings | None = None, agents: int | None = None, **fields) -> MappohrEnv:
+             settings: EnvSettings | None = None, agents: int | None = None, render_mode: str | None = None,
+             **fields) -> MappohrEnv:
     """The environment on a suite (name, folder, file, or a MovingAI ``.scen`` file with its
-    first ``agents`` tasks) or on loaded scenarios.
+    first ``agents`` tasks) or on loaded scenarios; ``render_mode`` ``"rgb_array"`` or
+    ``"human"`` for :meth:`MappohrEnv.render`.
 
     Settings are :class:`EnvSettings` fields by name (``mode="grid"``, ``rule_mask=False``,
     ``reward="metric"`` or a :class:`RewardSettings`); their defaults are MAPPOHR's.
@@ -181,4 +259,4 @@ def make_env(cases: str | os.PathLike | Iterable[Scenario] | Scenario = "airport
     elif fields:
         from dataclasses import replace
         settings = replace(settings, **fields)
-    return MappohrEnv(scenarios, settings)
+    return MappohrEnv(scenarios, settings, render_mode)

@@ -250,6 +250,7 @@ class World:
         self.last_action = np.full(count, -1, np.int64)
         self.arrived = (self.cells == self.goals).all(axis=1)
         self.collided, self.capped = np.zeros(count, bool), np.zeros(count, bool)
+        self.stop_tick = np.full(count, -1, np.int64)  # the state at which it collided or was capped
         self.replanned_alone, self.replan_failed = np.zeros(count, bool), np.zeros(count, bool)
         self.history_cells, self.history_len = np.zeros((count, 16, 2), np.int64), np.zeros(count, np.int64)
         self.planners: list[DStarLite | None] = [None] * count
@@ -265,8 +266,9 @@ class World:
         self._summary = np.array([(self.arrived & ~self.collided).sum(), self.collided.sum(), self.active.sum()])
 
     def _set_paths(self, paths) -> None:
-        """Every agent's guide path as the rows of padded arrays."""
+        """Every agent's guide path as the rows of padded arrays (a fresh guide log from tick 0)."""
         count, longest = self.data.agents, max(len(p) for p in paths)
+        self.guide_log: list[list[tuple[int, np.ndarray]]] = [[] for _ in range(count)]
         self.path_cells = np.zeros((count, longest, 2), np.int64)
         self.path_headings = np.full((count, longest), -1, np.int64)
         self.path_cumulative = np.zeros((count, longest), np.float64)
@@ -274,9 +276,11 @@ class World:
         for i, cells in enumerate(paths):
             self._set_path(i, cells)
 
-    def _set_path(self, i: int, cells) -> None:
-        """Agent i's guide path := ``cells``, at its node 0 (the rows grow when it is longer)."""
+    def _set_path(self, i: int, cells, since: int | None = None) -> None:
+        """Agent i's guide path := ``cells``, at its node 0 (the rows grow when it is longer), in
+        force from state ``since`` (default: the current tick) on, as the guide log records."""
         cells, headings, cumulative = path_arrays(cells)
+        self.guide_log[i].append((self.tick if since is None else since, cells))
         size = len(cells)
         if size + 1 > self.path_cells.shape[1]:  # + 1: room for the node a Back puts in front
             grow = max(size + 1, 2 * self.path_cells.shape[1]) - self.path_cells.shape[1]
@@ -395,6 +399,7 @@ class World:
                     self._trail_cells, self._trail_headings, self._trail_actions, b.before, b.arrived_before,
                     b.collided_now, b.arrived_now, self.active, self._summary, b.counts)
         self.last_action = executed
+        self.stop_tick[(self.stop_tick < 0) & (self.collided | self.capped)] = self.tick
         base_rewards(reward.preset == "paper", reward.collision, reward.arrival, b.before, b.arrived_before, b.left,
                      self.cells, b.collided_now, b.arrived_now, b.terms, b.base)
         parts = components(reward, b.terms, *b.counts[3:5].tolist())
@@ -466,7 +471,7 @@ class World:
         counters[3] += result.status == BUDGET
         self.replan_failed[i] = not result.found
         if result.found:
-            self._set_path(i, result.path)
+            self._set_path(i, result.path, since=self.tick + 1)  # a Replan at tick t moves from state t + 1
 
     # --- the end ---------------------------------------------------------------------------
 
