@@ -28,5 +28,6 @@ def run(args) -> int:
 
 COMMAND = Command(
     "animate", "animate one case of a trajectories file (GIF, or MP4 with ffmpeg)",
-    "The agents' polygons and safety zones moving one frame per tick over the map, with a tick counter and each "
-    "agent's current action.", arguments, run)
+    "The agents' polygons and safety zones moving one frame per tick over the map, each agent's current guide path "
+    "(redrawn after a Replan or a new plan), its trail and goal; the controller and case in the title, the tick and "
+    "the agents by status under the map, a legend of each agent's last action or status beside it.", arguments, run)
