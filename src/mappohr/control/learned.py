@@ -8,10 +8,22 @@ import numpy as np
 import torch
 
 from ..errors import InputError
-from ..learn.checkpoint import WHOLE_KEYS, check_layout, check_weights, describe, env_layout, layout_sizes, read
+from ..learn.checkpoint import check_weights, describe, layout_sizes, read
+from ..learn.layout import WHOLE_KEYS, check_layout, env_layout
 from ..learn.config import ALGOS, MADDPG_VARIANT, env_settings
 from ..learn.networks import RecurrentMLP, masked_logits
 from ..learn.registry import shipped_policy
+
+
+def recurrent_actor(data: dict, path) -> tuple[RecurrentMLP, dict]:
+    """The shared actor of a MAPPO checkpoint ``data`` read from ``path``, in eval mode, and its
+    layout; weights of other shapes than the layout's fail in one line."""
+    layout = layout_sizes(data, path)
+    actor = RecurrentMLP(layout["observation"], layout["actions"], layout["hidden"])
+    # The shapes are checked first: load_state_dict's own message is a paragraph per tensor.
+    check_weights({"actor": actor.state_dict()}, data, path, describe(layout))
+    actor.load_state_dict(data["actor"])
+    return actor.eval(), layout
 
 
 class LearnedController:
@@ -30,13 +42,8 @@ class LearnedController:
         if trained != name:
             raise InputError.one(path, "checkpoint", f"a {trained} checkpoint, not {name}: use --controller {trained}")
         self.name, self.path, self.sample = (f"{name}-sampled" if sample else name), path, sample
-        self.layout = layout_sizes(data, path)
         self.settings = env_settings(name)
-        self.actor = RecurrentMLP(self.layout["observation"], self.layout["actions"], self.layout["hidden"])
-        # The shapes are checked first: load_state_dict's own message is a paragraph per tensor.
-        check_weights({"actor": self.actor.state_dict()}, data, path, describe(self.layout))
-        self.actor.load_state_dict(data["actor"])
-        self.actor.eval()
+        self.actor, self.layout = recurrent_actor(data, path)
         self.hidden = None
 
     def reset(self, env, seed):

@@ -162,6 +162,18 @@ def _maddpg_policy(name: str) -> Callable[[Options], Controller]:
     return make
 
 
+def _onnx(options: Options) -> Controller:
+    from .onnx import OnnxController  # onnxruntime, not torch
+
+    if options.checkpoint is None:
+        raise ValueError("controller 'onnx' needs --checkpoint FILE.onnx (written by mappohr export)")
+    controller = OnnxController(options.checkpoint)
+    if dict(controller.settings) != dict(ONNX):  # the registration's environment is MAPPOHR's
+        raise ValueError(f"{options.checkpoint}: a {controller.layout['algo']} policy, which runs under other "
+                         f"settings than --controller onnx (MAPPOHR's); play it from Python with OnnxController")
+    return controller
+
+
 # How each family of learners' policies is played, and whether the player can sample: MAPPO's
 # actors are stochastic, MADDPG's deterministic.
 PLAYERS = {"mappo": (_mappo_policy, True), "maddpg": (_maddpg_policy, False)}
@@ -195,3 +207,9 @@ register(ControllerSpec("rhcr", "rolling-horizon collision resolution: every 5 t
                                 "20 ticks for everyone, played online", VALIDITY, _rhcr))
 for _learner in LEARNERS.values():
     register(playing(_learner))
+# An exported actor runs in the environment it was trained in; one registration has one
+# environment, so this one plays the policies of MAPPOHR's (mappohr, ppohr).
+ONNX = MappingProxyType(LEARNERS["mappohr"].variant.env_settings())
+register(ControllerSpec("onnx", "an actor exported by mappohr export (mappohr or ppohr), played greedily by "
+                                "onnxruntime, without torch (needs --checkpoint FILE.onnx)", ONNX, _onnx,
+                        takes_checkpoint=True))

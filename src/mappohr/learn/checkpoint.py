@@ -28,34 +28,18 @@ import torch
 
 from ..errors import InputError
 from ..files import atomic_write
+# They lived here before: callers (and tests) still import them from here.
+from .layout import ACTOR_KEYS, WHOLE_KEYS, check_layout, env_layout  # noqa: F401
 
 PREFIX = "checkpoint-"
 # What a shipped policy keeps: the actor (MAPPO's, shared) or the actors (MADDPG's, one per agent).
 POLICY_KEYS = ("actor", "actors", "layout", "settings", "versions", "progress")
 
 
-def env_layout(env) -> dict:
-    """What a learner reads and writes in this environment: the observation layout (size, mode,
-    actions, K, n) and the number of agents."""
-    return {**env.layout.to_dict(), "agents": len(env.possible_agents)}
-
-
 def policy_layout(env, settings) -> dict:
     """The environment's layout, the algorithm, the hidden size and the number of agents the
     run trained with (MADDPG's actors are one per agent)."""
     return {**env_layout(env), "algo": settings.algo, "hidden": settings.hidden, "agents": len(env.possible_agents)}
-
-
-ACTOR_KEYS = ("observation", "actions", "mode", "k_nearest", "lookahead")  # a shared actor: any number of agents
-WHOLE_KEYS = ACTOR_KEYS + ("agents",)  # the critics' inputs (resuming) and MADDPG's actors, one per agent
-
-
-def check_layout(saved: dict, wanted: dict, source, keys: tuple[str, ...] = ACTOR_KEYS) -> None:
-    """A checkpoint that does not fit the environment fails, saying what differs in ``keys``."""
-    differences = [f"{k}: checkpoint {saved.get(k)!r}, environment {wanted.get(k)!r}"
-                   for k in keys if saved.get(k) != wanted.get(k)]
-    if differences:
-        raise InputError.one(source, "checkpoint", f"it does not fit the environment ({'; '.join(differences)})")
 
 
 def _atomic_save(data: dict, path: Path) -> Path:
