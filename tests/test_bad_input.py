@@ -174,6 +174,7 @@ OUTPUTS = {
     "compare": ["compare", "--algos", "mappohr", "--cases", "airport-train", "--steps", "10", "--out"],
     "demo": ["demo", "--out"],
     "plot-map": ["plot-map", "airport", "--out"],
+    "export": ["export", "--out"],
 }
 
 
@@ -182,9 +183,10 @@ OUTPUTS = {
 def test_an_output_path_that_cannot_be_written_is_refused_first(command, where, tmp_path, capsys):
     blocker = tmp_path / "taken"
     blocker.write_text("mine")
-    target = {"a file": blocker, "under a file": blocker / "sub" / "x.png"}[where]
-    if command == "plot-map" and where == "a file":
-        target = tmp_path  # plot-map writes a file: a folder will not do
+    name = "x.onnx" if command == "export" else "x.png"
+    target = {"a file": blocker, "under a file": blocker / "sub" / name}[where]
+    if command in ("plot-map", "export") and where == "a file":
+        target = tmp_path  # they write a file: a folder will not do
     assert main([*OUTPUTS[command], str(target)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err

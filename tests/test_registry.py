@@ -27,18 +27,22 @@ def scratch_registry():
 
 @pytest.fixture(scope="module")
 def untrained(tmp_path_factory):
-    """An untrained checkpoint of every learner, written by its own training (0 ticks)."""
+    """An untrained checkpoint of every learner, written by its own training (0 ticks), and
+    MAPPOHR's exported for the onnx controller."""
+    from mappohr.learn.export import export_onnx
+
     out = tmp_path_factory.mktemp("untrained")
     cases = load_cases("airport-examples")
-    return {name: str(train_algo(name, cases, out / name, steps=0, num_envs=1, progress_bar=False))
-            for name in LEARNERS}
+    files = {name: str(train_algo(name, cases, out / name, steps=0, num_envs=1, progress_bar=False))
+             for name in LEARNERS}
+    return {**files, "onnx": str(export_onnx(out / "mappohr.onnx", files["mappohr"]))}
 
 
 def test_every_registered_controller_builds_and_runs_a_case(untrained):
     case = load_cases("airport-examples")[:1]
     assert set(untrained) <= set(CONTROLLERS), "every learner is a controller of the same name"
     for name, spec in CONTROLLERS.items():
-        options = Options(checkpoint=untrained[spec.learner] if spec.takes_checkpoint else None)
+        options = Options(checkpoint=untrained[spec.learner or name] if spec.takes_checkpoint else None)
         controller = spec.build(options)
         assert controller.settings == dict(spec.settings), name
         result = evaluate(controller, case)
@@ -80,7 +84,7 @@ def test_unknown_names_and_options_are_answered_with_the_valid_ones(capsys):
             (["--controller", "dstar", "--sample"], "takes no --sample (only mappohr, mappoh, mappo, ppohr do)"),
             (["--controller", "rules", "--time-limit", "5"], "takes no --time-limit (only cbs, pp, lacam do)"),
             (["--controller", "random", "--checkpoint", "x.pt"],
-             "takes no --checkpoint (only mappohr, mappoh, mappo, ppohr, maddpg do)"),
+             "takes no --checkpoint (only mappohr, mappoh, mappo, ppohr, maddpg, onnx do)"),
             (["--controller", "cbs", "--time-limit", "0"], "--time-limit: expected a number greater than 0")):
         assert main(["evaluate", "--cases", "airport-examples", *argv]) == 2
         assert expected in capsys.readouterr().err
