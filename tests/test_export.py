@@ -2,6 +2,7 @@
 onnxruntime takes the torch actor's greedy actions on observations, masks and GRU states recorded
 from real episodes; whole episodes are the same; the runner imports no torch; bad input is one line."""
 
+import errno
 import subprocess
 import sys
 import textwrap
@@ -187,6 +188,19 @@ def test_export_refuses_bad_input_in_one_line(tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and expected in err and "Traceback" not in err, (argv, err)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.pt", "maddpg", "taken"]
+
+
+def test_a_file_that_cannot_be_written_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    def full(source, target):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    (tmp_path / "actor.onnx").write_text("the old file")
+    monkeypatch.setattr("mappohr.files.os.replace", full)
+    assert main(["export", "--out", str(tmp_path / "actor.onnx")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"--out: {tmp_path / 'actor.onnx'}: cannot write it: No space left on device\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["actor.onnx"]  # no temporary file left
+    assert (tmp_path / "actor.onnx").read_text() == "the old file"
 
 
 def test_the_onnx_runner_refuses_bad_files_in_one_line(exported, tmp_path, capsys):
