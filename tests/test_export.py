@@ -219,3 +219,18 @@ def test_the_onnx_runner_refuses_bad_files_in_one_line(exported, tmp_path, capsy
         assert status == 2 and err.count("\n") == 1 and expected in err and str(path) in err, err
     assert main(["evaluate", "--controller", "onnx", "--cases", "airport-examples", "--out", str(tmp_path / "out")]) == 2
     assert "needs --checkpoint FILE.onnx" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("missing", ["onnx", "onnxruntime"])
+def test_without_the_export_extra_both_commands_say_how_to_install_it(missing, exported, tmp_path, monkeypatch,
+                                                                      capsys):
+    monkeypatch.setitem(sys.modules, missing, None)  # import fails as if it were not installed
+    commands = [["export", "--out", str(tmp_path / "a.onnx")]]
+    if missing == "onnxruntime":
+        commands.append(["evaluate", "--controller", "onnx", "--checkpoint", str(exported), "--cases",
+                         "airport-examples", "--out", str(tmp_path / "out")])
+    for argv in commands:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"needs {'onnx and onnxruntime' if missing == 'onnx' else 'onnxruntime'}" \
+            in err and 'pip install "mappohr[export]"' in err, err

@@ -21,7 +21,7 @@ import torch
 from torch import nn
 
 from ..control.learned import recurrent_actor
-from ..control.onnx import EXPORT_EXTRA, INPUTS, OUTPUTS, OnnxPolicy, metadata_props
+from ..control.onnx import EXPORT_EXTRA, INPUTS, OUTPUTS, OnnxPolicy, metadata_props, onnxruntime
 from ..errors import InputError
 from ..files import atomic_write
 from .checkpoint import DIGEST, read
@@ -100,6 +100,7 @@ def export_onnx(out: str | os.PathLike, checkpoint: str | os.PathLike | None = N
     metadata, after checking the graph against the actor. Written atomically. ``algo`` with a
     checkpoint: the algorithm the file must hold."""
     onnx = _onnx()
+    onnxruntime()  # the check before writing needs it: say so before any work
     if algo is not None and algo not in ALGOS:
         raise InputError.one("--algo", "", f"{algo}: only the recurrent actors of {', '.join(ALGOS)} are exported")
     path = Path(checkpoint) if checkpoint is not None else shipped_policy(algo or "mappohr")
