@@ -151,6 +151,10 @@ def test_a_trained_checkpoint_of_another_variant_exports_and_plays(tmp_path):
     assert comparable(run_case(controller, scenario, 3)) == comparable(run_case(torch_controller, scenario, 3))
     with pytest.raises(ValueError, match="a mappo policy, which runs under other settings than --controller onnx"):
         make_controller("onnx", checkpoint=str(out))
+    # PPOHR's actor runs in MAPPOHR's environment: --controller onnx plays it.
+    ppohr = train_algo("ppohr", load_cases("airport-examples"), tmp_path / "ppohr", steps=0, num_envs=1,
+                       progress_bar=False)
+    assert make_controller("onnx", checkpoint=str(export_onnx(tmp_path / "ppohr.onnx", ppohr))).layout["algo"] == "ppohr"
 
 
 def test_the_export_check_catches_a_graph_that_differs(exported):
