@@ -3,6 +3,7 @@ onnxruntime takes the torch actor's greedy actions on observations, masks and GR
 from real episodes; whole episodes are the same; the runner imports no torch; bad input is one line."""
 
 import errno
+import re
 import subprocess
 import sys
 import textwrap
@@ -211,12 +212,18 @@ def test_the_onnx_runner_refuses_bad_files_in_one_line(exported, tmp_path, capsy
     model = onnx.load(exported)
     del model.metadata_props[:]
     onnx.save(model, tmp_path / "bare.onnx")
+    model = onnx.load(exported)
+    next(p for p in model.metadata_props if p.key == "lookahead").value = "10"
+    onnx.save(model, tmp_path / "other.onnx")
     (tmp_path / "junk.onnx").write_bytes(b"\x00junk" * 10)
     for path, expected in ((tmp_path / "none.onnx", "no such ONNX file"), (tmp_path, "a folder, not an ONNX file"),
-                           (tmp_path / "junk.onnx", "onnx: not an ONNX model, or a damaged one"),
-                           (tmp_path / "bare.onnx", "not an actor written by mappohr export")):
-        with pytest.raises(InputError, match=expected):
-            OnnxPolicy(path)
+                           (tmp_path / "junk.onnx", "onnx: not an ONNX model, or a damaged one (Protobuf parsing"),
+                           (tmp_path / "bare.onnx", "not an actor written by mappohr export"),
+                           (tmp_path / "other.onnx", "does not fit the environment (lookahead: checkpoint 10, "
+                                                     "environment 20)")):
+        if path.name != "other.onnx":  # that one is refused by the environment it is played in
+            with pytest.raises(InputError, match=re.escape(expected)):
+                OnnxPolicy(path)
         status = main(["evaluate", "--controller", "onnx", "--checkpoint", str(path), "--cases", "airport-examples",
                        "--out", str(tmp_path / "out")])
         err = capsys.readouterr().err

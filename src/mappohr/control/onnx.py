@@ -82,7 +82,9 @@ class OnnxPolicy:
         try:
             self.session = ort.InferenceSession(str(self.path), options, providers=["CPUExecutionProvider"])
         except Exception as err:  # onnxruntime raises its own types for a file it cannot parse
-            reason = (str(err).strip().splitlines() or [type(err).__name__])[0][-120:]
+            # "[ONNXRuntimeError] : 7 : INVALID_PROTOBUF : Load model from PATH failed:Protobuf parsing failed."
+            reason = (str(err).strip().splitlines() or [type(err).__name__])[0].rsplit("failed:", 1)[-1]
+            reason = reason.strip().rstrip(".")[:120]
             raise _problem(self.path, f"not an ONNX model, or a damaged one ({reason})") from None
         props = self.session.get_modelmeta().custom_metadata_map
         if props.get("format") != FORMAT:
