@@ -110,6 +110,10 @@ for _ in range(3):
 assert plt.get_backend().lower() in ("qtagg", "tkagg"), plt.get_backend()
 assert env._stage[1].figure.canvas.manager is not None, "a window was made"
 env.close()
+# PettingZoo's own render test, over every declared mode (through its AEC wrapper).
+from pettingzoo.test import render_test
+from pettingzoo.utils.conversions import parallel_to_aec
+render_test(lambda render_mode: parallel_to_aec(make_env("airport-examples", render_mode=render_mode)))
 print("shown")
 """
 
