@@ -210,6 +210,19 @@ def test_train_and_evaluate_trains_and_evaluates_the_checkpoint(tmp_path):
         reports = mappohr("validate", out / f"evaluate-{label}" / "trajectories.json", cwd=tmp_path).stdout
         assert "0 refuted" in reports
     assert "far too short for a good policy" in done.stdout
+    # The script played our checkpoint: `mappohr evaluate --checkpoint` on the same two cases
+    # with the same seed decides the same (greedy actions are deterministic; only the measured
+    # Planning seconds differ).
+    from mappohr.scenario import builtin_suites
+
+    (tmp_path / "two").mkdir()
+    for name in ("case-00.toml", "case-01.toml"):
+        (tmp_path / "two" / name).write_bytes((builtin_suites()["airport-test"] / name).read_bytes())
+    mappohr("evaluate", "--controller", "mappohr", "--checkpoint", checkpoint, "--cases", "two", "--seed", 1,
+            "--out", "cli", cwd=tmp_path)
+    same = ("case", "added", "waiting", "success", "ticks", "decisions", "reason")
+    assert ([[r[k] for k in same] for r in read_csv(tmp_path / "cli" / "results.csv")]
+            == [[r[k] for k in same] for r in read_csv(out / "evaluate-brief" / "results.csv")])
     # Run again into the same folder: the earlier run is replaced, not mixed with the new one.
     run([EXAMPLES / "train_and_evaluate.py", "--ticks", 1000, "--eval-cases", 1, "--out", "te"], tmp_path)
     assert [p.name for p in (out / "train").glob("*.pt")] == ["checkpoint-0000001000.pt"]
