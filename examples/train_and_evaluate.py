@@ -13,7 +13,7 @@ A brief run does not make a good policy; it shows the steps. Into ``--out``: ``t
 run folder: ``log.csv``, ``tensorboard/``, ``checkpoint-<ticks>.pt``), ``training.png`` (the
 training curves), and ``evaluate-brief/``, ``evaluate-shipped/``, ``evaluate-dstar/`` (each
 ``results.csv``, ``agents.csv``, ``trajectories.json``). The same ``--seed`` gives the same
-run and the same evaluation (but for the measured seconds in the Planning column).
+run and the same evaluation, but for the measured seconds (Planning, and so Total).
 """
 
 from __future__ import annotations

@@ -65,7 +65,8 @@ def assert_picture(path: Path, min_width: int = 300, min_height: int = 200) -> N
 def test_four_aircraft_scenario_is_valid_and_commented(tmp_path):
     out = mappohr("check", FOUR, cwd=tmp_path).stdout
     assert "map apron 64 x 44" in out and "footprint aircraft" in out and "1 scenario valid" in out
-    assert [line.split()[1] for line in out.splitlines() if line.strip().startswith("agent ")] == ["0:", "1:", "2:", "3:"]
+    agents = [line.split()[1] for line in out.splitlines() if line.strip().startswith("agent ")]
+    assert agents == ["0:", "1:", "2:", "3:"]
     text = FOUR.read_text(encoding="utf-8")
     for field in ("map", "connectivity", "safety_distance", "footprint", "start", "goal", "heading"):
         assert any(line.startswith(field) and "#" in line for line in text.splitlines()), f"{field} is not explained"
@@ -245,14 +246,15 @@ def test_scripts_are_documented_and_run_nothing_on_import(script):
 
 
 def test_examples_are_not_packaged_nor_collected():
-    """examples/ stays out of the wheel (only src/ is packaged) and out of the test run."""
-    import tomllib
-
-    from setuptools import find_packages
+    """examples/ stays out of the wheel (only the package under src/ is) and out of the test run."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
 
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     assert project["tool"]["setuptools"]["packages"]["find"]["where"] == ["src"]
-    assert all(p.split(".")[0] == "mappohr" for p in find_packages(str(ROOT / "src")))
+    assert {p.relative_to(ROOT / "src").parts[0] for p in (ROOT / "src").rglob("__init__.py")} == {"mappohr"}
     assert project["tool"]["pytest"]["ini_options"]["testpaths"] == ["tests"]
     assert not list(EXAMPLES.rglob("test_*.py")) and not list(EXAMPLES.rglob("__init__.py"))
     readme = (EXAMPLES / "README.md").read_text(encoding="utf-8")
