@@ -22,6 +22,8 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from mappohr.validate import validate_file
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 FOUR = EXAMPLES / "four-aircraft" / "four-aircraft.toml"
@@ -161,8 +163,8 @@ def test_compare_controllers_on_four_aircraft(tmp_path):
         [result] = read_csv(out / r["controller"] / "results.csv")
         assert (result["controller"], result["success"], result["seed"]) == (r["controller"], "1", "3")
         assert float(result["total"]) == pytest.approx(float(r["total"]), abs=0.01)
-        assert "1 confirmed, 0 refuted" in mappohr("validate", out / r["controller"] / "trajectories.json",
-                                                   cwd=tmp_path).stdout
+        [report] = validate_file(out / r["controller"] / "trajectories.json")  # what `mappohr validate` runs
+        assert report.claimed_success and not report.problems
         assert_picture(out / r["controller"] / "plots" / "four-aircraft.png")
     assert_picture(out / "comparison.png")
     table = done.stdout.splitlines()
@@ -208,8 +210,8 @@ def test_train_and_evaluate_trains_and_evaluates_the_checkpoint(tmp_path):
         rows = read_csv(out / f"evaluate-{label}" / "results.csv")
         assert [(r["case"], r["controller"], r["seed"]) for r in rows] == [
             ("case-00", controller, "1"), ("case-01", controller, "1")]
-        reports = mappohr("validate", out / f"evaluate-{label}" / "trajectories.json", cwd=tmp_path).stdout
-        assert "0 refuted" in reports
+        reports = validate_file(out / f"evaluate-{label}" / "trajectories.json")  # what `mappohr validate` runs
+        assert len(reports) == 2 and not any(r.refuted or r.faulty for r in reports)
     assert "far too short for a good policy" in done.stdout
     # The script played our checkpoint: `mappohr evaluate --checkpoint` on the same two cases
     # with the same seed decides the same (greedy actions are deterministic; only the measured
