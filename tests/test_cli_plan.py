@@ -54,6 +54,11 @@ def test_check_reports_a_goal_no_path_reaches(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"{tmp_path / 'cut.toml'}: agents[1]: its goal (8, 0) cannot be reached from its start (0, 4) "
                    "by the footprint on this map"]
+    # evaluate blames the scenario, not the controller, and writes nothing.
+    assert main(["evaluate", "--controller", "dstar", "--cases", str(tmp_path / "cut.toml"),
+                 "--out", str(tmp_path / "run")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == err
+    assert not (tmp_path / "run" / "results.csv").exists()
 
 
 def test_a_read_only_install_keeps_numba_s_cache_in_the_user_s_folder(tmp_path):

@@ -176,7 +176,7 @@ def _title(case: dict) -> str:
     m = case.get("metrics", {})
     outcome = "success" if case.get("success") else "failed"
     who = f"{case['controller']} on " if case.get("controller") else ""
-    return (f"{who}{case['name']}: {outcome}; Added {m.get('added', 0):.1f}, Planning {m.get('planning', 0):.2f}, "
+    return (f"{who}{case['name']}: {outcome}\nAdded {m.get('added', 0):.1f}, Planning {m.get('planning', 0):.2f}, "
             f"Waiting {m.get('waiting', 0):.0f}, Total {m.get('total', 0):.1f}, {m.get('ticks', 0)} ticks")
 
 
@@ -220,7 +220,8 @@ def plot_case(case: dict, base: Path, out: str | os.PathLike, every: int = 15, d
     ax.plot([], [], "--", color="gray", label="global guide path")
     ax.plot([], [], "X", color="gray", mec="black", ls="", label="goal")
     ax.set_title(_title(case), fontsize=9)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=4, fontsize=7, frameon=False)
+    columns = max(1, min(4, int(fig.get_figwidth() // 2.8)))  # about 2.8 in a column: none cut off
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=columns, fontsize=7, frameon=False)
     return save_figure(fig, out)
 
 

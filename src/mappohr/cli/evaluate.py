@@ -43,14 +43,19 @@ def controllers() -> str:
 
 def run(args) -> int:
     """The table on stdout, the files in --out."""
+    from ..control import make_controller
     from ..evaluate import evaluate
+    from ..planning.guides import unreachable_goals
     from ..scenario import load_cases
 
     out = output_folder(args.out or f"runs/evaluate-{args.controller}")
+    cases = load_cases(args.cases, args.agents)
+    unreachable = [problem for case in cases for problem in unreachable_goals(case)]
+    if unreachable:  # no controller could solve such a case: the scenario is at fault
+        raise InputError(unreachable)
     try:
-        cases = load_cases(args.cases, args.agents)
-        result = evaluate(args.controller, cases, args.seed, args.checkpoint, progress=True,
-                          time_limit=args.time_limit, sample=args.sample)
+        controller = make_controller(args.controller, args.checkpoint, args.time_limit, args.sample)
+        result = evaluate(controller, cases, args.seed, progress=True)
     except InputError:
         raise
     except ValueError as err:  # an unknown controller, an option it does not take, a checkpoint that does not fit
