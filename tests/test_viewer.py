@@ -1,0 +1,241 @@
+"""mappohr view: the page is self-contained, embeds exactly what the trajectories file says
+(states, placed polygons, safety zones, guides, the metrics so far against the evaluation's own
+per-agent figures), and a real headless browser draws each agent where the file puts it."""
+
+import csv
+import json
+import re
+import shutil
+
+import numpy as np
+import pytest
+import shapely
+from matplotlib.colors import to_rgb
+from PIL import Image
+
+from mappohr import plots, viewer
+from mappohr.cli import main
+from mappohr.evaluate import evaluate
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """dstar on the two airport examples: aircraft that turn, safety distance 1, one that waits
+    and one that detours (Added > 0)."""
+    folder = tmp_path_factory.mktemp("run")
+    evaluate("dstar", "airport-examples").write(folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def page(run):
+    """The page of every case, its text and its embedded data."""
+    assert main(["view", str(run / "trajectories.json")]) == 0
+    html = (run / "view.html").read_text(encoding="utf-8")
+    return html, viewer.embedded_data(html)
+
+
+def cases_of(run):
+    return json.loads((run / "trajectories.json").read_text())["cases"]
+
+
+# --- The file --------------------------------------------------------------------------------
+
+def test_the_page_needs_no_network(page):
+    html, _ = page
+    for outside in ("http://", "https://", "ftp://", "<link", "@import", "url(", "src=", "href=", "<iframe", "<img"):
+        assert outside not in html.lower(), outside
+    assert re.search(r"<script[^>]*\bsrc", html) is None
+    assert html.count("<script") == 2, "the data and the code, both inline"
+
+
+def test_default_out_is_beside_the_file_and_printed(run, capsys):
+    (run / "view.html").unlink(missing_ok=True)
+    assert main(["view", str(run / "trajectories.json")]) == 0
+    assert capsys.readouterr().out.strip() == str(run / "view.html")
+    assert (run / "view.html").is_file()
+    assert not list(run.glob(".view.html.*")), "written by a temporary file renamed"
+
+
+def test_every_case_by_default_one_with_case(run, page, tmp_path, capsys):
+    _, data = page
+    assert [c["name"] for c in data["cases"]] == [c["name"] for c in cases_of(run)]
+    assert len(data["maps"]) == 1, "cases on the same map share it"
+    for which, name in (("1", cases_of(run)[1]["name"]), (cases_of(run)[0]["name"], cases_of(run)[0]["name"])):
+        out = tmp_path / f"one-{which}.html"
+        assert main(["view", str(run / "trajectories.json"), "--case", which, "--out", str(out)]) == 0
+        assert capsys.readouterr().out.strip() == str(out)
+        assert [c["name"] for c in viewer.embedded_data(out.read_text())["cases"]] == [name]
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--case", "7"], "out of range"), (["--case", "nobody"], "no case named"),
+    (["--out", "{tmp}/v.png"], "--out"), (["--out", "{tmp}"], "--out")])
+def test_bad_arguments_give_one_line_and_exit_2(run, tmp_path, capsys, argv, says):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    assert main(["view", str(run / "trajectories.json"), *argv]) == 2
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and says in err and "Traceback" not in err, err
+    assert not list(tmp_path.glob("*.html"))
+
+
+def test_a_malformed_file_is_named_in_one_line(tmp_path, capsys):
+    broken = tmp_path / "t.json"
+    broken.write_text('{"cases": [{"name": "x", "safety_distance": 1, "agents": [{"id": 0}]}]}')
+    assert main(["view", str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(str(broken)) and "Traceback" not in err, err
+
+
+# --- What the page embeds --------------------------------------------------------------------
+
+def test_states_polygons_and_zones_round_trip(run, page):
+    _, data = page
+    for case, shown in zip(cases_of(run), data["cases"]):
+        d = case["safety_distance"]
+        assert shown["ticks"] == max(len(a["states"]) for a in case["agents"])
+        colours = plots.agent_colours(len(case["agents"]))
+        for agent, a, colour in zip(case["agents"], shown["agents"], colours):
+            states = np.array(agent["states"])
+            assert a["id"] == agent["id"] and a["colour"] == colour and a["goal"] == agent["goal"]
+            n = len(states)
+            assert (a["x"][:n], a["y"][:n], a["h"][:n]) == tuple(states[:, k].tolist() for k in (1, 2, 3))
+            assert a["actions"][:n - 1] == agent["actions"]
+            assert a["guides"] == [{"tick": 0, "path": agent["guide_path"]}], "no guide history: the global one"
+            for _, x, y, h in agent["states"][::7]:
+                placed = np.array(a["body"][h]) + (x + 0.5, y + 0.5)
+                assert np.allclose(placed, plots._placed(agent, x, y, h), atol=1e-3)
+                zone = shapely.Polygon(np.array(a["zone"][h]) + (x + 0.5, y + 0.5))
+                exact = shapely.Polygon(plots._placed(agent, x, y, h)).buffer(d)
+                assert zone.symmetric_difference(exact).area < 0.02 * exact.area
+            if agent["turns"]:
+                assert a["body"][0] != a["body"][2], "an aircraft turns with its heading"
+
+
+def test_the_map_round_trips(run, page):
+    _, data = page
+    grid = data["maps"][data["cases"][0]["map"]]
+    runs = np.array(grid["runs"])
+    cells = np.repeat(np.arange(len(runs)) % 2, runs).astype(bool).reshape(grid["height"], grid["width"])
+    assert (cells == plots._blocked(cases_of(run)[0], run)).all()
+
+
+def test_metrics_so_far_end_at_the_evaluations_own_figures(run, page):
+    _, data = page
+    with open(run / "agents.csv", newline="") as handle:
+        own = {(r["case"], int(r["agent"])): r for r in csv.DictReader(handle)}
+    for case, shown in zip(cases_of(run), data["cases"]):
+        for agent, a in zip(case["agents"], shown["agents"]):
+            row = own[(case["name"], agent["id"])]
+            assert a["final"]["added"] == pytest.approx(float(row["added"]), abs=1e-3)
+            assert a["final"]["waiting"] == int(row["waiting"])
+            added, waiting = np.array(a["added"]), np.array(a["waiting"])
+            assert added[0] == 0 and waiting[0] == 0, "nothing is owed at the start of a shortest way"
+            assert (np.diff(added) >= -1e-6).all() and (np.diff(waiting) >= 0).all()
+            cells = np.array(agent["states"])[:, 1:3]
+            stayed = (np.diff(cells, axis=0) == 0).all(axis=1)
+            t = len(cells) // 2  # halfway: the stays so far, none after the arrival
+            assert waiting[t] == stayed[:min(t, agent["arrival_tick"] or t)].sum()
+        assert sum(a["final"]["added"] for a in shown["agents"]) == pytest.approx(case["metrics"]["added"], abs=1e-2)
+        assert sum(a["final"]["waiting"] for a in shown["agents"]) == case["metrics"]["waiting"]
+    assert any(a["final"]["added"] > 1 for c in data["cases"] for a in c["agents"]), "a detour to see"
+    assert any(a["final"]["waiting"] > 0 for c in data["cases"] for a in c["agents"]), "a wait to see"
+
+
+def test_a_guide_history_is_shown_tick_by_tick(run, tmp_path):
+    data = json.loads((run / "trajectories.json").read_text())
+    agent = data["cases"][0]["agents"][0]
+    detour = [list(c) for c in agent["guide_path"][10:]]
+    agent["guides"] = [{"tick": 0, "path": agent["guide_path"]}, {"tick": 10, "path": detour}]
+    (tmp_path / "trajectories.json").write_text(json.dumps(data))
+    written = viewer.write_viewer(tmp_path / "trajectories.json", case=0)
+    shown = viewer.embedded_data(written.read_text())["cases"][0]["agents"]
+    assert shown[0]["guides"] == agent["guides"]
+    assert shown[1]["guides"] == [{"tick": 0, "path": data["cases"][0]["agents"][1]["guide_path"]}]
+    agent["guides"] = [{"tick": "soon", "path": []}]
+    (tmp_path / "trajectories.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="guides"):
+        viewer.write_viewer(tmp_path / "trajectories.json")
+
+
+def test_no_browser_is_a_clear_error(monkeypatch, tmp_path):
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    with pytest.raises(RuntimeError, match="apt-get install chromium"):
+        viewer.screenshot(tmp_path / "view.html", tmp_path / "x.png", tick=0)
+
+
+# --- In a real browser -----------------------------------------------------------------------
+
+def browser():
+    try:
+        return viewer.find_chromium()
+    except RuntimeError:
+        pytest.skip("no chromium: apt-get install chromium (or put chromium, chromium-browser or google-chrome "
+                    "on PATH) to run the browser tests")
+
+
+def transform(dom: str) -> tuple[float, float, float]:
+    """(left, top, scale) that the page wrote on its <body>."""
+    body = re.search(r"<body([^>]*)>", dom).group(1)
+    value = {k: float(v) for k, v in re.findall(r'data-(left|top|scale)="([-0-9.]+)"', body)}
+    return value["left"], value["top"], value["scale"]
+
+
+def colour_at(pixels: np.ndarray, left, top, scale, x: float, y: float) -> np.ndarray:
+    """The pixel at map point (x, y), the map's cells being [x, x+1] x [y, y+1]."""
+    return pixels[int(top + scale * y), int(left + scale * x)].astype(int)
+
+
+def rgb(hex_colour: str) -> np.ndarray:
+    return np.round(np.array(to_rgb(hex_colour)) * 255).astype(int)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, which):
+    browser()
+    _, data = page
+    case, shown = cases_of(run)[which], data["cases"][which]
+    tick = min(len(a["states"]) for a in case["agents"]) // 3  # on the way: nobody at its goal yet
+    hide = {"scale": 3, "guides": 0, "trails": 0}  # lines over the map would cover the places checked
+    html, size = run / "view.html", (1100, 700)
+    left, top, scale = transform(viewer.dump_dom(html, tick, which, size, **hide))
+    assert scale == 3
+    pixels = np.asarray(Image.open(viewer.screenshot(html, tmp_path / "shot.png", tick, which, size, **hide))
+                        .convert("RGB"))
+    assert pixels.shape[:2] == (size[1], size[0])
+    now = [shapely.Polygon(plots._placed(a, *a["states"][tick][1:])).buffer(case["safety_distance"])
+           for a in case["agents"]]
+    goals = [shapely.Point(np.add(a["goal"], 0.5)) for a in case["agents"]]
+    empty_checked = 0
+    for agent, a in zip(case["agents"], shown["agents"]):
+        _, x, y, _ = agent["states"][tick]
+        assert np.abs(colour_at(pixels, left, top, scale, x + 0.5, y + 0.5) - rgb(a["colour"])).max() <= 2, \
+            f"agent {agent['id']} at its tick-{tick} cell"
+        # Where it was or will be, now that nobody is there: the free map's colour.
+        for _, px, py, _ in agent["states"][::5]:
+            point = shapely.Point(px + 0.5, py + 0.5)
+            if min(shape.distance(point) for shape in now + goals) > 3:
+                assert np.abs(colour_at(pixels, left, top, scale, px + 0.5, py + 0.5) - rgb(data["free"])).max() <= 2, \
+                    f"agent {agent['id']}: ({px}, {py}) is empty at tick {tick}"
+                empty_checked += 1
+    assert empty_checked >= 5
+
+
+def test_the_page_shows_the_clicked_agents_metrics_so_far(run, page):
+    browser()
+    _, data = page
+    a = data["cases"][1]["agents"][0]
+    tick = int(np.argmax(np.array(a["waiting"]) > 0))  # the first tick with some Waiting
+    dom = viewer.dump_dom(run / "view.html", tick, case=1, agent=a["id"])
+    cell = lambda label: re.search(rf"<td>{label}</td><td>([^<]*)</td>", dom).group(1)  # noqa: E731
+    assert cell("tick") == str(tick) and cell("action") == a["actions"][tick]
+    assert cell("Waiting so far") == str(a["waiting"][tick]) != "0"
+    assert float(cell("Added so far")) == pytest.approx(a["added"][tick], abs=1e-3)
+    assert f"tick {tick} / {data['cases'][1]['ticks'] - 1}" in dom
+
+
+def test_a_full_playback_is_timed_in_the_page(run):
+    browser()
+    dom = viewer.dump_dom(run / "view.html", 0, case=1, bench=1)
+    frame = re.search(r'data-frame-ms="([0-9.]+)"', dom)
+    assert frame is not None and float(frame.group(1)) > 0
