@@ -82,7 +82,7 @@ def test_train_refuses_a_setting_out_of_range_in_one_line(path, flag, value, tmp
     assert not out.exists()
 
 
-# --- Trajectory files: validate, plot and animate on broken files -----------------------------
+# --- Trajectory files: validate, plot, animate and view on broken files -----------------------------
 
 def _mutations():
     """(name, change of a trajectories dict): each makes the file wrong in its own way."""
@@ -138,13 +138,14 @@ def _broken_files(folder, good):
     return files
 
 
-# Wrong for the validator, but nothing a picture needs: plot and animate may draw these.
+# Wrong for the validator, but nothing a picture needs: plot, animate and view may draw these.
 DRAWABLE = {"no-metrics"}
 
 COMMANDS_ON_TRAJECTORIES = {
     "validate": lambda path, out: ["validate", str(path)],
     "plot": lambda path, out: ["plot", str(path), "--out", str(out)],
     "animate": lambda path, out: ["animate", str(path), "--case", "0", "--out", str(out / "a.gif")],
+    "view": lambda path, out: ["view", str(path), "--out", str(out / "v.html")],
 }
 
 

@@ -79,12 +79,27 @@ def test_bad_arguments_give_one_line_and_exit_2(run, tmp_path, capsys, argv, say
     assert not list(tmp_path.glob("*.html"))
 
 
-def test_a_malformed_file_is_named_in_one_line(tmp_path, capsys):
-    broken = tmp_path / "t.json"
-    broken.write_text('{"cases": [{"name": "x", "safety_distance": 1, "agents": [{"id": 0}]}]}')
-    assert main(["view", str(broken)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith(str(broken)) and "Traceback" not in err, err
+def test_a_malformed_file_is_named_in_one_line(run, tmp_path, capsys):
+    def agent0(key, value):
+        return lambda d: d["cases"][0]["agents"][0].__setitem__(key, value)
+
+    changes = {"states off the map": (agent0("states", [[0, 500, 5, 0]]), "states leave the 171 x 111 map"),
+               "negative states": (agent0("states", [[0, -1, 5, 0]]), "states leave"),
+               "goal off the map": (agent0("goal", [5, 111]), "goal must be [x, y] on the map"),
+               "goal junk": (agent0("goal", "home"), "goal must be"),
+               "guides junk": (agent0("guides", [{"tick": 0}]), "guides must be"),
+               "turns junk": (agent0("turns", "yes"), "turns must be true or false")}
+    for name, (change, says) in changes.items():
+        data = json.loads((run / "trajectories.json").read_text())
+        change(data)
+        if "states" in name:
+            data["cases"][0]["agents"][0]["actions"] = []
+        broken = tmp_path / f"{name.replace(' ', '-')}.json"
+        broken.write_text(json.dumps(data))
+        assert main(["view", str(broken)]) == 2, name
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith(str(broken)) and says in err and "Traceback" not in err, err
+        assert not (tmp_path / "view.html").exists()
 
 
 # --- What the page embeds --------------------------------------------------------------------

@@ -99,7 +99,7 @@ def embedded_data(html: str) -> dict:
 # --- What the page needs of a case -----------------------------------------------------------
 
 def _case_data(case: dict, grid, map_index: int) -> dict:
-    _viewable(case)
+    _viewable(case, grid.blocked.shape)
     agents = case["agents"]
     horizon = max(len(a["states"]) for a in agents)  # an agent whose states end stays where it was
     d = float(case["safety_distance"])
@@ -178,16 +178,21 @@ def _distance_left(graph, goal: tuple[int, int], cells: np.ndarray) -> np.ndarra
     return np.where(np.isfinite(dist), dist, octile)
 
 
-def _viewable(case: dict) -> None:
-    """What the page needs beyond what plots.drawable checks (ValueError naming the first thing wrong)."""
+def _viewable(case: dict, shape: tuple[int, int]) -> None:
+    """What the page needs beyond what plots.drawable checks, on a map of ``shape`` (height,
+    width): ValueError naming the first thing wrong."""
     drawable(case)
     name = case.get("name", "?")
+    height, width = shape
     for agent in case["agents"]:
         who = f"case {name}: agent {agent.get('id')}"
+        cells = np.asarray(agent["states"], dtype=float)[:, 1:3]
+        if not ((cells >= 0) & (cells < (width, height))).all():
+            raise ValueError(f"{who}: states leave the {width} x {height} map")
         if not isinstance(agent.get("turns"), bool):
             raise ValueError(f"{who}: turns must be true or false, got {agent.get('turns')!r:.40}")
-        if not _cell(agent.get("goal")):
-            raise ValueError(f"{who}: goal must be [x, y], got {agent.get('goal')!r:.40}")
+        if not _cell(agent.get("goal")) or not (0 <= agent["goal"][0] < width and 0 <= agent["goal"][1] < height):
+            raise ValueError(f"{who}: goal must be [x, y] on the map, got {agent.get('goal')!r:.40}")
         if not _cells(agent.get("guide_path")):
             raise ValueError(f"{who}: guide_path must be a list of [x, y] cells, got {agent.get('guide_path')!r:.40}")
         guides = agent.get("guides")
