@@ -206,12 +206,16 @@ def rgb(hex_colour: str) -> np.ndarray:
 
 
 @pytest.mark.parametrize("which", [0, 1])
-def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, which):
+@pytest.mark.parametrize("trails", [0, 1])
+def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, which, trails):
+    """At a tick on the way, each agent's polygon covers its cell centre in its colour; the
+    places it was at or will be, where nobody is now, show the free map's colour, or, with the
+    trails shown, its colour where it has been (away from the others' trails)."""
     browser()
     _, data = page
     case, shown = cases_of(run)[which], data["cases"][which]
     tick = min(len(a["states"]) for a in case["agents"]) // 3  # on the way: nobody at its goal yet
-    hide = {"scale": 3, "guides": 0, "trails": 0}  # lines over the map would cover the places checked
+    hide = {"scale": 3, "guides": 0, "trails": trails}  # guide paths would cover the places checked
     html, size = run / "view.html", (1100, 700)
     left, top, scale = transform(viewer.dump_dom(html, tick, which, size, **hide))
     assert scale == 3
@@ -221,19 +225,27 @@ def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, w
     now = [shapely.Polygon(plots._placed(a, *a["states"][tick][1:])).buffer(case["safety_distance"])
            for a in case["agents"]]
     goals = [shapely.Point(np.add(a["goal"], 0.5)) for a in case["agents"]]
-    empty_checked = 0
-    for agent, a in zip(case["agents"], shown["agents"]):
+    flown = [shapely.LineString(np.array(a["states"])[:tick + 1, 1:3] + 0.5) for a in case["agents"]]
+    checked = {"colour": 0, "free": 0}
+    for i, (agent, a) in enumerate(zip(case["agents"], shown["agents"])):
         _, x, y, _ = agent["states"][tick]
         assert np.abs(colour_at(pixels, left, top, scale, x + 0.5, y + 0.5) - rgb(a["colour"])).max() <= 2, \
             f"agent {agent['id']} at its tick-{tick} cell"
-        # Where it was or will be, now that nobody is there: the free map's colour.
-        for _, px, py, _ in agent["states"][::5]:
+        others = [line for j, line in enumerate(flown) if j != i]
+        for t, px, py, _ in agent["states"][::5]:
             point = shapely.Point(px + 0.5, py + 0.5)
-            if min(shape.distance(point) for shape in now + goals) > 3:
-                assert np.abs(colour_at(pixels, left, top, scale, px + 0.5, py + 0.5) - rgb(data["free"])).max() <= 2, \
-                    f"agent {agent['id']}: ({px}, {py}) is empty at tick {tick}"
-                empty_checked += 1
-    assert empty_checked >= 5
+            if min(shape.distance(point) for shape in now + goals) <= 3:
+                continue  # someone is (or stops) near: not a place to read
+            if trails and min(line.distance(point) for line in others) <= 2:
+                continue  # another agent's trail may lie over its own
+            on_trail = trails and (t <= tick or flown[i].distance(point) <= 2)
+            if trails and t > tick and on_trail:
+                continue  # where it will be, but its own trail passes near already
+            expected = a["colour"] if on_trail else data["free"]
+            assert np.abs(colour_at(pixels, left, top, scale, px + 0.5, py + 0.5) - rgb(expected)).max() <= 2, \
+                f"agent {agent['id']}: ({px}, {py}) at tick {tick} is not {expected}"
+            checked["colour" if on_trail else "free"] += 1
+    assert checked["free"] >= 5 and (checked["colour"] >= 5 or not trails), checked
 
 
 def test_the_page_shows_the_clicked_agents_metrics_so_far(run, page):
