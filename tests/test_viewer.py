@@ -266,3 +266,16 @@ def test_a_full_playback_is_timed_in_the_page(run):
     dom = viewer.dump_dom(run / "view.html", 0, case=1, bench=1)
     frame = re.search(r'data-frame-ms="([0-9.]+)"', dom)
     assert frame is not None and float(frame.group(1)) > 0
+
+
+def test_play_advances_at_the_chosen_speed_and_stops_at_the_end(run, page):
+    browser()
+    _, data = page
+    last = data["cases"][1]["ticks"] - 1
+    shown = lambda dom: int(re.search(r'id="tick">tick (\d+) /', dom).group(1))  # noqa: E731
+    # Virtual time: the page's clock runs 2 s whatever the machine's load; 50 ticks/s is 100 ticks.
+    playing = viewer.dump_dom(run / "view.html", 5, case=1, wait_ms=2000, play=1, speed=50)
+    assert 5 + 60 <= shown(playing) <= 5 + 140 and "pause" in re.search(r'id="play"[^>]*>([^<]*)<', playing).group(1)
+    assert shown(viewer.dump_dom(run / "view.html", 5, case=1)) == 5, "paused without play=1"
+    done = viewer.dump_dom(run / "view.html", last - 30, case=1, wait_ms=3000, play=1, speed=120)
+    assert shown(done) == last and "play" in re.search(r'id="play"[^>]*>([^<]*)<', done).group(1)

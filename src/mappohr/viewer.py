@@ -263,27 +263,28 @@ def page_url(html: str | os.PathLike, tick: int, case: int = 0, **options) -> st
 
 
 def screenshot(html: str | os.PathLike, png: str | os.PathLike, tick: int, case: int = 0,
-               size: tuple[int, int] = (1280, 800), **options) -> Path:
+               size: tuple[int, int] = (1280, 800), wait_ms: int = 0, **options) -> Path:
     """A PNG of the page at ``tick`` of ``case`` in a ``size`` (width, height) window, by a
-    headless Chromium; ``options`` as in :func:`page_url`. RuntimeError when no browser is
-    found or it fails."""
+    headless Chromium, ``wait_ms`` of the page's (virtual) time after it loaded; ``options``
+    as in :func:`page_url`. RuntimeError when no browser is found or it fails."""
     png = Path(png).resolve()
     png.parent.mkdir(parents=True, exist_ok=True)
     png.unlink(missing_ok=True)  # so that a browser that writes nothing cannot pass for one that did
-    _chromium(page_url(html, tick, case, **options), size, f"--screenshot={png}")
+    _chromium(page_url(html, tick, case, **options), size, wait_ms, f"--screenshot={png}")
     if not png.is_file():
         raise RuntimeError(f"the browser wrote no screenshot {png}")
     return png
 
 
 def dump_dom(html: str | os.PathLike, tick: int, case: int = 0, size: tuple[int, int] = (1280, 800),
-             **options) -> str:
-    """The page's DOM after its script ran, as a headless Chromium in a ``size`` window sees it
-    (its ``<body>`` carries the map-to-pixel transform)."""
-    return _chromium(page_url(html, tick, case, **options), size, "--dump-dom")
+             wait_ms: int = 0, **options) -> str:
+    """The page's DOM after its script ran (and ``wait_ms`` of its virtual time more), as a
+    headless Chromium in a ``size`` window sees it; its ``<body>`` carries the map-to-pixel
+    transform."""
+    return _chromium(page_url(html, tick, case, **options), size, wait_ms, "--dump-dom")
 
 
-def _chromium(url: str, size: tuple[int, int], *flags: str) -> str:
+def _chromium(url: str, size: tuple[int, int], wait_ms: int, *flags: str) -> str:
     browser = find_chromium()
     with tempfile.TemporaryDirectory(prefix="mappohr-chromium-") as profile:
         # --no-sandbox: Chromium's sandbox refuses to run as root (containers, CI); the page
@@ -292,6 +293,8 @@ def _chromium(url: str, size: tuple[int, int], *flags: str) -> str:
                    "--disable-background-networking", "--disable-component-update", "--disable-sync",
                    "--hide-scrollbars", "--force-device-scale-factor=1", f"--user-data-dir={profile}",
                    f"--window-size={size[0]},{size[1]}", *flags, url]
+        if wait_ms:  # virtual time: the page's clock runs that far, however slow the machine
+            command.insert(-1, f"--virtual-time-budget={int(wait_ms)}")
         try:
             done = subprocess.run(command, capture_output=True, text=True, timeout=120)
         except subprocess.TimeoutExpired:
