@@ -64,7 +64,8 @@ def write_viewer(trajectories: str | os.PathLike, out: str | os.PathLike | None 
     cases, base = load_trajectories(trajectories)
     chosen = [pick_case(cases, case)] if case is not None else cases
     out = Path(out) if out is not None else trajectories.parent / "view.html"
-    return atomic_write_text(out, page(page_data(chosen, base, title=trajectories.name)))
+    title = f"{trajectories.parent.name}/{trajectories.name}" if trajectories.parent.name else trajectories.name
+    return atomic_write_text(out, page(page_data(chosen, base, title=title)))
 
 
 def page_data(cases: list[dict], base: Path, title: str = "") -> dict:
