@@ -279,3 +279,15 @@ def test_play_advances_at_the_chosen_speed_and_stops_at_the_end(run, page):
     assert shown(viewer.dump_dom(run / "view.html", 5, case=1)) == 5, "paused without play=1"
     done = viewer.dump_dom(run / "view.html", last - 30, case=1, wait_ms=3000, play=1, speed=120)
     assert shown(done) == last and "play" in re.search(r'id="play"[^>]*>([^<]*)<', done).group(1)
+
+
+def test_names_cannot_break_the_page(run, tmp_path):
+    data = json.loads((run / "trajectories.json").read_text())
+    odd = '</script><script>alert(1)</script> {{TITLE}} {{DATA}} "&'
+    data["cases"][0]["name"] = odd
+    data["cases"][0]["agents"][0]["id"] = odd
+    (tmp_path / "trajectories.json").write_text(json.dumps(data))
+    html = viewer.write_viewer(tmp_path / "trajectories.json").read_text()
+    assert html.count("<script") == 2 and "alert(1)</script>" not in html
+    shown = viewer.embedded_data(html)["cases"][0]
+    assert shown["name"] == odd and shown["agents"][0]["id"] == odd

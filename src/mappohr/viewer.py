@@ -36,6 +36,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -85,10 +86,13 @@ def page_data(cases: list[dict], base: Path, title: str = "") -> dict:
 
 
 def page(data: dict) -> str:
-    """The HTML page with ``data`` embedded (``</`` escaped so no string can end the script)."""
+    """The HTML page with ``data`` embedded (every ``<`` as ``\\u003c``, so that no string
+    can end the script or start a comment in it)."""
     template = resources.files("mappohr").joinpath("data/viewer.html").read_text(encoding="utf-8")
-    text = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
-    return template.replace("{{DATA}}", text).replace("{{TITLE}}", _escape(data.get("title", "")))
+    fill = {"DATA": json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c"),
+            "TITLE": _escape(data.get("title", ""))}
+    # One pass, so that a case named "{{TITLE}}" stays as it is.
+    return re.sub(r"\{\{(DATA|TITLE)\}\}", lambda m: fill[m.group(1)], template)
 
 
 def embedded_data(html: str) -> dict:
@@ -100,23 +104,26 @@ def embedded_data(html: str) -> dict:
 # --- What the page needs of a case -----------------------------------------------------------
 
 def _case_data(case: dict, grid, map_index: int) -> dict:
+    """One case as the page shows it (its map by index into the page's maps)."""
     _viewable(case, grid.blocked.shape)
     agents = case["agents"]
     horizon = max(len(a["states"]) for a in agents)  # an agent whose states end stays where it was
     d = float(case["safety_distance"])
-    model = {}  # one collision model per footprint (usually one per case)
+    graphs = {}  # one move graph per footprint (usually one per case), for the distances left
     shown = []
     for agent, colour in zip(agents, agent_colours(len(agents))):
-        footprint = Footprint([tuple(v) for v in agent["polygon"]], turns=bool(agent["turns"]))
-        if footprint not in model:
-            model[footprint] = _move_graph(grid, footprint, d, int(case.get("connectivity", 8)))
-        shown.append(_agent_data(agent, colour, horizon, d, model[footprint], case.get("tick_limit")))
+        footprint = Footprint([tuple(v) for v in agent["polygon"]], turns=agent["turns"])
+        if footprint not in graphs:
+            graphs[footprint] = _move_graph(grid, footprint, d, int(case.get("connectivity", 8)))
+        shown.append(_agent_data(agent, colour, horizon, d, graphs[footprint], case.get("tick_limit")))
     return {"name": case.get("name", "?"), "controller": case.get("controller"), "map": map_index,
             "safety_distance": d, "ticks": horizon, "success": case.get("success"),
             "metrics": case.get("metrics", {}), "agents": shown}
 
 
 def _agent_data(agent: dict, colour: str, horizon: int, d: float, graph, tick_limit) -> dict:
+    """One agent over ``horizon`` ticks: states, actions, the metrics so far (see the module
+    docstring), its polygon and zone per heading, its guide paths."""
     states = np.asarray(agent["states"], dtype=np.int64)
     pad = horizon - len(states)
     states = np.concatenate([states, np.repeat(states[-1:], pad, axis=0)])
@@ -190,6 +197,9 @@ def _viewable(case: dict, shape: tuple[int, int]) -> None:
         cells = np.asarray(agent["states"], dtype=float)[:, 1:3]
         if not ((cells >= 0) & (cells < (width, height))).all():
             raise ValueError(f"{who}: states leave the {width} x {height} map")
+        arrival = agent.get("arrival_tick")
+        if arrival is not None and not (isinstance(arrival, int) and 0 <= arrival < len(agent["states"])):
+            raise ValueError(f"{who}: arrival_tick must be null or the tick of a state, got {arrival!r:.40}")
         if not isinstance(agent.get("turns"), bool):
             raise ValueError(f"{who}: turns must be true or false, got {agent.get('turns')!r:.40}")
         if not _cell(agent.get("goal")) or not (0 <= agent["goal"][0] < width and 0 <= agent["goal"][1] < height):
@@ -237,11 +247,13 @@ def _map_data(blocked: np.ndarray) -> dict:
 
 
 def _hex(rgb) -> str:
+    """#rrggbb of an (r, g, b) in [0, 1]."""
     return "#" + "".join(f"{round(float(c) * 255):02x}" for c in rgb)
 
 
 def _escape(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    """Text for HTML, in an element or a quoted attribute."""
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
 
 
 # --- A headless browser ----------------------------------------------------------------------
