@@ -291,3 +291,33 @@ def test_names_cannot_break_the_page(run, tmp_path):
     assert html.count("<script") == 2 and "alert(1)</script>" not in html
     shown = viewer.embedded_data(html)["cases"][0]
     assert shown["name"] == odd and shown["agents"][0]["id"] == odd
+
+
+def test_the_browser_switches_to_a_new_guide_path_at_its_tick(run, tmp_path):
+    """Agent 0 is given agent 1's guide path from tick 10 on: before it, agent 0's own guide
+    path is drawn; after it, the map is empty where that path ran."""
+    browser()
+    data = json.loads((run / "trajectories.json").read_text())
+    case = data["cases"][0]
+    zero, one = case["agents"][0], case["agents"][1]
+    zero["guides"] = [{"tick": 0, "path": zero["guide_path"]}, {"tick": 10, "path": one["guide_path"]}]
+    (tmp_path / "trajectories.json").write_text(json.dumps(data))
+    html = viewer.write_viewer(tmp_path / "trajectories.json", case=0)
+    hide, size = {"scale": 3, "trails": 0, "goals": 0}, (1100, 700)
+    left, top, scale = transform(viewer.dump_dom(html, 5, 0, size, **hide))
+    free = rgb(viewer.embedded_data(html.read_text())["free"])
+    away = [shapely.LineString(np.array(one["guide_path"]) + 0.5)]
+    for tick in (5, 20):
+        away += [shapely.Polygon(plots._placed(a, *a["states"][tick][1:])).buffer(case["safety_distance"])
+                 for a in case["agents"]]
+    places = [(x + 0.5, y + 0.5) for x, y in zero["guide_path"][::4]
+              if min(s.distance(shapely.Point(x + 0.5, y + 0.5)) for s in away) > 3]
+    assert len(places) >= 5
+    for tick, drawn in ((5, True), (20, False)):
+        pixels = np.asarray(Image.open(viewer.screenshot(html, tmp_path / f"{tick}.png", tick, 0, size, **hide))
+                            .convert("RGB")).astype(int)
+        for x, y in places:
+            px, py = int(left + scale * x), int(top + scale * y)
+            window = pixels[py - 2:py + 3, px - 2:px + 3]  # the dashes leave gaps of 3 pixels
+            changed = (np.abs(window - free).max(axis=2) > 30).any()
+            assert changed == drawn, f"tick {tick}: agent 0's first guide path at ({x}, {y})"
