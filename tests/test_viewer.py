@@ -3,9 +3,14 @@
 per-agent figures), and a real headless browser draws each agent where the file puts it."""
 
 import csv
+import fcntl
 import json
+import os
 import re
 import shutil
+import signal
+import subprocess
+import tempfile
 
 import numpy as np
 import pytest
@@ -321,3 +326,111 @@ def test_the_browser_switches_to_a_new_guide_path_at_its_tick(run, tmp_path):
             window = pixels[py - 2:py + 3, px - 2:px + 3]  # the dashes leave gaps of 3 pixels
             changed = (np.abs(window - free).max(axis=2) > 30).any()
             assert changed == drawn, f"tick {tick}: agent 0's first guide path at ({x}, {y})"
+
+
+
+# --- Clicks and keys, by the DevTools protocol over a pipe -------------------------------------
+
+class Browser:
+    """A headless Chromium on one page, driven by the DevTools protocol on its pipe (file
+    descriptors 3 and 4 of the browser; each message JSON ended by a NUL byte)."""
+
+    def __init__(self, url: str, size=(1100, 700)):
+        self.profile = tempfile.TemporaryDirectory(prefix="mappohr-test-chromium-")
+        commands, self.commands = os.pipe()
+        self.answers, answers = os.pipe()
+
+        def at_3_and_4():  # in the child: the pipe ends where Chromium looks for them
+            high = [fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (commands, answers)]
+            os.dup2(high[0], 3)
+            os.dup2(high[1], 4)
+
+        self.process = subprocess.Popen(
+            [viewer.find_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars",
+             "--force-device-scale-factor=1", "--remote-debugging-pipe", f"--user-data-dir={self.profile.name}",
+             f"--window-size={size[0]},{size[1]}", "about:blank"],
+            preexec_fn=at_3_and_4, close_fds=False, start_new_session=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        os.close(commands)
+        os.close(answers)
+        self.received, self.count, self.session = b"", 0, None
+        target = self.send("Target.createTarget", url="about:blank")["targetId"]
+        self.session = self.send("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+        self.send("Page.enable")
+        self.send("Page.navigate", url=url)
+        self.wait_for("Page.loadEventFired")
+
+    def _message(self) -> dict:
+        while b"\0" not in self.received:
+            chunk = os.read(self.answers, 1 << 16)
+            assert chunk, "the browser closed its pipe"
+            self.received += chunk
+        raw, self.received = self.received.split(b"\0", 1)
+        return json.loads(raw)
+
+    def send(self, method: str, **params):
+        """Send one command; its result."""
+        self.count += 1
+        message = {"id": self.count, "method": method, "params": params}
+        if self.session:
+            message["sessionId"] = self.session
+        os.write(self.commands, json.dumps(message).encode() + b"\0")
+        while (answer := self._message()).get("id") != self.count:
+            pass
+        assert "error" not in answer, answer["error"]
+        return answer["result"]
+
+    def wait_for(self, event: str) -> None:
+        while self._message().get("method") != event:
+            pass
+
+    def js(self, expression: str):
+        """The value of a JavaScript expression in the page."""
+        return self.send("Runtime.evaluate", expression=expression, returnByValue=True)["result"].get("value")
+
+    def click(self, x: float, y: float) -> None:
+        for kind in ("mousePressed", "mouseReleased"):
+            self.send("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
+
+    def key(self, key: str, code: str, keycode: int) -> None:
+        for kind in ("keyDown", "keyUp"):
+            self.send("Input.dispatchKeyEvent", type=kind, key=key, code=code, windowsVirtualKeyCode=keycode)
+
+    def close(self) -> None:
+        os.killpg(self.process.pid, signal.SIGTERM)  # the browser and the helpers it started, only
+        self.process.wait()
+        os.close(self.commands)
+        os.close(self.answers)
+        self.profile.cleanup()
+
+
+def test_clicking_an_agent_shows_it_and_keys_step_and_play(run, page):
+    browser()
+    _, data = page
+    shown = data["cases"][1]
+    tick = 40
+    b = Browser(viewer.page_url(run / "view.html", tick, 1, scale=3))
+    try:
+        left, top, scale = (float(b.js(f"document.body.dataset.{k}")) for k in ("left", "top", "scale"))
+        heading = lambda: b.js("document.querySelector('#agent h2').textContent")  # noqa: E731
+        for a in shown["agents"]:
+            b.click(left + scale * (a["x"][tick] + 0.5), top + scale * (a["y"][tick] + 0.5))
+            assert heading() == f"agent {a['id']}"
+            rows = b.js("Object.fromEntries([...document.querySelectorAll('#agent tr')].map("
+                        "(r) => [r.cells[0].textContent, r.cells[1].textContent]))")
+            assert rows["Waiting so far"] == str(a["waiting"][tick]) and rows["action"] == a["actions"][tick]
+        b.click(left + 2, top + 2)  # a corner of the map, far from everyone
+        assert heading() == "Agent"
+        b.key("ArrowRight", "ArrowRight", 39)
+        b.key("ArrowRight", "ArrowRight", 39)
+        b.key("ArrowLeft", "ArrowLeft", 37)
+        assert b.js("document.getElementById('tick').textContent").startswith(f"tick {tick + 1} /")
+        assert b.js("location.hash") == f"#case=1&tick={tick + 1}&scale=3", "the address follows"
+        b.key(" ", "Space", 32)
+        assert "pause" in b.js("document.getElementById('play').textContent")
+        b.js("document.getElementById('case').value = 0; document.getElementById('case').dispatchEvent(new Event('change'))")
+        assert "play" in b.js("document.getElementById('play').textContent"), "a new case opens paused"
+        assert b.js("document.querySelector('#summary h2').textContent") == f"Case {data['cases'][0]['name']}"
+    finally:
+        b.close()
