@@ -23,12 +23,15 @@ The metrics "so far" (docs/model.md, "Metrics"), at state ``t`` of an agent:
 
 The page's address may name what to show: ``view.html#case=0&tick=120`` opens paused at that
 case and tick; ``scale=4`` fixes the pixels per cell; ``guides=0``, ``trails=0``,
-``zones=0``, ``goals=0`` hide those layers; ``agent=ID`` selects an agent; ``bench=1`` draws
-every tick of the case once and records the mean time per frame in the page. The page
-writes the map-to-pixel transform into ``data-left``, ``data-top`` and ``data-scale`` of its
-``<body>``, so that a picture of it can be read back (see :func:`dump_dom`).
+``zones=0``, ``goals=0`` hide those layers; ``agent=ID`` selects an agent; ``speed=20``
+(ticks per second) and ``play=1`` play; ``bench=1`` draws every tick of the case once,
+forwards then backwards, and records the mean time per frame in the page (``data-frame-ms``,
+``data-back-ms``). The page writes the map-to-pixel transform into ``data-left``,
+``data-top`` and ``data-scale`` of its ``<body>`` (pixel = left + scale * x), so that a
+picture of it can be read back (see :func:`dump_dom`).
 
-:func:`screenshot` photographs the page at a tick with a headless Chromium.
+:func:`screenshot` photographs the page at a tick with a headless Chromium, :func:`dump_dom`
+reads the page as the browser left it.
 """
 
 from __future__ import annotations

@@ -30,5 +30,6 @@ COMMAND = Command(
     "One HTML file that needs no network: the map with every agent's polygon, safety zone, goal, guide path in "
     "force and flown trail at the current tick; play/pause, a timeline slider, a speed control and a case "
     "selector; click an agent for its action, Added so far and Waiting so far (defined in the page's help). "
-    "Open it in any browser. The address can name what to show: view.html#case=0&tick=120 opens paused at "
-    "that case and tick; scale=4 fixes the pixels per cell.", arguments, run)
+    "Open it from disk in a browser. The address can name what to show: view.html#case=0&tick=120 opens paused at "
+    "that case and tick; scale=4 fixes the pixels per cell, agent=ID selects an agent, play=1&speed=20 plays.",
+    arguments, run)
