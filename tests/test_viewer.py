@@ -140,8 +140,18 @@ def test_the_map_round_trips(run, page):
     assert (cells == plots._blocked(cases_of(run)[0], run)).all()
 
 
-def test_metrics_so_far_end_at_the_evaluations_own_figures(run, page):
-    _, data = page
+@pytest.fixture(scope="module")
+def failed_run(tmp_path_factory):
+    """follow on the same examples: every agent collides, Waiting runs to the tick limit."""
+    folder = tmp_path_factory.mktemp("failed")
+    evaluate("follow", "airport-examples").write(folder)
+    return folder
+
+
+@pytest.mark.parametrize("which", ["run", "failed_run"])
+def test_metrics_so_far_end_at_the_evaluations_own_figures(which, request):
+    run = request.getfixturevalue(which)
+    data = viewer.embedded_data(viewer.write_viewer(run / "trajectories.json").read_text())
     with open(run / "agents.csv", newline="") as handle:
         own = {(r["case"], int(r["agent"])): r for r in csv.DictReader(handle)}
     for case, shown in zip(cases_of(run), data["cases"]):
@@ -158,8 +168,12 @@ def test_metrics_so_far_end_at_the_evaluations_own_figures(run, page):
             assert waiting[t] == stayed[:min(t, agent["arrival_tick"] or t)].sum()
         assert sum(a["final"]["added"] for a in shown["agents"]) == pytest.approx(case["metrics"]["added"], abs=1e-2)
         assert sum(a["final"]["waiting"] for a in shown["agents"]) == case["metrics"]["waiting"]
-    assert any(a["final"]["added"] > 1 for c in data["cases"] for a in c["agents"]), "a detour to see"
-    assert any(a["final"]["waiting"] > 0 for c in data["cases"] for a in c["agents"]), "a wait to see"
+    finals = [a["final"] for c in data["cases"] for a in c["agents"]]
+    if which == "run":
+        assert any(f["added"] > 1 for f in finals) and any(f["waiting"] > 0 for f in finals), "a detour, a wait"
+        assert all(f["limit_ticks"] == 0 for f in finals)
+    else:
+        assert all(f["limit_ticks"] > 0 for f in finals), "the ticks to the limit join the final Waiting"
 
 
 def test_a_guide_history_is_shown_tick_by_tick(run, tmp_path):
