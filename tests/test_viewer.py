@@ -59,7 +59,16 @@ def test_default_out_is_beside_the_file_and_printed(run, capsys):
     assert main(["view", str(run / "trajectories.json")]) == 0
     assert capsys.readouterr().out.strip() == str(run / "view.html")
     assert (run / "view.html").is_file()
-    assert not list(run.glob(".view.html.*")), "written by a temporary file renamed"
+    assert not list(run.glob(".view.html.*")), "no temporary file left"
+
+
+def test_a_write_that_fails_midway_leaves_the_old_page(run, tmp_path, monkeypatch):
+    old = tmp_path / "view.html"
+    old.write_text("the old page")
+    monkeypatch.setattr(viewer, "page", lambda data: "<html>" + "x" * 100_000 + "\ud800")  # cannot be UTF-8
+    with pytest.raises(UnicodeEncodeError):
+        viewer.write_viewer(run / "trajectories.json", old)
+    assert old.read_text() == "the old page" and [p.name for p in tmp_path.iterdir()] == ["view.html"]
 
 
 def test_every_case_by_default_one_with_case(run, page, tmp_path, capsys):
