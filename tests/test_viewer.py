@@ -18,7 +18,7 @@ import shapely
 from matplotlib.colors import to_rgb
 from PIL import Image
 
-from mappohr import plots, viewer
+from mappohr import load_map, plots, viewer
 from mappohr.cli import main
 from mappohr.evaluate import evaluate
 
@@ -274,6 +274,32 @@ def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, w
                 f"agent {agent['id']}: ({px}, {py}) at tick {tick} is not {expected}"
             checked["colour" if on_trail else "free"] += 1
     assert checked["free"] >= 5 and (checked["colour"] >= 5 or not trails), checked
+
+
+def test_square_robots_without_safety_distance_on_a_map_of_their_own(tmp_path):
+    """Footprints that do not turn, no safety zone, a map file named relative to the record."""
+    from mappohr import Footprint, GridMap, save_map
+    from mappohr.scenario import AgentSpec, Scenario
+
+    blocked = np.zeros((9, 20), bool)
+    blocked[4, 3:17] = True
+    grid = load_map(save_map(GridMap(blocked, name="small"), tmp_path / "small.map"))
+    case = Scenario("pass", grid, (AgentSpec((1, 1), (18, 7)), AgentSpec((18, 1), (1, 7))),
+                    Footprint.preset("square-3"), 0.0, 8)
+    evaluate("dstar", [case]).write(tmp_path)
+    data = json.loads((tmp_path / "trajectories.json").read_text())
+    data["cases"][0]["map"] = "small.map"
+    (tmp_path / "trajectories.json").write_text(json.dumps(data))
+    html = viewer.write_viewer(tmp_path / "trajectories.json")
+    shown = viewer.embedded_data(html.read_text())["cases"][0]
+    assert all(a["zone"] is None and len({json.dumps(b) for b in a["body"]}) == 1 for a in shown["agents"])
+    browser()
+    tick = 3
+    left, top, scale = transform(viewer.dump_dom(html, tick, scale=10))
+    pixels = np.asarray(Image.open(viewer.screenshot(html, tmp_path / "shot.png", tick, scale=10)).convert("RGB"))
+    for a in shown["agents"]:
+        assert (colour_at(pixels, left, top, scale, a["x"][tick] + 0.5, a["y"][tick] + 0.5) == rgb(a["colour"])).all()
+    assert (colour_at(pixels, left, top, scale, 10.5, 4.5) == rgb(viewer.embedded_data(html.read_text())["blocked"])).all()
 
 
 def test_the_page_shows_the_clicked_agents_metrics_so_far(run, page):
