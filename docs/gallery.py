@@ -44,6 +44,19 @@ def many_aircraft(out: Path, runs: Path, tick: int = 150) -> None:
     print(out / "pp-lax-32-frame.png")
 
 
+def viewer_page(out: Path, runs: Path) -> None:
+    """``mappohr view``'s page of the first lax-8 case solved by ``pp``, at tick 130, agent 4 selected."""
+    from mappohr.scenario import load_cases
+    from mappohr.viewer import screenshot, write_viewer
+
+    evaluate("pp", load_cases("lax-8")[:1]).write(runs / "lax-8-pp")
+    page = write_viewer(runs / "lax-8-pp" / "trajectories.json")
+    try:
+        print(screenshot(page, out / "viewer.png", tick=130, size=(1280, 720), agent=4))
+    except RuntimeError as err:  # no Chromium here
+        print(f"viewer.png not made: {err}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=Path(__file__).parent, type=Path, help="folder for the pictures (docs/)")
@@ -52,6 +65,7 @@ def main() -> None:
         runs = Path(folder)
         airport_test(out, runs)
         many_aircraft(out, runs)
+        viewer_page(out, runs)
 
 
 if __name__ == "__main__":
