@@ -12,7 +12,8 @@ import pytest
 import torch
 
 from mappohr import load_cases
-from mappohr.learn.checkpoint import check_layout, latest_checkpoint, read
+from mappohr.learn.checkpoint import latest_checkpoint, read
+from mappohr.learn.layout import check_layout
 from mappohr.learn.config import TrainSettings
 from mappohr.learn.mappo import EnvSlot, Learner, Progress, Sample, advantages, chunked, collect, critic_inputs, train
 from mappohr.learn.networks import masked_logits

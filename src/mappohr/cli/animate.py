@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .command import Command, bounded, output_file, trajectories_problem
+from .command import MALFORMED, Command, bounded, output_file, trajectories_problem
 
 
 def arguments(parser) -> None:
@@ -21,7 +21,7 @@ def run(args) -> int:
     try:
         cases, base = load_trajectories(args.trajectories)
         print(animate_case(pick_case(cases, args.case), base, out, fps=args.fps, progress=True))
-    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as err:
+    except MALFORMED as err:
         raise trajectories_problem(args.trajectories, err) from None
     return 0
 

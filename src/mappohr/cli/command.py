@@ -132,6 +132,10 @@ def refuse_test_suite(scenarios) -> None:
                                  "train on a -train suite or generated cases")
 
 
+#: What reading a malformed trajectories file can raise: each becomes :func:`trajectories_problem`'s line.
+MALFORMED = (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError)
+
+
 def trajectories_problem(path: str, err: Exception) -> InputError:
     """A trajectories file that cannot be read, in one line."""
     if isinstance(err, FileNotFoundError):

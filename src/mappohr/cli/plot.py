@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .command import Command, output_folder, trajectories_problem
+from .command import MALFORMED, Command, output_folder, trajectories_problem
 
 
 def arguments(parser) -> None:
@@ -18,7 +18,7 @@ def run(args) -> int:
 
     try:
         files = plot_trajectories(args.trajectories, output_folder(args.out), args.case)
-    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as err:
+    except MALFORMED as err:
         raise trajectories_problem(args.trajectories, err) from None
     print("\n".join(str(f) for f in files))
     return 0

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .command import Command, output_file, trajectories_problem
+from .command import MALFORMED, Command, output_file, trajectories_problem
 
 
 def arguments(parser) -> None:
@@ -20,7 +20,7 @@ def run(args) -> int:
     out = output_file(args.out, (".html", ".htm")) if args.out is not None else None
     try:
         print(write_viewer(args.trajectories, out, case=args.case))
-    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as err:
+    except MALFORMED as err:
         raise trajectories_problem(args.trajectories, err) from None
     return 0
 

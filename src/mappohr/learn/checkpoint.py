@@ -28,8 +28,7 @@ import torch
 
 from ..errors import InputError
 from ..files import atomic_write
-# They lived here before: callers (and tests) still import them from here.
-from .layout import ACTOR_KEYS, WHOLE_KEYS, check_layout, env_layout  # noqa: F401
+from .layout import WHOLE_KEYS, check_layout, env_layout
 
 PREFIX = "checkpoint-"
 # What a shipped policy keeps: the actor (MAPPO's, shared) or the actors (MADDPG's, one per agent).
