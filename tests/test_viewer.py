@@ -130,7 +130,9 @@ def test_states_polygons_and_zones_round_trip(run, page):
             n = len(states)
             assert (a["x"][:n], a["y"][:n], a["h"][:n]) == tuple(states[:, k].tolist() for k in (1, 2, 3))
             assert a["actions"][:n - 1] == agent["actions"]
-            assert a["guides"] == [{"tick": 0, "path": agent["guide_path"]}], "no guide history: the global one"
+            assert a["guides"] == agent["guides"] and a["guides"][0] == {"tick": 0, "path": agent["guide_path"]}
+            if agent["replans"]:
+                assert len(a["guides"]) > 1, "every Replan that found a path is in the page's guide history"
             for _, x, y, h in agent["states"][::7]:
                 placed = np.array(a["body"][h]) + (x + 0.5, y + 0.5)
                 assert np.allclose(placed, plots._placed(agent, x, y, h), atol=1e-3)
@@ -190,6 +192,7 @@ def test_a_guide_history_is_shown_tick_by_tick(run, tmp_path):
     agent = data["cases"][0]["agents"][0]
     detour = [list(c) for c in agent["guide_path"][10:]]
     agent["guides"] = [{"tick": 0, "path": agent["guide_path"]}, {"tick": 10, "path": detour}]
+    data["cases"][0]["agents"][1].pop("guides")  # an older file: the global guide throughout
     (tmp_path / "trajectories.json").write_text(json.dumps(data))
     written = viewer.write_viewer(tmp_path / "trajectories.json", case=0)
     shown = viewer.embedded_data(written.read_text())["cases"][0]["agents"]

@@ -89,11 +89,12 @@ def drawable(case: dict) -> None:
         polygon = np.asarray(agent["polygon"], dtype=float)
         if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
             raise ValueError(f"case {name}: agent {agent.get('id')}: polygon must be three or more [x, y] vertices")
-        guides = agent.get("guides") or [{"tick": 0, "path": agent["guide_path"]}]
-        for guide in [{"tick": 0, "path": agent["guide_path"]}, *guides]:
-            path = np.asarray(guide["path"], dtype=float)
-            if path.ndim != 2 or path.shape[1] != 2 or len(path) == 0 or not isinstance(guide["tick"], int):
-                raise ValueError(f"case {name}: agent {agent.get('id')}: a guide path must be [x, y] cells from a tick")
+        for guide in [{"tick": 0, "path": agent["guide_path"]}, *(agent.get("guides") or [])]:
+            guide = guide if isinstance(guide, dict) else {}
+            path = np.asarray(guide.get("path", []), dtype=float)
+            if path.ndim != 2 or path.shape[1] != 2 or not isinstance(guide.get("tick"), int):
+                raise ValueError(f"case {name}: agent {agent.get('id')}: guide_path and guides must be "
+                                 "[x, y] cells (guides: from a tick on, {\"tick\", \"path\"})")
 
 
 def pick_case(cases: list[dict], which: str | int) -> dict:
