@@ -231,3 +231,24 @@ def test_every_planner_in_the_environment_costs_at_least_cbs_and_lacam_its_optim
     assert math.isclose(cost["lacam"][1], cost["cbs"][1], abs_tol=1e-9)
     for name, (solved, total) in cost.items():
         assert not solved or total >= cost["cbs"][1] - 1e-9, name
+
+
+def test_lacam_finds_the_plan_of_guides_that_never_conflict():
+    """Regression: four aircraft whose A* guides never conflict (follow and CBS: nothing added).
+    The decomposition's first paths conflict; its LaCAM groups were poor, and the joint search
+    of one pair that must swap around the others took all the time the neighbourhoods needed:
+    Total 154 where CBS has 0."""
+    blocked = np.zeros((44, 64), bool)
+    blocked[[0, -1], :] = blocked[:, [0, -1]] = True
+    blocked[12:32, 12:52] = True  # the terminal, with four stands cut into it
+    for x in (15, 38):
+        for y in (12, 24):
+            blocked[y:y + 8, x:x + 11] = False
+    agents = (AgentSpec((20, 15), (43, 28), 6), AgentSpec((43, 28), (20, 15), 2), AgentSpec((6, 22), (57, 22)),
+              AgentSpec((57, 6), (6, 37)))
+    case = Scenario("never-conflict", GridMap(blocked), agents, Footprint.preset("aircraft"), 1.0, 8)
+    follow = evaluate("follow", [case]).rows[0]
+    assert follow.success and follow.added == 0 and follow.waiting == 0
+    optimum = evaluate("cbs", [case], time_limit=30).rows[0]
+    planned = evaluate("lacam", [case], time_limit=8).rows[0]
+    assert planned.success and planned.added + planned.waiting <= optimum.added + optimum.waiting + 2.0

@@ -358,6 +358,7 @@ def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequ
 #: Agents in a large neighbourhood (MAPF-LNS uses 8 to 32; small ones suit large agents, whose
 #: plans interact over few others).
 NEIGHBOURHOOD = 8
+PAIR_SHARE = 0.125  # of the time left, for one pair's joint search among more agents
 
 
 def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], free, deadline: float,
@@ -407,10 +408,15 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
                 if time.perf_counter() > deadline:
                     break
                 constraints = reservations(others(pair))
+                # With others about, a share of the time left: the joint search of a pair that
+                # must swap around them can take it all, where the neighbourhoods below often
+                # settle it. Two agents alone get all of it: the pair search makes them optimal.
+                now = time.perf_counter()
+                share = 1.0 if len(free) == 2 else PAIR_SHARE
                 planned, _, expansions = plan_pair(graph, [problem.starts[i] for i in pair],
                                                    [problem.headings[i] for i in pair],
                                                    [problem.goals[i] for i in pair], [constraints, constraints],
-                                                   problem.tick_limit, stop_at=deadline)
+                                                   problem.tick_limit, stop_at=now + (deadline - now) * share)
                 spent += expansions
                 if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - 1e-9:
                     paths.update(zip(pair, planned))
