@@ -8,9 +8,14 @@ block       size    features (bounds)
 ==========  ======  =========================================================================
 ``o_g``     3       goal dx / W, goal dy / H (-1..1); guide length left over the initial one,
                     clipped to 0..2 (grid mode: cost-to-go over the initial cost-to-go)
+``o_r``     2       ``features="scale"`` only: ticks since the agent last came closer to its
+                    goal, over 32, clipped to 1; its rank by distance left among the agents
+                    still moving, over N - 1 (0: the farthest; ties by index, so no two agents
+                    share a rank)
 ``o_d``     K(4+A)  per nearest other agent: dx / W, dy / H (-1..1), distance / diagonal
                     (0..1), collision possible next tick (0/1), its last action one-hot (0/1);
-                    zeros where fewer agents exist
+                    zeros where fewer agents exist; ``features="scale"`` adds a sixth, whether
+                    its next n guide nodes and mine cross (a pair of them collides), K(5+A)
 ``o_p``     n       risk at guide node k = 1..n (grid mode: the k-th cell ahead along the
                     heading, the map included); 0 past the goal
 ``o_n``     2n      my footprint at my heading k cells up (-y), then k cells down (+y),
@@ -18,7 +23,8 @@ block       size    features (bounds)
 ==========  ======  =========================================================================
 
 Two aircraft, K = 1, n = 20, guided (A = 4): 3 + 8 + 20 + 40 = 71 features, the paper's
-input; grid mode (A = 9): 76.
+input; grid mode (A = 9): 76. ``features="scale"`` (guided mode only), K = 4: 3 + 2 + 36 + 60
+= 101, whatever the number of agents.
 
 The critic input of agent i: its observation, the others' in agent order, a one-hot of i,
 and its distances to the others over the map diagonal (145 for two aircraft, guided).
@@ -37,6 +43,7 @@ from .risk import _hit
 from .world import STEP_OF, World
 
 PROGRESS_CLIP = 2.0  # what is left can exceed the start's after replans, backs or detours
+STALL_TICKS = 32     # ticks without coming closer at which the o_r stall feature saturates
 
 
 @dataclass(frozen=True)
@@ -48,11 +55,13 @@ class ObservationLayout:
     n_actions: int     # A: the last-action one-hot of a neighbour
     k_nearest: int     # K neighbours
     lookahead: int     # n
+    features: str = "paper"  # "scale": the priority block o_r and the guides-cross feature
 
     @functools.cached_property
     def neighbour_size(self) -> int:
-        """Features per neighbour: dx, dy, distance, collision possible, last action."""
-        return 4 + self.n_actions
+        """Features per neighbour: dx, dy, distance, collision possible, last action (and, at
+        scale, whether our guides cross)."""
+        return 4 + self.n_actions + (self.features == "scale")
 
     @functools.cached_property
     def goal(self) -> slice:
@@ -60,9 +69,14 @@ class ObservationLayout:
         return slice(0, 3)
 
     @functools.cached_property
+    def priority(self) -> slice:
+        """``o_r``: stall and rank (empty with the paper's features)."""
+        return slice(3, 5 if self.features == "scale" else 3)
+
+    @functools.cached_property
     def neighbours(self) -> slice:
         """``o_d``: K blocks of :attr:`neighbour_size`."""
-        return slice(3, 3 + self.k_nearest * self.neighbour_size)
+        return slice(self.priority.stop, self.priority.stop + self.k_nearest * self.neighbour_size)
 
     @functools.cached_property
     def path(self) -> slice:
@@ -97,20 +111,24 @@ class ObservationLayout:
 
     def to_dict(self) -> dict:
         """Plain data, for checkpoints."""
+        # The paper's features are named by their absence: older checkpoints hold no such key.
         return {"mode": self.mode, "actions": self.n_actions, "k_nearest": self.k_nearest,
-                "lookahead": self.lookahead, "observation": self.size}
+                "lookahead": self.lookahead, "observation": self.size,
+                **({"features": self.features} if self.features != "paper" else {})}
 
 
 @functools.lru_cache(maxsize=None)
-def observation_layout(mode: str, n_actions: int, k_nearest: int, lookahead: int) -> ObservationLayout:
+def observation_layout(mode: str, n_actions: int, k_nearest: int, lookahead: int,
+                       features: str = "paper") -> ObservationLayout:
     """The layout of one setting: one shared object, so that its slices are computed once."""
-    return ObservationLayout(mode, n_actions, k_nearest, lookahead)
+    return ObservationLayout(mode, n_actions, k_nearest, lookahead, features)
 
 
 def layout_of(world: World) -> ObservationLayout:
     """The layout of the observations of ``world``."""
     settings = world.settings
-    return observation_layout(settings.mode, world.n_actions, settings.k_nearest, settings.lookahead)
+    return observation_layout(settings.mode, world.n_actions, settings.k_nearest, settings.lookahead,
+                              settings.features)
 
 
 def observe(world: World) -> np.ndarray:
@@ -125,15 +143,33 @@ def observe(world: World) -> np.ndarray:
              world.path_cumulative, data.guide_length_array, data.cost_stack, data.start_costs, world.guide_risk,
              world.updown, nxt, has_next, world.active, world.last_action, world.graph.static_edges,
              world._grid_headings, STEP_OF, model.offset_table, model.reach, min(layout.k_nearest, count - 1),
-             PROGRESS_CLIP, out, layout.path.start, layout.updown.start, layout.neighbours.start, layout.neighbour_size)
+             PROGRESS_CLIP, out, layout.path.start, layout.updown.start, layout.neighbours.start, layout.neighbour_size,
+             layout.features == "scale", world.path_cells, world.path_headings)
+    if layout.features == "scale":
+        out[:, layout.priority] = priority_features(world)
     return out
+
+
+def priority_features(world: World) -> np.ndarray:
+    """(N, 2) ``o_r`` (PIBT's kind of priority): ticks since each agent last came closer to its
+    goal, over :data:`STALL_TICKS`, clipped to 1; its rank by distance left among the agents
+    still moving, over N - 1 (0: the farthest; a tie goes to the lower index first). An agent
+    that no longer moves has 0 and 1."""
+    count = len(world.agents)
+    left = np.where(world.active, world.distance_left, -np.inf)
+    index = np.arange(count)
+    ahead = (left[None, :] > left[:, None]) | ((left[None, :] == left[:, None]) & (index[None, :] < index[:, None]))
+    rank = np.where(world.active, ahead.sum(axis=1) / max(count - 1, 1), 1.0)
+    stall = np.where(world.active, np.minimum(world.stalled / STALL_TICKS, 1.0), 0.0)
+    return np.column_stack([stall, rank]).astype(np.float32)
 
 
 @numba.njit(cache=True)
 def _observe(guided, cells, headings, goals, width, height, k, path_len, path_cumulative, guide_lengths, fields,
              initial, guide_risk, updown, nxt, has_next, active, last_action, static_edges, grid_headings, steps,
-             table, reach, slots, clip, out, path_start, updown_start, neighbours_start, neighbour_size):
-    """Every block of every agent's vector (see the table above), into ``out`` (zeros on entry)."""
+             table, reach, slots, clip, out, path_start, updown_start, neighbours_start, neighbour_size, crossing,
+             path_cells, path_headings):
+    """Every block of every agent's vector (see the table above) but ``o_r``, into ``out`` (zeros on entry)."""
     count, lookahead = cells.shape[0], updown.shape[1] // 2
     for i in range(count):
         x, y = cells[i, 0], cells[i, 1]
@@ -155,12 +191,14 @@ def _observe(guided, cells, headings, goals, width, height, k, path_len, path_cu
     if slots > 0:
         _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
                             steps, table, reach, slots, width, height, np.hypot(width, height), out,
-                            neighbours_start, neighbour_size)
+                            neighbours_start, neighbour_size, crossing, k, path_len, path_cells, path_headings,
+                            lookahead)
 
 
 @numba.njit(cache=True)
 def _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
-                        steps, table, reach, slots, width, height, diagonal, out, start, size):
+                        steps, table, reach, slots, width, height, diagonal, out, start, size, crossing, k, path_len,
+                        path_cells, path_headings, lookahead):
     """For every agent i, its ``slots`` nearest others j (by distance, ties: lower index), in
     ``out[i, start + s * size:]``: dx / W, dy / H, distance / diagonal, collision possible, j's
     last action one-hot. Collision possible, guided: i at its next guide node (or its cell)
@@ -195,6 +233,20 @@ def _neighbour_features(guided, cells, headings, nxt, has_next, active, last_act
                                                    static_edges, grid_headings, steps, table, reach)
             if last_action[j] >= 0:
                 out[i, base + 4 + last_action[j]] = 1.0
+            if crossing:
+                out[i, base + size - 1] = _guides_cross(i, j, k, path_len, path_cells, path_headings, lookahead,
+                                                        table, reach)
+
+
+@numba.njit(cache=True)
+def _guides_cross(i, j, k, path_len, path_cells, path_headings, lookahead, table, reach):
+    """Whether one of i's next ``lookahead`` guide nodes collides with one of j's."""
+    for a in range(k[i] + 1, min(k[i] + lookahead + 1, path_len[i])):
+        ax, ay, ah = path_cells[i, a, 0], path_cells[i, a, 1], path_headings[i, a]
+        for b in range(k[j] + 1, min(k[j] + lookahead + 1, path_len[j])):
+            if _hit(table, reach, ah, path_headings[j, b], path_cells[j, b, 0] - ax, path_cells[j, b, 1] - ay):
+                return True
+    return False
 
 
 @numba.njit(cache=True)

@@ -71,7 +71,7 @@ class MappohrEnv(ParallelEnv):
             raise ValueError("grid mode needs one connectivity across the cases (the action space depends on it)")
         self.n_actions = 4 if self.settings.mode == "guided" else (9 if connectivity.pop() == 8 else 5)
         self.layout = observation_layout(self.settings.mode, self.n_actions, self.settings.k_nearest,
-                                         self.settings.lookahead)
+                                         self.settings.lookahead, self.settings.features)
         low, high = self.layout.bounds()
         observation = gymnasium.spaces.Dict({
             "observation": gymnasium.spaces.Box(low, high, dtype=np.float32),

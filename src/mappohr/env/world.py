@@ -251,6 +251,9 @@ class World:
         self.arrived = (self.cells == self.goals).all(axis=1)
         self.collided, self.capped = np.zeros(count, bool), np.zeros(count, bool)
         self.stop_tick = np.full(count, -1, np.int64)  # the state at which it collided or was capped
+        self.distance_left = self.data.cost_stack[np.arange(count), self.cells[:, 1], self.cells[:, 0]]
+        self.closest = self.distance_left.copy()  # the least distance left so far
+        self.stalled = np.zeros(count, np.int64)  # ticks since it last came closer than ever to its goal
         self.replanned_alone, self.replan_failed = np.zeros(count, bool), np.zeros(count, bool)
         self.history_cells, self.history_len = np.zeros((count, 16, 2), np.int64), np.zeros(count, np.int64)
         self.planners: list[DStarLite | None] = [None] * count
@@ -400,6 +403,10 @@ class World:
                     b.collided_now, b.arrived_now, self.active, self._summary, b.counts)
         self.last_action = executed
         self.stop_tick[(self.stop_tick < 0) & (self.collided | self.capped)] = self.tick
+        self.distance_left = self.data.cost_stack[np.arange(count), self.cells[:, 1], self.cells[:, 0]]
+        closer = self.distance_left < self.closest - 1e-9
+        self.closest = np.minimum(self.closest, self.distance_left)
+        self.stalled = np.where(closer, 0, self.stalled + 1)
         base_rewards(reward.preset == "paper", reward.collision, reward.arrival, b.before, b.arrived_before, b.left,
                      self.cells, b.collided_now, b.arrived_now, b.terms, b.base)
         parts = components(reward, b.terms, *b.counts[3:5].tolist())
