@@ -94,7 +94,7 @@ def test_critic_inputs_centralized_or_own():
     env = make_env(load_cases("airport-train")[:1])
     env.reset(seed=0)
     slot = EnvSlot(env)
-    central, own = critic_inputs(slot, True), critic_inputs(slot, False)
+    central, own = critic_inputs(slot, TrainSettings()), critic_inputs(slot, TrainSettings(algo="ppohr"))
     assert central.shape == (2, 145) and own.shape == (2, 71)
     assert np.array_equal(own[1], env.vectors[1]) and np.array_equal(central[1][:71], env.vectors[1])
 

@@ -27,7 +27,8 @@ input; grid mode (A = 9): 76. ``features="scale"`` (guided mode only), K = 4: 3 
 = 101, whatever the number of agents.
 
 The critic input of agent i: its observation, the others' in agent order, a one-hot of i,
-and its distances to the others over the map diagonal (145 for two aircraft, guided).
+and its distances to the others over the map diagonal (145 for two aircraft, guided); or,
+pooled, its observation and the mean and maximum of the others' (3D, for any number of agents).
 """
 
 from __future__ import annotations
@@ -299,3 +300,19 @@ def critic_observation(observations: np.ndarray, world: World, i: int) -> np.nda
     diagonal = math.hypot(world.scenario.map.width, world.scenario.map.height)
     distances = _distances([a.cell for a in world.agents])[i, order[1:]] / diagonal
     return np.concatenate([observations[order].ravel(), one_hot, distances.astype(np.float32)])
+
+
+def pooled_critic_inputs(observations: np.ndarray) -> np.ndarray:
+    """(N, 3D) float32: each agent's critic input whatever N, its own observation, then the
+    mean and the maximum, feature by feature, of the others' (zeros when it is alone): the same
+    for any order of the others (docs/model.md#learning)."""
+    count, size = observations.shape
+    if count == 1:
+        return np.concatenate([observations, np.zeros((1, 2 * size), np.float32)], axis=1)
+    mean = (observations.sum(axis=0, keepdims=True) - observations) / (count - 1)
+    # The largest of the others: the column's maximum, or for the agent holding it the second largest.
+    order = np.argsort(observations, axis=0)
+    top, second = observations[order[-1], np.arange(size)], observations[order[-2], np.arange(size)]
+    holds = np.arange(count)[:, None] == order[-1][None, :]
+    largest = np.where(holds, second[None, :], top[None, :])
+    return np.concatenate([observations, mean, largest], axis=1).astype(np.float32)

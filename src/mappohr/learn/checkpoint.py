@@ -38,7 +38,8 @@ POLICY_KEYS = ("actor", "actors", "layout", "settings", "versions", "progress")
 def policy_layout(env, settings) -> dict:
     """The environment's layout, the algorithm, the hidden size and the number of agents the
     run trained with (MADDPG's actors are one per agent)."""
-    return {**env_layout(env), "algo": settings.algo, "hidden": settings.hidden, "agents": len(env.possible_agents)}
+    agents = "any" if getattr(settings, "pooled", False) else len(env.possible_agents)  # MADDPG's have no pooling
+    return {**env_layout(env), "algo": settings.algo, "hidden": settings.hidden, "agents": agents}
 
 
 def _atomic_save(data: dict, path: Path) -> Path:

@@ -2,14 +2,20 @@
 
 Variants differ in what the environment gives them and in the critic's input:
 
-=========  ==========  =========  ============  ============  =======================
+=========  ==========  =========  ============  ============  ==============================
 variant    actions     rule mask  rule rewards  decision cap  critic input
-=========  ==========  =========  ============  ============  =======================
+=========  ==========  =========  ============  ============  ==============================
 mappohr    guided      yes        yes           60            centralized
 mappoh     guided      no         no            none          centralized
 mappo      grid        no         no            none          centralized
 ppohr      guided      yes        yes           60            own observation only
-=========  ==========  =========  ============  ============  =======================
+mappohr-n  guided      yes        yes           60            pooled: own, mean and max of
+                                                              the others' (any N)
+=========  ==========  =========  ============  ============  ==============================
+
+``mappohr-n`` observes K = 4 neighbours with the features for many agents
+(docs/model.md#observation); its actor and critic do not depend on the number of agents, so
+it trains on cases of several agent counts at once.
 """
 
 from __future__ import annotations
@@ -91,6 +97,9 @@ class Variant:
     rules: bool         # the rule mask, the rule rewards and the decision cap
     centralized: bool   # the critic sees every agent; else only its own agent's observation
     help: str           # one line for --help
+    pooled: bool = False     # the critic sees the others pooled (mean, max), not one after the other
+    k_nearest: int = 1       # K neighbours observed
+    features: str = "paper"  # the observation's features ("scale": for many agents)
 
     def env_settings(self, reward: str = "paper", tick_limit: int | None = None) -> dict:
         """The ``make_env`` fields this variant trains and is evaluated under."""
@@ -100,6 +109,8 @@ class Variant:
             "decision_cap": DECISION_CAP if self.rules else None,
             "reward": {"preset": reward, "rule_rewards": self.rules and reward == "paper"},
             "tick_limit": tick_limit,
+            "k_nearest": self.k_nearest,
+            "features": self.features,
         }
 
 
@@ -110,6 +121,9 @@ VARIANTS = {
     "mappoh": Variant("guided", False, True, "MAPPOHR without the rules: validity mask only, no rule rewards"),
     "mappo": Variant("grid", False, True, "plain MAPPO: grid moves, validity mask only, no guide path"),
     "ppohr": Variant("guided", True, False, "MAPPOHR with independent critics (each sees its own agent only)"),
+    "mappohr-n": Variant("guided", True, True, "MAPPOHR for any number of agents: K = 4 neighbours, priority "
+                                               "inputs, a pooled critic; trains across agent counts",
+                         pooled=True, k_nearest=4, features="scale"),
 }
 ALGOS = tuple(VARIANTS)
 PRESETS = ("fast", "paper")  # the first is the default
@@ -182,6 +196,11 @@ class TrainSettings:
     def centralized(self) -> bool:
         """Whether the critic sees every agent (all but PPOHR)."""
         return VARIANTS[self.algo].centralized
+
+    @property
+    def pooled(self) -> bool:
+        """Whether the critic sees the others pooled, for any number of agents (mappohr-n)."""
+        return VARIANTS[self.algo].pooled
 
     def to_dict(self) -> dict:
         """Plain data, for checkpoints."""

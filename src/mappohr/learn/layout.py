@@ -13,7 +13,7 @@ def env_layout(env) -> dict:
     return {**env.layout.to_dict(), "agents": len(env.possible_agents)}
 
 
-ACTOR_KEYS = ("observation", "actions", "mode", "k_nearest", "lookahead")  # a shared actor: any number of agents
+ACTOR_KEYS = ("observation", "actions", "mode", "k_nearest", "lookahead", "features")  # a shared actor: any N
 WHOLE_KEYS = ACTOR_KEYS + ("agents",)  # the critics' inputs (resuming) and MADDPG's actors, one per agent
 
 

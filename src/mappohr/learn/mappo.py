@@ -31,11 +31,12 @@ import torch
 from torch import nn
 
 from ..env import make_env
+from ..env.observation import pooled_critic_inputs
 from ..metrics import case_metrics
 from ..scenario import Scenario
 from .checkpoint import NonFiniteWeights, latest_checkpoint, load_checkpoint, policy_layout, restore_learner, \
     save_checkpoint
-from .config import TrainSettings
+from .config import SettingError, TrainSettings
 from .networks import RecurrentMLP, ValueNorm, masked_logits
 from .runfolder import RunFolder, Saver
 from .runlog import RunLog, interruptible, log_row, stopped
@@ -120,12 +121,34 @@ class EnvSlot:
     pending_actions: dict = field(default_factory=dict)  # what every agent does this tick
 
 
-def critic_inputs(slot: EnvSlot, centralized: bool) -> np.ndarray:
-    """(N, C): every agent's critic input (PPOHR: its own observation)."""
+def critic_inputs(slot: EnvSlot, settings: TrainSettings) -> np.ndarray:
+    """(N, C): every agent's critic input (PPOHR: its own observation; pooled: its own and the
+    others' pooled, whatever N)."""
     env = slot.env
-    if centralized:
+    if settings.pooled:
+        return pooled_critic_inputs(env.vectors)
+    if settings.centralized:
         return np.stack([env.critic_observation(a) for a in env.possible_agents])
     return env.vectors.copy()
+
+
+def critic_size(env, settings: TrainSettings) -> int:
+    """The length of a critic input in ``env``."""
+    observation = env.layout.size
+    return 3 * observation if settings.pooled else env.critic_size if settings.centralized else observation
+
+
+def training_envs(cases: list[Scenario], settings: TrainSettings) -> list:
+    """``settings.num_envs`` environments over ``cases``: with a critic of any N, one per agent
+    count in turn (so a run trains across counts); else one count only."""
+    by_count: dict[int, list[Scenario]] = {}
+    for case in cases:
+        by_count.setdefault(len(case.agents), []).append(case)
+    if len(by_count) > 1 and settings.centralized and not settings.pooled:
+        raise SettingError("cases", f"{settings.algo}'s critic reads a fixed number of agents, and these cases have "
+                                    f"{', '.join(map(str, sorted(by_count)))}: train mappohr-n across agent counts")
+    groups = [by_count[n] for n in sorted(by_count)]
+    return [make_env(groups[k % len(groups)], **settings.env_settings()) for k in range(settings.num_envs)]
 
 
 # --- rollout --------------------------------------------------------------------------------
@@ -187,7 +210,7 @@ def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, gen
     slot_actions = {id(slot): {} for slot in slots}
     if batch:
         deciding_slots = {id(slot): slot for slot, _ in batch}.values()
-        critic_by_slot = {id(slot): critic_inputs(slot, settings.centralized) for slot in deciding_slots}
+        critic_by_slot = {id(slot): critic_inputs(slot, settings) for slot in deciding_slots}
         obs = np.stack([slot.env.vectors[i] for slot, i in batch])
         masks = np.stack([slot.env.masks[i] for slot, i in batch]).astype(np.float32)
         critic = np.stack([critic_by_slot[id(slot)][i] for slot, i in batch])
@@ -251,7 +274,7 @@ def _close_truncated(slot: EnvSlot, learner: Learner, ended: dict, settings: Tra
     if ended["terminated"] or not slot.open:
         return
     agents = sorted(slot.open)
-    critic = critic_inputs(slot, settings.centralized)
+    critic = critic_inputs(slot, settings)
     values, _ = learner.critic.step(torch.from_numpy(critic[agents]), torch.from_numpy(slot.critic_h[agents]))
     values = learner.value_norm.denormalize(values.squeeze(1))
     for i, value in zip(agents, values.tolist()):
@@ -386,10 +409,10 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
 
 def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bool, progress_bar: bool) -> Path:
     torch.set_num_threads(1)
-    slots = [EnvSlot(make_env(cases, **settings.env_settings())) for _ in range(settings.num_envs)]
+    slots = [EnvSlot(env) for env in training_envs(cases, settings)]
     probe = slots[0].env
     observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
-    critic_input = probe.critic_size if settings.centralized else observation
+    critic_input = critic_size(probe, settings)
     torch.manual_seed(settings.seed)  # before the networks: their initialisation is seeded too
     learner = Learner.build(settings, observation, critic_input, probe.n_actions)
     layout = policy_layout(probe, settings)

@@ -1,0 +1,74 @@
+"""MAPPOHR for any number of agents (``mappohr-n``): a pooled critic input of one size for any
+N and any order of the others, training across agent counts, and its checkpoint played at
+counts it never trained on."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from mappohr import load_cases, make_env
+from mappohr.cli import main
+from mappohr.env.observation import pooled_critic_inputs
+from mappohr.evaluate import evaluate
+from mappohr.learn.checkpoint import read
+from mappohr.learn.config import SettingError, TrainSettings, env_settings
+from mappohr.learn.mappo import EnvSlot, critic_inputs, train, training_envs
+
+
+def test_pooled_critic_inputs_are_own_mean_and_max_of_the_others():
+    rng = np.random.default_rng(0)
+    for count in (1, 2, 3, 7):
+        vectors = rng.integers(-3, 4, (count, 5)).astype(np.float32)  # ties in the maximum included
+        pooled = pooled_critic_inputs(vectors)
+        assert pooled.shape == (count, 15) and pooled.dtype == np.float32
+        for i in range(count):
+            others = np.delete(vectors, i, axis=0)
+            want = np.concatenate([vectors[i], others.mean(axis=0) if len(others) else np.zeros(5),
+                                   others.max(axis=0) if len(others) else np.zeros(5)])
+            np.testing.assert_allclose(pooled[i], want, rtol=1e-6)
+    vectors = rng.random((4, 6)).astype(np.float32)
+    for order in itertools.permutations(range(1, 4)):  # the others in any order: the same input for agent 0
+        np.testing.assert_allclose(pooled_critic_inputs(vectors[[0, *order]])[0], pooled_critic_inputs(vectors)[0],
+                                   rtol=1e-6)
+
+
+def test_mappohr_n_sees_the_same_sizes_at_every_agent_count():
+    settings = TrainSettings(algo="mappohr-n")
+    sizes = set()
+    for suite in ("airport-train", "airport-4-train", "lax-16"):
+        env = make_env(load_cases(suite)[:1], **env_settings("mappohr-n"))
+        env.reset(seed=0)
+        inputs = critic_inputs(EnvSlot(env), settings)
+        sizes.add((env.layout.size, inputs.shape[1]))
+        assert inputs.shape[0] == len(env.possible_agents)
+    assert sizes == {(101, 303)}
+
+
+def test_training_across_agent_counts(tmp_path):
+    cases = load_cases("airport-train")[:2] + load_cases("airport-4-train")[:2]
+    settings = TrainSettings(algo="mappohr-n", steps=1500, num_envs=2, ticks_per_update=500, seed=1)
+    envs = training_envs(cases, settings)
+    assert [len(env.possible_agents) for env in envs] == [2, 4], "one environment per agent count in turn"
+    checkpoint = train(settings, cases, tmp_path / "run", progress_bar=False)
+    data = read(checkpoint)
+    assert data["layout"]["agents"] == "any" and data["layout"]["features"] == "scale"
+    assert data["layout"]["k_nearest"] == 4 and data["critic"]["mlp.0.weight"].shape[1] == 303
+    resumed = train(TrainSettings(algo="mappohr-n", steps=2500, num_envs=2, ticks_per_update=500, seed=1), cases,
+                    tmp_path / "run", resume=True, progress_bar=False)
+    assert read(resumed)["progress"]["ticks"] >= 2500
+    for suite in ("airport-test", "lax-8"):  # agent counts it trained on and one it never saw
+        result = evaluate("mappohr-n", load_cases(suite)[:2], checkpoint=str(resumed))
+        assert len(result.rows) == 2
+    with pytest.raises(ValueError, match="a mappohr-n checkpoint, not mappohr"):
+        evaluate("mappohr", load_cases("airport-test")[:1], checkpoint=str(resumed))
+
+
+def test_a_critic_of_one_agent_count_refuses_several(tmp_path, capsys):
+    cases = load_cases("airport-train")[:1] + load_cases("airport-4-train")[:1]
+    with pytest.raises(SettingError, match="train mappohr-n across agent counts"):
+        training_envs(cases, TrainSettings(algo="mappohr"))
+    assert main(["train", "--algo", "mappohr", "--cases", "airport-train", "airport-4-train", "--steps", "100",
+                 "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "mappohr-n" in err and "Traceback" not in err
