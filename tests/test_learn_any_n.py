@@ -72,3 +72,42 @@ def test_a_critic_of_one_agent_count_refuses_several(tmp_path, capsys):
                  "--out", str(tmp_path / "run"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "mappohr-n" in err and "Traceback" not in err
+
+
+def _agreement(actor, sequences) -> float:
+    """The share of the expert-labelled decisions where the greedy actor takes the expert's action."""
+    import torch
+
+    from mappohr.learn.networks import masked_logits
+
+    labelled = [s for sequence in sequences for s in sequence if s.expert >= 0]
+    with torch.no_grad():
+        logits, _ = actor.step(torch.from_numpy(np.stack([s.obs for s in labelled])),
+                               torch.from_numpy(np.stack([s.actor_h for s in labelled])))
+        chosen = masked_logits(logits, torch.from_numpy(np.stack([s.mask for s in labelled]))).argmax(-1)
+    return float((chosen.numpy() == np.array([s.expert for s in labelled])).mean())
+
+
+def test_dagger_labels_what_the_learner_visits_and_pulls_it_towards_the_expert(tmp_path):
+    import torch
+
+    from mappohr.learn.checkpoint import read as read_checkpoint
+    from mappohr.learn.mappo import Learner, Progress, collect
+    from mappohr.learn.networks import RecurrentMLP
+
+    cases = load_cases("airport-train")[:4]
+    settings = TrainSettings(algo="mappohr-n", steps=12000, num_envs=2, ticks_per_update=1500, seed=0,
+                             imitation=5.0, imitation_share=1.0, entropy=0.0)
+    slots = [EnvSlot(env) for env in training_envs(cases, settings)]
+    torch.manual_seed(0)
+    learner = Learner.build(settings, 101, 303, 4)
+    sequences, _ = collect(slots, learner, settings, np.random.default_rng(0), Progress(),
+                           torch.Generator().manual_seed(0))
+    samples = [s for sequence in sequences for s in sequence]
+    assert sum(s.expert >= 0 for s in samples) > 0.5 * len(samples), "most decisions get the expert's label"
+    assert all(s.mask[s.expert] for s in samples if s.expert >= 0), "a label is always an allowed action"
+    before = _agreement(learner.actor, sequences)
+    trained = RecurrentMLP(101, 4, settings.hidden)
+    trained.load_state_dict(read_checkpoint(train(settings, cases, tmp_path / "run", progress_bar=False))["actor"])
+    after = _agreement(trained, sequences)
+    assert after > before + 0.3 and after > 0.6, (before, after)  # here 0.0 before, 0.77 after

@@ -160,11 +160,14 @@ class TrainSettings:
     tick_limit: int | None = None   # None: the environment's default
     reward: str = "paper"           # "paper" or "metric" (docs/model.md#rewards)
     save_seconds: float = 60.0      # a checkpoint after the first update this long after the last one
+    imitation: float = 0.0          # DAgger: weight of the cross-entropy to D* Lite's actions at the start
+    imitation_share: float = 0.5    # of the run over which that weight falls linearly to 0
 
     BOUNDS = {**COMMON_BOUNDS, "ticks_per_update": Bound(1, 10**7), "gae_lambda": Bound(0.0, 1.0),
               "clip": Bound(0.0, 1.0, open_low=True), "value_clip": Bound(0.0, 1e3, open_low=True),
               "epochs": Bound(1, 1000), "minibatches": Bound(1, 10**5), "chunk_length": Bound(1, 10**5),
-              "entropy": Bound(0.0, 10.0), "huber_delta": Bound(0.0, 1e6, open_low=True)}
+              "entropy": Bound(0.0, 10.0), "huber_delta": Bound(0.0, 1e6, open_low=True),
+              "imitation": Bound(0.0, 100.0), "imitation_share": Bound(0.0, 1.0)}
 
     def __post_init__(self):
         check_choice("algo", self.algo, ALGOS)

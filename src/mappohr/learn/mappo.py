@@ -58,6 +58,7 @@ class Sample:
     reward: float = 0.0          # sum_k gamma^k r_k until the next decision
     discount: float = 1.0        # gamma^dt
     last: bool = False           # the last sample of its episode
+    expert: int = -1             # the expert's action here (imitation), -1: none or not allowed
     bootstrap: float = 0.0       # value after the last sample: 0 if terminated
 
 
@@ -222,9 +223,12 @@ def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, gen
         actions = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(1)
         logprobs = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1)
         values = learner.value_norm.denormalize(values.squeeze(1))
+        # DAgger: the learner acts; the expert labels the states it reaches.
+        labels = {id(slot): expert_actions(slot.env) for slot in deciding_slots} if settings.imitation > 0 else {}
         for b, (slot, i) in enumerate(batch):
+            label = int(labels[id(slot)][i]) if labels and masks[b][labels[id(slot)][i]] else -1
             sample = Sample(obs[b], critic[b], masks[b], int(actions[b]), float(logprobs[b]), float(values[b]),
-                            actor_h[b], critic_h[b])
+                            actor_h[b], critic_h[b], expert=label)
             slot.open[i] = sample
             slot.sequences[i].append(sample)
             slot.actor_h[i], slot.critic_h[i] = new_actor_h[b].numpy(), new_critic_h[b].numpy()
@@ -302,7 +306,7 @@ def chunked(sequences: list[list[Sample]], settings: TrainSettings) -> dict[str,
     """Cut every sequence into chunks of ``chunk_length`` (the last one padded)."""
     length = settings.chunk_length
     fields_ = {k: [] for k in ("obs", "critic", "mask", "action", "logprob", "value", "adv", "ret", "valid",
-                               "actor_h", "critic_h")}
+                               "actor_h", "critic_h", "expert")}
     for sequence in sequences:
         adv, ret = advantages(sequence, settings.gae_lambda)
         for start in range(0, len(sequence), length):
@@ -318,6 +322,7 @@ def chunked(sequences: list[list[Sample]], settings: TrainSettings) -> dict[str,
             fields_["adv"].append(np.pad(adv[start:start + length], (0, pad)))
             fields_["ret"].append(np.pad(ret[start:start + length], (0, pad)))
             fields_["valid"].append(np.pad(np.ones(len(part)), (0, pad)))
+            fields_["expert"].append(np.pad([s.expert for s in part], (0, pad), constant_values=-1))
             fields_["actor_h"].append(part[0].actor_h)
             fields_["critic_h"].append(part[0].critic_h)
     out = {k: torch.as_tensor(np.stack(v)) for k, v in fields_.items()}
@@ -327,8 +332,10 @@ def chunked(sequences: list[list[Sample]], settings: TrainSettings) -> dict[str,
 
 
 def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSettings,
-           generator: torch.Generator, entropy_coef: float | None = None) -> dict[str, float]:
-    """PPO epochs over shuffled minibatches of chunks."""
+           generator: torch.Generator, entropy_coef: float | None = None,
+           imitation_coef: float = 0.0) -> dict[str, float]:
+    """PPO epochs over shuffled minibatches of chunks; with ``imitation_coef``, plus that much
+    of the cross-entropy to the expert's actions where it labelled one."""
     entropy_coef = settings.entropy if entropy_coef is None else entropy_coef
     count = batch["obs"].shape[0]
     valid = batch["valid"].float()
@@ -353,6 +360,11 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
             surrogate = torch.min(ratio * a, ratio.clamp(1 - settings.clip, 1 + settings.clip) * a)
             entropy = -(logp_all.exp() * logp_all).sum(-1)
             policy_loss = -((surrogate + entropy_coef * entropy) * v).sum() / v.sum()
+            if imitation_coef > 0:
+                labelled = (batch["expert"][index] >= 0).float() * v
+                expert = batch["expert"][index].clamp(min=0).long().unsqueeze(-1)
+                imitation = -(logp_all.gather(-1, expert).squeeze(-1) * labelled).sum() / labelled.sum().clamp(min=1.0)
+                policy_loss = policy_loss + imitation_coef * imitation
 
             values, _ = learner.critic(batch["critic"][index].float(), batch["critic_h"][index].float())
             values = values.squeeze(-1)
@@ -373,6 +385,16 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
             stats["value_loss"] += value_loss.item() * share
             stats["entropy"] += ((entropy * v).sum() / v.sum()).item() * share
     return stats
+
+
+def expert_actions(env) -> np.ndarray:
+    """(N,) the expert's action for every agent: the D* Lite baseline's (docs/model.md#the-d-lite-baseline),
+    in MAPPOHR's own action space and a function of the tick alone, so it can label any state
+    the learner reaches (DAgger); an action the rule mask forbids is no label."""
+    from ..control.classic import DStarController
+
+    chosen = DStarController().act(env, None, None)
+    return np.array([chosen.get(a, 1) for a in env.possible_agents], dtype=np.int64)
 
 
 def finite(loss: torch.Tensor, what: str) -> None:
@@ -449,8 +471,11 @@ def _one_update(slots: list[EnvSlot], learner: Learner, settings: TrainSettings,
     for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
         for group in optimizer.param_groups:
             group["lr"] = settings.lr * left
+    # The imitation term falls linearly to 0 over its share of the run, then PPO alone goes on.
+    share = settings.imitation_share * settings.steps
+    imitation = settings.imitation * max(0.0, 1.0 - state.ticks / share) if share > 0 else 0.0
     stats = update(learner, chunked(sequences, settings), settings, generator,
-                   settings.entropy * left) if sequences else {}
+                   settings.entropy * left, imitation) if sequences else {}
     check_finite(learner.actor, learner.critic)
     state.updates += 1
     rate = (state.ticks - ticks_before) / max(time.perf_counter() - began, 1e-9)
