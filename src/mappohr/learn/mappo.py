@@ -58,8 +58,8 @@ class Sample:
     reward: float = 0.0          # sum_k gamma^k r_k until the next decision
     discount: float = 1.0        # gamma^dt
     last: bool = False           # the last sample of its episode
-    expert: int = -1             # the expert's action here (imitation), -1: none or not allowed
     bootstrap: float = 0.0       # value after the last sample: 0 if terminated
+    expert: int = -1             # the expert's action here (imitation), -1: none or not allowed
 
 
 @dataclass
