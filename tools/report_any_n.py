@@ -15,7 +15,8 @@
    to ``--rhcr-up-to`` aircraft (it takes minutes an episode beyond 16).
 
 Prints a table by agent count (success rate, mean Total over all cases) and writes
-``OUT/report.json``.
+``OUT/report.json``. Each evaluation's figures are kept in ``OUT/figures`` as soon as they are
+known, so a long run can be read before it ends, and a rerun reuses them.
 """
 
 from __future__ import annotations
@@ -59,13 +60,19 @@ def held_out(folder: Path, count: int, cases: int) -> Path:
 
 
 def measured(controller: str, suite: str, checkpoint: str | None = None, seed: int = 0, sample: bool = False,
-             time_limit: float | None = None) -> dict:
-    """Success rate (successes the validator confirms) and mean Total of one evaluation."""
+             time_limit: float | None = None, keep: str | None = None) -> dict:
+    """Success rate (successes the validator confirms) and mean Total of one evaluation; kept
+    in the file ``keep`` as soon as it is known, and read from there when a rerun finds it."""
+    if keep and Path(keep).exists():
+        return json.loads(Path(keep).read_text())
     result = evaluate(controller, suite, seed=seed, checkpoint=checkpoint, sample=sample, time_limit=time_limit)
     confirmed = [row.success and not validate_case(record, Path(suite)).refuted
                  for row, record in zip(result.rows, result.cases)]
-    return {"success": sum(confirmed) / len(result.rows), "cases": len(result.rows),
-            "total": sum(row.total for row in result.rows) / len(result.rows)}
+    figure = {"success": sum(confirmed) / len(result.rows), "cases": len(result.rows),
+              "total": sum(row.total for row in result.rows) / len(result.rows)}
+    if keep:
+        atomic_write_text(Path(keep), json.dumps(figure))
+    return figure
 
 
 def main() -> None:
@@ -90,17 +97,24 @@ def main() -> None:
                              [args.steps] * len(args.seeds), [list(TRAINING)] * len(args.seeds),
                              [str(out / f"mappohr-n-{s}") for s in args.seeds], [{}] * len(args.seeds)))
         jobs = {}
+        kept = out / "figures"
+        kept.mkdir(parents=True, exist_ok=True)
+        keep = lambda label, n: str(kept / f"{label.replace(' ', '-')}-at-{n}.json")  # noqa: E731
         for n, suite in suites.items():
             for name in baselines:
                 if name == "rhcr" and n > args.rhcr_up_to:
                     continue
                 jobs[(name, n)] = pool.submit(measured, name, suite,
-                                              time_limit=args.time_limit if name == "lacam" else None)
+                                              time_limit=args.time_limit if name == "lacam" else None,
+                                              keep=keep(f"{name}-{args.time_limit:g}s" if name == "lacam" else name, n))
             for run in runs:
-                jobs[(f"seed {run['seed']}", n)] = pool.submit(measured, "mappohr-n", suite, run["checkpoint"])
+                label = f"seed {run['seed']}"
+                jobs[(label, n)] = pool.submit(measured, "mappohr-n", suite, run["checkpoint"],
+                                               keep=keep(f"{label}-{args.steps}", n))
                 for s in args.sampling_seeds:
-                    jobs[(f"seed {run['seed']} sampled {s}", n)] = pool.submit(
-                        measured, "mappohr-n", suite, run["checkpoint"], s, True)
+                    jobs[(f"{label} sampled {s}", n)] = pool.submit(
+                        measured, "mappohr-n", suite, run["checkpoint"], s, True,
+                        keep=keep(f"{label}-{args.steps}-sampled-{s}", n))
         figures = {key: job.result() for key, job in jobs.items()}
 
     def median(sampled: bool, n: int) -> dict:
