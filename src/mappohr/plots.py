@@ -235,17 +235,21 @@ def plot_trajectories(path: str | os.PathLike, out: str | os.PathLike, which: st
             for case in tqdm(chosen, desc="pictures", unit="case", disable=not progress, leave=False)]
 
 
-def footprint_shapes(polygon, turns: bool, safety_distance: float) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
-    """The footprint and its safety zone (the footprint grown by the safety distance, by shapely)
-    at each of the 8 headings, about the cell centre: a drawing places them by translation."""
-    return _shapes(tuple(map(tuple, np.asarray(polygon, dtype=float).tolist())), bool(turns), float(safety_distance))
+def footprint_shapes(polygon, turns: bool, safety_distance: float,
+                     segments: int = 16) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
+    """The footprint and its safety zone (the footprint grown by the safety distance, by shapely,
+    ``segments`` per quarter circle of a rounded corner; a closed ring) at each of the 8
+    headings, about the cell centre: a drawing places them by translation."""
+    return _shapes(tuple(map(tuple, np.asarray(polygon, dtype=float).tolist())), bool(turns), float(safety_distance),
+                   int(segments))
 
 
 @functools.lru_cache(maxsize=64)
-def _shapes(polygon: tuple, turns: bool, d: float):
+def _shapes(polygon: tuple, turns: bool, d: float, segments: int):
     base = np.array(polygon)
     bodies = [rotate(base, h) if turns else base for h in range(8)]
-    zones = [np.array(shapely.Polygon(b).buffer(d).exterior.coords) if d > 0 else None for b in bodies]
+    zones = [np.array(shapely.Polygon(b).buffer(d, quad_segs=segments).exterior.coords) if d > 0 else None
+             for b in bodies]
     return bodies, zones
 
 
@@ -361,7 +365,8 @@ def case_snapshots(case: dict) -> tuple[int, Callable[[int], Snapshot]]:
         if a.get("arrival_tick") is not None and t >= a["arrival_tick"]:
             return "arrived"
         stopped = a.get("stopped")
-        if stopped in ("collided", "capped") and (t >= (a.get("stopped_tick") or frames - 1)):
+        since = a.get("stopped_tick")
+        if stopped in ("collided", "capped") and t >= (frames - 1 if since is None else since):
             return stopped
         if stopped == "tick limit" and t == frames - 1:
             return stopped

@@ -47,12 +47,11 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import shapely
 
 from .files import atomic_write_text
-from .geometry import Footprint, collision_model, rotate
+from .geometry import Footprint, collision_model
 from .maps import BUILTIN_MAPS, load_map
-from .plots import MAP_COLOURS, agent_colours, drawable, load_trajectories, pick_case
+from .plots import MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, pick_case
 
 #: The browsers :func:`screenshot` looks for on PATH, in this order.
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -152,24 +151,20 @@ def _agent_data(agent: dict, colour: str, horizon: int, d: float, graph, tick_li
         "actions": actions, "added": np.round(added, 3).tolist(), "waiting": waiting.tolist(),
         "final": {"added": round(float(added[-1]), 3), "waiting": int(waiting[-1]) + penalty,
                   "limit_ticks": penalty},
-        "body": _per_heading(agent, 0.0), "zone": _per_heading(agent, d) if d > 0 else None,
+        **_per_heading(agent, d),
         "guides": [{"tick": int(g["tick"]), "path": [[int(x), int(y)] for x, y in g["path"]]} for g in guides],
         "arrival_tick": arrival, "reached_goal": bool(agent.get("reached_goal")),
         "collided": bool(agent.get("collided")),
     }
 
 
-def _per_heading(agent: dict, d: float) -> list[list[list[float]]]:
-    """The polygon (buffered by ``d``) at each heading, relative to the centre of the agent's
-    cell: the page adds (x + 0.5, y + 0.5), as plots._placed does."""
-    vertices = np.asarray(agent["polygon"], dtype=float)
-    shapes = []
-    for h in range(8):
-        placed = rotate(vertices, h) if agent["turns"] else vertices
-        if d > 0:
-            placed = np.asarray(shapely.Polygon(placed).buffer(d, quad_segs=ZONE_SEGMENTS).exterior.coords)[:-1]
-        shapes.append(np.round(placed, 4).tolist())
-    return shapes
+def _per_heading(agent: dict, d: float) -> dict:
+    """``body`` and ``zone`` (the body buffered by ``d``; None when d = 0) at each heading,
+    relative to the centre of the agent's cell: the page adds (x + 0.5, y + 0.5), as
+    plots._placed does. The zone's ring is sent without its closing vertex."""
+    bodies, zones = footprint_shapes(agent["polygon"], agent["turns"], d, ZONE_SEGMENTS)
+    return {"body": [np.round(b, 4).tolist() for b in bodies],
+            "zone": [np.round(z[:-1], 4).tolist() for z in zones] if d > 0 else None}
 
 
 def _move_graph(grid, footprint: Footprint, d: float, connectivity: int):
