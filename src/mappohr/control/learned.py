@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
+from .base import decisions
 from ..learn.checkpoint import check_weights, describe, layout_sizes, read
 from ..learn.layout import WHOLE_KEYS, check_layout, env_layout
 from ..learn.config import ALGOS, MADDPG_VARIANT, env_settings
@@ -56,8 +57,7 @@ class LearnedController:
     def act(self, env, observations, infos):
         """The most likely allowed action at a decision (or one drawn from the policy); the only
         allowed one otherwise."""
-        actions = {a: int(np.argmax(observations[a]["action_mask"])) for a in env.agents}
-        deciding = [i for i, a in enumerate(env.possible_agents) if a in actions and infos[a]["decision"]]
+        actions, deciding = decisions(env, observations, infos)
         if deciding:
             obs = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["observation"] for i in deciding]))
             masks = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["action_mask"] for i in deciding]))

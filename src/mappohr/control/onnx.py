@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .base import decisions
 from ..learn.config import ALGOS, env_settings
 from ..learn.layout import check_layout, env_layout
 
@@ -145,8 +146,7 @@ class OnnxController:
 
     def act(self, env, observations, infos):
         """The most likely allowed action at a decision; the only allowed one otherwise."""
-        actions = {a: int(np.argmax(observations[a]["action_mask"])) for a in env.agents}
-        deciding = [i for i, a in enumerate(env.possible_agents) if a in actions and infos[a]["decision"]]
+        actions, deciding = decisions(env, observations, infos)
         if deciding:
             agents = [env.possible_agents[i] for i in deciding]
             _, chosen, hidden = self.policy.step(np.stack([observations[a]["observation"] for a in agents]),
