@@ -8,9 +8,14 @@ from mappohr.control.classic import HORIZON, DStarController
 from mappohr.env import MOVE, REPLAN, WAIT
 
 
-def baseline_by_geometry(world, horizon):
+def baseline_by_geometry(world, horizon, priority="index"):
     """The D* Lite baseline written out pair by pair with the collision model's own test."""
     agents, model = world.agents, world.model
+    if priority == "index":
+        before = {i: i for i in range(len(agents))}
+    else:  # the farther from its goal goes first, a tie to the lower index
+        ranked = sorted(range(len(agents)), key=lambda i: (-float(world.distance_left[i]), i))
+        before = {i: r for r, i in enumerate(ranked)}
 
     def nodes(agent, count):
         last = min(len(agent.path) - 1, agent.k + count)
@@ -30,7 +35,10 @@ def baseline_by_geometry(world, horizon):
     for a in active:
         for b in active:
             if a < b and (conflict(agents[a], agents[b]) or conflict(agents[b], agents[a])):
-                yielding.add(a if agents[a].replan_failed and not agents[b].replan_failed else b)
+                if agents[a].replan_failed != agents[b].replan_failed:
+                    yielding.add(a if agents[a].replan_failed else b)
+                else:
+                    yielding.add(a if before[a] > before[b] else b)
     actions = []
     for i, agent in enumerate(agents):
         if i not in active or i in yielding:
@@ -48,24 +56,28 @@ def baseline_by_geometry(world, horizon):
     return actions
 
 
-@pytest.mark.parametrize("agents,horizon", [(2, HORIZON), (4, HORIZON), (8, HORIZON), (4, 1), (4, 7)])
-def test_the_dstar_baseline_reads_the_environments_risk_as_geometry_would(agents, horizon):
+@pytest.mark.parametrize("agents,horizon,priority", [(2, HORIZON, "index"), (4, HORIZON, "index"),
+                                                     (8, HORIZON, "index"), (4, 1, "index"), (4, 7, "index"),
+                                                     (8, HORIZON, "progress")])
+def test_the_dstar_baseline_reads_the_environments_risk_as_geometry_would(agents, horizon, priority):
     if agents == 2:
         cases = load_cases("airport-test")[:4]
     else:
         cases = generate_cases(load_map("airport"), agents, 2, 1.0, seed=30 + agents)
     env = make_env(cases, rule_mask=False, decision_cap=None)
-    controller = DStarController(horizon)
-    ticks = replans = 0
+    controller, by_index = DStarController(horizon, priority), DStarController(horizon)
+    ticks = replans = differing = 0
     for case in range(len(cases)):
         observations, infos = env.reset(seed=case, options={"case": case})
         while env.agents and env.world.tick < 150:
             actions = controller.act(env, observations, infos)
-            assert [actions[a] for a in env.agents] == baseline_by_geometry(env.world, horizon)
+            assert [actions[a] for a in env.agents] == baseline_by_geometry(env.world, horizon, priority)
+            differing += actions != by_index.act(env, observations, infos)
             ticks += 1
             replans += sum(a == REPLAN for a in actions.values())
             observations, _, _, _, infos = env.step(actions)
     assert ticks > 200 and replans > 0
+    assert (differing > 0) == (priority != "index"), "the two priorities must meet a pair they order apart"
 
 
 def test_the_baseline_horizon_must_fit_the_probes():
@@ -75,3 +87,5 @@ def test_the_baseline_horizon_must_fit_the_probes():
         DStarController().act(env, observations, infos)
     with pytest.raises(ValueError, match="at least 1"):
         DStarController(0)
+    with pytest.raises(ValueError, match="priority is one of index, progress, not 'age'"):
+        DStarController(priority="age")

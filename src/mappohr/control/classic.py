@@ -10,6 +10,10 @@ import numpy as np
 from ..env.actions import BACK, MOVE, REPLAN, WAIT
 
 HORIZON = 3  # guide nodes the D* Lite baseline looks ahead for a conflict (tuned, see DStarController)
+# Who yields in a pair at risk: "index", the higher index (the paper's fixed priority); "progress",
+# the one nearer its goal, a tie to the higher index (PIBT's kind, which mappohr-n observes, so
+# that an expert with it labels what the learner can tell apart).
+PRIORITIES = ("index", "progress")
 
 # The settings each controller runs under (docs/model.md#controllers-and-their-settings); every one has the tick limit.
 VALIDITY_ONLY = {"mode": "guided", "rule_mask": False, "decision_cap": None}
@@ -77,17 +81,20 @@ class DStarController:
     - an agent whose last Replan found no path loses its priority until it moves again, so
       that the other replans around it instead of both waiting for ever.
 
-    ``horizon = 3`` was chosen on ``airport-train`` and 40 generated validation cases (seed
+    ``priority="progress"`` lets the agent farther from its goal go first instead (see
+    :data:`PRIORITIES`). ``horizon = 3`` was chosen on ``airport-train`` and 40 generated validation cases (seed
     100), never on ``airport-test``: with 1 (the risk of the next node only) it solved 11 of 20
     and 20 of 40 there; with 3, 20 of 20 and 40 of 40.
     """
 
     name, settings = "dstar", VALIDITY_ONLY
 
-    def __init__(self, horizon: int = HORIZON):
+    def __init__(self, horizon: int = HORIZON, priority: str = "index"):
         if horizon < 1:
             raise ValueError(f"the D* Lite baseline's horizon must be at least 1, got {horizon}")
-        self.horizon = horizon
+        if priority not in PRIORITIES:
+            raise ValueError(f"the D* Lite baseline's priority is one of {', '.join(PRIORITIES)}, not {priority!r}")
+        self.horizon, self.priority = horizon, priority
 
     def reset(self, env, seed):
         """Nothing to reset."""
@@ -104,8 +111,11 @@ class DStarController:
         conflict = ((view.at_cell | view.at_next) & near) != 0
         conflict &= active[:, None] & active[None, :]
         first, second = np.nonzero(np.triu(conflict | conflict.T, 1))
+        order = view.progress_rank if self.priority == "progress" else np.arange(len(active))
+        first_yields = (failed[first] & ~failed[second]) | ((failed[first] == failed[second]) &
+                                                            (order[first] > order[second]))
         yielding = np.zeros(len(active), bool)
-        yielding[np.where(failed[first] & ~failed[second], first, second)] = True
+        yielding[np.where(first_yields, first, second)] = True
         # Standing agents (stopped, or yielding this tick) are judged at their cells anywhere
         # within the look-ahead; moving ones at their cells and next nodes, within the horizon.
         standing, moving = ~active | yielding, active & ~yielding

@@ -157,11 +157,7 @@ def priority_features(world: World) -> np.ndarray:
     still moving, over N - 1 (0: the farthest; a tie goes to the lower index first). An agent
     that no longer moves has 0 and 1."""
     count = len(world.agents)
-    left = np.where(world.active, world.distance_left, -np.inf)  # those that stopped sort last
-    order = np.lexsort((np.arange(count), -left))  # the farthest first, a tie by index
-    rank = np.empty(count)
-    rank[order] = np.arange(count)
-    rank = np.where(world.active, rank / max(count - 1, 1), 1.0)
+    rank = np.where(world.active, world.progress_rank() / max(count - 1, 1), 1.0)
     stall = np.where(world.active, np.minimum(world.stalled / STALL_TICKS, 1.0), 0.0)
     return np.column_stack([stall, rank]).astype(np.float32)
 

@@ -29,6 +29,7 @@ class WorldView:
     lookahead: int                   # n: guide nodes the risk probes cover
     at_cell: np.ndarray              # (N, N) uint64: bit k-1 set when i's guide node k meets j's cell
     at_next: np.ndarray              # (N, N) uint64: ... meets j's next guide node (j able to move)
+    progress_rank: np.ndarray        # (N,) rank by distance left of the moving agents, 0 the farthest
 
     def __post_init__(self):
         for value in vars(self).values():

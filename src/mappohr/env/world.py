@@ -360,7 +360,16 @@ class World:
         return WorldView(
             self.tick, self.data.tick_limit, self.scenario, self.data.headings, self.cells.copy(),
             self.headings.copy(), self.active.copy(), self.replan_failed.copy(), self.settings.lookahead,
-            self.at_cell.copy(), self.at_next.copy())
+            self.at_cell.copy(), self.at_next.copy(), self.progress_rank())
+
+    def progress_rank(self) -> np.ndarray:
+        """(N,) each agent's rank by distance left among those still moving: 0 the farthest, a
+        tie to the lower index first; the stopped ones after them (PIBT's kind of priority)."""
+        count = len(self.agents)
+        left = np.where(self.active, self.distance_left, -np.inf)
+        rank = np.empty(count, np.int64)
+        rank[np.lexsort((np.arange(count), -left))] = np.arange(count)
+        return rank
 
     def risk(self, i: int, k: int = 1) -> bool:
         """``risk(i, k)`` for k = 1..n (docs/model.md#collision-risk)."""
