@@ -73,6 +73,8 @@ def train_seed(algo: str, seed: int, steps: int, cases: list[str], out: str, ove
     if done.exists():
         record = json.loads(done.read_text())
         wanted, made = settings.to_dict(), record.get("settings", settings.to_dict())
+        # A setting added since that run was made is missing from its record: it ran as the default.
+        made = {**{f.name: f.default for f in fields(TrainSettings)}, **made}
         differing = [f"{k}: {made.get(k)!r} there, {v!r} asked" for k, v in wanted.items() if made.get(k) != v]
         if differing:
             raise SystemExit(f"{done}: that run was made with other settings ({'; '.join(differing)}); "
