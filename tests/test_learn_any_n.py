@@ -111,3 +111,23 @@ def test_dagger_labels_what_the_learner_visits_and_pulls_it_towards_the_expert(t
     trained.load_state_dict(read_checkpoint(train(settings, cases, tmp_path / "run", progress_bar=False))["actor"])
     after = _agreement(trained, sequences)
     assert after > before + 0.3 and after > 0.6, (before, after)  # here 0.0 before, 0.77 after
+
+
+def test_the_experts_priority_is_a_setting_that_reaches_its_labels(monkeypatch):
+    import torch
+
+    import mappohr.learn.mappo as mappo
+
+    with pytest.raises(SettingError, match="expert_priority"):
+        TrainSettings(algo="mappohr-n", expert_priority="age")
+    asked = []
+    labelled = mappo.expert_actions
+    monkeypatch.setattr(mappo, "expert_actions", lambda env, priority: asked.append(priority) or labelled(env, priority))
+    settings = TrainSettings(algo="mappohr-n", num_envs=1, ticks_per_update=200, imitation=1.0,
+                             expert_priority="progress")
+    slots = [EnvSlot(env) for env in training_envs(load_cases("lax-8-train")[:1], settings)]
+    torch.manual_seed(0)
+    mappo.collect(slots, mappo.Learner.build(settings, 101, 303, 4), settings, np.random.default_rng(0),
+                  mappo.Progress(), torch.Generator().manual_seed(0))
+    assert asked and set(asked) == {"progress"}
+

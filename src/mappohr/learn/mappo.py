@@ -224,7 +224,8 @@ def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, gen
         logprobs = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1)
         values = learner.value_norm.denormalize(values.squeeze(1))
         # DAgger: the learner acts; the expert labels the states it reaches.
-        labels = {id(slot): expert_actions(slot.env) for slot in deciding_slots} if settings.imitation > 0 else {}
+        labels = {id(slot): expert_actions(slot.env, settings.expert_priority)
+                  for slot in deciding_slots} if settings.imitation > 0 else {}
         for b, (slot, i) in enumerate(batch):
             label = int(labels[id(slot)][i]) if labels and masks[b][labels[id(slot)][i]] else -1
             sample = Sample(obs[b], critic[b], masks[b], int(actions[b]), float(logprobs[b]), float(values[b]),
@@ -387,13 +388,14 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
     return stats
 
 
-def expert_actions(env) -> np.ndarray:
+def expert_actions(env, priority: str = "index") -> np.ndarray:
     """(N,) the expert's action for every agent: the D* Lite baseline's (docs/model.md#the-d-lite-baseline),
-    in MAPPOHR's own action space and a function of the tick alone, so it can label any state
-    the learner reaches (DAgger); an action the rule mask forbids is no label."""
+    with ``priority`` deciding who yields, in MAPPOHR's own action space and a function of the
+    tick alone, so it can label any state the learner reaches (DAgger); an action the rule mask
+    forbids is no label."""
     from ..control.classic import DStarController
 
-    chosen = DStarController().act(env, None, None)
+    chosen = DStarController(priority=priority).act(env, None, None)
     return np.array([chosen.get(a, 1) for a in env.possible_agents], dtype=np.int64)
 
 
