@@ -131,3 +131,21 @@ def test_the_experts_priority_is_a_setting_that_reaches_its_labels(monkeypatch):
                   mappo.Progress(), torch.Generator().manual_seed(0))
     assert asked and set(asked) == {"progress"}
 
+
+
+def test_the_shipped_mappohr_n_plays_any_count_without_a_checkpoint(tmp_path):
+    """``--controller mappohr-n`` needs no ``--checkpoint``: the package ships one policy for any
+    number of aircraft, and what it does at 2 and at 8 is what the exact-geometry validator accepts."""
+    from mappohr.learn.registry import shipped_policy
+    from mappohr.validate import validate_case
+
+    data = read(shipped_policy("mappohr-n"))
+    assert data["layout"]["agents"] == "any" and data["layout"]["features"] == "scale"
+    assert "critic" not in data and "actor_optimizer" not in data, "the shipped file holds only what plays it"
+    for suite, count in (("airport-test", 2), ("lax-8", 8)):
+        result = evaluate("mappohr-n", load_cases(suite)[:2])
+        assert [len(record["agents"]) for record in result.cases] == [count, count]
+        result.write(tmp_path / suite)
+        for record in result.cases:
+            report = validate_case(record, tmp_path / suite)
+            assert not report.refuted, report
