@@ -19,8 +19,9 @@
 
 The same evaluations run on ``airport-test`` (the paper's 2-aircraft test suite, never trained
 on). Prints a table by agent count and for ``airport-test`` (success rate, mean Total over all
-cases), then each of the learner issue's goals, met or not, and writes ``OUT/report.json``. Each evaluation's figures are kept in ``OUT/figures`` as soon as they are
-known, so a long run can be read before it ends, and a rerun reuses them.
+cases), then each of the learner issue's goals, met or not, and writes ``OUT/report.json``.
+Each evaluation's figures are kept in ``OUT/figures`` as soon as they are known, so a long run
+can be read before it ends, and a rerun reuses them.
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def measured(controller: str, suite: str, checkpoint: str | None = None, seed: i
 def goals(table: dict, columns: list) -> list[tuple[str, bool]]:
     """The learner issue's goals, each with whether the medians meet it: success at least D* Lite's
     and Total at most D* Lite's at every count, success 0.9 at 8, and on the test suite every
-    case at most 0.8 x D* Lite's Total."""
+    case solved at most 0.8 x D* Lite's Total."""
     checks = []
     dstar = dict(zip(columns, table.get("dstar", [None] * len(columns))))
     for mode in ("greedy", "sampled"):

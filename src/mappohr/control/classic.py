@@ -82,9 +82,9 @@ class DStarController:
       that the other replans around it instead of both waiting for ever.
 
     ``priority="progress"`` lets the agent farther from its goal go first instead (see
-    :data:`PRIORITIES`). ``horizon = 3`` was chosen on ``airport-train`` and 40 generated validation cases (seed
-    100), never on ``airport-test``: with 1 (the risk of the next node only) it solved 11 of 20
-    and 20 of 40 there; with 3, 20 of 20 and 40 of 40.
+    :data:`PRIORITIES`). ``horizon = 3`` was chosen on ``airport-train`` and 40 generated
+    validation cases (seed 100), never on ``airport-test``: with 1 (the risk of the next node
+    only) it solved 11 of 20 and 20 of 40 there; with 3, 20 of 20 and 40 of 40.
     """
 
     name, settings = "dstar", VALIDITY_ONLY
