@@ -12,7 +12,7 @@
 3. Evaluation of each seed, greedy and sampled (the median of three evaluation seeds), beside
    the baselines (``lacam`` within ``--time-limit`` seconds a case); every success is checked
    by the exact-geometry validator, and one it refutes counts as a failure. ``rhcr`` runs up
-   to ``--rhcr-up-to`` aircraft (it takes minutes an episode beyond 16).
+   to ``--rhcr-up-to`` aircraft (at 16 it takes 30 s a case on average, minutes on some).
 4. The seed shipped with ``--ship`` (as ``src/mappohr/data/policies/mappohr-n.pt``) is the best,
    greedy, on validation cases of 4 and 8 aircraft (20 each, on five more generated layouts):
    success first, then Total; never chosen by the held-out cases.
