@@ -32,8 +32,9 @@ import shapely  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 from matplotlib import animation  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
+from PIL import Image  # noqa: E402  (matplotlib's own dependency)
 
-from .files import finish_interrupted  # noqa: E402
+from .files import atomic_write, finish_interrupted  # noqa: E402
 from .geometry import HEADING_NAMES, rotate  # noqa: E402
 from .maps import BUILTIN_MAPS, load_map  # noqa: E402
 
@@ -294,8 +295,8 @@ class Stage:
         colours = agent_colours(count)
         self.guides = [ax.plot([], [], "--", color=c, lw=1.0, alpha=0.6, zorder=2)[0] for c in colours]
         self.trails = [ax.plot([], [], "-", color=c, lw=1.6, zorder=3)[0] for c in colours]
-        for (gx, gy), c in zip(goals.tolist(), colours):
-            ax.plot(gx + 0.5, gy + 0.5, "X", color=c, ms=7, mec="black", mew=0.6, zorder=4)
+        marks = [ax.plot(gx + 0.5, gy + 0.5, "X", color=c, ms=7, mec="black", mew=0.6, zorder=4)[0]
+                 for (gx, gy), c in zip(goals.tolist(), colours)]
         self.zones = [ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fill=False, ec=c, ls=":", zorder=5))
                       for c in colours]
         self.bodies = [ax.add_patch(PolygonPatch(np.zeros((3, 2)), closed=True, fc=c, ec="black", alpha=0.8, lw=0.6,
@@ -311,6 +312,11 @@ class Stage:
             self.legend.append(panel.text(x + 0.12 / columns, y, "", fontsize=7, family="monospace", va="center",
                                           transform=panel.transAxes))
         self.summary = None if self.listed else panel.text(0, 1, "", fontsize=8, va="top", family="monospace")
+        # What :meth:`rgb` redraws on a kept background, in the order a full draw would: the goal
+        # marks too, which lie above the guide paths and under the footprints.
+        moving = [*self.guides, *self.trails, *marks, *self.zones, *self.bodies, self.caption, *self.legend]
+        self.moving = sorted(moving + ([self.summary] if self.summary is not None else []), key=lambda a: a.zorder)
+        self.background = None
 
     def draw(self, snapshot: Snapshot) -> list:
         """Move every artist to ``snapshot``; the changed artists."""
@@ -333,9 +339,20 @@ class Stage:
         return [*self.bodies, *self.zones, *self.guides, *self.trails, self.caption, *self.legend]
 
     def rgb(self) -> np.ndarray:
-        """The figure as an H x W x 3 uint8 array."""
-        self.figure.canvas.draw()
-        return np.asarray(self.figure.canvas.buffer_rgba())[..., :3].copy()
+        """The figure as an H x W x 3 uint8 array. The first call draws what never changes (the
+        map, its ticks, the title) once and keeps it; each call then redraws only what
+        :meth:`draw` moves on that background (blitting): a frame costs milliseconds, not a
+        whole figure of text. (A window, ``env.render`` in human mode, draws in full instead.)"""
+        canvas = self.figure.canvas
+        if self.background is None:
+            for artist in self.moving:
+                artist.set_animated(True)  # left out of full draws: drawn on the background only
+            canvas.draw()
+            self.background = canvas.copy_from_bbox(self.figure.bbox)
+        canvas.restore_region(self.background)
+        for artist in self.moving:
+            self.figure.draw_artist(artist)
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
     def close(self) -> None:
         """Release the figure."""
@@ -397,13 +414,27 @@ def animate_case(case: dict, base: Path, out: str | os.PathLike, fps: int = 12, 
         raise ValueError(f"{out}: MP4 needs ffmpeg, which is not installed; write a .gif instead")
     stage = case_stage(case, base, dpi)
     frames, snapshot = case_snapshots(case)
-    movie = animation.FuncAnimation(stage.figure, lambda t: stage.draw(snapshot(t)), frames=frames, blit=False)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    writer = animation.FFMpegWriter(fps=fps) if out.suffix.lower() == ".mp4" else animation.PillowWriter(fps=fps)
-    with tqdm(total=frames, desc="frames", unit="frame", disable=not progress, leave=False) as bar:
-        movie.save(out, writer=writer, progress_callback=lambda i, n: bar.update())
-    stage.close()
-    return out
+    try:
+        with tqdm(total=frames, desc="frames", unit="frame", disable=not progress, leave=False) as bar:
+            if out.suffix.lower() == ".mp4":  # ffmpeg takes whole figures: drawn in full
+                movie = animation.FuncAnimation(stage.figure, lambda t: stage.draw(snapshot(t)), frames=frames)
+                movie.save(out, writer=animation.FFMpegWriter(fps=fps), progress_callback=lambda i, n: bar.update())
+                return out
+            images = []
+            for t in range(frames):
+                stage.draw(snapshot(t))
+                images.append(Image.fromarray(stage.rgb()))
+                bar.update()
+    finally:
+        stage.close()
+    # One palette for every frame, from the first and the last (the map, every agent's colour,
+    # the trails drawn in full): mapping a frame onto it takes a millisecond, where choosing a
+    # palette per frame (what Pillow does unasked) takes fifty.
+    palette = Image.fromarray(np.concatenate([np.asarray(images[0]), np.asarray(images[-1])])).quantize(256)
+    frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
+    return atomic_write(out, lambda tmp: frames_p[0].save(tmp, format="GIF", save_all=True,
+                                                          append_images=frames_p[1:], duration=int(1000 / fps),
+                                                          loop=0))
 
 
 def plot_map(grid, footprint, safety_distance: float, out: str | os.PathLike, dpi: int = 100) -> Path:
