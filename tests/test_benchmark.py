@@ -150,6 +150,7 @@ def test_a_failing_job_names_itself_and_the_rows_before_it_stay(suites, tmp_path
     assert sorted(r["case"] for r in read_rows(tmp_path / "results.csv")) == sorted(played)
 
 
+@pytest.mark.slow
 def test_two_local_workers_give_the_rows_of_one(suites, local, tmp_path):
     original, _ = local
     argv = ["benchmark", "--controllers", ",".join(CONTROLLERS), "--cases", *suites, "--out", str(tmp_path),
@@ -359,6 +360,7 @@ def cluster(tmp_path):
         log.close()
 
 
+@pytest.mark.slow
 def test_a_dask_cluster_gives_the_rows_of_the_local_run(suites, local, cluster, tmp_path, capsys):
     original, _ = local
     out = tmp_path / "out"

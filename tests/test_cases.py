@@ -99,21 +99,24 @@ def regenerate_data():
     return module
 
 
-def test_every_suite_at_scale_is_shipped_and_sound():
+def test_every_suite_at_scale_is_shipped():
     tool = regenerate_data()
-    suites = builtin_suites()
-    for map_name, counts in tool.SCALE_SUITES.items():
-        for agents in counts:
-            test, train = (load_cases(tool.suite_name(map_name, agents, t)) for t in (False, True))
-            for cases in (test, train):
-                assert len(cases) == tool.SCALE_CASES
-                assert all(len(c.agents) == agents and c.map == load_map(map_name) for c in cases)
-            assert not {c.agents for c in test} & {c.agents for c in train}, "no test case is a training case"
-            for case in test[:2]:  # the full check of every case takes a minute
-                assert case.problems() == []
-                assert well_formed(case)
-    scale = {n for n in suites if n not in ("airport-examples", "airport-train", "airport-test")}
+    scale = {n for n in builtin_suites() if n not in ("airport-examples", "airport-train", "airport-test")}
     assert scale == {tool.suite_name(m, n, t) for m, ns in tool.SCALE_SUITES.items() for n in ns for t in (0, 1)}
+
+
+@pytest.mark.parametrize("map_name", sorted(regenerate_data().SCALE_SUITES))
+def test_the_suites_at_scale_of_a_map_are_sound(map_name):
+    tool = regenerate_data()
+    for agents in tool.SCALE_SUITES[map_name]:
+        test, train = (load_cases(tool.suite_name(map_name, agents, t)) for t in (False, True))
+        for cases in (test, train):
+            assert len(cases) == tool.SCALE_CASES
+            assert all(len(c.agents) == agents and c.map == load_map(map_name) for c in cases)
+        assert not {c.agents for c in test} & {c.agents for c in train}, "no test case is a training case"
+        case = test[agents % len(test)]  # one case a suite, a different one each: all of them take a minute
+        assert case.problems() == []
+        assert well_formed(case)
 
 
 @pytest.mark.parametrize("map_name, agents, train", [("airport", 4, False), ("lax", 16, True), ("atl-crop", 8, False)])

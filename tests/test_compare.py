@@ -43,6 +43,7 @@ def test_replay_buffer_overwrites_the_oldest():
     assert buffer.size == 3 and sorted(buffer.rewards.tolist()) == [2.0, 3.0, 4.0]
 
 
+@pytest.mark.slow
 def test_maddpg_trains_checkpoints_resumes_and_evaluates(tmp_path):
     cases = load_cases("airport-train")[:2]
     settings = MADDPGSettings(steps=1500, num_envs=2, warmup=500, update_every=100, batch=64, log_every=500, seed=2)
@@ -62,6 +63,7 @@ def test_maddpg_trains_checkpoints_resumes_and_evaluates(tmp_path):
         evaluate("maddpg", cases, checkpoint=str(tmp_path / "foreign.pt"))
 
 
+@pytest.mark.slow
 def test_compare_trains_every_variant_and_draws_the_figure(tmp_path, capsys):
     out = tmp_path / "cmp"
     argv = ["compare", "--algos", "mappohr,maddpg", "--steps", "1500", "--seeds", "2", "--out", str(out),

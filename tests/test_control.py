@@ -17,14 +17,17 @@ def baseline_by_geometry(world, horizon, priority="index"):
         ranked = sorted(range(len(agents)), key=lambda i: (-float(world.distance_left[i]), i))
         before = {i: r for r, i in enumerate(ranked)}
 
+    paths = [agent.path for agent in agents]  # each a copy of the world's arrays: read once
+
     def nodes(agent, count):
-        last = min(len(agent.path) - 1, agent.k + count)
-        return [(agent.path.cell(k), int(agent.path.headings[k])) for k in range(agent.k + 1, last + 1)]
+        path = paths[agents.index(agent)]
+        last = min(len(path) - 1, agent.k + count)
+        return [(path.cell(k), int(path.headings[k])) for k in range(agent.k + 1, last + 1)]
 
     def places(agent):
         out = [(agent.cell, agent.heading)]
         if agent.active and agent.next_node is not None:
-            out.append((agent.next_node, int(agent.path.headings[agent.k + 1])))
+            out.append((agent.next_node, int(paths[agents.index(agent)].headings[agent.k + 1])))
         return out
 
     def conflict(agent, other):

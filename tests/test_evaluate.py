@@ -178,10 +178,12 @@ def test_validate_finds_swaps():
     assert any("swap" in p for p in report.problems)
 
 
-@pytest.mark.parametrize("agents, rate", [(4, 0.5), (8, 1.0)])
-def test_controllers_run_many_aircraft_and_their_successes_validate(tmp_path, agents, rate):
+# random at 8 aircraft would replan at random for 500 ticks a case (10 s) to refute nothing more.
+@pytest.mark.parametrize("agents, rate, controllers", [(4, 0.5, ("dstar", "rules", "random")),
+                                                       (8, 1.0, ("dstar", "rules"))])
+def test_controllers_run_many_aircraft_and_their_successes_validate(tmp_path, agents, rate, controllers):
     cases = generate_cases(load_map("airport"), agents, 2, rate, seed=31)  # 8 aircraft always conflict
-    for controller in ("dstar", "rules", "random"):
+    for controller in controllers:
         result = evaluate(controller, cases, seed=1)
         result.write(tmp_path / controller)
         assert not any(r.refuted for r in validate_file(tmp_path / controller / "trajectories.json"))

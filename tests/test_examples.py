@@ -131,12 +131,14 @@ def test_movingai_scen_is_well_formed_with_honest_optimal_lengths():
         assert int(task[0]) == int(optimal // 4), f"task {i}: bucket"
 
 
+@pytest.mark.slow
 def test_movingai_files_are_what_the_seeded_script_writes(tmp_path):
     run([EXAMPLES / "movingai" / "make_benchmark.py", "--out", "made"], tmp_path)
     for name in ("blocks-32-32.map", "blocks-32-32-random-1.scen"):
         assert (tmp_path / "made" / name).read_bytes() == (SCEN.parent / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_movingai_scen_runs_like_the_benchmark(tmp_path):
     """The README's commands: check, evaluate 16 point agents, validate, plot."""
     assert "1 scenario valid" in mappohr("check", SCEN, "--agents", "16", cwd=tmp_path).stdout
@@ -153,6 +155,7 @@ def test_movingai_scen_runs_like_the_benchmark(tmp_path):
 
 # --- compare_controllers.py -----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_compare_controllers_on_four_aircraft(tmp_path):
     done = run([EXAMPLES / "compare_controllers.py", "--out", "cmp", "--seed", "3"], tmp_path)
     out = tmp_path / "cmp"
@@ -174,6 +177,7 @@ def test_compare_controllers_on_four_aircraft(tmp_path):
     assert "2 successes confirmed, 0 refuted" in done.stdout
 
 
+@pytest.mark.slow
 def test_compare_controllers_has_a_row_per_case_and_controller(tmp_path):
     """Several cases (the built-in airport-examples), controllers in the order given."""
     run([EXAMPLES / "compare_controllers.py", "--controllers", "pp,follow", "--cases", "airport-examples",
@@ -190,6 +194,7 @@ def test_compare_controllers_has_a_row_per_case_and_controller(tmp_path):
 
 # --- train_and_evaluate.py ------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_train_and_evaluate_trains_and_evaluates_the_checkpoint(tmp_path):
     from mappohr.learn.checkpoint import read
 

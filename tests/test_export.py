@@ -139,6 +139,7 @@ def test_the_runner_plays_an_episode_without_torch(exported):
     assert done.stdout.splitlines() == ["[True, True]", "1 None"]
 
 
+@pytest.mark.slow
 def test_a_trained_checkpoint_of_another_variant_exports_and_plays(tmp_path):
     # An untrained mappo actor (grid moves, validity mask only): the Python runner takes its
     # environment from the file; --controller onnx, bound to MAPPOHR's, refuses it in one line.

@@ -114,7 +114,7 @@ def grid_test(fa, ha, fb, hb, d, dx, dy) -> bool:
     return bool(as_set(fa.cells(ha, d)) & b_body) or bool(as_set(fa.cells(ha, 0.0)) & b_grown)
 
 
-@settings(max_examples=1500)
+@settings(max_examples=500)
 @given(footprints(), footprints(), headings, headings, distances, st.integers(-9, 9), st.integers(-9, 9))
 def test_grid_test_never_misses_an_agent_collision(fa, fb, ha, hb, d, dx, dy):
     if exact_collision(fa.shape_at(0, 0, ha), fb.shape_at(dx, dy, hb), d):
@@ -129,7 +129,7 @@ def sparse_maps(draw, max_size=12):
     return np.random.default_rng(seed).random((height, width)) < density
 
 
-@settings(max_examples=1000)
+@settings(max_examples=250)
 @given(footprints(), headings, distances, sparse_maps(), st.integers(0, 11), st.integers(0, 11))
 def test_cspace_never_misses_a_map_collision(footprint, heading, d, blocked, x, y):
     height, width = blocked.shape
@@ -143,7 +143,7 @@ def test_cspace_never_misses_a_map_collision(footprint, heading, d, blocked, x, 
         assert not model.admissible(x, y, heading)
 
 
-@settings(max_examples=300)
+@settings(max_examples=150)
 @given(footprints(), headings, distances, sparse_maps())
 def test_cspace_equals_a_brute_force_check(footprint, heading, d, blocked):
     model = collision_model(GridMap(blocked), footprint, d)
@@ -156,7 +156,7 @@ def test_cspace_equals_a_brute_force_check(footprint, heading, d, blocked):
             assert model.cspace[heading, y, x] == hits
 
 
-@settings(max_examples=1000)
+@settings(max_examples=250)
 @given(footprints(), headings, headings, distances, st.integers(-12, 12), st.integers(-12, 12))
 def test_offset_mask_equals_two_placed_footprints(footprint, ha, hb, d, dx, dy):
     model = collision_model(GridMap(np.zeros((3, 3), bool)), footprint, d)

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import mappohr
 
 PACKAGE = Path(mappohr.__file__).parent
@@ -65,6 +67,7 @@ def test_no_import_circle():
     assert "mappohr.learn.mappo" not in graph["mappohr.learn.checkpoint"], "checkpoints know no learner"
 
 
+@pytest.mark.slow
 def test_every_module_imports_alone_in_a_fresh_interpreter():
     # One interpreter for all, forgetting every module of ours before the next: a circle shows
     # only in the order in which our modules load, and torch loaded once keeps this to seconds

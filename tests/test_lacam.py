@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mappohr import Footprint, GridMap, make_env
@@ -51,8 +51,7 @@ def random_world(draw, shape: str):
 @given(st.data(), st.sampled_from(sorted(SHAPES)))
 def test_a_pibt_step_never_collides_and_moves_only_along_valid_edges(data, shape):
     graph, placements, rng = random_world(data.draw, shape)
-    if not placements:
-        return
+    assume(placements)
     starts = tuple((x, y) for x, y, _ in placements)
     goals = tuple(starts[rng.permutation(len(starts))[k]] for k in range(len(starts)))
     problem = Problem(graph, starts, tuple(h for _, _, h in placements), goals)
@@ -64,8 +63,9 @@ def test_a_pibt_step_never_collides_and_moves_only_along_valid_edges(data, shape
         options = search.placements_from(i, int(node.config[i]))
         constraint = ((i,), (options[int(rng.integers(len(options)))],))
     config = search.generate(node, constraint)
-    if config is None:
-        return
+    if constraint == ((), ()):
+        assert config is not None, "unconstrained, every agent can at least stay"
+    assume(config is not None)  # LaCAM's constraint may ask what no configuration allows
     width, model = graph.shape[1], graph.model
     cells = np.stack([(config >> 3) % width, (config >> 3) // width], axis=1)
     headings = config & 7
@@ -115,8 +115,7 @@ def test_lacam_plans_are_valid_and_never_cheaper_than_the_optimum(seed, count, c
     rng = np.random.default_rng(seed)
     grid = rng.random((5, 6)) < 0.15
     free = [(int(x), int(y)) for y, x in np.argwhere(~grid)]
-    if len(free) < 2 * count:
-        return
+    assume(len(free) >= 2 * count)
     picks = rng.choice(len(free), 2 * count, replace=False)
     graph = move_graph(collision_model(GridMap(grid), Footprint.preset("point"), 0.0), connectivity)
     problem = Problem(graph, tuple(free[k] for k in picks[:count]), (0,) * count, tuple(free[k] for k in picks[count:]))
@@ -189,7 +188,7 @@ HEAD_ON = {
 }
 
 
-@pytest.mark.parametrize("count", sorted(HEAD_ON))
+@pytest.mark.parametrize("count", [2, pytest.param(4, marks=pytest.mark.slow)])
 def test_rhcr_does_not_deadlock_head_on_where_a_bay_lets_them_pass(count):
     case = corridor_with_bay(HEAD_ON[count])
     controller = make_controller("rhcr")

@@ -186,6 +186,7 @@ def test_training_runs_are_reproducible_by_seed(tmp_path):
     assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
 
 
+@pytest.mark.slow
 def test_a_short_training_learns_to_give_way(tmp_path):
     """Two agents meet at a crossing of one-lane corridors: one has to wait. MAPPOH (no rule mask)
     starts near-uniform and fails most episodes; a few thousand ticks later it solves nearly all."""
@@ -206,6 +207,7 @@ def test_a_short_training_learns_to_give_way(tmp_path):
     assert evaluate("random", [case]).successes == 0
 
 
+@pytest.mark.slow
 def test_train_cli_and_learned_controllers(tmp_path, capsys):
     from mappohr.cli import main
     from mappohr.evaluate import evaluate
@@ -256,6 +258,7 @@ def test_sampled_evaluation_is_seeded_allowed_and_named(tmp_path, capsys):
     assert "takes no --sample" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_demo_runs_from_any_folder_with_the_shipped_policy(tmp_path, monkeypatch, capsys):
     from mappohr.cli import main
     from mappohr.control.learned import shipped_policy

@@ -45,6 +45,7 @@ def test_mappohr_n_sees_the_same_sizes_at_every_agent_count():
     assert sizes == {(101, 303)}
 
 
+@pytest.mark.slow
 def test_training_across_agent_counts(tmp_path):
     cases = load_cases("airport-train")[:2] + load_cases("airport-4-train")[:2]
     settings = TrainSettings(algo="mappohr-n", steps=1500, num_envs=2, ticks_per_update=500, seed=1)
@@ -88,6 +89,7 @@ def _agreement(actor, sequences) -> float:
     return float((chosen.numpy() == np.array([s.expert for s in labelled])).mean())
 
 
+@pytest.mark.slow
 def test_dagger_labels_what_the_learner_visits_and_pulls_it_towards_the_expert(tmp_path):
     import torch
 

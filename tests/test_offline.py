@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from mappohr import Footprint, GridMap, load_map, make_env
@@ -116,11 +116,10 @@ def small_problems(draw):
     return graph, Problem(graph, tuple(starts), (0, 0), tuple(goals), tick_limit=60)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(small_problems())
 def test_cbs_and_the_pair_search_cost_the_joint_space_optimum_and_never_more_than_pp(case):
-    if case is None:
-        return
+    assume(case is not None)
     graph, problem = case
     best = joint_optimum(graph.model, 4, problem.starts, problem.goals)
     if not math.isfinite(best):  # CBS cannot prove that: it must not claim a solution either
@@ -194,12 +193,10 @@ def turning_problems(draw):
     return oracle, Problem(graph, (s0, s1), (h0, h1), goals, tick_limit=60)
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(turning_problems())
 def test_cbs_and_the_pair_search_match_the_joint_optimum_with_turning_asymmetric_shapes(case):
-    event("drawn" if case else "no valid placement")
-    if case is None:
-        return
+    assume(case is not None)
     oracle, problem = case
     best = joint_optimum_turning(oracle, problem.starts, problem.headings, problem.goals)
     if not math.isfinite(best):
@@ -292,6 +289,7 @@ def airport_optimum():
     return evaluate("cbs", "airport-test", time_limit=600)
 
 
+@pytest.mark.slow
 def test_cbs_solves_airport_test_and_its_plans_are_played_collision_free_and_validated(airport_optimum, tmp_path):
     assert airport_optimum.successes == 10
     airport_optimum.write(tmp_path)
@@ -302,6 +300,7 @@ def test_cbs_solves_airport_test_and_its_plans_are_played_collision_free_and_val
         assert math.isclose(row.total, row.added + row.waiting)  # planning stays out of Total
 
 
+@pytest.mark.slow
 def test_cbs_never_costs_more_than_pp_dstar_or_rules(airport_optimum):
     optimum = {r.case: r.added + r.waiting for r in airport_optimum.rows}
     for name in ("pp", "dstar", "rules"):

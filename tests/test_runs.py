@@ -398,6 +398,7 @@ def consistent(run: Path) -> int:
     return last
 
 
+@pytest.mark.slow
 def test_sigterm_saves_like_ctrl_c(tmp_path):
     run = tmp_path / "run"
     process = start(run)
@@ -412,6 +413,7 @@ def test_sigterm_saves_like_ctrl_c(tmp_path):
     assert not (run / ".lock").exists()
 
 
+@pytest.mark.slow
 def test_kill_9_leaves_a_run_that_resumes(tmp_path, capsys):
     run = tmp_path / "run"
     process = start(run)

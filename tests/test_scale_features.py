@@ -32,12 +32,12 @@ def _heading(cells, m) -> int:
 
 def _cross(world, i, j, n) -> bool:
     """Whether one of i's next n guide nodes collides with one of j's, placement by placement."""
-    mine, theirs = world.agents[i], world.agents[j]
-    a_cells, b_cells = mine.path.cells, theirs.path.cells
-    ahead = lambda agent, cells: range(agent.k + 1, min(agent.k + n + 1, len(cells)))  # noqa: E731
-    return any(world.model.agents_collide(tuple(a_cells[a]), _heading(a_cells, a), tuple(b_cells[b]),
-                                          _heading(b_cells, b))
-               for a in ahead(mine, a_cells) for b in ahead(theirs, b_cells))
+    def ahead(agent):
+        cells = agent.path.cells.tolist()
+        return [(tuple(cells[m]), _heading(cells, m)) for m in range(agent.k + 1, min(agent.k + n + 1, len(cells)))]
+
+    mine, theirs = ahead(world.agents[i]), ahead(world.agents[j])
+    return any(world.model.agents_collide(a, ha, b, hb) for a, ha in mine for b, hb in theirs)
 
 
 def test_priority_and_crossing_features_equal_an_independent_computation():

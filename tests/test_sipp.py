@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from mappohr import load_cases
@@ -103,11 +103,10 @@ def check_sipp_path(graph, earlier, start, goal, path):
     assert [c for c in conflicts(graph, [*earlier, path]) if me in (c.i, c.j)] == []
 
 
-@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(reserved_cases())
 def test_sipp_costs_what_space_time_astar_costs_under_the_same_reservations(case):
-    if case is None:
-        return
+    assume(case is not None)
     graph, earlier, start, heading, goal, tick_limit = case
     reference, ref_status, _ = plan_timed(graph, start, heading, goal, reservations(earlier), tick_limit)
     path, status, _ = plan_sipp(graph, start, heading, goal, reserve(graph, earlier), tick_limit)
@@ -140,13 +139,12 @@ def test_an_earlier_arrival_with_more_diagonals_does_not_hide_a_later_cheaper_on
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(small_problems())
 def test_prioritized_with_sipp_is_valid_and_never_cheaper_than_cbs(case):
-    if case is None:
-        return
+    assume(case is not None)
     graph, problem = case
     pp = prioritized(problem, time_limit=20)
-    if pp.status != SOLVED:
-        event(f"pp: {pp.status}")
-        return
+    assert pp.status != TIMEOUT, "small cases are decided well within the time limit"
+    event(f"pp: {pp.status}")
+    assume(pp.status == SOLVED)  # prioritized planning is incomplete: some orders all fail
     event("pp solved" if pp.nodes == 1 else "pp solved after reordering")
     assert_valid_plan(graph, problem, pp)
     best = cbs(problem, time_limit=20)

@@ -236,6 +236,7 @@ def rgb(hex_colour: str) -> np.ndarray:
     return np.round(np.array(to_rgb(hex_colour)) * 255).astype(int)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", [0, 1])
 @pytest.mark.parametrize("trails", [0, 1])
 def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, which, trails):
@@ -279,6 +280,7 @@ def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, w
     assert checked["free"] >= 5 and (checked["colour"] >= 5 or not trails), checked
 
 
+@pytest.mark.slow
 def test_square_robots_without_safety_distance_on_a_map_of_their_own(tmp_path):
     """Footprints that do not turn, no safety zone, a map file named relative to the record."""
     from mappohr import Footprint, GridMap, save_map
@@ -305,6 +307,7 @@ def test_square_robots_without_safety_distance_on_a_map_of_their_own(tmp_path):
     assert (colour_at(pixels, left, top, scale, 10.5, 4.5) == rgb(viewer.embedded_data(html.read_text())["blocked"])).all()
 
 
+@pytest.mark.slow
 def test_the_page_shows_the_clicked_agents_metrics_so_far(run, page):
     browser()
     _, data = page
@@ -318,6 +321,7 @@ def test_the_page_shows_the_clicked_agents_metrics_so_far(run, page):
     assert f"tick {tick} / {data['cases'][1]['ticks'] - 1}" in dom
 
 
+@pytest.mark.slow
 def test_a_full_playback_is_timed_in_the_page(run):
     browser()
     dom = viewer.dump_dom(run / "view.html", 0, case=1, bench=1)
@@ -325,6 +329,7 @@ def test_a_full_playback_is_timed_in_the_page(run):
     assert frame is not None and float(frame.group(1)) > 0
 
 
+@pytest.mark.slow
 def test_play_advances_at_the_chosen_speed_and_stops_at_the_end(run, page):
     browser()
     _, data = page
@@ -338,6 +343,7 @@ def test_play_advances_at_the_chosen_speed_and_stops_at_the_end(run, page):
     assert shown(done) == last and "play" in re.search(r'id="play"[^>]*>([^<]*)<', done).group(1)
 
 
+@pytest.mark.slow
 def test_names_cannot_break_the_page(run, tmp_path):
     data = json.loads((run / "trajectories.json").read_text())
     odd = '</script><script>alert(1)</script> {{TITLE}} {{DATA}} "&'
@@ -350,6 +356,7 @@ def test_names_cannot_break_the_page(run, tmp_path):
     assert shown["name"] == odd and shown["agents"][0]["id"] == odd
 
 
+@pytest.mark.slow
 def test_the_browser_switches_to_a_new_guide_path_at_its_tick(run, tmp_path):
     """Agent 0 is given agent 1's guide path from tick 10 on: before it, agent 0's own guide
     path is drawn; after it, the map is empty where that path ran."""
@@ -457,6 +464,7 @@ class Browser:
         self.profile.cleanup()
 
 
+@pytest.mark.slow
 def test_clicking_an_agent_shows_it_and_keys_step_and_play(run, page):
     browser()
     _, data = page

@@ -36,6 +36,7 @@ from .files import atomic_write_text
 
 FREE_CHARS = frozenset(".GS")
 BLOCKED_CHARS = frozenset("@OTW")
+_FREE_CODES, _BLOCKED_CODES = (np.array(sorted(map(ord, chars)), dtype="<u4") for chars in (FREE_CHARS, BLOCKED_CHARS))
 #: The real airports: built-in name -> source file (``../shared/data/airports`` in the project).
 AIRPORT_FILES = {"lax": "lax_342x222.map", "atl": "atl_342x222.map", "dfw": "dfw_342x222.map",
                  "atl-crop": "atl_crop_171x111.map"}
@@ -119,17 +120,18 @@ def parse_map(text: str, source: str = "<map>", name: str = "", path: Path | Non
         rows.pop()  # trailing blank lines are harmless
     if len(rows) != height:
         raise InputError.one(source, "map", f"height is {height} but {len(rows)} rows follow")
-    blocked = np.zeros((height, width), dtype=bool)
     for y, row in enumerate(rows):
         if len(row) != width:
             raise InputError.one(source, f"row {y} (line {y + 5})", f"width is {width} but the row has {len(row)} characters")
-        for x, char in enumerate(row):
-            if char in BLOCKED_CHARS:
-                blocked[y, x] = True
-            elif char not in FREE_CHARS:
-                raise InputError.one(
-                    source, f"row {y} (line {y + 5}), column {x}",
-                    f"unknown character {char!r} (free: . G S; blocked: @ O T W)")
+    # Every character at once, as its code point (a Python loop over 76,000 cells took 35 ms a map;
+    # a suite of cases reads its map once a case).
+    codes = np.frombuffer("".join(rows).encode("utf-32-le", "surrogatepass"), dtype="<u4").reshape(height, width)
+    blocked = np.isin(codes, _BLOCKED_CODES)
+    unknown = ~blocked & ~np.isin(codes, _FREE_CODES)
+    if unknown.any():
+        y, x = (int(v) for v in np.argwhere(unknown)[0])  # the first in reading order
+        raise InputError.one(source, f"row {y} (line {y + 5}), column {x}",
+                             f"unknown character {rows[y][x]!r} (free: . G S; blocked: @ O T W)")
     return GridMap(blocked, name=name, path=path)
 
 
