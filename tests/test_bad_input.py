@@ -192,3 +192,41 @@ def test_an_output_path_that_cannot_be_written_is_refused_first(command, where, 
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert blocker.read_text() == "mine"
+
+
+# --- Files that are not what they claim: binary where text is expected, a log cut short ------
+
+BINARY = bytes(range(256)) * 4  # not UTF-8
+
+
+@pytest.mark.parametrize("argv", [
+    ["plan", "--scen", "{f}"], ["plan", "{f}"], ["check", "{f}"], ["validate", "{f}"], ["plot", "{f}", "--out", "{o}.png"],
+    ["plot-map", "{f}", "--out", "{o}.png"], ["evaluate", "--controller", "follow", "--cases", "{f}", "--out", "{o}"],
+])
+def test_a_binary_file_where_text_is_expected_gets_one_line(argv, tmp_path, capsys):
+    """Regression: ``plan --scen`` on a binary file ended in a UnicodeDecodeError traceback."""
+    binary = tmp_path / "junk.scen"
+    binary.write_bytes(BINARY)
+    args = [a.format(f=binary, o=tmp_path / "out") for a in argv]
+    if argv[0] in ("plan", "check", "evaluate") and "--scen" not in argv:
+        args = [str(binary.rename(tmp_path / "junk.toml")) if a == str(binary) else a for a in args]
+    assert main(args) != 0
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err and err.count("\n") == 1 and "junk" in err, err
+
+
+def test_a_training_log_cut_in_its_last_line_still_plots(tmp_path, capsys):
+    """Regression: a log.csv whose last row a killed run cut short ended in a TypeError; the
+    cut row is left out (as training leaves it out when it resumes), the rest is drawn."""
+    from mappohr.learn.runlog import LOG_COLUMNS
+
+    run = tmp_path / "run"
+    run.mkdir()
+    rows = [",".join(str(t * 100 if c == "ticks" else 0.5) for c in LOG_COLUMNS) for t in range(1, 6)]
+    (run / "log.csv").write_text(",".join(LOG_COLUMNS) + "\n" + "\n".join(rows) + "\n" + rows[0][:3] + "\n")
+    assert main(["plot-training", str(run), "--out", str(tmp_path / "t.png")]) == 0, capsys.readouterr().err
+    assert (tmp_path / "t.png").stat().st_size > 0
+    (run / "log.csv").write_bytes(BINARY)
+    assert main(["plot-training", str(run), "--out", str(tmp_path / "t.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "log.csv" in err, err

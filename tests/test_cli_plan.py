@@ -1,6 +1,7 @@
 """mappohr plan: tables, JSON, MovingAI scenarios, overrides and errors."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -65,10 +66,28 @@ def test_a_read_only_install_keeps_numba_s_cache_in_the_user_s_folder(tmp_path):
     from mappohr import numba_cache_dir
 
     package = tmp_path / "site-packages" / "mappohr"
+    not_the_package = lambda path, mode: path != package  # noqa: E731
     assert numba_cache_dir(package, {}, writable=lambda path, mode: True) is None
-    assert numba_cache_dir(package, {"XDG_CACHE_HOME": str(tmp_path)}, writable=lambda path, mode: False) == \
+    assert numba_cache_dir(package, {"XDG_CACHE_HOME": str(tmp_path)}, writable=not_the_package) == \
         str(tmp_path / "mappohr" / "numba")
     assert numba_cache_dir(package, {"NUMBA_CACHE_DIR": "/x"}, writable=lambda path, mode: False) is None
+
+
+def test_a_home_that_cannot_be_written_moves_numba_s_cache_to_the_temporary_folder(tmp_path):
+    """Regression: another user's install, run with a home of someone else's, failed at import
+    ("cannot cache function '_hit': no locator available")."""
+    import tempfile
+
+    from mappohr import numba_cache_dir
+
+    package = tmp_path / "site-packages" / "mappohr"
+    (tmp_path / "a-file").write_text("")
+    cannot_make = {"XDG_CACHE_HOME": str(tmp_path / "a-file" / "cache")}  # mkdir under a file fails
+    folder = numba_cache_dir(package, cannot_make, writable=lambda path, mode: path != package)
+    assert Path(folder).parent == Path(tempfile.gettempdir()) and Path(folder).is_dir()
+    nothing_writable = numba_cache_dir(package, cannot_make, writable=lambda path, mode: False)
+    assert Path(nothing_writable).is_dir() and Path(nothing_writable).name.startswith("mappohr-numba-")
+    Path(nothing_writable).rmdir()
 
 
 def test_version_and_a_closed_pipe(capsys):

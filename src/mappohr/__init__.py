@@ -12,15 +12,32 @@ See ``mappohr --help`` for the command line. Importing the package prints nothin
 """
 
 import os
+import tempfile
 from pathlib import Path
 
 
 def numba_cache_dir(package: Path, environ: dict, writable=os.access) -> str | None:
-    """Where numba should keep its compiled code: beside the sources as usual, unless they are
-    read-only (a system-wide install), then in the user's cache folder; None to leave it be."""
+    """Where numba should keep its compiled code: beside the sources as usual; unless they are
+    read-only (a system-wide install), in the user's cache folder; if that cannot be written
+    either (a home that is not one's own), in a folder of one's own under the temporary
+    directory. None to leave numba's own choice (or the user's NUMBA_CACHE_DIR) be."""
     if "NUMBA_CACHE_DIR" in environ or writable(package, os.W_OK):
         return None
-    return str(Path(environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "mappohr" / "numba")
+    user = Path(environ.get("XDG_CACHE_HOME") or Path(environ.get("HOME", "/nonexistent")) / ".cache")
+    for folder in (user / "mappohr" / "numba",
+                   Path(tempfile.gettempdir()) / f"mappohr-numba-{getattr(os, 'getuid', lambda: 0)()}"):
+        if _can_hold(folder, writable):
+            return str(folder)
+    return tempfile.mkdtemp(prefix="mappohr-numba-")  # this process's own: compiled again next time
+
+
+def _can_hold(folder: Path, writable) -> bool:
+    """Whether ``folder`` exists or can be made, and can be written."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return writable(folder, os.W_OK)
 
 
 # Before anything of ours imports numba, which reads the setting once.

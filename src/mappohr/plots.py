@@ -459,9 +459,10 @@ def plot_map(grid, footprint, safety_distance: float, out: str | os.PathLike, dp
 
 
 def read_log(run: str | os.PathLike) -> dict[str, np.ndarray]:
-    """A training log's columns as float arrays."""
-    with open(Path(run) / "log.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
+    """A training log's columns as float arrays; a row cut short (a run killed while it wrote)
+    is left out, as training itself leaves it out when it resumes."""
+    with open(Path(run) / "log.csv", newline="", encoding="utf-8") as handle:
+        rows = [row for row in csv.DictReader(handle) if None not in row.values() and None not in row]
     if not rows:
         raise ValueError(f"{run}: the training log is empty")
     return {k: np.array([float(r[k]) if r[k] not in ("", "nan") else math.nan for r in rows]) for k in rows[0]}

@@ -293,6 +293,8 @@ def load_movingai_scen(path: str | os.PathLike, agents: int, footprint: Footprin
         lines = path.read_text(encoding="utf-8").splitlines()
     except FileNotFoundError:
         raise InputError.one(path, "", "no such file") from None
+    except UnicodeDecodeError:
+        raise InputError.one(path, "", "not a MovingAI .scen file (not UTF-8 text)") from None
     rows = movingai_rows(path, lines)
     if agents < 1 or agents > len(rows):
         raise InputError.one(path, "agents", f"asked for {agents} agents; the file has {len(rows)} tasks")
