@@ -21,7 +21,7 @@ from mappohr.control.registry import make_controller
 from mappohr.errors import InputError
 from mappohr.evaluate import run_case
 from mappohr.learn.checkpoint import read
-from mappohr.learn.export import ActorStep, check_export, export_onnx
+from mappohr.control.export import ActorStep, check_export, export_onnx
 from mappohr.learn.registry import shipped_policy, train_algo
 
 # Cases of 2, 4 and 8 agents: the shared actor (K = 1) fits any number of agents.

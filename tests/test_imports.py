@@ -46,16 +46,15 @@ def imports(name: str, path: Path, known: set[str]) -> set[str]:
     return {m for m in found if m in known and m != name}
 
 
-def test_no_import_circle():
-    table = modules()
-    graph = {name: imports(name, path, set(table)) for name, path in table.items()}
-    state, circles = {}, []
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every circle a depth-first walk of ``graph`` meets, each as the trail that closes it."""
+    state, found = {}, []
 
     def visit(name, trail):
         state[name] = "open"
         for other in sorted(graph[name]):
             if state.get(other) == "open":
-                circles.append(trail[trail.index(other):] + [other])
+                found.append(trail[trail.index(other):] + [other])
             elif other not in state:
                 visit(other, trail + [other])
         state[name] = "done"
@@ -63,8 +62,34 @@ def test_no_import_circle():
     for name in sorted(graph):
         if name not in state:
             visit(name, [name])
-    assert not circles, "import circles: " + "; ".join(" -> ".join(c) for c in circles)
+    return found
+
+
+def test_no_import_circle():
+    table = modules()
+    graph = {name: imports(name, path, set(table)) for name, path in table.items()}
+    found = circles(graph)
+    assert not found, "import circles: " + "; ".join(" -> ".join(c) for c in found)
     assert "mappohr.learn.mappo" not in graph["mappohr.learn.checkpoint"], "checkpoints know no learner"
+
+
+def room(module: str) -> str:
+    """The package a module lives in: ``mappohr.control.export`` -> ``control``; a module of
+    the top level (``mappohr.evaluate``) is a room of its own."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else parts[0]
+
+
+def test_no_arrow_runs_back_up_between_packages():
+    """Between the packages (rooms, a top-level module being a room of its own) no circle
+    either: a module-level check passes when ``learn.export`` imports ``control`` and
+    ``control.learned`` imports ``learn``, though the two packages then lean on each other."""
+    table = modules()
+    arrows = {room(name): set() for name in table}
+    for name, path in table.items():
+        arrows[room(name)] |= {room(other) for other in imports(name, path, set(table))} - {room(name)}
+    assert "learn" in arrows["control"] and "control" in arrows["cli"], "the check sees the arrows"
+    assert not circles(arrows), "package circles: " + "; ".join(" -> ".join(c) for c in circles(arrows))
 
 
 @pytest.mark.slow

@@ -93,6 +93,7 @@ def _agreement(actor, sequences) -> float:
 def test_dagger_labels_what_the_learner_visits_and_pulls_it_towards_the_expert(tmp_path):
     import torch
 
+    from mappohr.control.classic import dstar_expert
     from mappohr.learn.checkpoint import read as read_checkpoint
     from mappohr.learn.mappo import Learner, Progress, collect
     from mappohr.learn.networks import RecurrentMLP
@@ -104,35 +105,37 @@ def test_dagger_labels_what_the_learner_visits_and_pulls_it_towards_the_expert(t
     torch.manual_seed(0)
     learner = Learner.build(settings, 101, 303, 4)
     sequences, _ = collect(slots, learner, settings, np.random.default_rng(0), Progress(),
-                           torch.Generator().manual_seed(0))
+                           torch.Generator().manual_seed(0), expert=dstar_expert())
     samples = [s for sequence in sequences for s in sequence]
     assert sum(s.expert >= 0 for s in samples) > 0.5 * len(samples), "most decisions get the expert's label"
     assert all(s.mask[s.expert] for s in samples if s.expert >= 0), "a label is always an allowed action"
     before = _agreement(learner.actor, sequences)
     trained = RecurrentMLP(101, 4, settings.hidden)
-    trained.load_state_dict(read_checkpoint(train(settings, cases, tmp_path / "run", progress_bar=False))["actor"])
+    trained.load_state_dict(read_checkpoint(train(settings, cases, tmp_path / "run", progress_bar=False,
+                                                            make_expert=dstar_expert))["actor"])
     after = _agreement(trained, sequences)
     assert after > before + 0.3 and after > 0.6, (before, after)  # here 0.0 before, 0.77 after
 
 
-def test_the_experts_priority_is_a_setting_that_reaches_its_labels(monkeypatch):
-    import torch
-
+def test_the_experts_priority_is_a_setting_that_reaches_its_labels(tmp_path):
     import mappohr.learn.mappo as mappo
+    from mappohr.control.classic import dstar_expert
 
     with pytest.raises(SettingError, match="expert_priority"):
         TrainSettings(algo="mappohr-n", expert_priority="age")
-    asked = []
-    labelled = mappo.expert_actions
-    monkeypatch.setattr(mappo, "expert_actions", lambda env, priority: asked.append(priority) or labelled(env, priority))
-    settings = TrainSettings(algo="mappohr-n", num_envs=1, ticks_per_update=200, imitation=1.0,
+    settings = TrainSettings(algo="mappohr-n", num_envs=1, ticks_per_update=200, steps=200, imitation=1.0,
                              expert_priority="progress")
-    slots = [EnvSlot(env) for env in training_envs(load_cases("lax-8-train")[:1], settings)]
-    torch.manual_seed(0)
-    mappo.collect(slots, mappo.Learner.build(settings, 101, 303, 4), settings, np.random.default_rng(0),
-                  mappo.Progress(), torch.Generator().manual_seed(0))
-    assert asked and set(asked) == {"progress"}
+    with pytest.raises(SettingError, match="imitation needs an expert"):
+        train(settings, load_cases("lax-8-train")[:1], tmp_path / "none", progress_bar=False)
+    asked, labelled = [], []
 
+    def make_expert(priority):
+        asked.append(priority)
+        expert = dstar_expert(priority)
+        return lambda env: labelled.append(1) or expert(env)
+
+    mappo.train(settings, load_cases("lax-8-train")[:1], tmp_path / "run", progress_bar=False, make_expert=make_expert)
+    assert asked == ["progress"] and labelled, "the expert made for the setting's priority labels the states"
 
 
 def test_the_shipped_mappohr_n_plays_any_count_without_a_checkpoint(tmp_path):

@@ -29,7 +29,7 @@ def scratch_registry():
 def untrained(tmp_path_factory):
     """An untrained checkpoint of every learner, written by its own training (0 ticks), and
     MAPPOHR's exported for the onnx controller."""
-    from mappohr.learn.export import export_onnx
+    from mappohr.control.export import export_onnx
 
     out = tmp_path_factory.mktemp("untrained")
     cases = load_cases("airport-examples")

@@ -1,4 +1,4 @@
-"""``mappohr export``: a learned policy's actor as an ONNX file (:mod:`mappohr.learn.export`)."""
+"""``mappohr export``: a learned policy's actor as an ONNX file (:mod:`mappohr.control.export`)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def arguments(parser) -> None:
 
 def run(args) -> int:
     """Export; print the path written."""
-    from ..learn.export import export_onnx  # torch: only when exporting
+    from ..control.export import export_onnx  # torch: only when exporting
 
     out = output_file(args.out, (".onnx",))
     try:

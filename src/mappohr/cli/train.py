@@ -86,6 +86,7 @@ def run(args) -> int:
     or 143; weights no longer finite: one line, exit 1."""
     import signal
 
+    from ..control.classic import dstar_expert
     from ..learn import train_algo
     from ..learn.checkpoint import NonFiniteWeights
     from ..learn.runlog import Interrupted
@@ -97,7 +98,7 @@ def run(args) -> int:
     refuse_test_suite(cases)
     try:
         checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, resume=args.resume,
-                                force=args.force, progress_bar=not args.quiet, **settings)
+                                force=args.force, progress_bar=not args.quiet, make_expert=dstar_expert, **settings)
     except SettingError as err:
         raise InputError.one(flag(err.field, args.set_names), "", err.message) from None
     except InputError:

@@ -5,15 +5,14 @@ Each runs under the settings of docs/model.md#controllers-and-their-settings.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from ..env.actions import BACK, MOVE, REPLAN, WAIT
+from ..env.view import PRIORITIES
 
 HORIZON = 3  # guide nodes the D* Lite baseline looks ahead for a conflict (tuned, see DStarController)
-# Who yields in a pair at risk: "index", the higher index (the paper's fixed priority); "progress",
-# the one nearer its goal, a tie to the higher index (PIBT's kind, which mappohr-n observes, so
-# that an expert with it labels what the learner can tell apart).
-PRIORITIES = ("index", "progress")
 
 # The settings each controller runs under (docs/model.md#controllers-and-their-settings); every one has the tick limit.
 VALIDITY_ONLY = {"mode": "guided", "rule_mask": False, "decision_cap": None}
@@ -126,3 +125,17 @@ class DStarController:
         replan = next_at_risk | (blocked_ahead & ~failed)
         chosen = np.where(~active | yielding, WAIT, np.where(replan, REPLAN, MOVE))
         return {name: int(chosen[i]) for i, name in enumerate(env.agents)}
+
+
+def dstar_expert(priority: str = "index") -> Callable[..., np.ndarray]:
+    """The DAgger expert of ``mappohr train --set imitation=W``: a function of an environment
+    giving the D* Lite baseline's action for every agent (docs/model.md#the-d-lite-baseline), with
+    ``priority`` deciding who yields, in MAPPOHR's own action space and a function of the tick
+    alone, so that it can label any state the learner reaches."""
+    controller = DStarController(priority=priority)
+
+    def label(env) -> np.ndarray:
+        chosen = controller.act(env, None, None)
+        return np.array([chosen.get(a, WAIT) for a in env.possible_agents], dtype=np.int64)
+
+    return label

@@ -1,4 +1,4 @@
-"""An exported actor (``mappohr export``, :mod:`mappohr.learn.export`) played with onnxruntime
+"""An exported actor (``mappohr export``, :mod:`mappohr.control.export`) played with onnxruntime
 and numpy alone: nothing here imports torch, so a policy runs where torch is not installed.
 
 The file (docs/model.md#file-formats) is one step of MAPPO's shared actor for a batch of B agents:

@@ -13,6 +13,11 @@ import numpy as np
 
 from ..scenario import Scenario
 
+# Who yields in a pair at risk: "index", the higher index (the paper's fixed priority); "progress",
+# the one nearer its goal, a tie to the higher index (PIBT's kind, read from progress_rank, which
+# mappohr-n observes, so that an expert with it labels what the learner can tell apart).
+PRIORITIES = ("index", "progress")
+
 
 @dataclass(frozen=True)
 class WorldView:

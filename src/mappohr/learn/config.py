@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
+from ..env.view import PRIORITIES
+
 DECISION_CAP = 60  # the paper's cap on an agent's decisions, with the rule mask only
 REWARDS = ("paper", "metric")
 MAX_ENVS = 64  # environments stepped together: each costs memory and a share of two CPU cores
@@ -162,7 +164,7 @@ class TrainSettings:
     save_seconds: float = 60.0      # a checkpoint after the first update this long after the last one
     imitation: float = 0.0          # DAgger: weight of the cross-entropy to D* Lite's actions at the start
     imitation_share: float = 0.5    # of the run over which that weight falls linearly to 0
-    expert_priority: str = "index"  # who yields in the expert's pairs at risk (control.classic.PRIORITIES)
+    expert_priority: str = "index"  # who yields in the expert's pairs at risk (env.view.PRIORITIES)
 
     BOUNDS = {**COMMON_BOUNDS, "ticks_per_update": Bound(1, 10**7), "gae_lambda": Bound(0.0, 1.0),
               "clip": Bound(0.0, 1.0, open_low=True), "value_clip": Bound(0.0, 1e3, open_low=True),
@@ -176,8 +178,6 @@ class TrainSettings:
         check_choice("optimizer", self.optimizer, ("adam", "rmsprop"))
         check_choice("reward", self.reward, REWARDS)
         check_choice("anneal", self.anneal, (False, True))
-        from ..control.classic import PRIORITIES  # here: the control package imports this module
-
         check_choice("expert_priority", self.expert_priority, PRIORITIES)
         check_bounds(self, self.BOUNDS)
 

@@ -25,6 +25,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -38,6 +39,13 @@ from .checkpoint import NonFiniteWeights, latest_checkpoint, load_checkpoint, po
     save_checkpoint
 from .config import SettingError, TrainSettings
 from .networks import RecurrentMLP, ValueNorm, masked_logits
+
+# The DAgger expert (``imitation`` > 0): a function of an environment giving every agent's
+# action there, made for a priority (``expert_priority``). It is passed in, not imported: the
+# expert is a controller (mappohr.control.classic.dstar_expert), and the control package is
+# built on this one.
+Expert = Callable[..., np.ndarray]
+MakeExpert = Callable[[str], Expert]
 from .runfolder import RunFolder, Saver
 from .runlog import RunLog, interruptible, log_row, stopped
 
@@ -155,12 +163,13 @@ def training_envs(cases: list[Scenario], settings: TrainSettings) -> list:
 # --- rollout --------------------------------------------------------------------------------
 
 def collect(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,
-            progress: Progress, generator: torch.Generator,
-            limit: int | None = None) -> tuple[list[list[Sample]], list[dict]]:
+            progress: Progress, generator: torch.Generator, limit: int | None = None,
+            expert: Expert | None = None) -> tuple[list[list[Sample]], list[dict]]:
     """Run whole episodes in every slot until ``ticks_per_update`` ticks; returns the agents'
     sample sequences and one summary per finished episode. With ``limit``, never more ticks
     than that: the episodes still running then are cut there, as truncations (bootstrapped with
-    the critic's value), and left out of the summaries (they did not finish)."""
+    the critic's value), and left out of the summaries (they did not finish). With ``expert``,
+    each sample holds its label (DAgger: the learner acts, the expert labels what it reaches)."""
     sequences, episodes = [], []
     ticks_here = 0
     for slot in slots:
@@ -173,7 +182,7 @@ def collect(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng
             running = running[:limit - ticks_here]
             if not running:
                 break
-        _decide(running, learner, settings, generator, progress)
+        _decide(running, learner, settings, generator, progress, expert)
         still = []
         for slot in running:
             ticks_here += 1
@@ -205,7 +214,7 @@ def _start_episode(slot: EnvSlot, settings: TrainSettings, rng: np.random.Genera
 
 @torch.no_grad()
 def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, generator: torch.Generator,
-            progress: Progress) -> None:
+            progress: Progress, expert: Expert | None) -> None:
     """Batched inference for every agent whose tick is a decision; the others take their only action."""
     batch = [(slot, i) for slot in slots for i, a in enumerate(slot.env.possible_agents) if slot.infos[a]["decision"]]
     slot_actions = {id(slot): {} for slot in slots}
@@ -223,9 +232,7 @@ def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, gen
         actions = torch.multinomial(torch.softmax(logits, -1), 1, generator=generator).squeeze(1)
         logprobs = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1)
         values = learner.value_norm.denormalize(values.squeeze(1))
-        # DAgger: the learner acts; the expert labels the states it reaches.
-        labels = {id(slot): expert_actions(slot.env, settings.expert_priority)
-                  for slot in deciding_slots} if settings.imitation > 0 else {}
+        labels = {id(slot): expert(slot.env) for slot in deciding_slots} if expert else {}
         for b, (slot, i) in enumerate(batch):
             label = int(labels[id(slot)][i]) if labels and masks[b][labels[id(slot)][i]] else -1
             sample = Sample(obs[b], critic[b], masks[b], int(actions[b]), float(logprobs[b]), float(values[b]),
@@ -388,17 +395,6 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
     return stats
 
 
-def expert_actions(env, priority: str = "index") -> np.ndarray:
-    """(N,) the expert's action for every agent: the D* Lite baseline's (docs/model.md#the-d-lite-baseline),
-    with ``priority`` deciding who yields, in MAPPOHR's own action space and a function of the
-    tick alone, so it can label any state the learner reaches (DAgger); an action the rule mask
-    forbids is no label."""
-    from ..control.classic import DStarController
-
-    chosen = DStarController(priority=priority).act(env, None, None)
-    return np.array([chosen.get(a, 1) for a in env.possible_agents], dtype=np.int64)
-
-
 def finite(loss: torch.Tensor, what: str) -> None:
     """A NaN or infinite loss stops the training (the step would spoil every weight)."""
     if not bool(torch.isfinite(loss)):
@@ -422,16 +418,22 @@ def diverged(err: NonFiniteWeights, ticks: int, last: Path | None) -> NonFiniteW
 # --- the training loop ----------------------------------------------------------------------
 
 def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike, resume: bool = False,
-          progress_bar: bool = True, force: bool = False) -> Path:
+          progress_bar: bool = True, force: bool = False, make_expert: MakeExpert | None = None) -> Path:
     """Train, log and checkpoint into ``out``; returns the last checkpoint's path. The run
     folder is locked while it runs (:class:`~.runfolder.RunFolder`): a new run refuses a
-    folder holding another run unless ``resume`` continues it or ``force`` deletes it."""
+    folder holding another run unless ``resume`` continues it or ``force`` deletes it.
+    ``make_expert`` makes the DAgger expert, which ``imitation`` > 0 needs."""
+    if settings.imitation > 0 and make_expert is None:
+        raise SettingError("imitation", "imitation needs an expert: pass make_expert "
+                           "(mappohr.control.classic.dstar_expert)")
+    expert = make_expert(settings.expert_priority) if settings.imitation > 0 else None
     out = Path(out)
     with RunFolder(out, resume, force):
-        return _train(settings, cases, out, resume, progress_bar)
+        return _train(settings, cases, out, resume, progress_bar, expert)
 
 
-def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bool, progress_bar: bool) -> Path:
+def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bool, progress_bar: bool,
+           expert: Expert | None) -> Path:
     torch.set_num_threads(1)
     slots = [EnvSlot(env) for env in training_envs(cases, settings)]
     probe = slots[0].env
@@ -454,7 +456,7 @@ def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bo
             interruptible() as interrupt:
         while state.ticks < settings.steps and not interrupt["stop"]:
             try:
-                _one_update(slots, learner, settings, rng, state, generator, log)
+                _one_update(slots, learner, settings, rng, state, generator, log, expert)
             except NonFiniteWeights as err:
                 raise diverged(err, state.ticks, saver.last) from None
             saver.maybe(state.updates)
@@ -465,10 +467,11 @@ def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bo
 
 
 def _one_update(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,
-                state: Progress, generator: torch.Generator, log: RunLog) -> None:
+                state: Progress, generator: torch.Generator, log: RunLog, expert: Expert | None) -> None:
     """Collect (never past ``settings.steps`` ticks), update, log one row."""
     began, ticks_before = time.perf_counter(), state.ticks
-    sequences, episodes = collect(slots, learner, settings, rng, state, generator, settings.steps - state.ticks)
+    sequences, episodes = collect(slots, learner, settings, rng, state, generator, settings.steps - state.ticks,
+                                 expert)
     left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
     for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
         for group in optimizer.param_groups:

@@ -20,14 +20,14 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from ..control.learned import recurrent_actor
-from ..control.onnx import EXPORT_EXTRA, INPUTS, OUTPUTS, OnnxPolicy, metadata_props, onnxruntime
 from ..errors import InputError
 from ..files import atomic_write
-from .checkpoint import DIGEST, read
-from .config import ALGOS
-from .networks import RecurrentMLP, masked_logits
-from .registry import shipped_policy
+from ..learn.checkpoint import DIGEST, read
+from ..learn.config import ALGOS
+from ..learn.networks import RecurrentMLP, masked_logits
+from ..learn.registry import shipped_policy
+from .learned import recurrent_actor
+from .onnx import EXPORT_EXTRA, INPUTS, OUTPUTS, OnnxPolicy, metadata_props, onnxruntime
 
 OPSET = 17  # the first with LayerNormalization: the actor's input norm stays one node
 TOLERANCE = 1e-4  # the largest |difference| of a logit or GRU state to torch an export may have
