@@ -160,9 +160,9 @@ def work_pogema(args) -> dict:
 def work_dstar(args) -> dict:
     """The dstar controller's milliseconds per tick at 64 point agents, over whole episodes."""
     from mappohr import make_env
-    from mappohr.control.classic import DStarController
+    from mappohr.control import make_controller
 
-    controller = DStarController()
+    controller = make_controller("dstar")
     cases = crowd_cases(64, 64, 0.3, args.episodes, args.seed)
     cases = [type(c)(c.name, c.map, c.agents, c.footprint, c.safety_distance, 8) for c in cases]
     env = make_env(cases, **controller.settings)

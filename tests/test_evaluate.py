@@ -65,9 +65,9 @@ def test_a_failed_episode_says_why(tmp_path):
         assert "collision" in {a["reason"] for a in csv.DictReader(handle)}
     # The tick each collided on, as the environment's infos say it, stepped here with Move.
     from mappohr import make_env
-    from mappohr.control.classic import FollowController
+    from mappohr.control import controller_spec
 
-    env = make_env("airport-examples", **FollowController.settings)
+    env = make_env("airport-examples", **controller_spec("follow").settings)
     for k, case in enumerate(json.loads((tmp_path / "trajectories.json").read_text())["cases"]):
         env.reset(options={"case": k})
         collided = {}

@@ -9,10 +9,11 @@ import pytest
 
 from mappohr import load_cases
 from mappohr.cli import main
-from mappohr.control import registry
+from mappohr.control import Controller, registry
 from mappohr.control.registry import CONTROLLERS, VALIDITY, ControllerSpec, Options, make_controller, register
+from mappohr.env.settings import DECISION_CAP
 from mappohr.env.world import MOVE, WAIT
-from mappohr.evaluate import evaluate
+from mappohr.evaluate import evaluate, run_case
 from mappohr.learn.registry import LEARNERS, learner, train_algo
 
 
@@ -97,10 +98,10 @@ def test_unknown_names_and_options_are_answered_with_the_valid_ones(capsys):
     assert "maddpg has the presets fast, not 'paper'" in capsys.readouterr().err
 
 
-class WaitThenMove:
+class WaitThenMove(Controller):
     """A toy controller: every agent Waits for its first ``ticks`` ticks, then Moves."""
 
-    name, settings = "toy", dict(VALIDITY)
+    name = "toy"
 
     def __init__(self, ticks: int):
         self.ticks = ticks
@@ -135,8 +136,10 @@ def test_a_controller_registered_in_a_test_runs_through_evaluate(scratch_registr
     assert "takes no --checkpoint" in capsys.readouterr().err
 
 
-def test_a_controller_that_contradicts_its_registration_is_refused(scratch_registry):
-    spec = register(ControllerSpec("liar", "says validity, runs under the rules", registry.RULES,
-                                   lambda options: WaitThenMove(0)))
-    with pytest.raises(TypeError, match="its registration says"):
-        spec.build()
+def test_a_controller_runs_under_its_registration_s_settings(scratch_registry):
+    spec = register(ControllerSpec("ruled", "runs under the rules", registry.RULES, lambda options: WaitThenMove(0)))
+    controller = spec.build()
+    assert controller.settings == registry.RULES and controller.settings["decision_cap"] == DECISION_CAP
+    assert run_case(controller, load_cases("airport-examples")[0], 0).world.settings.rule_mask
+    with pytest.raises(ValueError, match="has no settings: build it with make_controller"):
+        run_case(WaitThenMove(0), load_cases("airport-examples")[0], 0)

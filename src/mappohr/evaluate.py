@@ -159,16 +159,19 @@ class Episode:
 def run_case(controller: Controller, scenario: Scenario, seed: int) -> Episode:
     """Play ``scenario`` with ``controller`` in a fresh environment under its settings, seeded by
     ``seed``: what :func:`evaluate` and the benchmark do for each case."""
+    if controller.settings is None:
+        raise ValueError(f"controller {controller.name!r} has no settings: build it with make_controller, "
+                         "or register it (mappohr.control.register)")
     env = make_env([scenario], **controller.settings)
     ticks: list[float] = []
     world = run_episode(env, controller, 0, seed, ticks)
-    solution = getattr(controller, "solution", None)  # offline solvers
+    solution = controller.solution
     metrics = case_metrics(world, controller.name, solution and (solution.seconds, solution.expansions))
     record = trajectory(world, metrics)
     if solution is not None:
         record["solver"] = {"status": solution.status, "seconds": solution.seconds, "nodes": solution.nodes,
                             "expansions": solution.expansions}
-    if getattr(controller, "report", None):  # what an online planner says of its episode
+    if controller.report:
         record["planner"] = dict(controller.report)
     return Episode(world, metrics, record, solution, ticks, episode_facts(world, solution))
 

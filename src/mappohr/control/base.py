@@ -2,16 +2,27 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Mapping, Protocol
 
 import numpy as np
 
+if TYPE_CHECKING:
+    from ..planning.problem import Solution
+
 
 class Controller(Protocol):
-    """Chooses every agent's action, tick by tick."""
+    """Chooses every agent's action, tick by tick; everything :func:`mappohr.evaluate.run_case`
+    reads of a controller is here. Subclass it to take the defaults."""
 
     name: str
-    settings: dict  # the make_env fields this controller runs under (its registration's)
+    # The make_env fields it runs under: written once, in its registration, which sets them on
+    # the controller it builds (a learned policy's follow from its file's algorithm).
+    settings: Mapping[str, object] | None = None
+    # An offline solver's plan of the last case (status, seconds, expansions); None online.
+    solution: Solution | None = None
+    # What an online planner says of its last episode (counts for the trajectories file).
+    report: Mapping[str, object] = MappingProxyType({})
 
     def reset(self, env, seed: int | None) -> None:
         """Start of an episode."""

@@ -1,6 +1,6 @@
 """Classic controllers: follow, the paper's D* Lite baseline, rules, random.
 
-Each runs under the settings of docs/model.md#controllers-and-their-settings.
+Each runs under the settings its registration gives (docs/model.md#controllers-and-their-settings).
 """
 
 from __future__ import annotations
@@ -11,18 +11,15 @@ import numpy as np
 
 from ..env.actions import BACK, MOVE, REPLAN, WAIT
 from ..env.view import PRIORITIES
+from .base import Controller
 
 HORIZON = 3  # guide nodes the D* Lite baseline looks ahead for a conflict (tuned, see DStarController)
 
-# The settings each controller runs under (docs/model.md#controllers-and-their-settings); every one has the tick limit.
-VALIDITY_ONLY = {"mode": "guided", "rule_mask": False, "decision_cap": None}
-RULES = {"mode": "guided", "rule_mask": True, "decision_cap": 60}
 
-
-class FollowController:
+class FollowController(Controller):
     """Always Move along the guide path: shows the conflicts of the guide paths."""
 
-    name, settings = "follow", VALIDITY_ONLY
+    name = "follow"
 
     def reset(self, env, seed):
         """Nothing to reset."""
@@ -32,10 +29,10 @@ class FollowController:
         return {a: MOVE for a in env.agents}
 
 
-class RulesController:
+class RulesController(Controller):
     """The rule mask, then the first allowed of Move, Wait, Replan, Back."""
 
-    name, settings = "rules", RULES
+    name = "rules"
     preference = (MOVE, WAIT, REPLAN, BACK)
 
     def reset(self, env, seed):
@@ -46,10 +43,10 @@ class RulesController:
         return {a: next(u for u in self.preference if observations[a]["action_mask"][u]) for a in env.agents}
 
 
-class RandomController:
+class RandomController(Controller):
     """Uniform over the mask, from a seeded generator."""
 
-    name, settings = "random", VALIDITY_ONLY
+    name = "random"
 
     def __init__(self):
         self.rng = np.random.default_rng(0)
@@ -63,7 +60,7 @@ class RandomController:
         return {a: int(self.rng.choice(np.flatnonzero(observations[a]["action_mask"]))) for a in env.agents}
 
 
-class DStarController:
+class DStarController(Controller):
     """The paper's D* Lite baseline at its best (docs/model.md#the-d-lite-baseline).
 
     Follow the guide path and Replan when it is at risk; when two agents are at risk of each
@@ -86,7 +83,7 @@ class DStarController:
     only) it solved 11 of 20 and 20 of 40 there; with 3, 20 of 20 and 40 of 40.
     """
 
-    name, settings = "dstar", VALIDITY_ONLY
+    name = "dstar"
 
     def __init__(self, horizon: int = HORIZON, priority: str = "index"):
         if horizon < 1:

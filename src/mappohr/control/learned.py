@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
-from .base import decisions
+from .base import Controller, decisions
 from ..learn.checkpoint import check_weights, describe, layout_sizes, read
 from ..learn.layout import WHOLE_KEYS, check_layout, env_layout
 from ..learn.config import ALGOS, MADDPG_VARIANT, env_settings
@@ -27,7 +27,7 @@ def recurrent_actor(data: dict, path) -> tuple[RecurrentMLP, dict]:
     return actor.eval(), layout
 
 
-class LearnedController:
+class LearnedController(Controller):
     """The shared actor, its GRU state advancing only at the agent's decisions. Greedy, as docs/model.md#learning
     evaluates; with ``sample`` it draws each decision from the policy instead, seeded by the
     episode's seed (named ``<name>-sampled`` in results)."""
@@ -73,7 +73,7 @@ class LearnedController:
         return actions
 
 
-class MADDPGController:
+class MADDPGController(Controller):
     """MADDPG's actors, one per agent, greedy over the allowed grid actions."""
 
     name = "maddpg"

@@ -18,12 +18,11 @@ from typing import Callable
 from ..env.actions import MOVE, WAIT
 from ..planning import scenario_graph
 from ..planning.cbs import SOLVED, Problem, Solution
+from .base import Controller
 
 
-class OfflineController:
+class OfflineController(Controller):
     """Solve at reset with ``solve`` within ``time_limit`` seconds, then Move or Wait by the plan."""
-
-    settings = {"mode": "guided", "rule_mask": False, "decision_cap": None}
 
     def __init__(self, name: str, solve: Callable[[Problem, float, int | None], Solution], time_limit: float):
         self.name, self.solve, self.time_limit = name, solve, time_limit

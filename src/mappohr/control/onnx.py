@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .base import decisions
+from .base import Controller, decisions
 from ..learn.config import ALGOS, env_settings
 from ..learn.layout import check_layout, env_layout
 
@@ -127,7 +127,7 @@ class OnnxPolicy:
         return logits, action, hidden_out
 
 
-class OnnxController:
+class OnnxController(Controller):
     """An exported actor acting greedily at each agent's decisions, as
     :class:`~mappohr.control.learned.LearnedController` does with the checkpoint it came from:
     each agent's GRU state advances only at its decisions; between them it takes the only

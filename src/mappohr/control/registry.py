@@ -18,13 +18,14 @@ from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Callable, Mapping
 
+from ..env.settings import DECISION_CAP
 from ..learn.registry import LEARNERS, LearnerSpec, shipped_policy
 from ..registry import Registry
 from .base import Controller
 
 # The environments of the table in docs/model.md (every controller has the tick limit too).
 VALIDITY = MappingProxyType({"mode": "guided", "rule_mask": False, "decision_cap": None})
-RULES = MappingProxyType({"mode": "guided", "rule_mask": True, "decision_cap": 60})
+RULES = MappingProxyType({"mode": "guided", "rule_mask": True, "decision_cap": DECISION_CAP})
 PLAN = VALIDITY  # an offline plan is played as given: the environment only checks it
 PLAN_TIME_LIMIT = 60.0  # seconds per case for the offline solvers, unless --time-limit
 
@@ -74,10 +75,7 @@ class ControllerSpec:
         if self.takes_time_limit and options.time_limit is None:
             options = replace(options, time_limit=self.time_limit)  # the registration's default
         controller = self.make(options)
-        # One truth for the environment: the registration's; a class that says otherwise is a bug.
-        if dict(controller.settings) != dict(self.settings):
-            raise TypeError(f"controller {self.name!r} runs under {dict(controller.settings)}, "
-                            f"its registration says {dict(self.settings)}")
+        controller.settings = self.settings  # one truth for the environment: the registration's
         return controller
 
 

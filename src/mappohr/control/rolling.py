@@ -28,6 +28,7 @@ from ..planning import scenario_graph
 from ..planning.cbs import SOLVED, Problem
 from ..planning.graph import STEP_COST, STEPS, cost_to_go
 from ..planning.lacam import lacam
+from .base import Controller
 
 
 @dataclass(frozen=True)
@@ -51,10 +52,8 @@ class RollingHorizon:
             raise ValueError(f"rhcr needs 1 <= replan_every <= window, got {self.replan_every} and {self.window}")
 
 
-class RollingHorizonController:
+class RollingHorizonController(Controller):
     """Plan a window for everyone every few ticks, then Move or Wait by the plan."""
-
-    settings = {"mode": "guided", "rule_mask": False, "decision_cap": None}
 
     def __init__(self, name: str = "rhcr", horizon: RollingHorizon = RollingHorizon()):
         self.name, self.horizon = name, horizon

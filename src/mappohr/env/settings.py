@@ -38,13 +38,16 @@ class RewardSettings:
         return RewardSettings(preset="metric", rule_rewards=False)
 
 
+DECISION_CAP = 60  # the paper's cap on an agent's decisions, with the rule mask only
+
+
 @dataclass(frozen=True)
 class EnvSettings:
     """Everything that shapes an episode; ``make_env(cases, **fields)`` sets them by name."""
 
     mode: str = "guided"            # "guided": Move, Wait, Back, Replan; "grid": 8 (or 4) moves and Wait
     rule_mask: bool = True          # rule steps 1 to 6 on top of validity (step 0, always on)
-    decision_cap: int | None = 60   # per agent, only with the rule mask (None: no cap)
+    decision_cap: int | None = DECISION_CAP  # per agent, only with the rule mask (None: no cap)
     k_nearest: int = 1              # K other agents in the observation
     features: str = "paper"         # "scale": priority inputs and guides that cross (docs/model.md#observation)
     lookahead: int = 20             # n steps along the guide path, and up and down

@@ -23,9 +23,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
+from ..env.settings import DECISION_CAP
 from ..env.view import PRIORITIES
 
-DECISION_CAP = 60  # the paper's cap on an agent's decisions, with the rule mask only
 REWARDS = ("paper", "metric")
 MAX_ENVS = 64  # environments stepped together: each costs memory and a share of two CPU cores
 
