@@ -20,7 +20,8 @@ from mappohr import load_cases, load_map
 from mappohr.cases import generate_cases
 from mappohr.env.world import case_data
 from mappohr.planning import guide_paths, scenario_graph
-from mappohr.planning.cbs import SOLVED, Problem, cbs, prioritized
+from mappohr.planning.cbs import cbs, prioritized
+from mappohr.planning.problem import Problem, Status
 
 
 def problem_of(scenario) -> tuple[Problem, float]:
@@ -44,8 +45,8 @@ def airport_test(limit: float) -> None:
     for scenario in load_cases("airport-test"):
         problem, guides = problem_of(scenario)
         best, fast = cbs(problem, limit), prioritized(problem, limit)
-        optimum = best.cost - guides if best.status == SOLVED else float("nan")
-        pp = fast.cost - guides if fast.status == SOLVED else float("nan")
+        optimum = best.cost - guides if best.status == Status.SOLVED else float("nan")
+        pp = fast.cost - guides if fast.status == Status.SOLVED else float("nan")
         print(f"{scenario.name:<9} {best.status:>8} {best.seconds:>7.2f} {best.nodes:>6} {best.expansions:>11} "
               f"{optimum:>8.2f} | {fast.seconds:>6.2f} {pp:>7.2f} {pp - optimum:>6.2f}")
 
@@ -63,7 +64,7 @@ def scaling(limit: float, count: int, seed: int) -> None:
             problem, _ = problem_of(scenario)
             for name, solve in (("cbs", cbs), ("pp", prioritized)):
                 solution = solve(problem, limit)
-                if solution.status == SOLVED:
+                if solution.status == Status.SOLVED:
                     rows[name].append(solution.seconds)
         cells = [f"{len(rows[n])}/{count}" for n in ("cbs", "pp")]
         medians = [f"{statistics.median(rows[n]):.2f}" if rows[n] else "-" for n in ("cbs", "pp")]

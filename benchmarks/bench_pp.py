@@ -19,7 +19,8 @@ import statistics
 from bench_offline import problem_of
 
 from mappohr import load_cases
-from mappohr.planning.cbs import SOLVED, prioritized
+from mappohr.planning.cbs import prioritized
+from mappohr.planning.problem import Status
 
 
 def run_suite(name: str, old_limit: float, new_limit: float) -> dict:
@@ -32,12 +33,12 @@ def run_suite(name: str, old_limit: float, new_limit: float) -> dict:
         old = prioritized(problem, old_limit, low_level="spacetime")
         new = prioritized(problem, new_limit)
         rows.append((old, new))
-        cost = lambda s: f"{s.cost:9.2f}" if s.status == SOLVED else f"{'-':>9}"  # noqa: E731
+        cost = lambda s: f"{s.cost:9.2f}" if s.status == Status.SOLVED else f"{'-':>9}"  # noqa: E731
         print(f"{scenario.name:<10} {len(problem.starts):>6} | {old.status:>8} {old.seconds:>7.2f} {cost(old)} | "
               f"{new.status:>8} {new.seconds:>7.3f} {cost(new)} | {old.seconds / new.seconds:>7.1f}x")
-    solved = [sum(s.status == SOLVED for s in side) for side in zip(*rows)]
+    solved = [sum(s.status == Status.SOLVED for s in side) for side in zip(*rows)]
     medians = [statistics.median(s.seconds for s in side) for side in zip(*rows)]
-    both = [(o, n) for o, n in rows if o.status == SOLVED and n.status == SOLVED]
+    both = [(o, n) for o, n in rows if o.status == Status.SOLVED and n.status == Status.SOLVED]
     both_medians = [statistics.median(s.seconds for s in side) for side in zip(*both)] if both else [float("nan")] * 2
     print(f"solved: old {solved[0]}/{len(rows)}, sipp {solved[1]}/{len(rows)}; median s (all cases): "
           f"old {medians[0]:.2f}, sipp {medians[1]:.3f}, speed-up {medians[0] / medians[1]:.1f}x; "

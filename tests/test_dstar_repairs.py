@@ -13,7 +13,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from mappohr import Footprint, GridMap, collision_model, load_map
-from mappohr.planning import DStarLite, astar, move_graph
+from mappohr.planning import DStarLite, Status, astar, move_graph
 
 FOOTPRINTS = ["point", "square-3", "aircraft"]
 
@@ -53,7 +53,7 @@ def budgeted_replan(planner, start, others, chunk):
     planner.budget = chunk
     result = planner.replan(start, others)
     spent = result.expansions
-    while result.status == "budget":
+    while result.status == Status.BUDGET:
         result = planner.plan()
         spent += result.expansions
     return result, spent
@@ -103,7 +103,7 @@ def episode(graph, rng, standing, moving, repairs, tally):
     twin = DStarLite(graph, start, goal, others, budget=chunk)
     result = planner.plan()
     twin_first = twin.plan()
-    while twin_first.status == "budget":  # the twin's first plan, resumed chunk by chunk
+    while twin_first.status == Status.BUDGET:  # the twin's first plan, resumed chunk by chunk
         twin_first = twin.plan()
     assert (twin_first.status, twin_first.path) == (result.status, result.path)
     for _ in range(repairs):

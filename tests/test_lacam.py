@@ -14,10 +14,11 @@ from mappohr.control.registry import make_controller
 from mappohr.env.actions import WAIT
 from mappohr.evaluate import evaluate
 from mappohr.geometry import DIRECTIONS, collision_model
-from mappohr.planning.cbs import SOLVED, Problem, cbs, conflicts
+from mappohr.planning.cbs import cbs, conflicts
+from mappohr.planning.problem import Problem, Status, TimedPath
 from mappohr.planning.graph import move_graph
 from mappohr.planning.lacam import _Search, first_conflict, lacam
-from mappohr.planning.spacetime import TimedPath, path_cost
+from mappohr.planning.spacetime import path_cost
 from mappohr.scenario import AgentSpec, Scenario
 from mappohr.validate import validate_file
 
@@ -102,9 +103,9 @@ TINY = [  # (width, height, starts, goals, blocked): swaps, a corridor with a ba
 @pytest.mark.parametrize("case", TINY)
 def test_lacam_reaches_cbs_optimum_on_tiny_cases_and_never_goes_below_it(case):
     problem = point_problem(*case)
-    best = cbs(problem, time_limit=30)
-    found = lacam(problem, time_limit=10, seed=0)
-    assert best.status == SOLVED
+    best = cbs(problem, deadline=30)
+    found = lacam(problem, deadline=10, seed=0)
+    assert best.status == Status.SOLVED
     assert_valid_plan(problem.graph, problem, found)
     assert math.isclose(found.cost, best.cost)
 
@@ -119,14 +120,14 @@ def test_lacam_plans_are_valid_and_never_cheaper_than_the_optimum(seed, count, c
     picks = rng.choice(len(free), 2 * count, replace=False)
     graph = move_graph(collision_model(GridMap(grid), Footprint.preset("point"), 0.0), connectivity)
     problem = Problem(graph, tuple(free[k] for k in picks[:count]), (0,) * count, tuple(free[k] for k in picks[count:]))
-    found = lacam(problem, time_limit=2, seed=seed)
-    best = cbs(problem, time_limit=20)
-    if found.status == SOLVED:
+    found = lacam(problem, deadline=2, seed=seed)
+    best = cbs(problem, deadline=20)
+    if found.status == Status.SOLVED:
         assert_valid_plan(graph, problem, found)
-        if best.status == SOLVED:
+        if best.status == Status.SOLVED:
             assert found.cost >= best.cost - 1e-9
     else:  # LaCAM is complete: it gives up only on a case without a solution
-        assert best.status != SOLVED
+        assert best.status != Status.SOLVED
 
 
 def test_the_same_seed_gives_the_same_plan():

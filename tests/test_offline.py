@@ -13,7 +13,8 @@ from mappohr import Footprint, GridMap, load_map, make_env
 from mappohr.evaluate import evaluate
 from mappohr.geometry import collision_model
 from mappohr.metrics import case_metrics
-from mappohr.planning.cbs import SOLVED, Problem, Solution, cbs, conflicts, prioritized
+from mappohr.planning.cbs import cbs, conflicts, prioritized
+from mappohr.planning.problem import Problem, Solution, Status
 from mappohr.planning.graph import cost_to_go, move_graph
 from mappohr.planning.spacetime import Constraints, path_cost, plan_pair, plan_timed
 from mappohr.scenario import AgentSpec, Scenario, load_cases
@@ -32,7 +33,7 @@ def open_graph(width=6, height=5, footprint="point", d=0.0, connectivity=4, bloc
 
 def assert_valid_plan(graph, problem, solution):
     """Each path starts and ends right, makes only valid moves, costs what it says; no conflicts."""
-    assert solution.status == SOLVED
+    assert solution.status == Status.SOLVED
     for i, path in enumerate(solution.paths):
         assert tuple(path.cells[0]) == problem.starts[i] and tuple(path.cells[-1]) == problem.goals[i]
         for u, v in zip(path.cells[:-1], path.cells[1:]):
@@ -123,17 +124,17 @@ def test_cbs_and_the_pair_search_cost_the_joint_space_optimum_and_never_more_tha
     graph, problem = case
     best = joint_optimum(graph.model, 4, problem.starts, problem.goals)
     if not math.isfinite(best):  # CBS cannot prove that: it must not claim a solution either
-        assert cbs(problem, time_limit=0.2).status != SOLVED
+        assert cbs(problem, deadline=0.2).status != Status.SOLVED
         return
     for merge_after in (64, 1):  # plain CBS; the pair merged at once and planned jointly
-        solution = cbs(problem, time_limit=20, merge_after=merge_after)
+        solution = cbs(problem, deadline=20, merge_after=merge_after)
         assert_valid_plan(graph, problem, solution)
         assert math.isclose(solution.cost, best, abs_tol=1e-9)
     pair, _, _ = plan_pair(graph, problem.starts, problem.headings, problem.goals, [Constraints()] * 2, 60)
-    assert_valid_plan(graph, problem, Solution(SOLVED, pair, 0.0, 0))
+    assert_valid_plan(graph, problem, Solution(Status.SOLVED, pair, 0.0, 0))
     assert math.isclose(sum(p.cost for p in pair), best, abs_tol=1e-9)
-    pp = prioritized(problem, time_limit=20)
-    if pp.status == SOLVED:
+    pp = prioritized(problem, deadline=20)
+    if pp.status == Status.SOLVED:
         assert_valid_plan(graph, problem, pp)
         assert solution.cost <= pp.cost + 1e-9
 
@@ -201,11 +202,11 @@ def test_cbs_and_the_pair_search_match_the_joint_optimum_with_turning_asymmetric
     best = joint_optimum_turning(oracle, problem.starts, problem.headings, problem.goals)
     if not math.isfinite(best):
         event("no joint solution")
-        assert cbs(problem, time_limit=0.2).status != SOLVED
+        assert cbs(problem, deadline=0.2).status != Status.SOLVED
         return
     for merge_after in (64, 1):
-        solution = cbs(problem, time_limit=20, merge_after=merge_after)
-        assert solution.status == SOLVED
+        solution = cbs(problem, deadline=20, merge_after=merge_after)
+        assert solution.status == Status.SOLVED
         check_against_oracle(oracle, problem, solution.paths, best)
     event(f"CBS nodes: {'0' if solution.nodes == 0 else '1-9' if solution.nodes < 10 else '10+'}")
     pair, _, _ = plan_pair(problem.graph, problem.starts, problem.headings, problem.goals, [Constraints()] * 2, 60)
@@ -221,8 +222,8 @@ def test_two_aircraft_dodge_each_other_on_a_small_map_at_the_joint_optimum():
     problem = Problem(turning_graph(blocked, aircraft, 0.0, 8), ((3, 4), (10, 9)), (0, 4), ((10, 4), (3, 9)), 60)
     best = joint_optimum_turning(oracle, problem.starts, problem.headings, problem.goals)
     assert math.isclose(best, 10 + 4 * math.sqrt(2))  # 14 moves of which 4 diagonal, no wait
-    solution = cbs(problem, time_limit=60)
-    assert solution.status == SOLVED and solution.nodes > 0  # they do conflict on their straight lines
+    solution = cbs(problem, deadline=60)
+    assert solution.status == Status.SOLVED and solution.nodes > 0  # they do conflict on their straight lines
     check_against_oracle(oracle, problem, solution.paths, best)
     pair, _, _ = plan_pair(problem.graph, problem.starts, problem.headings, problem.goals, [Constraints()] * 2, 60)
     check_against_oracle(oracle, problem, pair, best)
@@ -232,7 +233,7 @@ def test_a_target_conflict_makes_the_first_to_arrive_wait_or_step_aside():
     # A corridor: agent 0's goal lies on agent 1's way; the optimum has 0 step aside into the bay.
     graph = open_graph(5, 2, blocked=[(0, 1), (1, 1), (3, 1), (4, 1)])
     problem = Problem(graph, ((1, 0), (0, 0)), (0, 0), ((2, 0), (4, 0)), tick_limit=40)
-    solution = cbs(problem, time_limit=20)
+    solution = cbs(problem, deadline=20)
     assert_valid_plan(graph, problem, solution)
     assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
 
@@ -242,7 +243,7 @@ def test_three_agents_match_the_joint_space_optimum(merge_after):
     # merge_after 1 and 2: a merged pair is planned jointly under constraints from the third agent.
     graph = open_graph(4, 4, blocked=[(1, 1), (2, 2)])
     problem = Problem(graph, ((0, 0), (3, 3), (3, 0)), (0, 0, 0), ((3, 3), (0, 0), (0, 3)), tick_limit=40)
-    solution = cbs(problem, time_limit=30, merge_after=merge_after)
+    solution = cbs(problem, deadline=30, merge_after=merge_after)
     assert_valid_plan(graph, problem, solution)
     assert math.isclose(solution.cost, joint_optimum(graph.model, 4, problem.starts, problem.goals))
 
@@ -253,7 +254,7 @@ def test_a_merged_pair_that_keeps_conflicting_with_a_third_agent_is_split_not_me
     # split by CBS constraints instead of growing a group of three. The answer stays optimal.
     graph = open_graph(4, 4, blocked=[(1, 1), (2, 2)])
     problem = Problem(graph, ((0, 0), (3, 3), (3, 0)), (0, 0, 0), ((3, 3), (0, 0), (0, 3)), tick_limit=40)
-    solution = cbs(problem, time_limit=30, merge_after=1)
+    solution = cbs(problem, deadline=30, merge_after=1)
     assert_valid_plan(graph, problem, solution)
     assert len(solution.merged) == 1 and len(solution.merged[0]) == 2
     pair = solution.merged[0]
@@ -296,7 +297,7 @@ def test_cbs_solves_airport_test_and_its_plans_are_played_collision_free_and_val
     reports = validate_file(tmp_path / "trajectories.json")
     assert len(reports) == 10 and all(r.claimed_success and not r.problems for r in reports)
     for row, record in zip(airport_optimum.rows, airport_optimum.cases):
-        assert record["solver"]["status"] == SOLVED
+        assert record["solver"]["status"] == Status.SOLVED
         assert math.isclose(row.total, row.added + row.waiting)  # planning stays out of Total
 
 
@@ -319,9 +320,9 @@ def test_three_agents_with_a_merged_pair_match_the_joint_space_optimum(rng):
     cells = rng.sample(free, 6)
     problem = Problem(graph, tuple(cells[:3]), (0, 0, 0), tuple(cells[3:]), tick_limit=30)
     best = joint_optimum(graph.model, 4, problem.starts, problem.goals)
-    solution = cbs(problem, time_limit=5 if math.isfinite(best) else 0.2, merge_after=1)
+    solution = cbs(problem, deadline=5 if math.isfinite(best) else 0.2, merge_after=1)
     if not math.isfinite(best):
-        assert solution.status != SOLVED
+        assert solution.status != Status.SOLVED
         return
     assert_valid_plan(graph, problem, solution)
     assert math.isclose(solution.cost, best, abs_tol=1e-9)
@@ -372,9 +373,9 @@ def test_the_time_limit_holds_inside_the_low_level_searches(merge_after):
     load_compiled_code()  # the contract is on the solve, not on loading compiled code (cbs does it untimed too)
     limit = 2.0
     began = time.perf_counter()
-    solution = cbs(problem, time_limit=limit, merge_after=merge_after)
+    solution = cbs(problem, deadline=limit, merge_after=merge_after)
     elapsed = time.perf_counter() - began
-    assert solution.status == "timeout" and solution.paths is None
+    assert solution.status == Status.TIMEOUT and solution.paths is None
     # Not before the limit (a search stopped by an estimated budget would), nor 10% after it
     # (a search that cannot see the clock would run on); 0.3 s for Python between searches.
     assert limit <= elapsed < limit * 1.1 + 0.3, elapsed

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from mappohr import Footprint, GridMap, collision_model, load_map
-from mappohr.planning import DStarLite, astar, move_graph
+from mappohr.planning import DStarLite, Status, astar, move_graph
 from mappohr.scenario import movingai_rows
 
 from conftest import shared_data
@@ -41,7 +41,7 @@ def test_astar_length_equals_scipy_dijkstra(world):
     expected = dijkstra_lengths(edges, graph.shape, start)[goal[1], goal[0]]
     result = astar(graph, start, goal, others)
     if math.isinf(expected):
-        assert not result.found and result.status == "no path"
+        assert not result.found and result.status == Status.INFEASIBLE
     else:
         assert result.found and math.isclose(result.length, expected, abs_tol=1e-9)
         check_path(result.path, start, goal, edges, result.length)
@@ -171,16 +171,16 @@ AIRPORT_ROUNDING_CASES = [  # (start, goal, others), then repairs (start, others
 @pytest.mark.parametrize("case", AIRPORT_ROUNDING_CASES)
 def test_keys_equal_up_to_rounding_do_not_end_the_search(case, chunk):
     """A key one float rounding above the start's (equal) key used to end the search before the
-    path was found: "no path" where A* finds one. Also in budget chunks resumed with plan()."""
+    path was found: infeasible where A* finds one. Also in budget chunks resumed with plan()."""
     graph = move_graph(collision_model(load_map("airport"), Footprint.preset("aircraft"), 1.0), 8)
     (start, goal, others), repairs = case
     planner = DStarLite(graph, start, goal, others, budget=chunk)
     result = planner.plan()
     for start, others in repairs:
-        while result.status == "budget":
+        while result.status == Status.BUDGET:
             result = planner.plan()
         result = planner.replan(start, others)
-    while result.status == "budget":
+    while result.status == Status.BUDGET:
         result = planner.plan()
     expected = astar(graph, start, goal, others)
     assert expected.found and result.found and result.length == pytest.approx(expected.length, abs=1e-9)
@@ -206,7 +206,7 @@ def test_a_start_touching_another_agent_has_the_answer_of_astar():
             assert result.status == expected.status
             assert result.length == pytest.approx(expected.length) if expected.found else math.isinf(result.length)
         if others is everywhere:
-            assert expected.status == "no path"
+            assert expected.status == Status.INFEASIBLE
         else:
             h = [(1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1)].index(
                 (repaired.path[1][0] - start[0], repaired.path[1][1] - start[1]))
@@ -225,7 +225,7 @@ def test_old_edge_cost_is_read_before_the_update():
     straight = planner.replan((0, 2), [(5, 3, 0)])
     assert straight.length == pytest.approx(astar(graph, (0, 2), (11, 2), [(5, 3, 0)]).length)
     blocked = planner.replan((0, 2), [(5, 1, 0), (5, 2, 0), (5, 3, 0)])
-    assert not blocked.found and blocked.status == "no path"
+    assert not blocked.found and blocked.status == Status.INFEASIBLE
     back = planner.replan((0, 2), [])
     assert back.length == pytest.approx(11.0)
 
@@ -244,12 +244,12 @@ def test_unreachable_goals_and_budgets_give_a_clear_no_path():
     blocked = np.zeros((6, 6), dtype=bool)
     blocked[:, 3] = True
     graph = move_graph(collision_model(GridMap(blocked), Footprint.preset("point"), 0.0), 8)
-    assert astar(graph, (0, 0), (5, 5)).status == "no path"
-    assert DStarLite(graph, (0, 0), (5, 5)).plan().status == "no path"
+    assert astar(graph, (0, 0), (5, 5)).status == Status.INFEASIBLE
+    assert DStarLite(graph, (0, 0), (5, 5)).plan().status == Status.INFEASIBLE
     open_graph = move_graph(collision_model(GridMap(np.zeros((30, 30), bool)), Footprint.preset("point"), 0.0), 8)
-    assert astar(open_graph, (0, 0), (29, 29), budget=10).status == "budget"
+    assert astar(open_graph, (0, 0), (29, 29), budget=10).status == Status.BUDGET
     limited = DStarLite(open_graph, (0, 0), (29, 29), budget=10)
-    assert limited.plan().status == "budget"
+    assert limited.plan().status == Status.BUDGET
     limited.budget = 10**9
     assert limited.plan().length == pytest.approx(29 * math.sqrt(2)), "a budget hit can be resumed"
 

@@ -63,7 +63,7 @@ def test_evaluate_help_lists_every_controller_with_its_help_line(capsys):
         line = next((line for line in lines if line.split()[:1] == [name] and spec.help in line), None)
         assert line is not None, f"{name}: no line with its help in evaluate --help"
         assert spec.environment() in line
-    assert "per case, for cbs, pp, lacam (default 60)" in " ".join(text.split())
+    assert "per case, for cbs, pp, lacam (defaults: cbs 60 s, pp 60 s, lacam 10 s)" in " ".join(text.split())
 
 
 def test_train_help_lists_every_learner(capsys):

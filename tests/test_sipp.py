@@ -9,10 +9,11 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from mappohr import load_cases
-from mappohr.planning.cbs import SOLVED, TIMEOUT, Problem, cbs, conflicts, prioritized, reservations
+from mappohr.planning.cbs import cbs, conflicts, prioritized, reservations
+from mappohr.planning.problem import CLOCK_EVERY, Deadline, Problem, Status, TimedPath
 from mappohr.planning.graph import STEPS, cost_to_go
 from mappohr.planning.sipp import plan_sipp, reserve
-from mappohr.planning.spacetime import BUDGET, CLOCK_EVERY, OK, OUT_OF_TIME, TimedPath, path_cost, plan_timed
+from mappohr.planning.spacetime import path_cost, plan_timed
 
 from test_offline import ARROW, TRI, assert_valid_plan, open_graph, small_problems, turning_graph
 
@@ -132,7 +133,7 @@ def test_an_earlier_arrival_with_more_diagonals_does_not_hide_a_later_cheaper_on
     earlier = [walk(graph, (2, 1), 0, [WAIT, WAIT, WAIT, 0])]
     reference, _, _ = plan_timed(graph, (0, 0), 0, (2, 1), reservations(earlier))
     path, status, _ = plan_sipp(graph, (0, 0), 0, (2, 1), reserve(graph, earlier))
-    assert status == OK and math.isclose(reference.cost, 4.0) and math.isclose(path.cost, 4.0)
+    assert status == Status.SOLVED and math.isclose(reference.cost, 4.0) and math.isclose(path.cost, 4.0)
     check_sipp_path(graph, earlier, (0, 0), (2, 1), path)
 
 
@@ -141,14 +142,14 @@ def test_an_earlier_arrival_with_more_diagonals_does_not_hide_a_later_cheaper_on
 def test_prioritized_with_sipp_is_valid_and_never_cheaper_than_cbs(case):
     assume(case is not None)
     graph, problem = case
-    pp = prioritized(problem, time_limit=20)
-    assert pp.status != TIMEOUT, "small cases are decided well within the time limit"
+    pp = prioritized(problem, deadline=20)
+    assert pp.status != Status.TIMEOUT, "small cases are decided well within the time limit"
     event(f"pp: {pp.status}")
-    assume(pp.status == SOLVED)  # prioritized planning is incomplete: some orders all fail
+    assume(pp.status == Status.SOLVED)  # prioritized planning is incomplete: some orders all fail
     event("pp solved" if pp.nodes == 1 else "pp solved after reordering")
     assert_valid_plan(graph, problem, pp)
-    best = cbs(problem, time_limit=20)
-    assert best.status == SOLVED and best.cost <= pp.cost + 1e-9
+    best = cbs(problem, deadline=20)
+    assert best.status == Status.SOLVED and best.cost <= pp.cost + 1e-9
 
 
 def corridor_problem() -> Problem:
@@ -160,8 +161,8 @@ def corridor_problem() -> Problem:
 
 def test_prioritized_with_sipp_is_reproducible_and_reorders_when_an_order_fails():
     problem = corridor_problem()
-    first, second = prioritized(problem, time_limit=20, seed=3), prioritized(problem, time_limit=20, seed=3)
-    assert first.status == SOLVED and first.nodes > 1  # the index order failed, a drawn one worked
+    first, second = prioritized(problem, deadline=20, seed=3), prioritized(problem, deadline=20, seed=3)
+    assert first.status == Status.SOLVED and first.nodes > 1  # the index order failed, a drawn one worked
     assert_valid_plan(problem.graph, problem, first)
     assert first.nodes == second.nodes and len(first.paths) == len(second.paths)
     for a, b in zip(first.paths, second.paths):
@@ -189,11 +190,11 @@ def test_the_clock_and_the_budget_hold_inside_the_search(lax_problem):
     args = (problem.graph, problem.starts[a], problem.headings[a], problem.goals[a], reserve(problem.graph, []),
             problem.tick_limit)
     path, status, expansions = plan_sipp(*args)
-    assert status == OK and expansions > CLOCK_EVERY  # the premise: the clock is looked at on the way
-    assert plan_sipp(*args, stop_at=0.0)[1] == OUT_OF_TIME
-    assert plan_sipp(*args, budget=CLOCK_EVERY // 2)[1] == BUDGET
+    assert status == Status.SOLVED and expansions > CLOCK_EVERY  # the premise: the clock is looked at on the way
+    assert plan_sipp(*args, deadline=Deadline(0.0))[1] == Status.TIMEOUT
+    assert plan_sipp(*args, budget=CLOCK_EVERY // 2)[1] == Status.BUDGET
 
 
 def test_prioritized_with_a_tiny_time_limit_on_a_large_case_times_out(lax_problem):
-    solution = prioritized(lax_problem, time_limit=1e-4)
-    assert solution.status == TIMEOUT and solution.paths is None
+    solution = prioritized(lax_problem, deadline=1e-4)
+    assert solution.status == Status.TIMEOUT and solution.paths is None

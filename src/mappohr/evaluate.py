@@ -27,6 +27,7 @@ from .files import replace_together
 from .maps import BUILTIN_MAPS
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import CaseMetrics, agent_costs, case_metrics
+from .planning.problem import Status
 from .scenario import Scenario, load_cases
 
 
@@ -37,7 +38,9 @@ AGENT_COLUMNS = ("case", "agent", "start_x", "start_y", "goal_x", "goal_y", "arr
                  "reason")
 #: Why an episode ended (the first that applies): an offline solver's failure, every agent at
 #: its goal, a collision, a decision cap used up, the tick limit, or no agent able to go on.
-REASONS = ("timeout", "infeasible", "goal", "collision", "decision_cap", "tick_limit", "stuck")
+# Why an agent's episode ended, the first of these that holds: an offline solver's failure (a
+# Status), then what happened to it in the episode.
+REASONS = (str(Status.TIMEOUT), str(Status.INFEASIBLE), "goal", "collision", "decision_cap", "tick_limit", "stuck")
 
 
 @dataclass
@@ -169,8 +172,8 @@ def run_case(controller: Controller, scenario: Scenario, seed: int) -> Episode:
     metrics = case_metrics(world, controller.name, solution and (solution.seconds, solution.expansions))
     record = trajectory(world, metrics)
     if solution is not None:
-        record["solver"] = {"status": solution.status, "seconds": solution.seconds, "nodes": solution.nodes,
-                            "expansions": solution.expansions}
+        record["solver"] = {"status": str(solution.status), "seconds": solution.seconds, "nodes": solution.nodes,
+                            "expansions": solution.expansions, "stopped_by": solution.stopped_by}
     if controller.report:
         record["planner"] = dict(controller.report)
     return Episode(world, metrics, record, solution, ticks, episode_facts(world, solution))
@@ -194,11 +197,9 @@ def agent_reason(world: World, i: int, solution=None) -> str:
     """Why agent i's episode ended (:data:`REASONS`): an offline solver's failure (its agents
     then wait out the tick limit), its goal, a collision, its decision cap, the tick limit, or
     stuck (the episode ended, every agent arrived, collided or capped, before it got there)."""
-    from .planning.cbs import SOLVED
-
     agent = world.agents[i]
-    if solution is not None and solution.status != SOLVED:
-        return solution.status
+    if solution is not None and solution.status != Status.SOLVED:
+        return str(solution.status)
     if agent.collided:
         return "collision"
     if agent.arrived:

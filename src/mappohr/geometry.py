@@ -41,6 +41,15 @@ MAX_REACH = 64
 #: Unit step of each heading, ``(round(cos 45h), -round(sin 45h))``.
 DIRECTIONS: tuple[tuple[int, int], ...] = ((1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1))
 HEADING_NAMES = ("E", "NE", "N", "NW", "W", "SW", "S", "SE")
+#: The same as arrays, for compiled code: ``STEPS[h]`` the (dx, dy) of heading h, ``STEP_COST[h]``
+#: its length, ``HEADING_OF_STEP[dx + 1, dy + 1]`` the heading of a unit step (-1 for no step).
+#: The one table of directions: every module reads these (validate.py keeps its own, a witness).
+STEPS = np.array(DIRECTIONS, dtype=np.int64)
+STEP_COST = np.where(STEPS.all(axis=1), math.sqrt(2.0), 1.0)
+HEADING_OF_STEP = np.full((3, 3), -1, dtype=np.int64)
+HEADING_OF_STEP[STEPS[:, 0] + 1, STEPS[:, 1] + 1] = np.arange(8)
+for _table in (STEPS, STEP_COST, HEADING_OF_STEP):
+    _table.setflags(write=False)
 _R = math.sqrt(0.5)
 # (cos 45h, sin 45h), written out so that quarter turns are exact.
 _COS_SIN = ((1.0, 0.0), (_R, _R), (0.0, 1.0), (-_R, _R), (-1.0, 0.0), (-_R, -_R), (0.0, -1.0), (_R, -_R))

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT, controllers_taking
+from ..control.registry import CONTROLLERS, controllers_taking, time_limit_defaults
 from ..errors import InputError
 from .command import TIME_LIMIT, Command, bounded
 
@@ -24,7 +24,7 @@ def arguments(parser) -> None:
                              "as mappohr evaluate --seed s (default 1)")
     parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
                         help=f"per case, for {', '.join(controllers_taking('takes_time_limit'))} "
-                             f"(default {PLAN_TIME_LIMIT:g}); the others take none")
+                             f"(defaults: {time_limit_defaults()}); the others take none")
     parser.add_argument("--workers", type=bounded(int, 1, 256), metavar="W",
                         help="local worker processes (default 1: in this process, one job at a time, which "
                              "keeps the tick times free of other jobs' load)")

@@ -3,7 +3,7 @@ registry of :mod:`mappohr.control.registry`."""
 
 from __future__ import annotations
 
-from ..control.registry import CONTROLLERS, PLAN_TIME_LIMIT, controllers_taking
+from ..control.registry import CONTROLLERS, controllers_taking, time_limit_defaults
 from ..errors import InputError
 from .command import SEED, TIME_LIMIT, Command, bounded, output_folder
 
@@ -24,8 +24,9 @@ def arguments(parser) -> None:
                         help=f"the policy of a learned controller ({_taking('takes_checkpoint')}); "
                              "default: the shipped one, where there is one")
     parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
-                        help=f"per case, for {_taking('takes_time_limit')} (default {PLAN_TIME_LIMIT:g}): "
-                             "past it the case counts as failed")
+                        help=f"per case, for {_taking('takes_time_limit')} (defaults: {time_limit_defaults()}): "
+                             "past it the case counts as failed; lacam stops sooner once its plan is proved "
+                             "optimal or out of patience")
     parser.add_argument("--sample", action="store_true",
                         help=f"{_taking('sampleable')}: draw each decision from the policy, seeded by --seed, "
                              "instead of the greedy action the evaluation is defined with")

@@ -1,6 +1,6 @@
 """Offline controllers: plan every agent's timed path before the first tick, then play the plan.
 
-One class plays any solver ``solve(problem, time_limit, seed) -> Solution`` (the registry of
+One class plays any solver ``solve(problem, deadline, seed) -> Solution`` (a :class:`~mappohr.planning.problem.Planner`) (the registry of
 :mod:`.registry` names them): ``cbs`` is the optimum (the lower bound of docs/model.md#metrics for every run
 without Back), ``pp`` prioritized planning, a fast suboptimal classical baseline; both are in
 :mod:`mappohr.planning.cbs`. They run without the rule mask, with the tick limit only: the
@@ -13,18 +13,16 @@ with a failure's cost, never a plan that was not proved conflict-free.
 
 from __future__ import annotations
 
-from typing import Callable
-
 from ..env.actions import MOVE, WAIT
 from ..planning import scenario_graph
-from ..planning.cbs import SOLVED, Problem, Solution
+from ..planning.problem import Planner, Problem, Solution, Status
 from .base import Controller
 
 
 class OfflineController(Controller):
     """Solve at reset with ``solve`` within ``time_limit`` seconds, then Move or Wait by the plan."""
 
-    def __init__(self, name: str, solve: Callable[[Problem, float, int | None], Solution], time_limit: float):
+    def __init__(self, name: str, solve: Planner, time_limit: float):
         self.name, self.solve, self.time_limit = name, solve, time_limit
         self.solution: Solution | None = None
 
@@ -40,12 +38,12 @@ class OfflineController(Controller):
         problem = Problem(scenario_graph(view.scenario), tuple(a.start for a in agents), view.start_headings,
                           tuple(a.goal for a in agents), view.tick_limit)
         self.solution = self.solve(problem, self.time_limit, seed)
-        if self.solution.status == SOLVED:
+        if self.solution.status == Status.SOLVED:
             env.set_guides([p.moves() for p in self.solution.paths])
 
     def act(self, env, observations, infos):
         """Move where the plan moves on this tick, else Wait."""
-        if self.solution is None or self.solution.status != SOLVED:
+        if self.solution is None or self.solution.status != Status.SOLVED:
             return {a: WAIT for a in env.agents}
         t = env.view().tick
         actions = {}

@@ -27,7 +27,10 @@ from .base import Controller
 VALIDITY = MappingProxyType({"mode": "guided", "rule_mask": False, "decision_cap": None})
 RULES = MappingProxyType({"mode": "guided", "rule_mask": True, "decision_cap": DECISION_CAP})
 PLAN = VALIDITY  # an offline plan is played as given: the environment only checks it
-PLAN_TIME_LIMIT = 60.0  # seconds per case for the offline solvers, unless --time-limit
+PLAN_TIME_LIMIT = 60.0  # seconds per case for cbs and pp, unless --time-limit
+# lacam's: what a user waits for a plan; it stops sooner once its plan is proved optimal or
+# LaCAM* has run out of patience (planning/lacam.py).
+LACAM_TIME_LIMIT = 10.0
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,11 @@ def learned_controller(algo: str) -> ControllerSpec:
                      f"{', '.join(s.learner for s in CONTROLLERS.values() if s.learner)}")
 
 
+def time_limit_defaults() -> str:
+    """The controllers that take ``--time-limit``, each with its default, for --help."""
+    return ", ".join(f"{s.name} {s.time_limit:g} s" for s in CONTROLLERS.values() if s.takes_time_limit)
+
+
 def controllers_taking(flag: str) -> list[str]:
     """The controllers whose registration has ``flag`` set (those taking an option)."""
     return CONTROLLERS.names(lambda spec: getattr(spec, flag))
@@ -119,26 +127,26 @@ def _classic(cls_name: str) -> Callable[[Options], Controller]:
 
 
 def _plan_first(name: str, solve: Callable) -> Callable[[Options], Controller]:
-    """An offline solver ``solve(problem, time_limit, seed) -> Solution``, played by OfflineController."""
+    """An offline solver (a :class:`~mappohr.planning.problem.Planner`), played by OfflineController."""
     def make(options: Options) -> Controller:
         from .offline import OfflineController
         return OfflineController(name, solve, options.time_limit)
     return make
 
 
-def _cbs(problem, time_limit, seed):
+def _cbs(problem, deadline, seed=0):
     from ..planning.cbs import cbs
-    return cbs(problem, time_limit)
+    return cbs(problem, deadline)
 
 
-def _pp(problem, time_limit, seed):
+def _pp(problem, deadline, seed=0):
     from ..planning.cbs import prioritized
-    return prioritized(problem, time_limit, seed=seed or 0)
+    return prioritized(problem, deadline, seed=seed or 0)
 
 
-def _lacam(problem, time_limit, seed):
+def _lacam(problem, deadline, seed=0):
     from ..planning.lacam import lacam
-    return lacam(problem, time_limit, seed=seed or 0)
+    return lacam(problem, deadline, seed=seed or 0)
 
 
 def _rhcr(options: Options) -> Controller:
@@ -199,8 +207,8 @@ register(ControllerSpec("cbs", "conflict-based search: the optimal plan, solved 
 register(ControllerSpec("pp", "prioritized planning: a fast suboptimal plan, solved first, then played",
                         PLAN, _plan_first("pp", _pp), time_limit=PLAN_TIME_LIMIT))
 register(ControllerSpec("lacam", "LaCAM* for large agents over independent subproblems: a first plan fast, "
-                                 "improved until the time limit, then played", PLAN, _plan_first("lacam", _lacam),
-                        time_limit=PLAN_TIME_LIMIT))
+                                 "improved until proved optimal, out of patience or the time limit, then played",
+                        PLAN, _plan_first("lacam", _lacam), time_limit=LACAM_TIME_LIMIT))
 register(ControllerSpec("rhcr", "rolling-horizon collision resolution: every 5 ticks a conflict-free window of "
                                 "20 ticks for everyone, played online", VALIDITY, _rhcr))
 for _learner in LEARNERS.values():

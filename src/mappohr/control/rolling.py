@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from ..env.actions import MOVE, WAIT
 from ..planning import scenario_graph
-from ..planning.cbs import SOLVED, Problem
+from ..planning.problem import Problem, Status
 from ..planning.graph import STEP_COST, STEPS, cost_to_go
 from ..planning.lacam import lacam
 from .base import Controller
@@ -95,16 +95,16 @@ class RollingHorizonController(Controller):
         seed, fixed = self.seed + tick, ~view.active
         self.next_plan = tick + horizon.replan_every
         solution = lacam(problem, horizon.time_limit, seed, fixed=fixed, window=horizon.window, anytime=False)
-        if tick >= self.next_escalation and (solution.status != SOLVED or not _progress(graph, goals, view,
+        if tick >= self.next_escalation and (solution.status != Status.SOLVED or not _progress(graph, goals, view,
                                                                                         solution.paths)):
             whole = lacam(problem, horizon.escalation_time_limit, seed, fixed=fixed, anytime=False)
             self.next_escalation = tick + horizon.window
             self.report["whole_way_tried"] += 1
-            if whole.status == SOLVED:
+            if whole.status == Status.SOLVED:
                 solution, self.whole_way, self.report["whole_way_from"] = whole, True, tick
         self.report["plans"] += 1
-        self.report["failed"] += solution.status != SOLVED
-        self.plan = solution.paths if solution.status == SOLVED else None
+        self.report["failed"] += solution.status != Status.SOLVED
+        self.plan = solution.paths if solution.status == Status.SOLVED else None
         self.planned_at = tick
         if self.plan:
             env.set_guides([_guide(graph, path, goal) if active else None

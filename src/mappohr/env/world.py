@@ -32,7 +32,7 @@ import numpy as np
 from ..geometry import DIRECTIONS, HEADING_NAMES
 from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
 from ..planning.graph import cost_to_go
-from ..planning.result import BUDGET
+from ..planning.problem import Status
 from ..scenario import Scenario
 from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT  # noqa: F401 (re-exported)
 from .recording import ARRIVED, AgentRecord
@@ -476,7 +476,7 @@ class World:
             planner.budget = chunk
             result = planner.replan(agent.cell, others)
         spent, took = result.expansions, result.time_s
-        while result.status == BUDGET and took < self.settings.replan_time_cap and (budget is None or spent < budget):
+        while result.status == Status.BUDGET and took < self.settings.replan_time_cap and (budget is None or spent < budget):
             planner.budget = chunk if budget is None else min(chunk, budget - spent)
             result = planner.plan()
             spent, took = spent + result.expansions, took + result.time_s
@@ -484,7 +484,7 @@ class World:
         counters[0] += 1
         counters[1] += spent
         counters[2] += took
-        counters[3] += result.status == BUDGET
+        counters[3] += result.status == Status.BUDGET
         self.replan_failed[i] = not result.found
         if result.found:
             self._set_path(i, result.path, since=self.tick + 1)  # a Replan at tick t moves from state t + 1

@@ -1,12 +1,14 @@
-"""Searches over the admissible-move graph: A* for guide paths, D* Lite for repairs."""
+"""Searches over the admissible-move graph: A* for guide paths, D* Lite for repairs, and the
+offline solvers (CBS, prioritized planning on SIPP, LaCAM*); :mod:`.problem` is the vocabulary
+they share."""
 
 from .astar import astar
 from .dstar_lite import DStarLite
 from .graph import MoveGraph, move_graph
 from .guides import guide_paths, plan_guide, scenario_graph, start_heading
-from .result import PlanResult
+from .problem import Deadline, PlanResult, Problem, Solution, Status
 
 __all__ = [
-    "DStarLite", "MoveGraph", "PlanResult", "astar", "guide_paths", "move_graph", "plan_guide",
-    "scenario_graph", "start_heading",
+    "DStarLite", "Deadline", "MoveGraph", "PlanResult", "Problem", "Solution", "Status", "astar", "guide_paths",
+    "move_graph", "plan_guide", "scenario_graph", "start_heading",
 ]

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
-from .result import BUDGET, NO_PATH, OK, Cell, PlanResult
+from .problem import Cell, PlanResult, Status
 
 UNLIMITED = np.iinfo(np.int64).max
 _SQRT2 = math.sqrt(2.0)
@@ -78,7 +78,7 @@ def _pop(hf, hh, hn, size):
 
 @numba.njit(cache=True)
 def _astar(static, table, reach, headings, others, width, start, goal, octile, budget):
-    """Returns (parent array, g of goal, expansions, status 0 ok / 1 no path / 2 budget)."""
+    """Returns (parent array, g of goal, expansions, a Status: solved, infeasible or budget)."""
     n = static.shape[0]
     g = np.full(n, np.inf)
     parent = np.full(n, -1, np.int64)
@@ -95,9 +95,9 @@ def _astar(static, table, reach, headings, others, width, start, goal, octile, b
         if closed[u]:
             continue
         if u == goal:
-            return parent, g[goal], expansions, 0
+            return parent, g[goal], expansions, Status.SOLVED
         if expansions >= budget:
-            return parent, np.inf, expansions, 2
+            return parent, np.inf, expansions, Status.BUDGET
         closed[u] = True
         expansions += 1
         ux, uy = u % width, u // width
@@ -110,7 +110,7 @@ def _astar(static, table, reach, headings, others, width, start, goal, octile, b
                     g[v], parent[v] = cost, u
                     hv = heuristic(vx, vy, gx, gy, octile)
                     size = _push(hf, hh, hn, size, cost + hv, hv, v)
-    return parent, np.inf, expansions, 1
+    return parent, np.inf, expansions, Status.INFEASIBLE
 
 
 def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] = (),
@@ -133,9 +133,9 @@ def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] 
     parent, cost, expansions, status = _astar(*graph.compiled, others_array, width, s, t, graph.connectivity == 8,
                                               UNLIMITED if budget is None else int(budget))
     elapsed = time.perf_counter() - began
-    if status != 0:
-        return PlanResult((), math.inf, int(expansions), elapsed, NO_PATH if status == 1 else BUDGET)
-    return PlanResult(_walk_back(parent, t, width), float(cost), int(expansions), elapsed, OK)
+    if status != Status.SOLVED:
+        return PlanResult((), math.inf, int(expansions), elapsed, Status(status))
+    return PlanResult(_walk_back(parent, t, width), float(cost), int(expansions), elapsed, Status.SOLVED)
 
 
 @functools.cache

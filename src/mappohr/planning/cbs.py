@@ -34,7 +34,6 @@ from __future__ import annotations
 import collections
 import heapq
 import itertools
-import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Sequence
@@ -42,64 +41,35 @@ from typing import Sequence
 import numpy as np
 
 from .graph import MoveGraph
+from .problem import Cell, Deadline, Problem, Solution, Status, TimedPath
 from .sipp import load_compiled_code as load_sipp_code
 from .sipp import plan_sipp, reserve
-from .spacetime import BUDGET, OK, OUT_OF_TIME, Constraints, TimedPath, load_compiled_code, plan_pair, plan_timed
-
-SOLVED, TIMEOUT, INFEASIBLE = "solved", "timeout", "infeasible"
-Cell = tuple[int, int]
+from .spacetime import Constraints, load_compiled_code, plan_pair, plan_timed
 
 
-@dataclass(frozen=True)
-class Problem:
-    """The agents of one case: starts, start headings, goals, on one move graph."""
-
-    graph: MoveGraph
-    starts: tuple[Cell, ...]
-    headings: tuple[int, ...]
-    goals: tuple[Cell, ...]
-    tick_limit: int = 10_000
-
-    def plan(self, group: tuple[int, ...], constraints: Sequence[Constraints], budget: int,
-             stop_at: float = math.inf) -> tuple[list[TimedPath] | None, int]:
-        """The cheapest timed paths of one agent, or of two together (a meta-agent), each under
-        its constraints (``constraints[i]`` for agent i): (paths or None, expansions). Raises
-        :class:`OutOfBudget` when the search spends ``budget`` expansions without an answer, or
-        ``time.perf_counter()`` passes ``stop_at`` first."""
-        pick = lambda values: tuple(values[i] for i in group)  # noqa: E731
-        if len(group) == 1:
-            path, status, expansions = plan_timed(self.graph, *pick(self.starts), *pick(self.headings),
-                                                  *pick(self.goals), *pick(constraints), self.tick_limit, budget,
-                                                  stop_at)
-            paths = [path]
-        else:
-            paths, status, expansions = plan_pair(self.graph, pick(self.starts), pick(self.headings),
-                                                  pick(self.goals), pick(constraints), self.tick_limit, budget,
-                                                  stop_at)
-        if status in (BUDGET, OUT_OF_TIME):
-            raise OutOfBudget(expansions)
-        return (paths if status == OK else None), expansions
+def plan_group(problem: Problem, group: tuple[int, ...], constraints: Sequence[Constraints], budget: int,
+               deadline: Deadline) -> tuple[list[TimedPath] | None, int]:
+    """The cheapest timed paths of one agent, or of two together (a meta-agent), each under
+    its constraints (``constraints[i]`` for agent i): (paths or None, expansions). Raises
+    :class:`OutOfBudget` when the search spends ``budget`` expansions without an answer, or
+    ``deadline`` passes first."""
+    pick = lambda values: tuple(values[i] for i in group)  # noqa: E731
+    if len(group) == 1:
+        path, status, expansions = plan_timed(problem.graph, *pick(problem.starts), *pick(problem.headings),
+                                              *pick(problem.goals), *pick(constraints), problem.tick_limit, budget,
+                                              deadline)
+        paths = [path]
+    else:
+        paths, status, expansions = plan_pair(problem.graph, pick(problem.starts), pick(problem.headings),
+                                              pick(problem.goals), pick(constraints), problem.tick_limit, budget,
+                                              deadline)
+    if status in (Status.BUDGET, Status.TIMEOUT):
+        raise OutOfBudget(expansions)
+    return (paths if status == Status.SOLVED else None), expansions
 
 
 class OutOfBudget(Exception):
     """A low-level search spent its whole budget or ran out of time: the solver stops, undecided."""
-
-
-@dataclass
-class Solution:
-    """What a solver returns; ``paths`` only when solved."""
-
-    status: str
-    paths: list[TimedPath] | None
-    seconds: float
-    expansions: int  # low-level node expansions
-    nodes: int = 0   # CBS nodes expanded (PP: orders tried)
-    merged: tuple[tuple[int, int], ...] = ()  # CBS: the pairs planned jointly
-
-    @property
-    def cost(self) -> float:
-        """Sum of the paths' costs (inf unless solved)."""
-        return sum(p.cost for p in self.paths) if self.paths else float("inf")
 
 
 @dataclass(frozen=True)
@@ -148,8 +118,10 @@ def _node(order: int, constraints, paths, graph: MoveGraph) -> _Node:
     return _Node(sum(p.cost for p in paths), len(found), order, tuple(constraints), tuple(paths), found)
 
 
-def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, merge_after: int = 64) -> Solution:
+def cbs(problem: Problem, deadline: Deadline | float = 60.0, budget: int = 5_000_000,
+        merge_after: int = 64) -> Solution:
     """Optimal (sum of costs) conflict-free paths by CBS with disjoint splitting; see the module.
+    ``deadline``: a :class:`~.problem.Deadline`, or seconds from when the search starts.
 
     Two agents that have conflicted ``merge_after`` times are merged into a meta-agent, planned
     by a joint search of the pair, and the search restarts from the root (MA-CBS with merge
@@ -163,11 +135,11 @@ def cbs(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, mer
     for a pair), which is not built. ``Solution.merged`` lists the pairs merged on the way.
     """
     load_compiled_code()  # once per process, before the clock starts
-    started = time.perf_counter()
+    started, deadline = time.perf_counter(), Deadline.of(deadline)
     groups = tuple((i,) for i in range(len(problem.starts)))
     tally = _Tally()
     while True:
-        outcome = _search(problem, groups, started, time_limit, budget, merge_after, tally)
+        outcome = _search(problem, groups, started, deadline, budget, merge_after, tally)
         if isinstance(outcome, Solution):
             outcome.expansions, outcome.nodes = tally.expansions, tally.nodes
             outcome.merged = tuple(g for g in groups if len(g) > 1)
@@ -184,26 +156,25 @@ class _Tally:
     nodes: int = 0       # CBS nodes expanded
 
 
-def _search(problem: Problem, groups, started: float, time_limit: float, budget: int, merge_after: int,
+def _search(problem: Problem, groups, started: float, deadline: Deadline, budget: int, merge_after: int,
             tally: _Tally):
     """One CBS over ``groups``: a Solution, or a pair of agents to merge."""
     count = len(problem.starts)
     unconstrained = tuple(Constraints() for _ in range(count))
-    deadline = started + time_limit
     finished = lambda status, paths=None: Solution(status, paths, time.perf_counter() - started, 0)  # noqa: E731
     try:
         root = _replanned(problem, groups, [None] * count, unconstrained, range(count), budget, deadline, tally)
         if root is None:
-            return finished(INFEASIBLE)
+            return finished(Status.INFEASIBLE)
         counter = itertools.count()
         frontier = [_node(next(counter), unconstrained, root, problem.graph)]
         together = collections.Counter()
         while frontier:
-            if time.perf_counter() > deadline:
-                return finished(TIMEOUT)
+            if deadline.passed():
+                return finished(Status.TIMEOUT)
             node = heapq.heappop(frontier)
             if not node.found:
-                return finished(SOLVED, list(node.paths))
+                return finished(Status.SOLVED, list(node.paths))
             tally.nodes += 1
             conflict = node.found[0]
             pair = (conflict.i, conflict.j)
@@ -215,19 +186,20 @@ def _search(problem: Problem, groups, started: float, time_limit: float, budget:
                 if paths is not None:
                     heapq.heappush(frontier, _node(next(counter), constraints, paths, problem.graph))
     except OutOfBudget:
-        return finished(TIMEOUT)
-    return finished(INFEASIBLE)
+        return finished(Status.TIMEOUT)
+    return finished(Status.INFEASIBLE)
 
 
-def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int, deadline: float, tally: _Tally):
+def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int, deadline: Deadline,
+               tally: _Tally):
     """``paths`` with the groups of ``agents`` replanned under ``constraints`` (None: one has no
     path). Raises :class:`OutOfBudget` past ``deadline`` or when a search spends ``budget``."""
     paths = list(paths)
     for group in (g for g in groups if any(a in g for a in agents)):
-        if time.perf_counter() > deadline:  # the searches look too, but only once they run
+        if deadline.passed():  # the searches look too, but only once they run
             raise OutOfBudget(0)
         try:
-            planned, expansions = problem.plan(group, constraints, budget, deadline)
+            planned, expansions = plan_group(problem, group, constraints, budget, deadline)
         except OutOfBudget as stop:
             tally.expansions += stop.args[0]
             raise
@@ -288,9 +260,10 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
     return (x, y), h
 
 
-def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_000, seed: int = 0,
+def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, budget: int = 5_000_000,
                 orders: int = 20, low_level: str = "sipp") -> Solution:
-    """Prioritized planning: agents in index order, then seeded random orders, until one works.
+    """Prioritized planning: agents in index order, then seeded random orders, until one works
+    or ``deadline`` (a :class:`~.problem.Deadline`, or seconds from the start) passes.
 
     Each agent gets its cheapest path around the reserved paths of those before it (their states
     tick by tick, their rest at their goals, no swaps with their moves). ``low_level`` picks the
@@ -303,7 +276,7 @@ def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_
         raise ValueError(f"low_level must be 'sipp' or 'spacetime', got {low_level!r}")
     load_compiled_code()  # once per process, before the clock starts
     load_sipp_code()
-    started = time.perf_counter()
+    started, deadline = time.perf_counter(), Deadline.of(deadline)
     count = len(problem.starts)
     rng = np.random.default_rng(seed)
     expansions = 0
@@ -311,30 +284,30 @@ def prioritized(problem: Problem, time_limit: float = 60.0, budget: int = 5_000_
         order = list(range(count)) if attempt == 0 else list(rng.permutation(count))
         paths: dict[int, TimedPath] = {}
         for a in order:
-            if time.perf_counter() - started > time_limit:
-                return Solution(TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
+            if deadline.passed():
+                return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
             if low_level == "sipp":
                 planned, status, spent = plan_sipp(problem.graph, problem.starts[a], problem.headings[a],
                                                    problem.goals[a], reserve(problem.graph, paths.values()),
-                                                   problem.tick_limit, budget, started + time_limit)
-                if status in (BUDGET, OUT_OF_TIME):
-                    return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + spent, attempt + 1)
+                                                   problem.tick_limit, budget, deadline)
+                if status in (Status.BUDGET, Status.TIMEOUT):
+                    return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions + spent,
+                                    attempt + 1)
                 planned = [planned] if planned is not None else None
             else:
                 try:
-                    planned, spent = problem.plan((a,), {a: reservations(paths.values())}, budget,
-                                                  started + time_limit)
+                    planned, spent = plan_group(problem, (a,), {a: reservations(paths.values())}, budget, deadline)
                 except OutOfBudget as stop:
-                    return Solution(TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0],
+                    return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0],
                                     attempt + 1)
             expansions += spent
             if planned is None:
                 break
             paths[a] = planned[0]
         else:
-            return Solution(SOLVED, [paths[a] for a in range(count)], time.perf_counter() - started,
+            return Solution(Status.SOLVED, [paths[a] for a in range(count)], time.perf_counter() - started,
                             expansions, attempt + 1)
-    return Solution(INFEASIBLE, None, time.perf_counter() - started, expansions, orders)
+    return Solution(Status.INFEASIBLE, None, time.perf_counter() - started, expansions, orders)
 
 
 def reservations(paths) -> Constraints:

@@ -32,7 +32,7 @@ import numpy as np
 
 from .astar import UNLIMITED, heuristic
 from .graph import SQRT2, STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
-from .result import BUDGET, NO_PATH, OK, Cell, PlanResult
+from .problem import Cell, PlanResult, Status
 
 EPS = 1e-7  # see the module docstring
 
@@ -138,7 +138,7 @@ def _best_successor(graph, others, g, s, width):
 
 @numba.njit(cache=True)
 def _compute(queue, g, rhs, graph, others, width, height, start, goal, km, octile, budget):
-    """ComputeShortestPath; returns (expansions, status 0 done / 2 budget)."""
+    """ComputeShortestPath; returns (expansions, Status: solved, or budget)."""
     static, table, reach, headings = graph
     heap, _, k1, k2, size = queue
     expansions = 0
@@ -146,9 +146,9 @@ def _compute(queue, g, rhs, graph, others, width, height, start, goal, km, octil
         top1, top2 = (k1[heap[0]], k2[heap[0]]) if size[0] > 0 else (np.inf, np.inf)
         s1, s2 = _key(g, rhs, start, start, width, km, octile)
         if not (_less(top1, top2, s1, s2) or rhs[start] > g[start] + EPS) or size[0] == 0:
-            return expansions, 0
+            return expansions, Status.SOLVED
         if expansions >= budget:
-            return expansions, 2
+            return expansions, Status.BUDGET
         u = heap[0]
         new1, new2 = _key(g, rhs, u, start, width, km, octile)
         if _less(top1, top2, new1, new2):
@@ -240,7 +240,7 @@ class DStarLite:
     (they are not accumulated). ``budget`` bounds the node expansions of each call; after a
     ``"budget"`` answer, ``plan()`` resumes the same search, and the final answer is the one an
     unbudgeted call gives. ``time_s`` of a repair counts finding the changed edges as well as
-    the search. Every final answer (not ``"budget"``) has the status and length of a fresh
+    the search. Every final answer (not ``budget``) has the status and length of a fresh
     :func:`~mappohr.planning.astar.astar` from the current start.
 
     A start where the footprint collides with another agent is held to the move rule like any
@@ -306,16 +306,16 @@ class DStarLite:
     def _search(self, began: float) -> PlanResult:
         expansions, status = _compute(self.queue, self.g, self.rhs, self._compiled, self.others, self.width,
                                       self.height, self.start, self.goal, self.km, self._octile, self.budget)
-        if status == 2:
-            return PlanResult((), math.inf, int(expansions), time.perf_counter() - began, BUDGET)
+        if status == Status.BUDGET:
+            return PlanResult((), math.inf, int(expansions), time.perf_counter() - began, Status.BUDGET)
         cost = self.rhs[self.start] if self.start != self.goal else 0.0  # by rhs: g(start) may be inf
         path, reached = _extract(self._compiled, self.others, self.g, self.start, self.goal, self.width) \
             if cost < math.inf else ([], False)
         elapsed = time.perf_counter() - began
         if not reached:
-            return PlanResult((), math.inf, int(expansions), elapsed, NO_PATH)
+            return PlanResult((), math.inf, int(expansions), elapsed, Status.INFEASIBLE)
         cells = tuple((int(v % self.width), int(v // self.width)) for v in path)
-        return PlanResult(cells, float(cost), int(expansions), elapsed, OK)
+        return PlanResult(cells, float(cost), int(expansions), elapsed, Status.SOLVED)
 
 
 @functools.cache

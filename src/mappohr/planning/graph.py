@@ -26,11 +26,9 @@ from typing import Iterable, Sequence
 import numba
 import numpy as np
 
-from ..geometry import DIRECTIONS, CollisionModel
+from ..geometry import DIRECTIONS, STEP_COST, STEPS, CollisionModel  # noqa: F401 (STEP_COST, STEPS re-read here)
 
 SQRT2 = math.sqrt(2.0)
-STEP_COST = np.array([SQRT2 if dx and dy else 1.0 for dx, dy in DIRECTIONS])
-STEPS = np.array(DIRECTIONS, dtype=np.int64)
 
 Cell = tuple[int, int]
 Obstacle = tuple[int, int, int]  # another agent: x, y, heading

@@ -10,7 +10,7 @@ from ..scenario import AgentSpec, Scenario
 from .astar import astar
 from .dstar_lite import DStarLite
 from .graph import MoveGraph, move_graph
-from .result import PlanResult
+from .problem import PlanResult
 
 PLANNERS = ("astar", "dstar")
 
@@ -58,7 +58,7 @@ def guide_report(scenario: Scenario, planner: str = "astar", budget: int | None 
     its start, goal, status, length (None when not found), path, expansions and seconds."""
     results = guide_paths(scenario, planner, budget)
     return {"name": scenario.name, "agents": [
-        {"id": i, "start": list(a.start), "goal": list(a.goal), "status": r.status,
+        {"id": i, "start": list(a.start), "goal": list(a.goal), "status": str(r.status),
          "length": r.length if r.found else None, "path": [list(c) for c in r.path],
          "expansions": r.expansions, "time_s": r.time_s}
         for i, (a, r) in enumerate(zip(scenario.agents, results))]}

@@ -38,6 +38,12 @@ How :func:`lacam` makes a plan:
    others, kept when cheaper) while it finds better plans, then LaCAM* over all agents,
    seeded with the plan as a known solution, until the time limit.
 
+It stops before the time limit when it has proved its plan optimal (the plan costs what the
+agents' shortest paths cost alone, or two agents' plan is their joint search's optimum), or
+when LaCAM* has generated ``patience`` configurations without a cheaper plan; the
+:class:`~.problem.Solution` says which (``stopped_by``). Patience is counted in
+configurations, not seconds, so that the plan does not depend on the machine's speed.
+
 Agents may be *fixed* (``fixed[i]``): they stay where they are, obstacles for the others. With
 a ``window`` only conflicts up to that tick count (rolling-horizon planning, step 2 alone):
 the rolling-horizon controller (:mod:`mappohr.control.rolling`) uses both.
@@ -55,11 +61,15 @@ from typing import Sequence
 import numpy as np
 
 from . import sipp, spacetime
-from .cbs import INFEASIBLE, SOLVED, TIMEOUT, Problem, Solution, reservations
+from .cbs import reservations
 from .graph import STEPS, cost_to_go, tiny_graph
 from .pibt import UNDECIDED, next_configuration
+from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath
 from .sipp import plan_sipp, reserve
-from .spacetime import NO_PATH, Constraints, TimedPath, _headings_of_moves, path_cost, plan_pair, plan_timed
+from .spacetime import Constraints, headings_of_moves, path_cost, plan_pair, plan_timed
+
+#: Configurations LaCAM* may generate without finding a cheaper plan before it stops.
+PATIENCE = 20_000
 
 # The low-level constraints a node queues: who is constrained so far and where each goes.
 _Constraint = tuple[tuple[int, ...], tuple[int, ...]]
@@ -206,23 +216,30 @@ class _Search:
         if id(successor) not in node.neighbours:
             node.neighbours[id(successor)] = (successor, self.edge_cost(node.config, successor.config))
 
-    def search(self, deadline: float, anytime: bool, known: Sequence[TimedPath] | None = None):
-        """LaCAM* until ``deadline`` (perf_counter seconds): (best goal node or None, whether the
-        space was exhausted, nodes explored, configurations generated)."""
+    def search(self, deadline: Deadline, anytime: bool, known: Sequence[TimedPath] | None = None,
+               patience: int | None = None):
+        """LaCAM* until ``deadline``, or (anytime) until ``patience`` configurations in a row
+        bring no cheaper plan: (best goal node or None, whether the space was exhausted, nodes
+        explored, configurations generated, whether patience ran out)."""
         root = self.root()
         explored = {self.key(root.config, 0): root}
         best = self.seed_with(known, explored) if known is not None else None
         stack = [root]
-        generated = 0
+        generated, best_g, since = 0, (best.g if best is not None else math.inf), 0
         while stack:
-            if time.perf_counter() > deadline:
+            if deadline.passed():
                 break
+            if best is not None and best.g < best_g - COST_TOLERANCE:
+                best_g, since = best.g, 0
+            elif patience is not None and since >= patience:
+                return best, False, len(explored), generated, True
+            since += 1
             node = stack[-1]
             if best is None and self.done(node):
                 best = node
                 if not anytime:
                     break
-            if (best is not None and best.g <= node.f + 1e-9) or not node.constraints \
+            if (best is not None and best.g <= node.f + COST_TOLERANCE) or not node.constraints \
                     or node.depth >= self.problem.tick_limit or (self.window is not None and node.depth >= self.window):
                 stack.pop()
                 continue
@@ -249,7 +266,7 @@ class _Search:
                 self.link(node, child)
             explored[key] = child
             stack.append(child)
-        return best, not stack, len(explored), generated
+        return best, not stack, len(explored), generated, False
 
     def paths(self, goal: _Node) -> list[TimedPath]:
         """Each agent's timed path along the solution, cut at its final arrival (at the window's
@@ -267,7 +284,7 @@ class _Search:
             arrival = len(nodes) - 1 if self.window is not None else (int(away[-1]) + 1 if len(away) else 0)
             cells = np.stack([nodes[:arrival + 1, k] % width, nodes[:arrival + 1, k] // width], axis=1)
             headings = configs[:arrival + 1, k] & 7 if self.turns \
-                else _headings_of_moves(cells, self.problem.headings[i])
+                else headings_of_moves(cells, self.problem.headings[i])
             out.append(TimedPath(cells, np.asarray(headings, np.int64), path_cost(cells)))
         return out
 
@@ -279,7 +296,7 @@ def _rewire(start: _Node, best: _Node | None, stack) -> None:
         node = queue.popleft()
         for child, cost in node.neighbours.values():
             g = node.g + cost
-            if g < child.g - 1e-9:
+            if g < child.g - COST_TOLERANCE:
                 child.g, child.parent, child.depth = g, node, node.depth + 1
                 queue.append(child)
                 if best is not None and child.f < best.g:
@@ -310,49 +327,68 @@ def _cost(paths: dict[int, TimedPath]) -> float:
     return sum(p.cost for p in paths.values())
 
 
-def lacam(problem: Problem, time_limit: float = 60.0, seed: int = 0, fixed: Sequence[bool] | None = None,
-          window: int | None = None, anytime: bool = True) -> Solution:
+def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fixed: Sequence[bool] | None = None,
+          window: int | None = None, anytime: bool = True, patience: int | None = PATIENCE) -> Solution:
     """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time),
-    else (or, when ``anytime``, also) over independent subproblems, the cheaper kept; then, when ``anytime``, improved by LaCAM* over all
-    agents until ``time_limit`` seconds (docs/model.md#lacam-for-large-agents).
+    else (or, when ``anytime``, also) over independent subproblems, the cheaper kept; then, when
+    ``anytime``, improved by LaCAM* over all agents until ``deadline`` (a
+    :class:`~.problem.Deadline`, or seconds from the start), a proof of optimality, or
+    ``patience`` configurations without a cheaper plan (None: no patience)
+    (docs/model.md#lacam-for-large-agents).
 
     ``fixed[i]``: agent i stays where it is, an obstacle for ever. ``window``: only conflicts
     up to that tick are resolved (rolling-horizon planning)."""
     load_compiled_code()
-    started = time.perf_counter()
-    deadline = started + time_limit
+    started, deadline = time.perf_counter(), Deadline.of(deadline)
+    limit = max(deadline.left(), 0.0)
     subproblems = _Decomposition(problem, seed, fixed, window, deadline)
     free, resting = subproblems.free, list(subproblems.resting.values())
     paths, explored, generated = None, 0, 0
+    finished = lambda status, stopped_by=None: Solution(  # noqa: E731
+        status, None if paths is None else [paths[i] for i in range(len(problem.starts))],
+        time.perf_counter() - started, generated, explored, stopped_by=stopped_by)
     if window is None and len(free) > 1:
         whole = _Search(problem, free, resting, subproblems.seed(), None)
-        best, exhausted, explored, generated = whole.search(started + WHOLE_SHARE * time_limit, False)
+        best, exhausted, explored, generated, _ = whole.search(Deadline(started + WHOLE_SHARE * limit), False)
         if best is not None:
             paths = {**subproblems.paths, **dict(zip(free, whole.paths(best)))}
         elif exhausted:
-            return Solution(INFEASIBLE, None, time.perf_counter() - started, generated, explored)
+            return finished(Status.INFEASIBLE)
     if paths is None or anytime:  # LaCAM's first plan is often far from the best: try the decomposition too
         if paths is not None:
-            subproblems.deadline = min(deadline, started + DECOMPOSITION_SHARE * time_limit)
+            subproblems.deadline = Deadline(min(deadline.at, started + DECOMPOSITION_SHARE * limit))
         decomposed = subproblems.solve()
         explored, generated = explored + subproblems.explored, generated + subproblems.generated
         if decomposed is not None and (paths is None or _cost(decomposed) < _cost(paths)):
             paths = decomposed
     if paths is None:
-        status = INFEASIBLE if subproblems.exhausted else TIMEOUT
-        return Solution(status, None, time.perf_counter() - started, generated, explored)
-    if anytime and window is None and len(free) > 1:
-        generated += _improve_by_neighbourhoods(problem, paths, free, deadline,
-                                                np.random.default_rng(subproblems.seed()))
-    if anytime and window is None and len(free) > 1 and time.perf_counter() < deadline:
+        return finished(Status.INFEASIBLE if subproblems.exhausted else Status.TIMEOUT)
+    if not anytime or window is not None:
+        return finished(Status.SOLVED, "first")
+    if len(free) < 2 or _optimal(problem, paths, free):  # one agent: SIPP's path, optimal around the fixed ones
+        return finished(Status.SOLVED, "optimal")
+    spent, proved = _improve_by_neighbourhoods(problem, paths, free, deadline, np.random.default_rng(subproblems.seed()))
+    generated += spent
+    if proved or _optimal(problem, paths, free):
+        return finished(Status.SOLVED, "optimal")
+    stopped_by = "deadline"
+    if not deadline.passed():
         search = _Search(problem, free, resting, subproblems.seed(), None)
-        best, _, more, tried = search.search(deadline, True, [paths[i] for i in free])
+        best, exhausted, more, tried, bored = search.search(deadline, True, [paths[i] for i in free], patience)
         better = search.paths(best)
-        if sum(p.cost for p in better) < sum(paths[i].cost for i in free) - 1e-9:
+        if sum(p.cost for p in better) < sum(paths[i].cost for i in free) - COST_TOLERANCE:
             paths.update(zip(free, better))
         explored, generated = explored + more, generated + tried
-    return Solution(SOLVED, [paths[i] for i in range(len(problem.starts))], time.perf_counter() - started,
-                    generated, explored)
+        stopped_by = "patience" if bored else "exhausted" if exhausted else "deadline"
+    return finished(Status.SOLVED, stopped_by)
+
+
+def _optimal(problem: Problem, paths: dict[int, TimedPath], free) -> bool:
+    """Whether the plan is proved optimal by the simplest bound: each free agent costs what its
+    shortest path alone costs (the fixed ones cost nothing whatever the plan)."""
+    alone = sum(float(cost_to_go(problem.graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]])
+                for i in free)
+    return sum(paths[i].cost for i in free) <= alone + COST_TOLERANCE
 
 
 #: Agents in a large neighbourhood (MAPF-LNS uses 8 to 32; small ones suit large agents, whose
@@ -361,8 +397,8 @@ NEIGHBOURHOOD = 8
 PAIR_SHARE = 0.125  # of the time left, for one pair's joint search among more agents
 
 
-def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], free, deadline: float,
-                               rng: np.random.Generator) -> int:
+def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], free, deadline: Deadline,
+                               rng: np.random.Generator) -> tuple[int, bool]:
     """Large-neighbourhood search (MAPF-LNS, Li et al. 2021): a few agents at a time planned
     again around everybody else's paths and kept when cheaper, round after round until a round
     improves nothing or ``deadline``. A round tries every delayed agent alone (SIPP, optimal
@@ -370,9 +406,10 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
     (the pair search of CBS, optimal for the two: with two agents the plan is then optimal),
     and (with three agents or more) as many neighbourhoods of up to ``NEIGHBOURHOOD`` agents
     as there are agents: a delayed agent and those nearest its path, planned one after the
-    other in a seeded random order (prioritized planning by SIPP). Returns the expansions spent; ``paths`` is improved
-    in place."""
-    graph, spent = problem.graph, 0
+    other in a seeded random order (prioritized planning by SIPP). Returns the expansions spent
+    and whether the plan is proved optimal (two free agents, their joint search finished);
+    ``paths`` is improved in place."""
+    graph, spent, proved = problem.graph, 0, False
 
     def delay(i: int) -> float:
         return paths[i].cost - cost_to_go(graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]]
@@ -386,47 +423,47 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
         for i in group:
             around = others(group) + list(planned.values())
             path, _, expansions = plan_sipp(graph, problem.starts[i], problem.headings[i], problem.goals[i],
-                                            reserve(graph, around), problem.tick_limit, stop_at=deadline)
+                                            reserve(graph, around), problem.tick_limit, deadline=deadline)
             used += expansions
             if path is None:
                 return used
             planned[i] = path
-        if sum(p.cost for p in planned.values()) < sum(paths[i].cost for i in group) - 1e-9:
+        if sum(p.cost for p in planned.values()) < sum(paths[i].cost for i in group) - COST_TOLERANCE:
             paths.update(planned)
             nonlocal improved
             improved = True
         return used
 
     improved = True
-    while improved and time.perf_counter() < deadline:
+    while improved and not proved and not deadline.passed():
         improved = False
-        delayed = sorted((i for i in free if delay(i) > 1e-9), key=delay, reverse=True)
+        delayed = sorted((i for i in free if delay(i) > COST_TOLERANCE), key=delay, reverse=True)
         for i in delayed:
             spent += replan_in_turn((i,))
         if len(free) <= 4:
             for pair in ((i, j) for i in free for j in free if i < j and (i in delayed or j in delayed)):
-                if time.perf_counter() > deadline:
+                if deadline.passed():
                     break
                 constraints = reservations(others(pair))
                 # With others about, a share of the time left: the joint search of a pair that
                 # must swap around them can take it all, where the neighbourhoods below often
                 # settle it. Two agents alone get all of it: the pair search makes them optimal.
-                now = time.perf_counter()
-                share = 1.0 if len(free) == 2 else PAIR_SHARE
+                alone = len(free) == 2
                 planned, _, expansions = plan_pair(graph, [problem.starts[i] for i in pair],
                                                    [problem.headings[i] for i in pair],
                                                    [problem.goals[i] for i in pair], [constraints, constraints],
-                                                   problem.tick_limit, stop_at=now + (deadline - now) * share)
+                                                   problem.tick_limit, deadline=deadline.share(1.0 if alone else PAIR_SHARE))
                 spent += expansions
-                if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - 1e-9:
+                if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - COST_TOLERANCE:
                     paths.update(zip(pair, planned))
                     improved = True
+                proved |= alone and planned is not None  # the joint optimum of the only two: the plan's now
         if delayed and len(free) > 2:
             for _ in range(len(free)):
-                if time.perf_counter() > deadline:
+                if deadline.passed():
                     break
                 spent += replan_in_turn(_neighbourhood(paths, free, delayed, rng))
-    return spent
+    return spent, proved
 
 
 def _neighbourhood(paths: dict[int, TimedPath], free, delayed, rng: np.random.Generator) -> list[int]:
@@ -452,7 +489,7 @@ class _Decomposition:
     together. Each group search gets a share of the time left, so that one hard group does not
     take it all."""
 
-    def __init__(self, problem: Problem, seed: int, fixed, window: int | None, deadline: float):
+    def __init__(self, problem: Problem, seed: int, fixed, window: int | None, deadline: Deadline):
         count = len(problem.starts)
         fixed = [False] * count if fixed is None else list(fixed)
         self.problem, self.window, self.deadline = problem, window, deadline
@@ -495,7 +532,7 @@ class _Decomposition:
 
     def plan(self, group, around: dict[int, TimedPath]) -> bool:
         """Plan ``group`` around ``around``; on success its paths replace the old ones."""
-        left = self.deadline - time.perf_counter()
+        left = self.deadline.left()
         self.exhausted = False  # the last failed search says whether there is no plan at all
         if left <= 0:
             return False
@@ -504,19 +541,19 @@ class _Decomposition:
             where = (self.problem.graph, self.problem.starts[i], self.problem.headings[i], self.problem.goals[i])
             if self.window is None:
                 path, status, spent = plan_sipp(*where, reserve(self.problem.graph, list(around.values())),
-                                                self.problem.tick_limit, stop_at=self.deadline)
+                                                self.problem.tick_limit, deadline=self.deadline)
             else:  # a window: space-time A*, whose constraints say what holds up to the window's end
                 path, status, spent = plan_timed(*where, self.windowed(i, around), self.problem.tick_limit,
-                                                 stop_at=self.deadline)
+                                                 deadline=self.deadline)
             self.generated += spent
             if path is None:
-                self.exhausted = status == NO_PATH
+                self.exhausted = status == Status.INFEASIBLE
                 return False
             self.paths[i] = path
             return True
         search = _Search(self.problem, group, list(around.values()), self.seed(), self.window)
         share = left if len(group) == len(self.free) else max(min(left, 1.0), left / 4)
-        best, exhausted, explored, generated = search.search(time.perf_counter() + share, False)
+        best, exhausted, explored, generated, _ = search.search(Deadline.after(share), False)
         self.explored += explored
         self.generated += generated
         if best is None:

@@ -52,9 +52,9 @@ states up to ``tick_limit``, but a state one tick past the window is completed a
 distances whatever the limit, so a path is cut by the limit only when the limit comes before the
 window ends (and then it must rest at its goal by the limit). SIPP applies the same rule: labels
 arrive by ``tick_limit`` when ``tick_limit <= window``, and are not limited otherwise. The search
-gives up with BUDGET after ``budget`` expansions and with OUT_OF_TIME once
-``time.perf_counter()`` passes ``stop_at``, looked at every ``CLOCK_EVERY`` expansions from the
-compiled code (:func:`.spacetime._now`).
+gives up with BUDGET after ``budget`` expansions and with TIMEOUT once its
+:class:`~.problem.Deadline` passes, looked at every ``CLOCK_EVERY`` expansions from the
+compiled code (:func:`.problem.now`).
 
 **Cost of a search.** Safe intervals are computed for the placements the search reaches only;
 the cache (one int per placement) and the labels live for one search. Memory grows with the
@@ -66,27 +66,24 @@ from __future__ import annotations
 import functools
 import heapq
 import math
-from dataclasses import dataclass
-from typing import Iterable
+from typing import Iterable, NamedTuple
 
 import numba
 import numpy as np
 
-from ..geometry import DIRECTIONS
+from ..geometry import HEADING_OF_STEP
 from .graph import STEPS, MoveGraph, cost_to_go, tiny_graph
-from .spacetime import BUDGET, CLOCK_EVERY, NO_PATH, OK, OUT_OF_TIME, TimedPath, _now, _timed_path, path_cost
+from .problem import CLOCK_EVERY, COST_TOLERANCE, NEVER, Deadline, Status, TimedPath, now
+from .spacetime import path_cost, timed_path
 
 #: A tick no interval reaches: "for ever".
 FOREVER = 1 << 40
 DIAGONAL_EXTRA = math.sqrt(2.0) - 1.0
-_HEADING_OF_STEP = np.zeros((3, 3), dtype=np.int64)  # [dx + 1, dy + 1]: the heading of a unit step
-for _k, (_dx, _dy) in enumerate(DIRECTIONS):
-    _HEADING_OF_STEP[_dx + 1, _dy + 1] = _k
 
 
-@dataclass(frozen=True, eq=False)
-class Reserved:
-    """The earlier agents' reserved states, indexed by cell, as the compiled search reads them."""
+class Reserved(NamedTuple):
+    """The earlier agents' reserved states, indexed by cell, as the compiled search reads them
+    (a record passed whole, read by name)."""
 
     ptr: np.ndarray     # (H*W + 1,): the states at node n are ptr[n]:ptr[n + 1]
     xs: np.ndarray      # x of each state (sorted by node)
@@ -121,7 +118,7 @@ def reserve(graph: MoveGraph, paths: Iterable[TimedPath]) -> Reserved:
         step = cells[:-1] - cells[1:]  # from where it ended a tick back to where it began it
         moved = np.flatnonzero(np.any(step != 0, axis=1))
         t = moved + 1
-        k = _HEADING_OF_STEP[step[moved, 0] + 1, step[moved, 1] + 1]
+        k = HEADING_OF_STEP[step[moved, 0] + 1, step[moved, 1] + 1]
         swaps.append((t * size + nodes[-1][t]) * 8 + k)
     cat = lambda parts, dtype: np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)  # noqa: E731
     nodes, xs, ticks = cat(nodes, np.int64), cat(xs, np.int64), cat(ticks, np.int64)
@@ -137,10 +134,11 @@ def reserve(graph: MoveGraph, paths: Iterable[TimedPath]) -> Reserved:
 
 
 @numba.njit(cache=True)
-def _intervals(key, turns, width, height, table, reach, ptr, xs, ticks, headings, resting, box, buffer,
-               starts, ends, heads):
+def _intervals(key, turns, width, height, table, reach, reserved, buffer, starts, ends, heads):
     """Append the safe intervals of placement ``key`` to starts/ends (and an empty label list to
     heads for each); return how many."""
+    ptr, xs, ticks, headings, resting, box = (reserved.ptr, reserved.xs, reserved.ticks, reserved.headings,
+                                              reserved.resting, reserved.box)
     if turns:
         c, h = key // 8, key % 8
     else:
@@ -187,15 +185,17 @@ def _banned(swaps, key):
 
 
 @numba.njit(cache=True)
-def _search(static, table, reach, width, height, headings, turns, start, h0, goal, h_static,
-            ptr, xs, ticks, rheadings, resting, box, swaps, window, limit, budget, stop_at):
-    """SIPP for one agent. Returns (status, node per tick, heading per tick, expansions)."""
+def _search(static, table, reach, width, height, headings, turns, task, reserved, limit, budget, stop_at):
+    """SIPP for one agent, ``task`` = (start node, start heading, goal node, static distance to
+    the goal). Returns (status, node per tick, heading per tick, expansions)."""
+    start, h0, goal, h_static = task
+    swaps, window = reserved.swaps, reserved.window
     empty = np.zeros(0, dtype=np.int64)
     size = static.shape[0]
     keys = size * 8 if turns else size
     first = np.full(keys, -1, dtype=np.int64)   # the placement's first interval id (-1: not computed)
     number = np.zeros(keys, dtype=np.int32)     # how many intervals it has
-    buffer = np.empty(max(1, ticks.shape[0]), dtype=np.int64)
+    buffer = np.empty(max(1, reserved.ticks.shape[0]), dtype=np.int64)
     # Intervals (id 0 is a dummy, so that the lists' types are known) and their label lists.
     starts, ends, heads = [0], [0], [-1]
     # Labels: placement key, interval id, tick, diagonals, parent, alive, next label of the interval.
@@ -204,11 +204,10 @@ def _search(static, table, reach, width, height, headings, turns, start, h0, goa
 
     k0 = start * 8 + h0 if turns else start
     first[k0] = len(starts)
-    number[k0] = _intervals(k0, turns, width, height, table, reach, ptr, xs, ticks, rheadings, resting, box, buffer,
-                            starts, ends, heads)
+    number[k0] = _intervals(k0, turns, width, height, table, reach, reserved, buffer, starts, ends, heads)
     j0 = first[k0]
     if number[k0] == 0 or starts[j0] > 0 or not np.isfinite(h_static[start]):
-        return NO_PATH, empty, empty, 0
+        return Status.INFEASIBLE, empty, empty, 0
     lkey.append(k0)
     lint.append(j0)
     lt.append(0)
@@ -237,12 +236,12 @@ def _search(static, table, reach, width, height, headings, turns, start, h0, goa
                     out_c[s], out_h[s] = mc, mh
                 upto = lt[m] - 1
                 m = lpar[m]
-            return OK, out_c, out_h, expansions
+            return Status.SOLVED, out_c, out_h, expansions
         expansions += 1
         if expansions > budget:
-            return BUDGET, empty, empty, expansions
-        if expansions % CLOCK_EVERY == 0 and _now() > stop_at:
-            return OUT_OF_TIME, empty, empty, expansions
+            return Status.BUDGET, empty, empty, expansions
+        if expansions % CLOCK_EVERY == 0 and now() > stop_at:
+            return Status.TIMEOUT, empty, empty, expansions
         leave_by = min(ends[j] + 1, limit)  # the latest tick it can arrive elsewhere
         if t + 1 > leave_by:
             continue
@@ -257,8 +256,7 @@ def _search(static, table, reach, width, height, headings, turns, start, h0, goa
             q = v * 8 + d if turns else v
             if first[q] < 0:
                 first[q] = len(starts)
-                number[q] = _intervals(q, turns, width, height, table, reach, ptr, xs, ticks, rheadings, resting, box,
-                                       buffer, starts, ends, heads)
+                number[q] = _intervals(q, turns, width, height, table, reach, reserved, buffer, starts, ends, heads)
             d1 = dg + (1 if STEPS[d, 0] != 0 and STEPS[d, 1] != 0 else 0)
             for jj in range(first[q], first[q] + number[q]):
                 if starts[jj] > leave_by:
@@ -280,10 +278,10 @@ def _search(static, table, reach, width, height, headings, turns, start, h0, goa
                     following = lnext[e]
                     if alive[e]:
                         te, de = lt[e], ld[e]
-                        if (te <= arrive and de <= d1) or (past and te > window and te + extra * de <= g1 + 1e-9):
+                        if (te <= arrive and de <= d1) or (past and te > window and te + extra * de <= g1 + COST_TOLERANCE):
                             dominated = True
                             break
-                        if (arrive <= te and d1 <= de) or (past and te > window and g1 <= te + extra * de + 1e-9):
+                        if (arrive <= te and d1 <= de) or (past and te > window and g1 <= te + extra * de + COST_TOLERANCE):
                             alive[e] = False
                     if not alive[e]:  # unlink it
                         if prev < 0:
@@ -306,28 +304,27 @@ def _search(static, table, reach, width, height, headings, turns, start, h0, goa
                 # f rounded to 1e-9, so that equal costs summed in another order tie and the
                 # tie-break (deeper first) decides, not floating-point noise.
                 heapq.heappush(heap, (np.floor((g1 + h_v) * 1e9 + 0.5), -g1, len(lkey) - 1))
-    return NO_PATH, empty, empty, expansions
+    return Status.INFEASIBLE, empty, empty, expansions
 
 
 def plan_sipp(graph: MoveGraph, start, heading: int, goal, reserved: Reserved, tick_limit: int = 10_000,
-              budget: int = 5_000_000, stop_at: float = math.inf) -> tuple[TimedPath | None, int, int]:
+              budget: int = 5_000_000, deadline: Deadline = NEVER) -> tuple[TimedPath | None, Status, int]:
     """The cheapest timed path around ``reserved`` (:func:`reserve`): (path or None, status,
     expansions); the same cost as ``plan_timed(graph, start, heading, goal, reservations(paths))``.
-    ``tick_limit``, ``budget`` and ``stop_at`` as in :func:`.spacetime.plan_timed`."""
+    ``tick_limit``, ``budget`` and ``deadline`` as in :func:`.spacetime.plan_timed`."""
     height, width = graph.shape
     turns = graph.model.footprint.turns
     static, table, reach, headings = graph.compiled
     window = reserved.window
     limit = tick_limit if tick_limit < window + 1 else FOREVER  # as in space-time A* (module docstring)
     h_static = cost_to_go(graph, tuple(goal)).ravel()
-    status, nodes, hs, expansions = _search(
-        static, table, reach, width, height, headings, turns, start[1] * width + start[0], heading if turns else 0,
-        goal[1] * width + goal[0], h_static, reserved.ptr, reserved.xs, reserved.ticks, reserved.headings,
-        reserved.resting, reserved.box, reserved.swaps, window, limit, budget, float(stop_at))
-    if status != OK:
-        return None, status, expansions
-    path = _timed_path(graph, nodes, hs, heading, 0.0)
-    return TimedPath(path.cells, path.headings, path_cost(path.cells)), OK, expansions
+    task = (start[1] * width + start[0], heading if turns else 0, goal[1] * width + goal[0], h_static)
+    status, nodes, hs, expansions = _search(static, table, reach, width, height, headings, turns, task, reserved,
+                                            limit, budget, float(deadline.at))
+    if status != Status.SOLVED:
+        return None, Status(status), expansions
+    path = timed_path(graph, nodes, hs, heading, 0.0)
+    return TimedPath(path.cells, path.headings, path_cost(path.cells)), Status.SOLVED, expansions
 
 
 @functools.cache
@@ -335,4 +332,4 @@ def load_compiled_code() -> None:
     """Compile (or load from numba's cache) the search once per process, before any clock starts."""
     graph = tiny_graph()
     plan_sipp(graph, (0, 0), 0, (2, 2), reserve(graph, []))
-    _now()
+    now()

@@ -32,31 +32,28 @@ Footprints that do not turn collide the same at every heading, so the search dro
 from the state for them (8 times fewer states); the path gets its real headings back afterwards.
 
 numba, like the other searches: CBS calls this thousands of times per case. Both searches
-look at the wall clock every ``CLOCK_EVERY`` expansions (an object-mode call to
-``time.perf_counter``) and give up with ``OUT_OF_TIME`` past ``stop_at``, so that a solver's
-time limit holds inside a long search too.
+look at the wall clock every ``CLOCK_EVERY`` expansions (:func:`.problem.now`) and give up
+with ``TIMEOUT`` past their :class:`~.problem.Deadline`, so that a solver's time limit holds
+inside a long search too.
 """
 
 from __future__ import annotations
 
 import functools
 import heapq
-import math
-import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from ..geometry import DIRECTIONS, heading_of
 from .graph import STEP_COST, STEPS, MoveGraph, clear_of, cost_to_go, distances_to, shifted, tiny_graph
+from .problem import CLOCK_EVERY, COST_TOLERANCE, NEVER, Cell, Deadline, State, Status, TimedPath, now
 
-OK, NO_PATH, BUDGET, OUT_OF_TIME = 0, 1, 2, 3
-# The searches look at the clock every this many expansions: about 0.3 ms apart for one agent,
-# a few ms for a pair, against a clock call of about 1 us.
-CLOCK_EVERY = 256
-Cell = tuple[int, int]
-State = tuple[int, int, int, int]  # t, x, y, heading
+# A g this close to the best g known for a state is that g: the entry is no better (pops and
+# pushes; tighter than COST_TOLERANCE, which it predates, so that ties break as they always did).
+SAME_G = 1e-12
 
 
 @dataclass(frozen=True)
@@ -77,37 +74,31 @@ class Constraints:
                                        self.resting, self.no_rest, self.must_rest) for c in group), default=-1)
 
 
-@dataclass(frozen=True)
-class TimedPath:
-    """One state per tick from 0 to the final arrival; the agent rests at the last one."""
+class Member(NamedTuple):
+    """One agent of a search, its constraints as the arrays the compiled searches read (by
+    name: a record, so that no two of its 21 arrays can be swapped unseen)."""
 
-    cells: np.ndarray     # (L, 2) x, y
-    headings: np.ndarray  # (L,)
-    cost: float           # Added + Waiting, plus the guide length (moves' length + idle ticks)
-
-    @property
-    def arrival(self) -> int:
-        """The tick of the final arrival."""
-        return len(self.cells) - 1
-
-    def state(self, t: int) -> tuple[int, int, int]:
-        """(x, y, heading) at the end of tick t (at rest after the arrival)."""
-        k = min(t, self.arrival)
-        return int(self.cells[k, 0]), int(self.cells[k, 1]), int(self.headings[k])
-
-    def moves(self) -> list[Cell]:
-        """The cells visited, waits dropped: a guide path to follow."""
-        keep = np.ones(len(self.cells), dtype=bool)
-        keep[1:] = np.any(self.cells[1:] != self.cells[:-1], axis=1)
-        return [(int(x), int(y)) for x, y in self.cells[keep]]
-
-
-@numba.njit(cache=True)
-def _now():
-    """time.perf_counter() from compiled code (an object-mode call, about 1 us)."""
-    with numba.objmode(now="float64"):
-        now = time.perf_counter()
-    return now
+    forbid: np.ndarray           # (F, 2) node, heading of the forbidden states, grouped by tick ...
+    forbid_ptr: np.ndarray       # ... tick t's are forbid[forbid_ptr[t]:forbid_ptr[t + 1]]
+    moves: np.ndarray            # (M, 2) from node, to node of the forbidden moves, grouped by tick
+    moves_ptr: np.ndarray
+    required: np.ndarray         # (T + 2,) the state required at each tick (node * 8 + heading), -1: none
+    obstacles: np.ndarray        # (O, 3) x, y, heading of the agents to keep clear of, grouped by tick
+    ob_ptr: np.ndarray
+    resting: np.ndarray          # (R, 4) t, x, y, heading: agents at rest from tick t on
+    landmarks: np.ndarray        # (L, 2) node, tick of the required cells in time order
+    landmark_next: np.ndarray    # (T + 2,) the index of the next landmark at or after each tick
+    landmark_dist: np.ndarray    # (L, H*W) the static distance to each landmark
+    landmark_rest: np.ndarray    # (L,) a lower bound on the cost from each landmark to the end
+    no_rest: np.ndarray          # (N, 2) t, h: may not rest at its goal at h from a tick <= t
+    deadline: int                # the latest tick it may start to rest at (NO_DEADLINE: none)
+    deadline_heading: int        # the heading it must rest at (-1: any)
+    rest_after: int              # the first tick from which it may rest at some heading
+    h_static: np.ndarray         # (H*W,) the static distance to its goal
+    h_final: np.ndarray          # (H*W,) the same with the resting agents as obstacles
+    start: int                   # node
+    h0: int                      # start heading
+    goal: int                    # node
 
 
 @numba.njit(cache=True, inline="always")
@@ -139,18 +130,18 @@ def _allowed(table, reach, width, node, h, t, forbid, forbid_ptr, required, obst
 
 
 @numba.njit(cache=True)
-def _may_rest(table, reach, width, goal, h, t, window, forbid, forbid_ptr, required, obstacles, ob_ptr, resting,
-              no_rest, deadline, deadline_heading):
-    """Whether the agent may stay at its goal at heading h from tick t for ever."""
-    if t > deadline or (deadline_heading >= 0 and h != deadline_heading):
+def _may_rest(m, table, reach, width, h, t, window):
+    """Whether the agent ``m`` may stay at its goal at heading h from tick t for ever."""
+    if t > m.deadline or (m.deadline_heading >= 0 and h != m.deadline_heading):
         return False
-    for q in range(no_rest.shape[0]):
-        if t <= no_rest[q, 0] and h == no_rest[q, 1]:
+    for q in range(m.no_rest.shape[0]):
+        if t <= m.no_rest[q, 0] and h == m.no_rest[q, 1]:
             return False
     for t2 in range(t + 1, window + 1):
-        if not _allowed(table, reach, width, goal, h, t2, forbid, forbid_ptr, required, obstacles, ob_ptr, resting):
+        if not _allowed(table, reach, width, m.goal, h, t2, m.forbid, m.forbid_ptr, m.required, m.obstacles, m.ob_ptr,
+                        m.resting):
             return False
-    return _clear_of_resting(table, reach, resting, width, goal, h, window + 1)
+    return _clear_of_resting(table, reach, m.resting, width, m.goal, h, window + 1)
 
 
 @numba.njit(cache=True)
@@ -176,33 +167,27 @@ def _member_to_go(m, node, t, window, width):
     """A lower bound on one agent's cost from (node, t): its landmarks and rest rules inside the
     window, the exact distance with the resting agents after it."""
     if t > window:
-        return m[17][node]
-    goal, deadline = m[20], m[13]
+        return m.h_final[node]
+    goal, deadline = m.goal, m.deadline
     if max(abs(node % width - goal % width), abs(node // width - goal // width)) > deadline - t:
         return np.inf  # too far to rest in time
-    return max(_to_go(node, t, width, goal, m[16], m[8], m[9], m[10], m[11]), float(m[15] - t))
+    return max(_to_go(node, t, width, goal, m.h_static, m.landmarks, m.landmark_next, m.landmark_dist, m.landmark_rest), float(m.rest_after - t))
 
 
 @numba.njit(cache=True, inline="always")
 def _member_allows(m, table, reach, width, node, h, t, window):
     """Whether one agent's constraints allow the state (node, h) at the end of tick t."""
     if t > window:
-        return _clear_of_resting(table, reach, m[7], width, node, h, t)
-    return _allowed(table, reach, width, node, h, t, m[0], m[1], m[4], m[5], m[6], m[7])
-
-
-@numba.njit(cache=True, inline="always")
-def _member_may_rest(m, table, reach, width, h, t, window):
-    """Whether one agent may rest at its goal at heading h from tick t."""
-    return _may_rest(table, reach, width, m[20], h, t, window, m[0], m[1], m[4], m[5], m[6], m[7], m[12], m[13], m[14])
+        return _clear_of_resting(table, reach, m.resting, width, node, h, t)
+    return _allowed(table, reach, width, node, h, t, m.forbid, m.forbid_ptr, m.required, m.obstacles, m.ob_ptr, m.resting)
 
 
 @numba.njit(cache=True, inline="always")
 def _move_banned(m, t, u, v, window):
     if t > window:
         return False
-    for e in range(m[3][t], m[3][t + 1]):
-        if m[2][e, 0] == u and m[2][e, 1] == v:
+    for e in range(m.moves_ptr[t], m.moves_ptr[t + 1]):
+        if m.moves[e, 0] == u and m.moves[e, 1] == v:
             return True
     return False
 
@@ -215,10 +200,10 @@ def _options(m, static, table, reach, width, headings, turns, c, h, t, window, r
     if rested:
         out.append((c, h, 0.0, True, 0.0))
         return out
-    if c == m[20] and _member_may_rest(m, table, reach, width, h, t, window):
+    if c == m.goal and _may_rest(m, table, reach, width, h, t, window):
         out.append((c, h, 0.0, True, 0.0))
     t1 = t + 1
-    if t1 > m[13]:
+    if t1 > m.deadline:
         return out  # past its deadline to rest
     for k in range(-1, headings.shape[0]):
         if k < 0:
@@ -241,14 +226,14 @@ def _options(m, static, table, reach, width, headings, turns, c, h, t, window, r
 @numba.njit(cache=True)
 def _search(static, table, reach, width, headings, turns, window, tick_limit, m, budget, stop_at):
     """One agent. Returns (status, node ids per tick, headings per tick, cost, expansions);
-    OUT_OF_TIME once time.perf_counter() passes ``stop_at``."""
+    TIMEOUT once the clock passes ``stop_at`` (a Deadline's ``at``)."""
     empty = np.zeros(0, dtype=np.int64)
     # Unpacked once: reading the tuple inside the loop is twice as slow.
     (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting, landmarks, landmark_next,
      landmark_dist, landmark_rest, no_rest, deadline, deadline_heading, rest_after, h_static, h_final,
      start, h0, goal) = m
     if not _member_allows(m, table, reach, width, start, h0, 0, window):
-        return NO_PATH, empty, empty, 0.0, 0
+        return Status.INFEASIBLE, empty, empty, 0.0, 0
     cells, hs, ts, gs, parents = [start], [h0], [0], [0.0], [-1]
     size = static.shape[0]
     best = {h0 * size + start: 0.0}
@@ -257,10 +242,9 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
     while heap:
         _, _, n = heapq.heappop(heap)
         c, h, t, g = cells[n], hs[n], ts[n], gs[n]
-        if g > best[(t * 8 + h) * size + c] + 1e-12:
+        if g > best[(t * 8 + h) * size + c] + SAME_G:
             continue  # a stale entry
-        if t > window or (c == goal and _may_rest(table, reach, width, goal, h, t, window, forbid, forbid_ptr, required,
-                                                  obstacles, ob_ptr, resting, no_rest, deadline, deadline_heading)):
+        if t > window or (c == goal and _may_rest(m, table, reach, width, h, t, window)):
             path_c, path_h = [c], [h]
             k = parents[n]
             while k >= 0:
@@ -277,21 +261,21 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
                     for d in headings:
                         if static[c, d]:
                             v = c + STEPS[d, 1] * width + STEPS[d, 0]
-                            if abs(h_final[c] - STEP_COST[d] - h_final[v]) < 1e-9 and \
+                            if abs(h_final[c] - STEP_COST[d] - h_final[v]) < COST_TOLERANCE and \
                                     _clear_of_resting(table, reach, resting, width, v, d if turns else 0, t + 1):
                                 step = d
                                 break
                     if step < 0:
-                        return NO_PATH, empty, empty, 0.0, expansions  # cannot happen with exact distances
+                        return Status.INFEASIBLE, empty, empty, 0.0, expansions  # cannot happen with exact distances
                     c = c + STEPS[step, 1] * width + STEPS[step, 0]
                     path_c.append(c)
                     path_h.append(step if turns else 0)
-            return OK, np.array(path_c), np.array(path_h), cost, expansions
+            return Status.SOLVED, np.array(path_c), np.array(path_h), cost, expansions
         expansions += 1
         if expansions > budget:
-            return BUDGET, empty, empty, 0.0, expansions
-        if expansions % CLOCK_EVERY == 0 and _now() > stop_at:
-            return OUT_OF_TIME, empty, empty, 0.0, expansions
+            return Status.BUDGET, empty, empty, 0.0, expansions
+        if expansions % CLOCK_EVERY == 0 and now() > stop_at:
+            return Status.TIMEOUT, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
         if t + 1 > deadline:
@@ -325,7 +309,7 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
             if not np.isfinite(f):
                 continue
             key = ((t + 1) * 8 + hv) * size + v
-            if key in best and best[key] <= g1 + 1e-12:
+            if key in best and best[key] <= g1 + SAME_G:
                 continue
             best[key] = g1
             cells.append(v)
@@ -334,7 +318,7 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
             gs.append(g1)
             parents.append(n)
             heapq.heappush(heap, (f, -g1, len(cells) - 1))
-    return NO_PATH, empty, empty, 0.0, expansions
+    return Status.INFEASIBLE, empty, empty, 0.0, expansions
 
 
 @numba.njit(cache=True)
@@ -343,23 +327,23 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
     conflict with each other, each under its own constraints. The state is both agents' cells,
     headings and whether they rest; the tick is part of it inside the window only (after it
     nothing depends on time). Returns (status, nodes 1, headings 1, nodes 2, headings 2, cost,
-    expansions); OUT_OF_TIME once time.perf_counter() passes ``stop_at``."""
+    expansions); TIMEOUT once the clock passes ``stop_at`` (a Deadline's ``at``)."""
     empty = np.zeros(0, dtype=np.int64)
     size = static.shape[0] * 16
     span = window + 2
-    if not (_member_allows(m1, table, reach, width, m1[18], m1[19], 0, window)
-            and _member_allows(m2, table, reach, width, m2[18], m2[19], 0, window)):
-        return NO_PATH, empty, empty, empty, empty, 0.0, 0
-    c1s, h1s, r1s, c2s, h2s, r2s = [m1[18]], [m1[19]], [False], [m2[18]], [m2[19]], [False]
+    if not (_member_allows(m1, table, reach, width, m1.start, m1.h0, 0, window)
+            and _member_allows(m2, table, reach, width, m2.start, m2.h0, 0, window)):
+        return Status.INFEASIBLE, empty, empty, empty, empty, 0.0, 0
+    c1s, h1s, r1s, c2s, h2s, r2s = [m1.start], [m1.h0], [False], [m2.start], [m2.h0], [False]
     ts, gs, parents = [0], [0.0], [-1]
-    best = {((m1[18] * 8 + m1[19]) * 2 * size + (m2[18] * 8 + m2[19]) * 2) * span: 0.0}
-    heap = [(_member_to_go(m1, m1[18], 0, window, width) + _member_to_go(m2, m2[18], 0, window, width), 0.0, 0)]
+    best = {((m1.start * 8 + m1.h0) * 2 * size + (m2.start * 8 + m2.h0) * 2) * span: 0.0}
+    heap = [(_member_to_go(m1, m1.start, 0, window, width) + _member_to_go(m2, m2.start, 0, window, width), 0.0, 0)]
     expansions = 0
     while heap:
         _, _, n = heapq.heappop(heap)
         c1, h1, r1, c2, h2, r2, t, g = c1s[n], h1s[n], r1s[n], c2s[n], h2s[n], r2s[n], ts[n], gs[n]
         key = (((c1 * 8 + h1) * 2 + r1) * size + (c2 * 8 + h2) * 2 + r2) * span + min(t, window + 1)
-        if g > best[key] + 1e-12:
+        if g > best[key] + SAME_G:
             continue
         if r1 and r2:
             count = 0
@@ -378,12 +362,12 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
                 if not r2s[k] and end2 == 0:
                     end2 = i
                 k, i = parents[k], i - 1
-            return OK, n1[:end1 + 1], hh1[:end1 + 1], n2[:end2 + 1], hh2[:end2 + 1], g, expansions
+            return Status.SOLVED, n1[:end1 + 1], hh1[:end1 + 1], n2[:end2 + 1], hh2[:end2 + 1], g, expansions
         expansions += 1
         if expansions > budget:
-            return BUDGET, empty, empty, empty, empty, 0.0, expansions
-        if expansions % CLOCK_EVERY == 0 and _now() > stop_at:
-            return OUT_OF_TIME, empty, empty, empty, empty, 0.0, expansions
+            return Status.BUDGET, empty, empty, empty, empty, 0.0, expansions
+        if expansions % CLOCK_EVERY == 0 and now() > stop_at:
+            return Status.TIMEOUT, empty, empty, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
         first = _options(m1, static, table, reach, width, headings, turns, c1, h1, t, window, r1)
@@ -398,7 +382,7 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
                 g1 = g + cost1 + cost2
                 f = g1 + to_go1 + to_go2
                 key = (((v1 * 8 + g1h) * 2 + q1) * size + (v2 * 8 + g2h) * 2 + q2) * span + min(t + 1, window + 1)
-                if key in best and best[key] <= g1 + 1e-12:
+                if key in best and best[key] <= g1 + SAME_G:
                     continue
                 best[key] = g1
                 c1s.append(v1)
@@ -411,7 +395,7 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
                 gs.append(g1)
                 parents.append(n)
                 heapq.heappush(heap, (f, -g1, len(c1s) - 1))
-    return NO_PATH, empty, empty, empty, empty, 0.0, expansions
+    return Status.INFEASIBLE, empty, empty, empty, empty, 0.0, expansions
 
 
 def _grouped(rows, window: int, columns) -> tuple[np.ndarray, np.ndarray]:
@@ -439,7 +423,8 @@ def completion_costs(graph: MoveGraph, goal: Cell, resting: tuple[tuple[int, int
 NO_DEADLINE = 1 << 40
 
 
-def _member(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints, window: int):
+def _member(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints,
+            window: int) -> Member | None:
     """One agent's constraints as the arrays the compiled searches read (None: contradictory)."""
     height, width = graph.shape
     turns = graph.model.footprint.turns
@@ -458,56 +443,58 @@ def _member(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints
     resting = np.array([(t, x, y, canon(h)) for t, x, y, h in constraints.resting], dtype=np.int64).reshape(-1, 4)
     h_static = completion_costs(graph, goal, ())
     h_final = completion_costs(graph, goal, tuple(sorted({(x, y, canon(h)) for _, x, y, h in constraints.resting})))
-    return (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
-            *_landmarks(graph, constraints.required, goal, window), *_rest_rules(constraints, canon, turns),
-            h_static, h_final, node(*start), canon(heading), node(*goal))
+    return Member(forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
+                  *_landmarks(graph, constraints.required, goal, window), *_rest_rules(constraints, canon, turns),
+                  h_static, h_final, node(*start), canon(heading), node(*goal))
 
 
-def _timed_path(graph: MoveGraph, nodes, headings, heading: int, cost: float) -> TimedPath:
+def timed_path(graph: MoveGraph, nodes, headings, heading: int, cost: float) -> TimedPath:
+    """A compiled search's node ids and headings per tick as a path; a footprint that does not
+    turn, searched without headings, gets them back from its moves."""
     width = graph.shape[1]
     cells = np.stack([nodes % width, nodes // width], axis=1)
     if not graph.model.footprint.turns:
-        headings = _headings_of_moves(cells, heading)
+        headings = headings_of_moves(cells, heading)
     return TimedPath(cells, np.asarray(headings, dtype=np.int64), float(cost))
 
 
 def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints = Constraints(),
                tick_limit: int = 10_000, budget: int = 5_000_000,
-               stop_at: float = math.inf) -> tuple[TimedPath | None, int, int]:
+               deadline: Deadline = NEVER) -> tuple[TimedPath | None, Status, int]:
     """The cheapest timed path under ``constraints``: (path or None, status, expansions). The
-    search gives up with BUDGET after ``budget`` expansions, with OUT_OF_TIME once
-    ``time.perf_counter()`` passes ``stop_at``."""
+    search gives up with BUDGET after ``budget`` expansions, with TIMEOUT once ``deadline``
+    passes."""
     window = constraints.window()
     member = _member(graph, start, heading, goal, constraints, window)
     if member is None:
-        return None, NO_PATH, 0
+        return None, Status.INFEASIBLE, 0
     static, table, reach, headings = graph.compiled
     status, nodes, hs, cost, expansions = _search(static, table, reach, graph.shape[1], headings,
                                                   graph.model.footprint.turns, window, tick_limit, member, budget,
-                                                  float(stop_at))
-    if status != OK:
-        return None, status, expansions
-    return _timed_path(graph, nodes, hs, heading, cost), OK, expansions
+                                                  float(deadline.at))
+    if status != Status.SOLVED:
+        return None, Status(status), expansions
+    return timed_path(graph, nodes, hs, heading, cost), Status.SOLVED, expansions
 
 
 def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit: int = 10_000,
-              budget: int = 5_000_000, stop_at: float = math.inf) -> tuple[list[TimedPath] | None, int, int]:
+              budget: int = 5_000_000, deadline: Deadline = NEVER) -> tuple[list[TimedPath] | None, Status, int]:
     """Two agents planned together, conflict-free with each other, each under its constraints:
     (the two paths or None, status, expansions). Optimal for the sum of their costs. ``budget``
-    and ``stop_at`` as in :func:`plan_timed`."""
+    and ``deadline`` as in :func:`plan_timed`."""
     window = max(c.window() for c in constraints)
     members = [_member(graph, s, h, g, c, window) for s, h, g, c in zip(starts, headings, goals, constraints)]
     if any(m is None for m in members):
-        return None, NO_PATH, 0
+        return None, Status.INFEASIBLE, 0
     static, table, reach, moves = graph.compiled
     status, n1, h1, n2, h2, cost, expansions = _search_pair(
         static, table, reach, graph.shape[1], moves, graph.model.footprint.turns, window, tick_limit,
-        members[0], members[1], budget, float(stop_at))
-    if status != OK:
-        return None, status, expansions
-    paths = [_timed_path(graph, n1, h1, headings[0], 0.0), _timed_path(graph, n2, h2, headings[1], 0.0)]
+        members[0], members[1], budget, float(deadline.at))
+    if status != Status.SOLVED:
+        return None, Status(status), expansions
+    paths = [timed_path(graph, n1, h1, headings[0], 0.0), timed_path(graph, n2, h2, headings[1], 0.0)]
     paths = [TimedPath(p.cells, p.headings, path_cost(p.cells)) for p in paths]
-    return paths, OK, expansions
+    return paths, Status.SOLVED, expansions
 
 
 @functools.cache
@@ -517,7 +504,7 @@ def load_compiled_code() -> None:
     graph = tiny_graph()
     plan_timed(graph, (0, 0), 0, (2, 2))
     plan_pair(graph, ((0, 0), (2, 0)), (0, 0), ((2, 2), (0, 2)), [Constraints()] * 2)
-    _now()  # its object-mode call is compiled on first use, not cached (about 40 ms)
+    now()  # its object-mode call is compiled on first use, not cached (about 40 ms)
 
 
 def _rest_rules(constraints: Constraints, canon, turns: bool):
@@ -561,7 +548,7 @@ def _landmarks(graph: MoveGraph, required, goal: Cell, window: int):
     return landmarks, following, dist, rest
 
 
-def _headings_of_moves(cells: np.ndarray, start: int) -> np.ndarray:
+def headings_of_moves(cells: np.ndarray, start: int) -> np.ndarray:
     """Each tick's heading: the direction of the last move, the start heading before any."""
     out = np.empty(len(cells), dtype=np.int64)
     heading = start
