@@ -31,6 +31,9 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
   none of the suite's: so that ``follow`` or ``random`` does not empty it), the median solve time and the
   medians over the episodes of their tick-time p50 and p99. ``OUT/benchmark.png``: success rate,
   mean Total and tick time against the number of agents, one line per controller.
+- ``OUT/record.json``: the run's record (:func:`mappohr.records.run_record`: the command, the
+  commit, the date, the machine, the software), the episodes ``ran`` and ``kept``, and the summary
+  rows; ``docs/tables.py`` makes published tables from such records.
 - A learned controller plays its ``checkpoints`` file, or the policy shipped in the package; the
   file travels with the jobs (workers need no copy of it) and its digest is in benchmark.json.
 - Each job runs torch on one thread (as ``compare``'s trainings do): W workers use W cores.
@@ -61,6 +64,7 @@ from .evaluate import COLUMNS, Episode, cell_text, csv_text, run_case
 from .executors import Execution, run_jobs
 from .files import atomic_write_text
 from .maps import GridMap, save_map
+from .records import run_record, write_record
 from .scenario import Scenario, load_cases
 
 EXTRA_COLUMNS = ("suite", "map", "tick_ms_p50", "tick_ms_p99", "validated")
@@ -472,7 +476,21 @@ def benchmark(settings: BenchmarkSettings) -> Benchmark:
     files = [out / RESULTS_FILE, write_summary(out / "summary.csv", summary),
              atomic_write_text(out / "summary.md", summary_markdown(summary)),
              figure(asked, settings.controllers, out / "benchmark.png")]
+    record = {**run_record(command_line(settings)), "ran": len(todo), "kept": len(jobs) - len(todo), "summary": summary}
+    files.append(write_record(out / "record.json", record))
     return Benchmark(out, asked, summary, len(todo), len(jobs) - len(todo), files)
+
+
+def command_line(settings: BenchmarkSettings) -> list[str]:
+    """The ``mappohr benchmark`` line that asks what ``settings`` ask: the command of its record."""
+    line = ["mappohr", "benchmark", "--controllers", ",".join(settings.controllers), "--cases", *settings.cases,
+            "--out", str(settings.out), "--seeds", str(settings.seeds)]
+    line += ["--time-limit", f"{settings.time_limit:g}"] if settings.time_limit is not None else []
+    line += (["--cluster", settings.execution.cluster] if settings.execution.cluster
+             else ["--workers", str(settings.execution.workers)])
+    line += [part for name, path in settings.checkpoints.items() for part in ("--checkpoint", f"{name}={path}")]
+    line += ["--agents", str(settings.scen_agents)] if settings.scen_agents is not None else []
+    return line + (["--validate"] if settings.validate else [])
 
 
 # --- the summary ------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ def arguments(parser) -> None:
     parser.add_argument("--cases", required=True, nargs="+", metavar="SUITE",
                         help="built-in suite names, folders of *.toml or files; the suite column is what is named here")
     parser.add_argument("--out", required=True, metavar="DIR",
-                        help="results.csv, summary.csv, summary.md, benchmark.png, benchmark.json; "
+                        help="results.csv, summary.csv, summary.md, benchmark.png, benchmark.json, record.json; "
                              "the rows already there are kept and not rerun")
     parser.add_argument("--seeds", type=bounded(int, 1, 1000), default=1, metavar="K",
                         help="evaluation seeds 0..K-1; with seed s, case i of a suite runs with seed s + i, "
