@@ -120,6 +120,8 @@ def synopsis(name: str, parser: argparse.ArgumentParser) -> str:
 def expanded_help(parser: argparse.ArgumentParser, action: argparse.Action) -> str:
     """An argument's help with argparse's ``%(default)s``-style fields filled in, as --help prints it."""
     text = action.help or ""
+    if isinstance(action, argparse.BooleanOptionalAction):  # Python 3.10 appends this; later ones do not
+        text = text.removesuffix(" (default: %(default)s)")
     if "%" in text:
         params = {k: v for k, v in vars(action).items() if v is not argparse.SUPPRESS}
         params["prog"] = parser.prog

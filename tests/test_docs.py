@@ -1,8 +1,14 @@
 """The documentation holds together: every pointer into docs/model.md lands on a heading, and
-the model is referred to by that page, not by an internal spec."""
+the model is referred to by that page, not by an internal spec; every relative link lands on a
+file (and heading); docs/cli.md is what the parsers make; every published table is what
+docs/tables.py makes from its run's record, and every record names its run."""
 
+import importlib.util
+import json
 import re
 from pathlib import Path
+
+import pytest
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,9 +49,22 @@ def model_anchors() -> set[str]:
     return anchors
 
 
+def pages() -> list[Path]:
+    """The project's Markdown pages: README, CHANGELOG, docs."""
+    return [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
 def sources() -> list[Path]:
-    """The files that may point into docs/model.md: README, docs, the package's source."""
-    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "src").rglob("*.py"))]
+    """The files that may point into docs/model.md: the pages, the package's source."""
+    return [*pages(), *sorted((ROOT / "src").rglob("*.py"))]
+
+
+def docs_script(name: str):
+    """A script of docs/ (not a package) as a module."""
+    spec = importlib.util.spec_from_file_location(f"docs_{name}", ROOT / "docs" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_github_anchor_rule():
@@ -81,3 +100,113 @@ def test_no_reference_to_the_internal_spec():
             if pattern.search(line):
                 hits.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()}")
     assert not hits, f"{len(hits)} references to SPEC instead of docs/model.md:\n" + "\n".join(hits[:20])
+
+
+def headings(path: Path) -> set[str]:
+    """Every anchor of a Markdown page (outside code blocks), with GitHub's -1, -2 suffixes."""
+    anchors, seen, fenced = set(), {}, False
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and (m := re.match(r"(#{1,6}) (.+?)\s*#*\s*$", line)):
+            anchor = github_anchor(m.group(2))
+            count = seen.get(anchor, 0)
+            seen[anchor] = count + 1
+            anchors.add(anchor if count == 0 else f"{anchor}-{count}")
+    return anchors
+
+
+MARKDOWN_LINK = re.compile(r"\]\(([^)\s]+)\)|<img src=\"([^\"]+)\"")
+
+
+def test_every_relative_link_lands_on_a_file_and_heading():
+    broken = []
+    for page in pages():
+        text = re.sub(r"```.*?```", "", page.read_text(encoding="utf-8"), flags=re.S)
+        for match in MARKDOWN_LINK.finditer(text):
+            target = match.group(1) or match.group(2)
+            if re.match(r"[a-z]+:", target):
+                continue
+            file, _, anchor = target.partition("#")
+            path = (page.parent / file).resolve() if file else page
+            if not path.exists():
+                broken.append(f"{page.relative_to(ROOT)}: {target}: no such file")
+            elif anchor and path.suffix == ".md" and anchor not in headings(path):
+                broken.append(f"{page.relative_to(ROOT)}: {target}: no such heading")
+    assert not broken, "broken links:\n" + "\n".join(broken)
+
+
+# --- the README is a front door ------------------------------------------------------------------
+
+README = ROOT / "README.md"
+
+
+def test_the_readme_is_short():
+    assert len(README.read_text(encoding="utf-8").splitlines()) <= 250
+
+
+def test_the_quick_start_holds_the_two_commands_ci_runs():
+    # .ci/run runs the lines of the first fenced block after "## Quick start", exactly as written.
+    text = README.read_text(encoding="utf-8").split("\n## Quick start\n", 1)[1]
+    block = text.split("```\n", 2)[1]
+    assert block.splitlines() == ['pip install "torch==2.13.0" -e . && mappohr demo',
+                                  'pip install "torch==2.13.0" -e ".[test]" && pytest']
+
+
+def test_the_readme_tours_every_command():
+    make_cli = docs_script("make_cli")
+    commands = {name for name, _, parser in make_cli.walk(make_cli.parser())
+                if name != "mappohr" and not make_cli.subcommands(parser)}
+    toured = set(re.findall(r"^\| \[`(mappohr [a-z -]+)`\]\(docs/cli\.md#", README.read_text(encoding="utf-8"),
+                            re.M))
+    assert toured == commands, f"the README's table of commands and the parsers differ: {toured ^ commands}"
+
+
+# --- generated pages -------------------------------------------------------------------------------
+
+def test_cli_md_is_what_the_parsers_make():
+    make_cli = docs_script("make_cli")
+    assert (ROOT / "docs" / "cli.md").read_text(encoding="utf-8") == make_cli.render(), \
+        "docs/cli.md is out of date: run python docs/make_cli.py"
+
+
+def records() -> list[Path]:
+    return sorted((ROOT / "docs" / "records").glob("*.json"))
+
+
+@pytest.mark.parametrize("path", records(), ids=lambda p: p.stem)
+def test_a_record_names_its_run(path):
+    record = json.loads(path.read_text(encoding="utf-8"))
+    commands = record.get("command")
+    assert isinstance(commands, list) and commands and all(isinstance(c, str) and c for c in commands)
+    commit = record.get("commit")
+    commits = [commit] if isinstance(commit, str) else list(commit.values()) if isinstance(commit, dict) else None
+    assert commits and all(isinstance(c, str) and c for c in commits), "commit: one, or one per part of the run"
+    assert re.match(r"\d{4}-\d{2}-\d{2}", record.get("date", "")), "date: ISO 8601"
+    cores = record.get("machine", {}).get("cores")
+    assert (isinstance(cores, int) and cores > 0) or cores == "not recorded"
+    software = record.get("software")
+    assert software == "not recorded" or (isinstance(software, dict) and software)
+    assert "summary" in record or "summaries" in record or "data" in record, "the run's results"
+
+
+def test_every_table_is_made_from_its_record():
+    tables = docs_script("tables")
+    used = set()
+    for page in tables.PAGES:
+        text = page.read_text(encoding="utf-8")
+        blocks = tables.BLOCK.findall(text)
+        assert blocks, f"{page.relative_to(ROOT)} has no generated table"
+        for _, name, body, _ in blocks:
+            assert name in tables.TABLES, f"{page.relative_to(ROOT)}: no table named {name}"
+            assert body == tables.render(name, page), \
+                f"{page.relative_to(ROOT)}: table {name} differs from its record: run python docs/tables.py"
+            used.add(name)
+        # No figure typed by hand: a table outside the markers (the README's commands) holds no number
+        # (code spans and link targets aside).
+        outside = re.sub(r"```.*?```", "", tables.BLOCK.sub("", text), flags=re.S)
+        stray = [line for line in outside.splitlines() if line.startswith("|")
+                 and re.search(r"\b\d", re.sub(r"`[^`]*`|\]\([^)]*\)", "", line))]
+        assert not stray, f"{page.relative_to(ROOT)}: figures in a table outside the markers: {stray[0]}"
+    assert used == set(tables.TABLES), f"tables made but published nowhere: {set(tables.TABLES) - used}"
+    assert {record for record, _ in tables.TABLES.values()} <= {p.stem for p in records()}
