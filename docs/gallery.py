@@ -1,4 +1,4 @@
-"""Make every picture of the README's gallery from fresh runs: ``python docs/gallery.py [--out docs]``.
+"""Make the pictures of the README and docs/ from fresh runs: ``python docs/gallery.py [--out docs]``.
 
 - ``dstar-case-06.png``, ``mappohr-case-06.png``: the path plots of airport-test's case 06;
 - ``mappohr-case-06.gif``: that case animated;
