@@ -27,10 +27,10 @@ def github_anchor(heading: str) -> str:
     return text.replace(" ", "-")
 
 
-def model_headings() -> list[tuple[int, str]]:
-    """(level, text) of every heading of docs/model.md outside code blocks."""
+def page_headings(path: Path) -> list[tuple[int, str]]:
+    """(level, text) of every heading of a Markdown page outside code blocks."""
     headings, fenced = [], False
-    for line in MODEL.read_text(encoding="utf-8").splitlines():
+    for line in path.read_text(encoding="utf-8").splitlines():
         if line.startswith("```"):
             fenced = not fenced
         elif not fenced and (m := re.match(r"(#{1,6}) (.+?)\s*#*\s*$", line)):
@@ -38,15 +38,25 @@ def model_headings() -> list[tuple[int, str]]:
     return headings
 
 
-def model_anchors() -> set[str]:
-    """Every anchor of docs/model.md, with GitHub's -1, -2 suffixes for repeated headings."""
-    anchors, seen = set(), {}
-    for _, text in model_headings():
+def model_headings() -> list[tuple[int, str]]:
+    """(level, text) of every heading of docs/model.md outside code blocks."""
+    return page_headings(MODEL)
+
+
+def anchors(path: Path) -> set[str]:
+    """Every anchor of a Markdown page, with GitHub's -1, -2 suffixes for repeated headings."""
+    found, seen = set(), {}
+    for _, text in page_headings(path):
         anchor = github_anchor(text)
         count = seen.get(anchor, 0)
         seen[anchor] = count + 1
-        anchors.add(anchor if count == 0 else f"{anchor}-{count}")
-    return anchors
+        found.add(anchor if count == 0 else f"{anchor}-{count}")
+    return found
+
+
+def model_anchors() -> set[str]:
+    """Every anchor of docs/model.md."""
+    return anchors(MODEL)
 
 
 def pages() -> list[Path]:
@@ -102,20 +112,6 @@ def test_no_reference_to_the_internal_spec():
     assert not hits, f"{len(hits)} references to SPEC instead of docs/model.md:\n" + "\n".join(hits[:20])
 
 
-def headings(path: Path) -> set[str]:
-    """Every anchor of a Markdown page (outside code blocks), with GitHub's -1, -2 suffixes."""
-    anchors, seen, fenced = set(), {}, False
-    for line in path.read_text(encoding="utf-8").splitlines():
-        if line.startswith("```"):
-            fenced = not fenced
-        elif not fenced and (m := re.match(r"(#{1,6}) (.+?)\s*#*\s*$", line)):
-            anchor = github_anchor(m.group(2))
-            count = seen.get(anchor, 0)
-            seen[anchor] = count + 1
-            anchors.add(anchor if count == 0 else f"{anchor}-{count}")
-    return anchors
-
-
 MARKDOWN_LINK = re.compile(r"\]\(([^)\s]+)\)|<img src=\"([^\"]+)\"")
 
 
@@ -131,7 +127,7 @@ def test_every_relative_link_lands_on_a_file_and_heading():
             path = (page.parent / file).resolve() if file else page
             if not path.exists():
                 broken.append(f"{page.relative_to(ROOT)}: {target}: no such file")
-            elif anchor and path.suffix == ".md" and anchor not in headings(path):
+            elif anchor and path.suffix == ".md" and anchor not in anchors(path):
                 broken.append(f"{page.relative_to(ROOT)}: {target}: no such heading")
     assert not broken, "broken links:\n" + "\n".join(broken)
 

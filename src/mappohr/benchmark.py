@@ -476,7 +476,8 @@ def benchmark(settings: BenchmarkSettings) -> Benchmark:
     files = [out / RESULTS_FILE, write_summary(out / "summary.csv", summary),
              atomic_write_text(out / "summary.md", summary_markdown(summary)),
              figure(asked, settings.controllers, out / "benchmark.png")]
-    record = {**run_record(command_line(settings)), "ran": len(todo), "kept": len(jobs) - len(todo), "summary": summary}
+    record = {**run_record(command_line(settings)), "ran": len(todo), "kept": len(jobs) - len(todo),
+              "summary": summary}
     files.append(write_record(out / "record.json", record))
     return Benchmark(out, asked, summary, len(todo), len(jobs) - len(todo), files)
 

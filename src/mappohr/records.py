@@ -41,14 +41,19 @@ def run_record(command: Sequence[str]) -> dict:
 
 
 def commit(where: Path | None = None) -> str:
-    """The commit of the git checkout holding ``where`` (default: this package's source), with
-    ``-dirty`` when tracked files differ from it; ``"unknown"`` outside a checkout or without git."""
-    folder = str(where or Path(__file__).resolve().parent)
+    """The commit of the git checkout that tracks ``where`` (default: this package's source), with
+    ``-dirty`` when tracked files differ from it; ``"unknown"`` outside a checkout, for files it
+    does not track (an installed copy inside some other checkout) or without git."""
+    folder = Path(where or Path(__file__).resolve().parent)
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=folder, capture_output=True, text=True, timeout=30,
+                              check=True).stdout.strip()
+
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True,
-                              timeout=10, check=True).stdout.strip()
-        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=folder,
-                                 capture_output=True, text=True, timeout=30, check=True).stdout.strip()
+        if not git("ls-files", "--", "."):
+            return "unknown"
+        head, changed = git("rev-parse", "HEAD"), git("status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return f"{head}-dirty" if changed else (head or "unknown")
