@@ -252,3 +252,34 @@ def test_lacam_finds_the_plan_of_guides_that_never_conflict():
     optimum = evaluate("cbs", [case], time_limit=30).rows[0]
     planned = evaluate("lacam", [case], time_limit=8).rows[0]
     assert planned.success and planned.added + planned.waiting <= optimum.added + optimum.waiting + 2.0
+
+
+@pytest.mark.parametrize("case", TINY)
+def test_lacam_stops_when_it_has_proved_its_plan_optimal_or_run_out_of_patience(case):
+    """It does not spend the whole time limit: two agents end at their joint optimum (the pair
+    search proves it), any plan that costs what the agents' shortest paths cost alone is proved
+    optimal, and LaCAM* gives up after ``patience`` configurations without a cheaper plan."""
+    problem = point_problem(*case)
+    found = lacam(problem, deadline=30, seed=0, patience=200)
+    assert found.status == Status.SOLVED and found.seconds < 10
+    assert found.stopped_by in ("optimal", "patience", "exhausted")
+    if len(problem.starts) == 2:
+        assert found.stopped_by == "optimal"
+    assert math.isclose(found.cost, cbs(problem, deadline=30).cost) or found.stopped_by != "optimal"
+
+
+def test_lacam_proves_a_plan_of_shortest_paths_optimal_at_once():
+    problem = point_problem(6, 3, [(0, 0), (0, 2)], [(5, 0), (5, 2)])  # two lanes: nobody meets anybody
+    found = lacam(problem, deadline=30, seed=0)
+    assert found.stopped_by == "optimal" and found.seconds < 1 and math.isclose(found.cost, 10.0)
+
+
+def test_lacam_with_patience_gives_the_same_plan_for_the_same_seed():
+    """Patience is counted in configurations, not seconds: the plan does not depend on the clock."""
+    problem = point_problem(*TINY[2])
+    a, b = (lacam(problem, deadline=60, seed=5, patience=300) for _ in range(2))
+    assert a.stopped_by == b.stopped_by == "patience"
+    assert all(np.array_equal(p.cells, q.cells) for p, q in zip(a.paths, b.paths))
+    crossing = point_problem(10, 10, [(0, 0), (9, 0), (0, 9), (9, 9), (0, 5), (9, 4)],
+                             [(9, 9), (0, 9), (9, 0), (0, 0), (9, 5), (0, 4)], (), 8)
+    assert lacam(crossing, deadline=0.5, seed=0, patience=None).stopped_by == "deadline"  # no patience: the limit

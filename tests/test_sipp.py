@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from mappohr import load_cases
 from mappohr.planning.cbs import cbs, conflicts, prioritized, reservations
 from mappohr.planning.problem import CLOCK_EVERY, Deadline, Problem, Status, TimedPath
-from mappohr.planning.graph import STEPS, cost_to_go
+from mappohr.geometry import STEPS
+from mappohr.planning.graph import cost_to_go
 from mappohr.planning.sipp import plan_sipp, reserve
 from mappohr.planning.spacetime import path_cost, plan_timed
 

@@ -40,10 +40,10 @@ import numpy as np
 
 from .errors import InputError
 from .files import replace_together
-from .geometry import DIRECTIONS, Footprint, heading_of
+from .geometry import DIRECTIONS, STEPS, Footprint, heading_of
 from .maps import GridMap
 from .planning import guide_paths, scenario_graph, start_heading
-from .planning.graph import STEPS, MoveGraph, move_edges, shifted
+from .planning.graph import MoveGraph, move_edges, shifted
 from .scenario import AgentSpec, Scenario
 
 Cell = tuple[int, int]

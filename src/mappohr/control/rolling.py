@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 from ..env.actions import MOVE, WAIT
 from ..planning import scenario_graph
-from ..planning.problem import Problem, Status
-from ..planning.graph import STEP_COST, STEPS, cost_to_go
+from ..planning.problem import COST_TOLERANCE, Problem, Status
+from ..geometry import STEP_COST, STEPS
+from ..planning.graph import cost_to_go
 from ..planning.lacam import lacam
 from .base import Controller
 
@@ -116,7 +117,7 @@ def _progress(graph, goals, view, paths) -> bool:
     for (x, y), goal, path, active in zip(view.cells.tolist(), goals, paths, view.active.tolist()):
         dist = cost_to_go(graph, goal)
         ex, ey = path.cells[-1]
-        if active and dist[ey, ex] < dist[y, x] - 1e-9:
+        if active and dist[ey, ex] < dist[y, x] - COST_TOLERANCE:
             return True
     return False
 
@@ -132,7 +133,7 @@ def _guide(graph, path, goal) -> list[tuple[int, int]]:
         for d in graph.headings:
             if static[y, x, d]:
                 vx, vy = x + int(STEPS[d, 0]), y + int(STEPS[d, 1])
-                if abs(here - STEP_COST[d] - dist[vy, vx]) < 1e-9:
+                if abs(here - STEP_COST[d] - dist[vy, vx]) < COST_TOLERANCE:
                     x, y = vx, vy
                     break
         else:

@@ -19,7 +19,8 @@ from typing import Sequence
 import numba
 import numpy as np
 
-from .graph import STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
+from ..geometry import STEP_COST, STEPS
+from .graph import MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
 from .problem import Cell, PlanResult, Status
 
 UNLIMITED = np.iinfo(np.int64).max

@@ -31,7 +31,8 @@ import numba
 import numpy as np
 
 from .astar import UNLIMITED, heuristic
-from .graph import SQRT2, STEP_COST, STEPS, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
+from ..geometry import STEP_COST, STEPS
+from .graph import SQRT2, MoveGraph, Obstacle, edge_valid, obstacle_array, tiny_graph
 from .problem import Cell, PlanResult, Status
 
 EPS = 1e-7  # see the module docstring
@@ -182,13 +183,14 @@ def _compute(queue, g, rhs, graph, others, width, height, start, goal, km, octil
 
 
 @numba.njit(cache=True)
-def _repair(queue, g, rhs, graph, old_others, others, seen, width, height, start, goal, km, octile):
+def _repair(queue, g, rhs, graph, moved, seen, width, height, start, goal, km, octile):
     """The edge-cost updates of D* Lite's main loop for every edge whose cost the move of the
-    other agents changed; only edges near their old and new cells can change. Returns how many."""
+    other agents changed, ``moved`` = (their placements before, after); only edges near their
+    old and new cells can change. Returns how many."""
     static, table, reach, headings = graph
     changed = 0
     seen[:] = False
-    for group in (old_others, others):
+    for group in moved:
         for j in range(group.shape[0]):
             ox, oy = group[j, 0], group[j, 1]
             for y in range(max(0, oy - reach - 1), min(height, oy + reach + 2)):
@@ -198,8 +200,8 @@ def _repair(queue, g, rhs, graph, old_others, others, seen, width, height, start
                         continue
                     seen[u] = True
                     for k in headings:
-                        was = edge_valid(static, table, reach, old_others, width, u, k)  # c_old: the old edges
-                        now = edge_valid(static, table, reach, others, width, u, k)
+                        was = edge_valid(static, table, reach, moved[0], width, u, k)  # c_old: the old edges
+                        now = edge_valid(static, table, reach, moved[1], width, u, k)
                         if was == now:
                             continue
                         changed += 1
@@ -208,7 +210,7 @@ def _repair(queue, g, rhs, graph, old_others, others, seen, width, height, start
                             if now:  # the cost fell from inf to the step
                                 rhs[u] = min(rhs[u], STEP_COST[k] + g_v)
                             elif _same(rhs[u], STEP_COST[k] + g_v):
-                                rhs[u] = _best_successor(graph, others, g, u, width)[0]
+                                rhs[u] = _best_successor(graph, moved[1], g, u, width)[0]
                         _update_vertex(queue, g, rhs, u, start, width, km, octile)
     return changed
 
@@ -299,7 +301,7 @@ class DStarLite:
         # On every start move, edges changed or not: the search below runs from the new start,
         # and the queued keys are lower bounds of the new ones only with km advanced.
         self._advance_km()
-        self.changed_edges = _repair(self.queue, self.g, self.rhs, self._compiled, old, self.others, self._seen,
+        self.changed_edges = _repair(self.queue, self.g, self.rhs, self._compiled, (old, self.others), self._seen,
                                      self.width, self.height, self.start, self.goal, self.km, self._octile)
         return self._search(began)
 

@@ -26,7 +26,7 @@ from typing import Iterable, Sequence
 import numba
 import numpy as np
 
-from ..geometry import DIRECTIONS, STEP_COST, STEPS, CollisionModel  # noqa: F401 (STEP_COST, STEPS re-read here)
+from ..geometry import DIRECTIONS, STEP_COST, STEPS, CollisionModel
 
 SQRT2 = math.sqrt(2.0)
 

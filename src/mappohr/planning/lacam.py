@@ -62,7 +62,8 @@ import numpy as np
 
 from . import sipp, spacetime
 from .cbs import reservations
-from .graph import STEPS, cost_to_go, tiny_graph
+from ..geometry import STEPS
+from .graph import cost_to_go, tiny_graph
 from .pibt import UNDECIDED, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath
 from .sipp import plan_sipp, reserve

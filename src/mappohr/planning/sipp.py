@@ -71,8 +71,8 @@ from typing import Iterable, NamedTuple
 import numba
 import numpy as np
 
-from ..geometry import HEADING_OF_STEP
-from .graph import STEPS, MoveGraph, cost_to_go, tiny_graph
+from ..geometry import HEADING_OF_STEP, STEPS
+from .graph import MoveGraph, cost_to_go, tiny_graph
 from .problem import CLOCK_EVERY, COST_TOLERANCE, NEVER, Deadline, Status, TimedPath, now
 from .spacetime import path_cost, timed_path
 

@@ -47,8 +47,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..geometry import DIRECTIONS, heading_of
-from .graph import STEP_COST, STEPS, MoveGraph, clear_of, cost_to_go, distances_to, shifted, tiny_graph
+from ..geometry import DIRECTIONS, STEP_COST, STEPS, heading_of
+from .graph import MoveGraph, clear_of, cost_to_go, distances_to, shifted, tiny_graph
 from .problem import CLOCK_EVERY, COST_TOLERANCE, NEVER, Cell, Deadline, State, Status, TimedPath, now
 
 # A g this close to the best g known for a state is that g: the entry is no better (pops and
