@@ -24,11 +24,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..env.actions import MOVE, WAIT
-from ..planning import scenario_graph
-from ..planning.problem import COST_TOLERANCE, Problem, Status
 from ..geometry import STEP_COST, STEPS
+from ..planning import scenario_graph
 from ..planning.graph import cost_to_go
 from ..planning.lacam import lacam
+from ..planning.problem import COST_TOLERANCE, Problem, Status
 from .base import Controller
 
 

@@ -60,9 +60,9 @@ from typing import Sequence
 
 import numpy as np
 
+from ..geometry import STEPS
 from . import sipp, spacetime
 from .cbs import reservations
-from ..geometry import STEPS
 from .graph import cost_to_go, tiny_graph
 from .pibt import UNDECIDED, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath
