@@ -75,7 +75,7 @@ def test_render_draws_the_current_guide_ahead_and_the_trail_behind(passing):
     for i in range(2):
         ahead = world.path_cells[i, world.k[i]:world.path_len[i]] + 0.5
         np.testing.assert_array_equal(np.column_stack(stage.guides[i].get_data()), ahead)
-        flown = world._trail_cells[:world.tick + 1, i] + 0.5
+        flown = world.trail.cells[:world.tick + 1, i] + 0.5
         np.testing.assert_array_equal(np.column_stack(stage.trails[i].get_data()), flown)
     assert [t.get_text().split()[1] for t in stage.legend] == ["Move", "Move"]
     env.close()

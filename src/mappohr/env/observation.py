@@ -36,15 +36,26 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from .risk import _hit
-from .world import STEP_OF, World
+from .world import World
 
 PROGRESS_CLIP = 2.0  # what is left can exceed the start's after replans, backs or detours
 STALL_TICKS = 32     # ticks without coming closer at which the o_r stall feature saturates
+
+
+class Blocks(NamedTuple):
+    """The offsets of :class:`ObservationLayout` that the compiled pass writes at."""
+
+    path: int            # o_p's start
+    updown: int          # o_n's start
+    neighbours: int      # o_d's start
+    neighbour_size: int  # features per neighbour
+    crossing: bool       # the last feature of a neighbour: whether our guides cross
 
 
 @dataclass(frozen=True)
@@ -94,6 +105,13 @@ class ObservationLayout:
         """Length of one agent's vector."""
         return self.updown.stop
 
+    @functools.cached_property
+    def blocks(self) -> "Blocks":
+        """Where the compiled pass writes: the starts of ``o_p``, ``o_n`` and ``o_d``, and the
+        neighbour block."""
+        return Blocks(self.path.start, self.updown.start, self.neighbours.start, self.neighbour_size,
+                      self.features == "scale")
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) of the observation Box."""
         low, high = np.zeros(self.size, np.float32), np.ones(self.size, np.float32)
@@ -136,16 +154,8 @@ def observe(world: World) -> np.ndarray:
     """(N, D) float32: every agent's observation of the current state, in one compiled pass."""
     layout = layout_of(world)
     count = len(world.agents)
-    width, height = world.scenario.map.width, world.scenario.map.height
     out = np.zeros((count, layout.size), dtype=np.float32)
-    model, data = world.model, world.data
-    _, _, nxt, has_next = world._probe_in[:4]
-    _observe(world.guided, world.cells, world.headings, world.goals, width, height, world.k, world.path_len,
-             world.path_cumulative, data.guide_length_array, data.cost_stack, data.start_costs, world.guide_risk,
-             world.updown, nxt, has_next, world.active, world.last_action, world.graph.static_edges,
-             world._grid_headings, STEP_OF, model.offset_table, model.reach, min(layout.k_nearest, count - 1),
-             PROGRESS_CLIP, out, layout.path.start, layout.updown.start, layout.neighbours.start, layout.neighbour_size,
-             layout.features == "scale", world.path_cells, world.path_headings)
+    _observe(world.arrays, layout.blocks, min(layout.k_nearest, count - 1), out)
     if layout.features == "scale":
         out[:, layout.priority] = priority_features(world)
     return out
@@ -163,11 +173,16 @@ def priority_features(world: World) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _observe(guided, cells, headings, goals, width, height, k, path_len, path_cumulative, guide_lengths, fields,
-             initial, guide_risk, updown, nxt, has_next, active, last_action, static_edges, grid_headings, steps,
-             table, reach, slots, clip, out, path_start, updown_start, neighbours_start, neighbour_size, crossing,
-             path_cells, path_headings):
-    """Every block of every agent's vector (see the table above) but ``o_r``, into ``out`` (zeros on entry)."""
+def _observe(world, blocks, slots, out):
+    """Every block of every agent's vector (see the table above) but ``o_r``, into ``out`` (zeros
+    on entry), ``slots`` neighbours each."""
+    agents, guides, tables, risks = world.agents, world.guides, world.tables, world.risks
+    guided, cells, headings, goals, k = world.rules.guided, agents.cells, agents.headings, agents.goals, agents.k
+    path_len, path_cumulative = guides.length, guides.cumulative
+    width, height, steps = tables.width, tables.height, tables.steps
+    guide_lengths, fields, initial = tables.guide_lengths, tables.costs, tables.start_costs
+    guide_risk, updown = risks.guide_risk, risks.updown
+    path_start, updown_start, clip = blocks.path, blocks.updown, PROGRESS_CLIP
     count, lookahead = cells.shape[0], updown.shape[1] // 2
     for i in range(count):
         x, y = cells[i, 0], cells[i, 1]
@@ -187,21 +202,21 @@ def _observe(guided, cells, headings, goals, width, height, k, path_len, path_cu
         for m in range(2 * lookahead):
             out[i, updown_start + m] = updown[i, m]
     if slots > 0:
-        _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
-                            steps, table, reach, slots, width, height, np.hypot(width, height), out,
-                            neighbours_start, neighbour_size, crossing, k, path_len, path_cells, path_headings,
-                            lookahead)
+        _neighbour_features(world, blocks, slots, lookahead, out)
 
 
 @numba.njit(cache=True)
-def _neighbour_features(guided, cells, headings, nxt, has_next, active, last_action, static_edges, grid_headings,
-                        steps, table, reach, slots, width, height, diagonal, out, start, size, crossing, k, path_len,
-                        path_cells, path_headings, lookahead):
+def _neighbour_features(world, blocks, slots, lookahead, out):
     """For every agent i, its ``slots`` nearest others j (by distance, ties: lower index), in
     ``out[i, start + s * size:]``: dx / W, dy / H, distance / diagonal, collision possible, j's
-    last action one-hot. Collision possible, guided: i at its next guide node (or its cell)
-    against j the same way; grid (i able to move): i at its cell or after any of its valid
-    moves against j at its cell."""
+    last action one-hot (and, ``crossing``, whether the next ``lookahead`` guide nodes cross).
+    Collision possible, guided: i at its next guide node (or its cell) against j the same way;
+    grid (i able to move): i at its cell or after any of its valid moves against j at its cell."""
+    agents, tables, guided = world.agents, world.tables, world.rules.guided
+    cells, last_action = agents.cells, agents.last_action
+    width, height = tables.width, tables.height
+    diagonal = np.hypot(width, height)
+    start, size, crossing = blocks.neighbours, blocks.neighbour_size, blocks.crossing
     count = cells.shape[0]
     best, best_squared = np.empty(slots, np.int64), np.empty(slots, np.int64)
     for i in range(count):
@@ -227,18 +242,18 @@ def _neighbour_features(guided, cells, headings, nxt, has_next, active, last_act
             out[i, base] = (cells[j, 0] - cells[i, 0]) / width
             out[i, base + 1] = (cells[j, 1] - cells[i, 1]) / height
             out[i, base + 2] = np.sqrt(best_squared[s]) / diagonal
-            out[i, base + 3] = _collision_possible(guided, i, j, cells, headings, nxt, has_next, active,
-                                                   static_edges, grid_headings, steps, table, reach)
+            out[i, base + 3] = _collision_possible(i, j, guided, agents, world.risks, tables)
             if last_action[j] >= 0:
                 out[i, base + 4 + last_action[j]] = 1.0
             if crossing:
-                out[i, base + size - 1] = _guides_cross(i, j, k, path_len, path_cells, path_headings, lookahead,
-                                                        table, reach)
+                out[i, base + size - 1] = _guides_cross(i, j, agents.k, world.guides, lookahead, tables)
 
 
 @numba.njit(cache=True)
-def _guides_cross(i, j, k, path_len, path_cells, path_headings, lookahead, table, reach):
+def _guides_cross(i, j, k, guides, lookahead, tables):
     """Whether one of i's next ``lookahead`` guide nodes collides with one of j's."""
+    path_len, path_cells, path_headings = guides.length, guides.cells, guides.headings
+    table, reach = tables.table, tables.reach
     for a in range(k[i] + 1, min(k[i] + lookahead + 1, path_len[i])):
         ax, ay, ah = path_cells[i, a, 0], path_cells[i, a, 1], path_headings[i, a]
         for b in range(k[j] + 1, min(k[j] + lookahead + 1, path_len[j])):
@@ -248,9 +263,12 @@ def _guides_cross(i, j, k, path_len, path_cells, path_headings, lookahead, table
 
 
 @numba.njit(cache=True)
-def _collision_possible(guided, i, j, cells, headings, nxt, has_next, active, static_edges, grid_headings, steps,
-                        table, reach):
+def _collision_possible(i, j, guided, agents, risks, tables):
     """Guided: my next guide node against its next (or its cell). Grid: any of my moves against its cell."""
+    cells, headings, active, nxt, has_next = agents.cells, agents.headings, agents.active, risks.next_nodes, \
+        risks.has_next
+    static_edges, grid_headings, steps, table, reach = tables.static_edges, tables.grid_headings, tables.steps, \
+        tables.table, tables.reach
     if guided:
         ax, ay, ah = (nxt[i, 0], nxt[i, 1], nxt[i, 2]) if has_next[i] else (cells[i, 0], cells[i, 1], headings[i])
         bx, by, bh = (nxt[j, 0], nxt[j, 1], nxt[j, 2]) if has_next[j] else (cells[j, 0], cells[j, 1], headings[j])

@@ -217,7 +217,7 @@ def _snapshot(world: World):
     labels = [agent.stop_reason or ("tick limit" if tick >= world.data.tick_limit else
                                     names[agent.last_action] if agent.last_action >= 0 else "start")
               for agent in world.agents]
-    trail = world._trail_cells[:tick + 1]
+    trail = world.trail.cells[:tick + 1]
     states = np.column_stack([world.cells, world.headings])
     return Snapshot(tick, states, [world.path_cells[i, world.k[i]:world.path_len[i]] for i in range(len(labels))],
                     [trail[:, i] for i in range(len(labels))], labels)

@@ -3,9 +3,6 @@ D* Lite baseline (docs/model.md#collision-risk): ``risk(a, k)`` is true when age
 heading of that step, fails the grid test against another agent placed at its current cell or
 at its own next guide node.
 
-The end-of-tick collision test (:func:`collisions`) is here too: the same offset-table
-look-up, compiled for the same reason.
-
 One compiled call per tick computes every probe of every agent, because the environment must
 run at thousands of ticks per second (benchmarks/bench_env.py). The guide probes are kept per
 pair of agents, as bit sets over the look-ahead, so that a controller (the D* Lite baseline)
@@ -30,9 +27,43 @@ def _off_map(cspace, x, y, h):
 
 
 @numba.njit(cache=True)
-def probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, back, has_back, lookahead,
-              at_cell, at_next, guide_risk, updown, back_risk):
-    """Fill, for every agent i:
+def probe_world(world):
+    """Gather the probe inputs from the world's records (each agent's next ``lookahead`` guide
+    nodes, its next node if it can move there, its Back target), run :func:`_probe_all`, and
+    fill ``risks.pair_risk[i, j]``: i's next step (if it can take one) meets j at j's cell or
+    next node."""
+    agents, history, guides, risks = world.agents, world.history, world.guides, world.risks
+    guided, lookahead = world.rules.guided, world.rules.lookahead
+    cells, headings, k, active = agents.cells, agents.headings, agents.k, agents.active
+    nxt, has_next, at_cell, at_next, pair_risk = risks.next_nodes, risks.has_next, risks.at_cell, risks.at_next, \
+        risks.pair_risk
+    count = cells.shape[0]
+    probes, counts = np.zeros((count, lookahead, 3), np.int64), np.zeros(count, np.int64)
+    back, has_back = np.zeros((count, 3), np.int64), np.zeros(count, np.bool_)
+    for i in range(count):
+        counts[i] = min(lookahead, guides.length[i] - 1 - k[i]) if guided else 0  # grid mode: no guide probes
+        for m in range(counts[i]):
+            node = k[i] + 1 + m
+            probes[i, m, 0], probes[i, m, 1], probes[i, m, 2] = guides.cells[i, node, 0], guides.cells[i, node, 1], \
+                guides.headings[i, node]
+        has_next[i] = counts[i] > 0 and active[i]
+        if has_next[i]:
+            nxt[i, 0], nxt[i, 1], nxt[i, 2] = probes[i, 0, 0], probes[i, 0, 1], probes[i, 0, 2]
+        top = history.length[i]
+        has_back[i] = top > 0
+        if has_back[i]:
+            back[i, 0], back[i, 1] = history.cells[i, top - 1, 0], history.cells[i, top - 1, 1]
+        back[i, 2] = headings[i]
+    _probe_all(world.tables, cells, headings, probes, counts, back, has_back, risks)
+    for i in range(count):
+        for j in range(count):
+            pair_risk[i, j] = has_next[i] and ((at_cell[i, j] | at_next[i, j]) & np.uint64(1)) != 0
+
+
+@numba.njit(cache=True)
+def _probe_all(tables, pos, head, probes, counts, back, has_back, risks):
+    """Fill, for every agent i (at ``pos[i]``, ``head[i]``; its next node, if ``risks.has_next[i]``,
+    in ``risks.next_nodes``):
 
     - ``at_cell[i, j]`` / ``at_next[i, j]``: bit k-1 is set when i's guide node k (at the heading
       of that step, k = 1..n) collides with agent j at j's cell / at j's next guide node (j able to
@@ -46,7 +77,10 @@ def probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, ba
     A coarse pre-filter first: only the agents within ``reach`` (+ 1 for a next node) of the box
     around i's probes can meet them, so the exact look-ups run for those alone.
     """
-    count = pos.shape[0]
+    table, reach, cspace = tables.table, tables.reach, tables.cspace
+    nxt, has_next, at_cell, at_next = risks.next_nodes, risks.has_next, risks.at_cell, risks.at_next
+    guide_risk, updown, back_risk = risks.guide_risk, risks.updown, risks.back_risk
+    count, lookahead = pos.shape[0], probes.shape[1]
     near = np.empty(count, np.int64)
     for i in range(count):
         for k in range(probes.shape[1]):
@@ -54,8 +88,7 @@ def probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, ba
         for j in range(count):
             at_cell[i, j], at_next[i, j] = np.uint64(0), np.uint64(0)
         if counts[i] > 0:
-            _guide_probes(table, reach, i, pos, head, nxt, has_next, probes, counts[i], near,
-                          at_cell, at_next, guide_risk)
+            _guide_probes(tables, i, pos, head, probes, counts[i], near, risks)
         x, y, h = pos[i, 0], pos[i, 1], head[i]
         found = _near_box(pos, i, x, x, y - lookahead, y + lookahead, reach, near)
         for k in range(lookahead):
@@ -90,8 +123,10 @@ def _near_box(pos, i, x0, x1, y0, y1, margin, near):
 
 
 @numba.njit(cache=True)
-def _guide_probes(table, reach, i, pos, head, nxt, has_next, probes, count, near, at_cell, at_next, guide_risk):
-    """The guide-node part of :func:`probe_all` for agent i (``count`` probes)."""
+def _guide_probes(tables, i, pos, head, probes, count, near, risks):
+    """The guide-node part of :func:`_probe_all` for agent i (``count`` probes)."""
+    table, reach = tables.table, tables.reach
+    nxt, has_next, guide_risk = risks.next_nodes, risks.has_next, risks.guide_risk
     x0, x1, y0, y1 = probes[i, 0, 0], probes[i, 0, 0], probes[i, 0, 1], probes[i, 0, 1]
     for k in range(1, count):
         x0, x1 = min(x0, probes[i, k, 0]), max(x1, probes[i, k, 0])
@@ -109,49 +144,4 @@ def _guide_probes(table, reach, i, pos, head, nxt, has_next, probes, count, near
             if has_next[j] and _hit(table, reach, h, nxt[j, 2], nxt[j, 0] - x, nxt[j, 1] - y):
                 next_bits |= bit
                 guide_risk[i, k] = True
-        at_cell[i, j], at_next[i, j] = cell_bits, next_bits
-
-
-@numba.njit(cache=True)
-def collisions(table, reach, pos, head, previous, hit):
-    """``hit[i]``: agent i collides at the end of the tick with another agent (grid test at
-    their cells and headings), or swapped cells with one (from ``previous``)."""
-    count = pos.shape[0]
-    for i in range(count):
-        hit[i] = False
-    for i in range(count):
-        for j in range(i + 1, count):
-            swap = pos[i, 0] == previous[j, 0] and pos[i, 1] == previous[j, 1] and \
-                pos[j, 0] == previous[i, 0] and pos[j, 1] == previous[i, 1] and \
-                not (pos[i, 0] == pos[j, 0] and pos[i, 1] == pos[j, 1])
-            if swap or _hit(table, reach, head[i], head[j], pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]):
-                hit[i] = hit[j] = True
-
-
-@numba.njit(cache=True)
-def probe_world(table, reach, cspace, guided, lookahead, cells, headings, k, path_cells, path_headings, path_len,
-                active, history_cells, history_len, pos, head, nxt, has_next, probes, counts, back, has_back,
-                at_cell, at_next, guide_risk, updown, back_risk, pair_risk):
-    """Gather the probe inputs from the world's arrays (each agent's next ``lookahead`` guide
-    nodes, its next node if it can move there, its Back target), run :func:`probe_all`, and
-    fill ``pair_risk[i, j]``: i's next step (if it can take one) meets j at j's cell or next node."""
-    count = cells.shape[0]
-    for i in range(count):
-        pos[i, 0], pos[i, 1], head[i] = cells[i, 0], cells[i, 1], headings[i]
-        counts[i] = min(lookahead, path_len[i] - 1 - k[i]) if guided else 0  # grid mode: no guide probes
-        for m in range(counts[i]):
-            node = k[i] + 1 + m
-            probes[i, m, 0], probes[i, m, 1], probes[i, m, 2] = path_cells[i, node, 0], path_cells[i, node, 1], \
-                path_headings[i, node]
-        has_next[i] = counts[i] > 0 and active[i]
-        if has_next[i]:
-            nxt[i, 0], nxt[i, 1], nxt[i, 2] = probes[i, 0, 0], probes[i, 0, 1], probes[i, 0, 2]
-        has_back[i] = history_len[i] > 0
-        if has_back[i]:
-            back[i, 0], back[i, 1] = history_cells[i, history_len[i] - 1, 0], history_cells[i, history_len[i] - 1, 1]
-        back[i, 2] = headings[i]
-    probe_all(table, reach, cspace, pos, head, nxt, has_next, probes, counts, back, has_back, lookahead,
-              at_cell, at_next, guide_risk, updown, back_risk)
-    for i in range(count):
-        for j in range(count):
-            pair_risk[i, j] = has_next[i] and ((at_cell[i, j] | at_next[i, j]) & np.uint64(1)) != 0
+        risks.at_cell[i, j], risks.at_next[i, j] = cell_bits, next_bits

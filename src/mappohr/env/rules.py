@@ -32,21 +32,23 @@ def action_masks(world: World) -> np.ndarray:
     """(N, A) int8: every agent's mask under the world's settings (a capped agent has only Wait),
     in one compiled pass over the agents."""
     out = np.zeros((len(world.agents), world.n_actions), dtype=np.int8)
-    _masks(world.guided, world.settings.rule_mask, world.arrived, world.collided, world.capped, world.cells,
-           world.headings, world.k, world.path_len, world.path_cumulative, world.history_cells, world.history_len,
-           world.graph.static_edges, world._grid_headings, STEPS, world.back_risk, world.guide_risk,
-           world.replanned_alone, world.data.cost_stack, world.last_action, out)
+    _masks(world.arrays, out)
     return out
 
 
-STEPS = np.array([(1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1)], np.int64)
-
-
 @numba.njit(cache=True)
-def _masks(guided, rule_mask, arrived, collided, capped, cells, headings, k, path_len, path_cumulative,
-           history_cells, history_len, static_edges, grid_headings, steps, back_risk, guide_risk, replanned_alone,
-           cost_stack, last_action, out):
+def _masks(world, out):
     """Steps 0 (validity) to 6 for every agent, into ``out`` (zeros on entry)."""
+    agents, history, guides, tables = world.agents, world.history, world.guides, world.tables
+    guided, rule_mask = world.rules.guided, world.rules.rule_mask
+    arrived, collided, capped, cells, headings, k = agents.arrived, agents.collided, agents.capped, agents.cells, \
+        agents.headings, agents.k
+    replanned_alone, last_action = agents.replanned_alone, agents.last_action
+    history_cells, history_len, path_len, path_cumulative = history.cells, history.length, guides.length, \
+        guides.cumulative
+    static_edges, grid_headings, steps, cost_stack = tables.static_edges, tables.grid_headings, tables.steps, \
+        tables.costs
+    back_risk, guide_risk = world.risks.back_risk, world.risks.guide_risk
     count, n_actions = out.shape
     arrived_total, active_total, active_waited = 0, 0, 0
     for i in range(count):

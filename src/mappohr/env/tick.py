@@ -7,7 +7,8 @@ the base rewards), then the risk probes of :mod:`.risk`. One compiled call per h
 the number of agents: a tick of two aircraft is then a handful of calls, not hundreds of small
 numpy operations, and a tick of 64 agents has no Python loop over them.
 
-Every argument is an array of the world's state, changed in place; the world owns them.
+Both take the world's records (:mod:`.state`) as one :class:`.state.WorldArrays` and change
+them in place; the world owns them.
 """
 
 from __future__ import annotations
@@ -16,20 +17,27 @@ import numba
 import numpy as np
 
 from .actions import BACK, MOVE, REPLAN, WAIT
+from .rewards import base_rewards
+from .risk import probe_world
 
 LENGTH_TOLERANCE = 1e-9  # a guide path this much longer than the shortest way is the shortest way
 
 
 @numba.njit(cache=True)
-def begin_tick(actions, masks, n_actions, wait, guided, rule_mask, cells, k, path_len, path_cumulative,
-               cost_stack, arrived, collided, capped, replanned_alone, decisions, pair_risk, executed, forbidden,
-               left, counts):
-    """Fill ``executed`` / ``forbidden`` (a masked or unknown action becomes ``wait``) and
-    ``left`` (each agent's L: guided, its guide path ahead; grid, its static cost-to-go, 1 where
-    there is no way home); mark rule 2's once-only Replan; count the decisions (masks with two
-    or more actions). ``counts`` receives, over the agents able to move: [all Wait, all Replan,
-    ordered pairs at risk of each other where one Moves or Backs and the other Replans], and
-    ``counts[5]`` the number of Replans executed."""
+def begin_tick(world, actions, masks):
+    """Fill the buffers' ``executed`` / ``forbidden`` (a masked or unknown action becomes the
+    rules' ``wait``) and ``left`` (each agent's L: guided, its guide path ahead; grid, its static
+    cost-to-go, 1 where there is no way home); mark rule 2's once-only Replan; count the
+    decisions (masks with two or more actions). ``counts`` receives, over the agents able to
+    move: [all Wait, all Replan, ordered pairs at risk of each other where one Moves or Backs
+    and the other Replans], and ``counts[5]`` the number of Replans executed."""
+    rules, agents, guides, buffers = world.rules, world.agents, world.guides, world.buffers
+    n_actions, wait, guided, rule_mask = rules.n_actions, rules.wait, rules.guided, rules.rule_mask
+    cells, k, arrived, collided, capped = agents.cells, agents.k, agents.arrived, agents.collided, agents.capped
+    replanned_alone, decisions = agents.replanned_alone, agents.decisions
+    path_len, path_cumulative, cost_stack = guides.length, guides.cumulative, world.tables.costs
+    pair_risk = world.risks.pair_risk
+    executed, forbidden, left, counts = buffers.executed, buffers.forbidden, buffers.left, buffers.counts
     count = actions.shape[0]
     arrived_total = 0
     for i in range(count):
@@ -76,16 +84,32 @@ def begin_tick(actions, masks, n_actions, wait, guided, rule_mask, cells, k, pat
 
 
 @numba.njit(cache=True)
-def finish_tick(executed, guided, n_actions, grid_headings, steps, cells, headings, k, path_cells, path_headings,
-                path_cumulative, path_len, history_cells, history_len, replan_failed, goals, table, reach,
-                arrived, collided, capped, decisions, cap, tick, arrival_tick, travelled, waiting,
-                trail_cells, trail_headings, trail_actions, before, arrived_before, collided_now, arrived_now,
-                active, summary, counts):
+def finish_tick(world, tick):
     """Execute every Move, Back and grid move (Replans are done), then flag this tick's
     collisions (grid test or swap) and arrivals, apply the cap, write the record of ``tick``.
     The history and path rows must have room for one more entry (the world sees to it).
-    Then ``active`` and ``summary`` = [arrived and not collided, collided, active] over the
-    agents; ``counts[3:5]`` = this tick's collisions and arrivals."""
+    Then ``active``, ``last_action`` := ``executed``, and the buffers' ``summary`` = [arrived
+    and not collided, collided, active] over the agents, ``counts[3:5]`` = this tick's
+    collisions and arrivals, and the base rewards; last, the risk probes of the new state."""
+    _move(world)
+    _judge(world, tick)
+    rules, b = world.rules, world.buffers
+    base_rewards(rules.paper_rewards, rules.collision_reward, rules.arrival_reward, b.before, b.arrived_before, b.left,
+                 world.agents.cells, b.collided_now, b.arrived_now, b.terms, b.base)
+    probe_world(world)
+
+
+@numba.njit(cache=True)
+def _move(world):
+    """The moves of :func:`finish_tick`: every Move, Back and grid move, from the buffers' ``executed``."""
+    rules, tables, agents, history, guides, b = world.rules, world.tables, world.agents, world.history, \
+        world.guides, world.buffers
+    executed, guided, n_actions, grid_headings, steps = b.executed, rules.guided, rules.n_actions, \
+        tables.grid_headings, tables.steps
+    cells, headings, k, replan_failed, arrived = agents.cells, agents.headings, agents.k, agents.replan_failed, \
+        agents.arrived
+    path_cells, path_headings = guides.cells, guides.headings
+    before, arrived_before = b.before, b.arrived_before
     count = executed.shape[0]
     for i in range(count):
         before[i, 0], before[i, 1] = cells[i, 0], cells[i, 1]
@@ -94,21 +118,37 @@ def finish_tick(executed, guided, n_actions, grid_headings, steps, cells, headin
         a = executed[i]
         if guided:
             if a == MOVE:
-                _push(history_cells, history_len, cells, i)
+                _push(history, cells, i)
                 node = k[i] + 1
                 cells[i, 0], cells[i, 1], headings[i] = path_cells[i, node, 0], path_cells[i, node, 1], path_headings[i, node]
                 k[i], replan_failed[i] = node, False
             elif a == BACK:
-                _back(i, cells, k, path_cells, path_headings, path_cumulative, path_len, history_cells, history_len,
-                      steps)
+                _back(i, cells, k, guides, history, steps)
                 replan_failed[i] = False
         elif a < n_actions - 1:
             h = grid_headings[a]
-            _push(history_cells, history_len, cells, i)
+            _push(history, cells, i)
             cells[i, 0] += steps[h, 0]
             cells[i, 1] += steps[h, 1]
             headings[i], replan_failed[i] = h, False
-    _collisions(table, reach, cells, headings, before, collided, collided_now)
+
+
+@numba.njit(cache=True)
+def _judge(world, tick):
+    """The rest of :func:`finish_tick` but the rewards and the probes: collisions, arrivals, the
+    cap, the record of ``tick``, the flags and the counts."""
+    rules, agents, guides, trail, b = world.rules, world.agents, world.guides, world.trail, world.buffers
+    guided, cap, executed = rules.guided, rules.cap, b.executed
+    cells, headings, k, goals = agents.cells, agents.headings, agents.k, agents.goals
+    arrived, collided, capped, decisions, active = agents.arrived, agents.collided, agents.capped, agents.decisions, \
+        agents.active
+    path_len = guides.length
+    arrival_tick, travelled, waiting = trail.arrival_tick, trail.travelled, trail.waiting
+    trail_cells, trail_headings, trail_actions = trail.cells, trail.headings, trail.actions
+    before, arrived_before, collided_now, arrived_now = b.before, b.arrived_before, b.collided_now, b.arrived_now
+    summary, counts = b.summary, b.counts
+    count = executed.shape[0]
+    _collisions(world.tables, cells, headings, before, collided, collided_now)
     for i in range(count):
         at_end = cells[i, 0] == goals[i, 0] and cells[i, 1] == goals[i, 1] and (not guided or k[i] == path_len[i] - 1)
         arrived_now[i] = at_end and not arrived[i] and not collided[i]
@@ -131,19 +171,24 @@ def finish_tick(executed, guided, n_actions, grid_headings, steps, cells, headin
         summary[2] += active[i]
         counts[3] += collided_now[i]
         counts[4] += arrived_now[i]
+        agents.last_action[i] = executed[i]
 
 
 @numba.njit(cache=True, inline="always")
-def _push(history_cells, history_len, cells, i):
+def _push(history, cells, i):
     """Agent i's cell onto its history stack."""
+    history_cells, history_len = history.cells, history.length
     history_cells[i, history_len[i], 0], history_cells[i, history_len[i], 1] = cells[i, 0], cells[i, 1]
     history_len[i] += 1
 
 
 @numba.njit(cache=True)
-def _back(i, cells, k, path_cells, path_headings, path_cumulative, path_len, history_cells, history_len, steps):
+def _back(i, cells, k, guides, history, steps):
     """Pop the history and reverse into that cell, keeping the heading; the cell left goes back
     on the front of the guide path (or the path's previous node is that cell already)."""
+    path_cells, path_headings, path_cumulative, path_len = guides.cells, guides.headings, guides.cumulative, \
+        guides.length
+    history_cells, history_len = history.cells, history.length
     history_len[i] -= 1
     tx, ty = history_cells[i, history_len[i], 0], history_cells[i, history_len[i], 1]
     cells[i, 0], cells[i, 1] = tx, ty
@@ -167,10 +212,11 @@ def _back(i, cells, k, path_cells, path_headings, path_cumulative, path_len, his
 
 
 @numba.njit(cache=True)
-def _collisions(table, reach, pos, head, previous, collided, collided_now):
+def _collisions(tables, pos, head, previous, collided, collided_now):
     """``collided_now[i]``: agent i collides for the first time at the end of the tick with
     another agent (grid test at their cells and headings) or swapped cells with one; it is then
     flagged ``collided``."""
+    table, reach = tables.table, tables.reach
     count = pos.shape[0]
     for i in range(count):
         collided_now[i] = False

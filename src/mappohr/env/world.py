@@ -15,16 +15,17 @@ goal is final. The world holds the dynamics only: the tick's rewards come from
 :mod:`.rewards`, and what metrics and trajectories need is written down by :mod:`.recording`.
 Controllers read :meth:`World.view`, never the world itself.
 
-The state of every agent lives in arrays over the agents, and a tick is a few compiled calls
-(:mod:`.tick`, :mod:`.risk`) with no Python loop over agents or pairs, except for the Replans
-(D* Lite): the same world for training, evaluation and tests, at 2 agents or at 64
-(benchmarks/bench_scale.py).
+The state of every agent lives in arrays over the agents, grouped in the named records of
+:mod:`.state`, and a tick is two compiled calls (:mod:`.tick`) with no Python loop over agents
+or pairs, except for the Replans (D* Lite): the same world for training, evaluation and tests,
+at 2 agents or at 64 (benchmarks/bench_scale.py).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,9 +37,11 @@ from ..planning.result import BUDGET
 from ..scenario import Scenario
 from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT  # noqa: F401 (re-exported)
 from .recording import ARRIVED, AgentRecord
-from .rewards import base_rewards, components
+from .rewards import components
 from .risk import probe_world
 from .settings import EnvSettings
+from .state import (Agents, Guides, History, Rules, Tables, Trail, WorldArrays, empty_risks, tick_buffers,
+                    world_arrays)
 from .tick import begin_tick, finish_tick
 from .view import WorldView
 
@@ -203,37 +206,55 @@ class TickResult:
     components: dict           # reward components summed over the agents, for logs
 
 
-class _TickBuffers:
-    """Scratch arrays of one tick, filled by the compiled halves of :meth:`World.step`."""
-
-    def __init__(self, count: int):
-        self.executed, self.forbidden = np.zeros(count, np.int64), np.zeros(count, bool)
-        self.left, self.counts = np.zeros(count), np.zeros(6, np.int64)
-        self.before, self.arrived_before = np.zeros((count, 2), np.int64), np.zeros(count, bool)
-        self.collided_now, self.arrived_now = np.zeros(count, bool), np.zeros(count, bool)
-        self.terms, self.base = np.zeros(count), np.zeros(count)
+def _field(record: str, name: str) -> property:
+    """A world attribute that reads field ``name`` of its record ``record`` (read-only: the
+    compiled calls hold the records, so an array is changed in place or its record replaced)."""
+    return property(operator.attrgetter(f"{record}.{name}"), doc=f"``{record}.{name}``")
 
 
 class World:
     """One case in play: ``reset()``, then ``step(actions)`` with actions already masked or not.
 
-    The state of the N agents is held in arrays over the agents (``cells`` (N, 2), ``headings``,
-    ``arrived``, ``k``, the guide paths as padded rows ``path_cells`` (N, L, 2), ...), so that a
-    tick is a few numpy operations and compiled calls whatever N; ``agents[i]`` reads agent i.
+    The state of the N agents is held in arrays over the agents, in the records of :mod:`.state`
+    (``agent_arrays``: ``cells`` (N, 2), ``headings``, ``arrived``, ``k``, ...; ``guides``: the
+    guide paths as padded rows (N, L, 2), ...), so that a tick is a few compiled calls whatever
+    N; the arrays are also read as the world's attributes (``world.cells``, ``world.path_cells``);
+    ``agents[i]`` reads agent i.
     """
+
+    cells, headings, goals, k = (_field("agent_arrays", name) for name in ("cells", "headings", "goals", "k"))
+    arrived, collided, capped, active = (_field("agent_arrays", name)
+                                         for name in ("arrived", "collided", "capped", "active"))
+    replanned_alone, replan_failed, decisions, last_action = (
+        _field("agent_arrays", name) for name in ("replanned_alone", "replan_failed", "decisions", "last_action"))
+    history_cells, history_len = _field("history", "cells"), _field("history", "length")
+    path_cells, path_headings = _field("guides", "cells"), _field("guides", "headings")
+    path_cumulative, path_len = _field("guides", "cumulative"), _field("guides", "length")
+    at_cell, at_next, guide_risk, updown, back_risk, pair_risk = (
+        _field("risks", name) for name in ("at_cell", "at_next", "guide_risk", "updown", "back_risk", "pair_risk"))
+    arrival_tick, travelled, waiting = (_field("trail", name) for name in ("arrival_tick", "travelled", "waiting"))
 
     def __init__(self, data: CaseData, settings: EnvSettings):
         self.data, self.settings = data, settings
         self.scenario = data.scenario
         self.model = self.scenario.collision
-        self._table, self._reach = self.model.offset_table, self.model.reach  # read every tick
         self.graph = scenario_graph(self.scenario)
         self.grid_moves = range(8) if self.scenario.connectivity == 8 else (0, 2, 4, 6)
         self.n_actions = 4 if settings.mode == "guided" else len(self.grid_moves) + 1
         self.guided = settings.mode == "guided"
-        self._grid_headings = np.array(self.grid_moves, dtype=np.int64)
         self._action_names = GUIDED_ACTIONS if self.guided else \
             tuple(HEADING_NAMES[h] for h in self.grid_moves) + ("Wait",)
+        reward, cap = settings.reward, settings.cap
+        self.rules = Rules(
+            guided=self.guided, n_actions=self.n_actions, wait=WAIT if self.guided else self.n_actions - 1,
+            rule_mask=bool(settings.rule_mask), lookahead=int(settings.lookahead), cap=-1 if cap is None else int(cap),
+            paper_rewards=reward.preset == "paper", collision_reward=float(reward.collision),
+            arrival_reward=float(reward.arrival))
+        self.tables = Tables(
+            table=self.model.offset_table, reach=int(self.model.reach), cspace=self.model.cspace,
+            static_edges=self.graph.static_edges, steps=STEP_OF, grid_headings=np.array(self.grid_moves, np.int64),
+            costs=data.cost_stack, start_costs=data.start_costs, guide_lengths=data.guide_length_array,
+            width=int(self.scenario.map.width), height=int(self.scenario.map.height))
         self.reset()
 
     # --- state -----------------------------------------------------------------------------
@@ -242,20 +263,21 @@ class World:
         """Every agent at its start, on its global guide path."""
         count = self.data.agents
         self.tick = 0
-        self.cells = np.array([a.start for a in self.scenario.agents], np.int64).reshape(-1, 2)
-        self.goals = np.array([a.goal for a in self.scenario.agents], np.int64).reshape(-1, 2)
-        self.headings = np.array(self.data.headings, np.int64)
-        self.k = np.zeros(count, np.int64)
-        self.decisions = np.zeros(count, np.int64)
-        self.last_action = np.full(count, -1, np.int64)
-        self.arrived = (self.cells == self.goals).all(axis=1)
-        self.collided, self.capped = np.zeros(count, bool), np.zeros(count, bool)
+        cells = np.array([a.start for a in self.scenario.agents], np.int64).reshape(-1, 2)
+        goals = np.array([a.goal for a in self.scenario.agents], np.int64).reshape(-1, 2)
+        arrived = (cells == goals).all(axis=1)
+        self._replace(
+            agent_arrays=Agents(
+                cells=cells, headings=np.array(self.data.headings, np.int64), goals=goals, k=np.zeros(count, np.int64),
+                arrived=arrived, collided=np.zeros(count, bool), capped=np.zeros(count, bool), active=~arrived,
+                replanned_alone=np.zeros(count, bool), replan_failed=np.zeros(count, bool),
+                decisions=np.zeros(count, np.int64), last_action=np.full(count, -1, np.int64)),
+            history=History(cells=np.zeros((count, 16, 2), np.int64), length=np.zeros(count, np.int64)),
+            risks=empty_risks(count, self.settings.lookahead), buffers=tick_buffers(count))
         self.stop_tick = np.full(count, -1, np.int64)  # the state at which it collided or was capped
         self.distance_left = self.data.cost_stack[np.arange(count), self.cells[:, 1], self.cells[:, 0]]
         self.closest = self.distance_left.copy()  # the least distance left so far
         self.stalled = np.zeros(count, np.int64)  # ticks since it last came closer than ever to its goal
-        self.replanned_alone, self.replan_failed = np.zeros(count, bool), np.zeros(count, bool)
-        self.history_cells, self.history_len = np.zeros((count, 16, 2), np.int64), np.zeros(count, np.int64)
         self.planners: list[DStarLite | None] = [None] * count
         self._set_paths(self.data.guides)
         self.agents = [AgentState(self, i) for i in range(count)]
@@ -263,19 +285,32 @@ class World:
         self._summarize()
         self.probe()
 
+    def _replace(self, **records) -> None:
+        """Put in new records (``agent_arrays=...``, ``guides=...``); the compiled calls' bundle
+        of them, :attr:`arrays`, is made again when next needed."""
+        self.__dict__.update(records)
+        self._arrays = None
+
+    @property
+    def arrays(self) -> WorldArrays:
+        """Every record, as the one argument of the compiled calls."""
+        if self._arrays is None:
+            self._arrays = world_arrays(self.rules, self.tables, self.agent_arrays, self.history, self.guides,
+                                        self.risks, self.trail, self.buffers)
+        return self._arrays
+
     def _summarize(self) -> None:
         """``active`` and the counts :meth:`status` reads, from the flags (finish_tick keeps them after a tick)."""
-        self.active = ~(self.arrived | self.collided | self.capped)
-        self._summary = np.array([(self.arrived & ~self.collided).sum(), self.collided.sum(), self.active.sum()])
+        self.active[:] = ~(self.arrived | self.collided | self.capped)
+        self.buffers.summary[:] = [(self.arrived & ~self.collided).sum(), self.collided.sum(), self.active.sum()]
 
     def _set_paths(self, paths) -> None:
         """Every agent's guide path as the rows of padded arrays (a fresh guide log from tick 0)."""
         count, longest = self.data.agents, max(len(p) for p in paths)
         self.guide_log: list[list[tuple[int, np.ndarray]]] = [[] for _ in range(count)]
-        self.path_cells = np.zeros((count, longest, 2), np.int64)
-        self.path_headings = np.full((count, longest), -1, np.int64)
-        self.path_cumulative = np.zeros((count, longest), np.float64)
-        self.path_len = np.zeros(count, np.int64)
+        self._replace(guides=Guides(cells=np.zeros((count, longest, 2), np.int64),
+                                    headings=np.full((count, longest), -1, np.int64),
+                                    cumulative=np.zeros((count, longest), np.float64), length=np.zeros(count, np.int64)))
         for i, cells in enumerate(paths):
             self._set_path(i, cells)
 
@@ -287,9 +322,10 @@ class World:
         size = len(cells)
         if size + 1 > self.path_cells.shape[1]:  # + 1: room for the node a Back puts in front
             grow = max(size + 1, 2 * self.path_cells.shape[1]) - self.path_cells.shape[1]
-            self.path_cells = np.pad(self.path_cells, ((0, 0), (0, grow), (0, 0)))
-            self.path_headings = np.pad(self.path_headings, ((0, 0), (0, grow)), constant_values=-1)
-            self.path_cumulative = np.pad(self.path_cumulative, ((0, 0), (0, grow)))
+            self._replace(guides=self.guides._replace(
+                cells=np.pad(self.path_cells, ((0, 0), (0, grow), (0, 0))),
+                headings=np.pad(self.path_headings, ((0, 0), (0, grow)), constant_values=-1),
+                cumulative=np.pad(self.path_cumulative, ((0, 0), (0, grow)))))
         self.path_cells[i, :size], self.path_headings[i, :size], self.path_cumulative[i, :size] = \
             cells, headings, cumulative
         self.path_len[i], self.k[i] = size, 0
@@ -298,34 +334,35 @@ class World:
         """The trajectories start: one state per agent, counters at zero."""
         count = self.data.agents
         rows = self.data.tick_limit + 1
-        self._trail_cells, self._trail_headings = np.zeros((rows, count, 2), np.int64), np.zeros((rows, count), np.int64)
-        self._trail_actions = np.zeros((rows, count), np.int64)  # row t: executed from state t to t + 1
-        self._trail_cells[0], self._trail_headings[0] = self.cells, self.headings
-        self.travelled, self.waiting = np.zeros(count), np.zeros(count, np.int64)
-        self.arrival_tick = np.where(self.arrived, 0, -1)
+        self._replace(trail=Trail(cells=np.zeros((rows, count, 2), np.int64), headings=np.zeros((rows, count), np.int64),
+                                  actions=np.zeros((rows, count), np.int64), arrival_tick=np.where(self.arrived, 0, -1),
+                                  travelled=np.zeros(count), waiting=np.zeros(count, np.int64)))
+        self.trail.cells[0], self.trail.headings[0] = self.cells, self.headings
         self._replans = [[0, 0, 0.0, 0] for _ in range(count)]  # replans, expansions, seconds, budget hits
         self._records: tuple[int, list[AgentRecord]] | None = None
 
     def _make_room(self) -> None:
         """Room for one more tick in the record and on every history stack (at most one push a tick)."""
-        if self.tick + 1 >= len(self._trail_cells):
-            rows = len(self._trail_cells)
-            self._trail_cells = np.pad(self._trail_cells, ((0, rows), (0, 0), (0, 0)))
-            self._trail_headings = np.pad(self._trail_headings, ((0, rows), (0, 0)))
-            self._trail_actions = np.pad(self._trail_actions, ((0, rows), (0, 0)))
+        trail = self.trail
+        if self.tick + 1 >= len(trail.cells):
+            rows = len(trail.cells)
+            self._replace(trail=trail._replace(cells=np.pad(trail.cells, ((0, rows), (0, 0), (0, 0))),
+                                               headings=np.pad(trail.headings, ((0, rows), (0, 0))),
+                                               actions=np.pad(trail.actions, ((0, rows), (0, 0)))))
         if self.tick + 1 >= self.history_cells.shape[1]:
-            self.history_cells = np.pad(self.history_cells, ((0, 0), (0, self.history_cells.shape[1]), (0, 0)))
+            self._replace(history=self.history._replace(
+                cells=np.pad(self.history_cells, ((0, 0), (0, self.history_cells.shape[1]), (0, 0)))))
 
     @property
     def records(self) -> list[AgentRecord]:
         """Each agent's trajectory and metric counters so far (built from the world's arrays)."""
         if self._records is None or self._records[0] != self.tick:
             ticks = self.tick + 1
-            cells = self._trail_cells[:ticks].transpose(1, 0, 2)  # (N, T + 1, 2)
-            headings = self._trail_headings[:ticks].T
+            cells = self.trail.cells[:ticks].transpose(1, 0, 2)  # (N, T + 1, 2)
+            headings = self.trail.headings[:ticks].T
             times = np.broadcast_to(np.arange(ticks), headings.shape)
             states = np.concatenate([times[..., None], cells, headings[..., None]], axis=2).tolist()
-            actions = self._trail_actions[:ticks - 1].T.tolist()
+            actions = self.trail.actions[:ticks - 1].T.tolist()
             names = self._action_names
             self._records = (self.tick, [
                 AgentRecord(states[i], _named(actions[i], names, int(self.arrival_tick[i])), float(self.travelled[i]),
@@ -341,19 +378,8 @@ class World:
         return sum(counters[2] for counters in self._replans)
 
     def probe(self) -> None:
-        """Recompute every risk probe for the current state (one compiled call)."""
-        n, count = self.settings.lookahead, self.data.agents
-        if not hasattr(self, "_probe_in"):  # buffers, reused every tick
-            self._probe_in = (np.zeros((count, 2), np.int64), np.zeros(count, np.int64), np.zeros((count, 3), np.int64),
-                              np.zeros(count, bool), np.zeros((count, n, 3), np.int64), np.zeros(count, np.int64),
-                              np.zeros((count, 3), np.int64), np.zeros(count, bool))
-            self.at_cell, self.at_next = np.zeros((count, count), np.uint64), np.zeros((count, count), np.uint64)
-            self.guide_risk, self.updown = np.zeros((count, n), bool), np.zeros((count, 2 * n), bool)
-            self.back_risk, self.pair_risk = np.zeros(count, bool), np.zeros((count, count), bool)
-        probe_world(self._table, self._reach, self.model.cspace, self.guided, n, self.cells,
-                    self.headings, self.k, self.path_cells, self.path_headings, self.path_len, self.active,
-                    self.history_cells, self.history_len, *self._probe_in, self.at_cell, self.at_next,
-                    self.guide_risk, self.updown, self.back_risk, self.pair_risk)
+        """Recompute every risk probe for the current state (one compiled call; a tick makes its own)."""
+        probe_world(self.arrays)
 
     def view(self) -> WorldView:
         """The read-only snapshot of this tick that controllers read."""
@@ -382,15 +408,13 @@ class World:
     # --- a tick ----------------------------------------------------------------------------
 
     def step(self, actions, masks: np.ndarray) -> TickResult:
-        """Execute one tick: forbidden actions become Wait, then moves, collisions, arrivals."""
+        """Execute one tick: forbidden actions become Wait, then moves, collisions, arrivals, and
+        the risk probes of the new state."""
         count, guided, reward = self.data.agents, self.guided, self.settings.reward
         actions = np.asarray(actions if isinstance(actions, np.ndarray) else [int(a) for a in actions], np.int64)
         masks = np.asarray(masks)
-        b = self._buffers
-        begin_tick(actions, masks, self.n_actions, WAIT if guided else self.n_actions - 1, guided,
-                   self.settings.rule_mask, self.cells, self.k, self.path_len, self.path_cumulative,
-                   self.data.cost_stack, self.arrived, self.collided, self.capped, self.replanned_alone,
-                   self.decisions, self.pair_risk, b.executed, b.forbidden, b.left, b.counts)
+        b = self.buffers
+        begin_tick(self.arrays, actions, masks)
         executed, counts = b.executed.copy(), b.counts.tolist()
         rule_terms = {"all_wait": reward.all_wait if counts[0] else 0.0,
                       "all_replan": reward.all_replan if counts[1] else 0.0,
@@ -402,32 +426,16 @@ class World:
                 self.replan(i)
         self._make_room()
         self.tick += 1
-        cap = self.settings.cap
-        finish_tick(executed, guided, self.n_actions, self._grid_headings, STEP_OF, self.cells, self.headings,
-                    self.k, self.path_cells, self.path_headings, self.path_cumulative, self.path_len,
-                    self.history_cells, self.history_len, self.replan_failed, self.goals, self._table,
-                    self._reach, self.arrived, self.collided, self.capped, self.decisions,
-                    -1 if cap is None else cap, self.tick, self.arrival_tick, self.travelled, self.waiting,
-                    self._trail_cells, self._trail_headings, self._trail_actions, b.before, b.arrived_before,
-                    b.collided_now, b.arrived_now, self.active, self._summary, b.counts)
-        self.last_action = executed
+        finish_tick(self.arrays, self.tick)
         self.stop_tick[(self.stop_tick < 0) & (self.collided | self.capped)] = self.tick
         self.distance_left = self.data.cost_stack[np.arange(count), self.cells[:, 1], self.cells[:, 0]]
         closer = self.distance_left < self.closest - 1e-9
         self.closest = np.minimum(self.closest, self.distance_left)
         self.stalled = np.where(closer, 0, self.stalled + 1)
-        base_rewards(reward.preset == "paper", reward.collision, reward.arrival, b.before, b.arrived_before, b.left,
-                     self.cells, b.collided_now, b.arrived_now, b.terms, b.base)
         parts = components(reward, b.terms, *b.counts[3:5].tolist())
         parts.update(rule_terms)
         team = sum(b.base.tolist()) / count + sum(rule_terms.values())
-        self.probe()
         return TickResult(np.full(count, team, dtype=np.float32), executed, b.forbidden.copy(), parts)
-
-    @functools.cached_property
-    def _buffers(self) -> "_TickBuffers":
-        """The tick's scratch arrays, made once."""
-        return _TickBuffers(self.data.agents)
 
     def set_guides(self, paths) -> None:
         """Replace guide paths, for a controller that plans and then plays its plan with Move and
@@ -445,7 +453,7 @@ class World:
                 if tuple(cells[0]) != self.agents[i].cell or tuple(cells[-1]) != self.agents[i].goal:
                     raise ValueError("a guide path must run from the agent's start to its goal")
             self._set_paths(paths)
-            self.arrived = self.path_len == 1
+            self.arrived[:] = self.path_len == 1
             self._start_records()
         else:
             for i, cells in enumerate(paths):
@@ -493,7 +501,7 @@ class World:
 
     def status(self) -> tuple[bool, bool]:
         """(terminated, truncated) for the episode as a whole (docs/model.md#the-episode)."""
-        arrived_clear, collided, active = self._summary.tolist()
+        arrived_clear, collided, active = self.buffers.summary.tolist()
         if arrived_clear == self.data.agents:
             return True, False
         if self.settings.collision == "end" and collided:
