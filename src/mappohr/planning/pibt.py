@@ -9,7 +9,9 @@ goal, ties by a seeded draw. A candidate is refused when it collides with a plac
 decided for the next tick (the grid test through the offset table,
 docs/model.md#collision-model) or swaps cells with a decided agent. An undecided agent whose
 *current* placement the candidate collides with must make room: it inherits the priority and
-chooses in turn (recursively). If one of those cannot move, the candidate fails.
+chooses in turn. If one of those cannot move, the candidate fails. The chain of agents making
+room runs on an explicit stack (:class:`_Pushes`, one frame per agent), not by recursion: a
+chain as long as the crowd must not overflow the C stack.
 
 What changes for footprints. A point agent pushes at most one other, so a failed push leaves
 nothing behind; a large agent may push several, and a first push may succeed before a second
@@ -25,12 +27,50 @@ that do not turn the heading is always 0 (they collide the same at every heading
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
 from .graph import STEPS
 
 UNDECIDED = -1
+_TRYING, _MAKING_ROOM = 0, 1  # a frame chooses its agent's next candidate / pushes who is in its way
+
+
+class Grid(NamedTuple):
+    """The moves and the collision model PIBT plays on (node = y * width + x)."""
+
+    static: np.ndarray    # (V, 8) bool: the move of that heading out of the node is valid
+    table: np.ndarray     # (8, 8, 2r+1, 2r+1) bool: headings a, b collide at offset (dx + r, dy + r)
+    reach: int            # r
+    width: int
+    height: int
+    headings: np.ndarray  # the headings of the moves
+    turns: bool           # the footprint turns with its heading (else every placement has heading 0)
+
+
+class Placements(NamedTuple):
+    """Where the agents are and where they go: what one call of PIBT reads and fills."""
+
+    dist: np.ndarray       # (N, V): each agent's distance to its goal
+    ties: np.ndarray       # (N, A + 1): each agent's draw for ties between its candidates
+    here: np.ndarray       # (N,) packed placements now
+    there: np.ndarray      # (N,) packed next placements, UNDECIDED until decided
+    occ_here: np.ndarray   # (V,) node -> the agent whose placement now is at that node, or -1
+    occ_there: np.ndarray  # (V,) node -> the agent decided to go there, or -1
+    undo: np.ndarray       # (N,) the agents in the order they were decided, for a rollback
+
+
+class _Pushes(NamedTuple):
+    """The push chain, one frame per agent being decided (at most one frame per agent)."""
+
+    agent: np.ndarray       # (N,) the frame's agent
+    candidates: np.ndarray  # (N, A + 1) its candidate placements, best first ...
+    count: np.ndarray       # (N,) ... how many ...
+    tried: np.ndarray       # (N,) ... and how many it has tried
+    mark: np.ndarray        # (N,) the undo stack's top before its current candidate
+    scan: np.ndarray        # (N,) the next offset its make-room scan looks at
 
 
 @numba.njit(cache=True)
@@ -73,45 +113,84 @@ def _candidates(static, headings, turns, width, dist_i, ties_i, here):
 
 
 @numba.njit(cache=True)
-def _push(i, static, table, reach, width, height, headings, turns, dist, ties, here, there, occ_here,
-          occ_there, undo, top):
-    """Agent i chooses its next placement, making room as PIBT does. Returns the new top of the
-    undo stack, or -1 when it cannot move anywhere (its decisions undone)."""
-    for c in _candidates(static, headings, turns, width, dist[i], ties[i], here[i]):
+def _settle(root, choose, grid, p, pushes, top):
+    """Agent ``root`` chooses its next placement (``choose``; else it is decided already) and
+    whoever stands in the way of that placement makes room, in turn, as PIBT does. Returns the
+    new top of the undo stack, or -1 when it fails: when ``root`` cannot move anywhere (its
+    decisions undone), or, deciding nothing itself, when one in its way cannot."""
+    width, height, reach, side = grid.width, grid.height, grid.reach, 2 * grid.reach + 1
+    there, occ_there = p.there, p.occ_there
+    depth, state = 0, _MAKING_ROOM
+    pushes.agent[0], pushes.scan[0] = root, 0
+    if choose:
+        _enter(0, root, grid, p, pushes)
+        state = _TRYING
+    while True:
+        a = pushes.agent[depth]
+        if state == _TRYING:  # its next candidate clear of every decision, or the frame fails
+            placed = False
+            while not placed and pushes.tried[depth] < pushes.count[depth]:
+                c = pushes.candidates[depth, pushes.tried[depth]]
+                pushes.tried[depth] += 1
+                if _clear(a, c, grid, p):
+                    pushes.mark[depth], pushes.scan[depth] = top, 0
+                    there[a], occ_there[c >> 3], p.undo[top] = c, a, a
+                    top += 1
+                    placed = True
+            if placed:
+                state = _MAKING_ROOM
+                continue
+            if depth == 0:  # every candidate tried (and undone): it cannot move
+                return -1
+            depth -= 1  # the candidate that pushed it fails with it
+            if not choose and depth == 0:
+                return -1  # a decided root has no other candidate
+            top = _rollback(p.undo, pushes.mark[depth], top, there, occ_there)
+            continue
+        # Making room: the next agent, not decided yet, whose placement now meets a's next one.
+        c = there[a]
         node = c >> 3
         x, y, h = node % width, node // width, c & 7
-        if _collides_with(occ_there, there, table, reach, width, height, i, x, y, h):
-            continue
-        j = occ_here[node]  # a swap: j moves to my cell while I move to its cell
-        if j >= 0 and j != i and there[j] != UNDECIDED and (there[j] >> 3) == (here[i] >> 3):
-            continue
-        mark = top
-        there[i], occ_there[node], undo[top] = c, i, i
-        top += 1
-        ok = True
-        for dy in range(-reach, reach + 1):
-            if not ok:
-                break
-            oy = y + dy
-            if oy < 0 or oy >= height:
+        blocker = -1
+        while blocker < 0 and pushes.scan[depth] < side * side:
+            offset = pushes.scan[depth]
+            pushes.scan[depth] += 1
+            dy, dx = offset // side - reach, offset % side - reach
+            oy, ox = y + dy, x + dx
+            if oy < 0 or oy >= height or ox < 0 or ox >= width:
                 continue
-            for dx in range(-reach, reach + 1):
-                ox = x + dx
-                if ox < 0 or ox >= width:
-                    continue
-                j = occ_here[oy * width + ox]
-                if j < 0 or j == i or there[j] != UNDECIDED or not table[h, here[j] & 7, dy + reach, dx + reach]:
-                    continue
-                pushed = _push(j, static, table, reach, width, height, headings, turns, dist, ties, here, there,
-                               occ_here, occ_there, undo, top)
-                if pushed < 0:  # j undid its own decisions: the stack is back at ``top``
-                    ok = False
-                    break
-                top = pushed
-        if ok:
+            j = p.occ_here[oy * width + ox]
+            if j >= 0 and j != a and there[j] == UNDECIDED and grid.table[h, p.here[j] & 7, dy + reach, dx + reach]:
+                blocker = j
+        if blocker >= 0:  # it chooses in turn, one frame up
+            depth += 1
+            pushes.agent[depth] = blocker
+            _enter(depth, blocker, grid, p, pushes)
+            state = _TRYING
+        elif depth == 0:
             return top
-        top = _rollback(undo, mark, top, there, occ_there)
-    return -1
+        else:  # a's placement stands, room made: back to the one that pushed it
+            depth -= 1
+
+
+@numba.njit(cache=True)
+def _enter(depth, a, grid, p, pushes):
+    """Frame ``depth`` starts agent a's choice: its candidates, none tried yet."""
+    options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.ties[a], p.here[a])
+    pushes.candidates[depth, :options.shape[0]] = options
+    pushes.count[depth], pushes.tried[depth] = options.shape[0], 0
+
+
+@numba.njit(cache=True)
+def _clear(a, c, grid, p):
+    """Whether agent a may take placement c: no collision with a decided placement, no swap
+    with a decided agent (j moving to a's cell while a moves to j's)."""
+    node = c >> 3
+    if _collides_with(p.occ_there, p.there, grid.table, grid.reach, grid.width, grid.height, a, node % grid.width,
+                      node // grid.width, c & 7):
+        return False
+    j = p.occ_here[node]
+    return not (j >= 0 and j != a and p.there[j] != UNDECIDED and (p.there[j] >> 3) == (p.here[a] >> 3))
 
 
 @numba.njit(cache=True)
@@ -124,14 +203,23 @@ def _rollback(undo, mark, top, there, occ_there):
     return mark
 
 
-@numba.njit(cache=True)
 def next_configuration(static, table, reach, width, height, headings, turns, dist, ties, here, there, order,
                        occ_here, occ_there, undo):
     """Fill ``there`` (the next placement of every agent; entries already >= 0 are fixed:
     LaCAM's constraints, agents that may not move) by PIBT in ``order``. Returns whether a
     valid configuration was found: no two placements collide, no swaps, every agent stays or
     makes a valid move. ``occ_here``, ``occ_there`` (one entry per node) and ``undo`` (one per
-    agent) are scratch arrays, all -1 on entry and on return."""
+    agent) are scratch arrays, all -1 on entry and on return. The arrays as
+    :func:`configure` takes them, named."""
+    return configure(Grid(static, table, reach, width, height, headings, turns),
+                     Placements(dist, ties, here, there, occ_here, occ_there, undo), order)
+
+
+@numba.njit(cache=True)
+def configure(grid, p, order):
+    """:func:`next_configuration` on its records: ``p.there`` filled by PIBT in ``order``."""
+    here, there, occ_here, occ_there = p.here, p.there, p.occ_here, p.occ_there
+    width = grid.width
     count = here.shape[0]
     for i in range(count):
         occ_here[here[i] >> 3] = i
@@ -141,8 +229,8 @@ def next_configuration(static, table, reach, width, height, headings, turns, dis
         if c == UNDECIDED:
             continue
         node = c >> 3
-        if _collides_with(occ_there, there, table, reach, width, height, i, node % width, node // width, c & 7) \
-                or occ_there[node] >= 0:
+        if _collides_with(occ_there, there, grid.table, grid.reach, width, grid.height, i, node % width,
+                          node // width, c & 7) or occ_there[node] >= 0:
             ok = False
             break
         j = occ_here[node]
@@ -150,34 +238,20 @@ def next_configuration(static, table, reach, width, height, headings, turns, dis
             ok = False
             break
         occ_there[node] = i
-    if ok:  # whoever stands where a fixed placement goes must make room
+    options = grid.headings.shape[0] + 1
+    pushes = _Pushes(np.empty(count, np.int64), np.empty((count, options), np.int64), np.empty(count, np.int64),
+                     np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64))
+    if ok:  # whoever stands where a decided placement goes must make room
         for i in range(count):
-            c = there[i]
-            if c == UNDECIDED or not ok:
-                continue
-            node = c >> 3
-            x, y, h = node % width, node // width, c & 7
-            for dy in range(-reach, reach + 1):
-                oy = y + dy
-                if not ok or oy < 0 or oy >= height:
-                    continue
-                for dx in range(-reach, reach + 1):
-                    ox = x + dx
-                    if ox < 0 or ox >= width:
-                        continue
-                    j = occ_here[oy * width + ox]
-                    if j < 0 or j == i or there[j] != UNDECIDED or not table[h, here[j] & 7, dy + reach, dx + reach]:
-                        continue
-                    top = _push(j, static, table, reach, width, height, headings, turns, dist, ties, here, there,
-                                occ_here, occ_there, undo, top)
-                    if top < 0:
-                        ok = False
-                        break
+            if there[i] != UNDECIDED:
+                top = _settle(i, False, grid, p, pushes, top)
+                if top < 0:
+                    ok = False
+                    break
     if ok:
         for i in order:
             if there[i] == UNDECIDED:
-                top = _push(i, static, table, reach, width, height, headings, turns, dist, ties, here, there,
-                            occ_here, occ_there, undo, top)
+                top = _settle(i, True, grid, p, pushes, top)
                 if top < 0:
                     ok = False
                     break
@@ -185,5 +259,5 @@ def next_configuration(static, table, reach, width, height, headings, turns, dis
         occ_here[here[i] >> 3] = -1
         if there[i] != UNDECIDED:
             occ_there[there[i] >> 3] = -1
-    undo[:] = -1
+    p.undo[:] = -1
     return ok
