@@ -3,9 +3,9 @@
 :meth:`World.step` runs :func:`begin_tick` (forbidden actions become Wait; what the rules and
 the rule rewards judge on the state the actions were chosen in), then the Replans in Python
 (D* Lite), then :func:`finish_tick` (moves, Backs, collisions, arrivals, the cap, the record,
-the base rewards), then the risk probes of :mod:`.risk`. One compiled call per half, whatever
-the number of agents: a tick of two aircraft is then a handful of calls, not hundreds of small
-numpy operations, and a tick of 64 agents has no Python loop over them.
+the base rewards, and last the risk probes of :mod:`.risk`). One compiled call per half,
+whatever the number of agents: a tick of two aircraft is then a handful of calls, not hundreds
+of small numpy operations, and a tick of 64 agents has no Python loop over them.
 
 Both take the world's records (:mod:`.state`) as one :class:`.state.WorldArrays` and change
 them in place; the world owns them.

@@ -222,17 +222,20 @@ class World:
     ``agents[i]`` reads agent i.
     """
 
-    cells, headings, goals, k = (_field("agent_arrays", name) for name in ("cells", "headings", "goals", "k"))
-    arrived, collided, capped, active = (_field("agent_arrays", name)
-                                         for name in ("arrived", "collided", "capped", "active"))
-    replanned_alone, replan_failed, decisions, last_action = (
-        _field("agent_arrays", name) for name in ("replanned_alone", "replan_failed", "decisions", "last_action"))
+    # The records' arrays under the world's own names, read-only.
+    cells, headings, goals, k = _field("agent_arrays", "cells"), _field("agent_arrays", "headings"), \
+        _field("agent_arrays", "goals"), _field("agent_arrays", "k")
+    arrived, collided, capped, active = _field("agent_arrays", "arrived"), _field("agent_arrays", "collided"), \
+        _field("agent_arrays", "capped"), _field("agent_arrays", "active")
+    replanned_alone, replan_failed = _field("agent_arrays", "replanned_alone"), _field("agent_arrays", "replan_failed")
+    decisions, last_action = _field("agent_arrays", "decisions"), _field("agent_arrays", "last_action")
     history_cells, history_len = _field("history", "cells"), _field("history", "length")
     path_cells, path_headings = _field("guides", "cells"), _field("guides", "headings")
     path_cumulative, path_len = _field("guides", "cumulative"), _field("guides", "length")
-    at_cell, at_next, guide_risk, updown, back_risk, pair_risk = (
-        _field("risks", name) for name in ("at_cell", "at_next", "guide_risk", "updown", "back_risk", "pair_risk"))
-    arrival_tick, travelled, waiting = (_field("trail", name) for name in ("arrival_tick", "travelled", "waiting"))
+    at_cell, at_next, guide_risk = _field("risks", "at_cell"), _field("risks", "at_next"), _field("risks", "guide_risk")
+    updown, back_risk, pair_risk = _field("risks", "updown"), _field("risks", "back_risk"), _field("risks", "pair_risk")
+    arrival_tick, travelled, waiting = _field("trail", "arrival_tick"), _field("trail", "travelled"), \
+        _field("trail", "waiting")
 
     def __init__(self, data: CaseData, settings: EnvSettings):
         self.data, self.settings = data, settings
@@ -310,7 +313,8 @@ class World:
         self.guide_log: list[list[tuple[int, np.ndarray]]] = [[] for _ in range(count)]
         self._replace(guides=Guides(cells=np.zeros((count, longest, 2), np.int64),
                                     headings=np.full((count, longest), -1, np.int64),
-                                    cumulative=np.zeros((count, longest), np.float64), length=np.zeros(count, np.int64)))
+                                    cumulative=np.zeros((count, longest), np.float64),
+                                    length=np.zeros(count, np.int64)))
         for i, cells in enumerate(paths):
             self._set_path(i, cells)
 
@@ -334,9 +338,11 @@ class World:
         """The trajectories start: one state per agent, counters at zero."""
         count = self.data.agents
         rows = self.data.tick_limit + 1
-        self._replace(trail=Trail(cells=np.zeros((rows, count, 2), np.int64), headings=np.zeros((rows, count), np.int64),
-                                  actions=np.zeros((rows, count), np.int64), arrival_tick=np.where(self.arrived, 0, -1),
-                                  travelled=np.zeros(count), waiting=np.zeros(count, np.int64)))
+        self._replace(trail=Trail(cells=np.zeros((rows, count, 2), np.int64),
+                                  headings=np.zeros((rows, count), np.int64),
+                                  actions=np.zeros((rows, count), np.int64),  # row t: executed from state t to t + 1
+                                  arrival_tick=np.where(self.arrived, 0, -1), travelled=np.zeros(count),
+                                  waiting=np.zeros(count, np.int64)))
         self.trail.cells[0], self.trail.headings[0] = self.cells, self.headings
         self._replans = [[0, 0, 0.0, 0] for _ in range(count)]  # replans, expansions, seconds, budget hits
         self._records: tuple[int, list[AgentRecord]] | None = None

@@ -113,84 +113,84 @@ def _candidates(static, headings, turns, width, dist_i, ties_i, here):
 
 
 @numba.njit(cache=True)
-def _settle(root, choose, grid, p, pushes, top):
-    """Agent ``root`` chooses its next placement (``choose``; else it is decided already) and
-    whoever stands in the way of that placement makes room, in turn, as PIBT does. Returns the
-    new top of the undo stack, or -1 when it fails: when ``root`` cannot move anywhere (its
-    decisions undone), or, deciding nothing itself, when one in its way cannot."""
-    width, height, reach, side = grid.width, grid.height, grid.reach, 2 * grid.reach + 1
-    there, occ_there = p.there, p.occ_there
-    depth, state = 0, _MAKING_ROOM
-    pushes.agent[0], pushes.scan[0] = root, 0
-    if choose:
-        _enter(0, root, grid, p, pushes)
-        state = _TRYING
-    while True:
-        a = pushes.agent[depth]
-        if state == _TRYING:  # its next candidate clear of every decision, or the frame fails
-            placed = False
-            while not placed and pushes.tried[depth] < pushes.count[depth]:
-                c = pushes.candidates[depth, pushes.tried[depth]]
-                pushes.tried[depth] += 1
-                if _clear(a, c, grid, p):
-                    pushes.mark[depth], pushes.scan[depth] = top, 0
-                    there[a], occ_there[c >> 3], p.undo[top] = c, a, a
-                    top += 1
-                    placed = True
-            if placed:
-                state = _MAKING_ROOM
-                continue
-            if depth == 0:  # every candidate tried (and undone): it cannot move
-                return -1
-            depth -= 1  # the candidate that pushed it fails with it
-            if not choose and depth == 0:
-                return -1  # a decided root has no other candidate
-            top = _rollback(p.undo, pushes.mark[depth], top, there, occ_there)
+def _settle(roots, choose, grid, p, pushes, top):
+    """Each agent of ``roots`` still to settle (``choose``: undecided, it chooses its next
+    placement; else decided already) has whoever stands in the way of its placement make room,
+    in turn, as PIBT does. Returns the new top of the undo stack, or -1 at the first failure:
+    a root that cannot move anywhere (its decisions undone), or one in a decided root's way
+    that cannot."""
+    width, height, reach, table = grid.width, grid.height, grid.reach, grid.table
+    here, there, occ_here, occ_there, undo = p.here, p.there, p.occ_here, p.occ_there, p.undo
+    agent, candidates, count, tried, mark, scan = pushes.agent, pushes.candidates, pushes.count, pushes.tried, \
+        pushes.mark, pushes.scan
+    side = 2 * reach + 1
+    for root in roots:
+        if (there[root] == UNDECIDED) != choose:
             continue
-        # Making room: the next agent, not decided yet, whose placement now meets a's next one.
-        c = there[a]
-        node = c >> 3
-        x, y, h = node % width, node // width, c & 7
-        blocker = -1
-        while blocker < 0 and pushes.scan[depth] < side * side:
-            offset = pushes.scan[depth]
-            pushes.scan[depth] += 1
-            dy, dx = offset // side - reach, offset % side - reach
-            oy, ox = y + dy, x + dx
-            if oy < 0 or oy >= height or ox < 0 or ox >= width:
+        depth, state = 0, _MAKING_ROOM
+        agent[0], scan[0] = root, 0
+        if choose:
+            state = _enter(0, root, grid, p, pushes)
+        while True:
+            a = agent[depth]
+            if state == _TRYING:  # its next candidate clear of every decision, or the frame fails
+                while state == _TRYING and tried[depth] < count[depth]:
+                    c = candidates[depth, tried[depth]]
+                    tried[depth] += 1
+                    node = c >> 3
+                    if not _collides_with(occ_there, there, table, reach, width, height, a, node % width,
+                                          node // width, c & 7) and not _swaps(a, node, here, there, occ_here):
+                        mark[depth], scan[depth] = top, 0
+                        there[a], occ_there[node], undo[top] = c, a, a
+                        top += 1
+                        state = _MAKING_ROOM
+                if state == _MAKING_ROOM:
+                    continue
+                if depth == 0 or (depth == 1 and not choose):
+                    return -1  # the root cannot move, or a decided root has no other candidate
+                depth -= 1  # the candidate that pushed it fails with it
+                top = _rollback(undo, mark[depth], top, there, occ_there)
                 continue
-            j = p.occ_here[oy * width + ox]
-            if j >= 0 and j != a and there[j] == UNDECIDED and grid.table[h, p.here[j] & 7, dy + reach, dx + reach]:
-                blocker = j
-        if blocker >= 0:  # it chooses in turn, one frame up
-            depth += 1
-            pushes.agent[depth] = blocker
-            _enter(depth, blocker, grid, p, pushes)
-            state = _TRYING
-        elif depth == 0:
-            return top
-        else:  # a's placement stands, room made: back to the one that pushed it
-            depth -= 1
+            # Making room: the next agent, not decided yet, whose placement now meets a's next one.
+            c = there[a]
+            node = c >> 3
+            x, y, h = node % width, node // width, c & 7
+            blocker = -1
+            while blocker < 0 and scan[depth] < side * side:
+                offset = scan[depth]
+                scan[depth] += 1
+                dy, dx = offset // side - reach, offset % side - reach
+                oy, ox = y + dy, x + dx
+                if oy < 0 or oy >= height or ox < 0 or ox >= width:
+                    continue
+                j = occ_here[oy * width + ox]
+                if j >= 0 and j != a and there[j] == UNDECIDED and table[h, here[j] & 7, dy + reach, dx + reach]:
+                    blocker = j
+            if blocker >= 0:  # it chooses in turn, one frame up
+                depth += 1
+                agent[depth] = blocker
+                state = _enter(depth, blocker, grid, p, pushes)
+            elif depth == 0:
+                break  # the root's placement stands, room made
+            else:  # a's placement stands, room made: back to the one that pushed it
+                depth -= 1
+    return top
 
 
 @numba.njit(cache=True)
 def _enter(depth, a, grid, p, pushes):
-    """Frame ``depth`` starts agent a's choice: its candidates, none tried yet."""
+    """Frame ``depth`` starts agent a's choice: its candidates, none tried yet. Returns ``_TRYING``."""
     options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.ties[a], p.here[a])
     pushes.candidates[depth, :options.shape[0]] = options
     pushes.count[depth], pushes.tried[depth] = options.shape[0], 0
+    return _TRYING
 
 
-@numba.njit(cache=True)
-def _clear(a, c, grid, p):
-    """Whether agent a may take placement c: no collision with a decided placement, no swap
-    with a decided agent (j moving to a's cell while a moves to j's)."""
-    node = c >> 3
-    if _collides_with(p.occ_there, p.there, grid.table, grid.reach, grid.width, grid.height, a, node % grid.width,
-                      node // grid.width, c & 7):
-        return False
-    j = p.occ_here[node]
-    return not (j >= 0 and j != a and p.there[j] != UNDECIDED and (p.there[j] >> 3) == (p.here[a] >> 3))
+@numba.njit(cache=True, inline="always")
+def _swaps(a, node, here, there, occ_here):
+    """Whether a moving to ``node`` swaps with a decided agent: j moves to a's cell while a moves to j's."""
+    j = occ_here[node]
+    return j >= 0 and j != a and there[j] != UNDECIDED and (there[j] >> 3) == (here[a] >> 3)
 
 
 @numba.njit(cache=True)
@@ -209,55 +209,43 @@ def next_configuration(static, table, reach, width, height, headings, turns, dis
     LaCAM's constraints, agents that may not move) by PIBT in ``order``. Returns whether a
     valid configuration was found: no two placements collide, no swaps, every agent stays or
     makes a valid move. ``occ_here``, ``occ_there`` (one entry per node) and ``undo`` (one per
-    agent) are scratch arrays, all -1 on entry and on return. The arrays as
-    :func:`configure` takes them, named."""
-    return configure(Grid(static, table, reach, width, height, headings, turns),
-                     Placements(dist, ties, here, there, occ_here, occ_there, undo), order)
+    agent) are scratch arrays, all -1 on entry and on return. (LaCAM's call; the compiled
+    :func:`configure` takes the grid's arrays as one record.)"""
+    return configure(Grid(static, table, reach, width, height, headings, turns), dist, ties, here, there, order,
+                     occ_here, occ_there, undo)
 
 
 @numba.njit(cache=True)
-def configure(grid, p, order):
-    """:func:`next_configuration` on its records: ``p.there`` filled by PIBT in ``order``."""
-    here, there, occ_here, occ_there = p.here, p.there, p.occ_here, p.occ_there
+def configure(grid, dist, ties, here, there, order, occ_here, occ_there, undo):
+    """:func:`next_configuration` on the grid's record."""
+    p = Placements(dist, ties, here, there, occ_here, occ_there, undo)
     width = grid.width
     count = here.shape[0]
     for i in range(count):
         occ_here[here[i] >> 3] = i
-    top, ok = 0, True
+    ok, fixed = True, False
     for i in range(count):  # the fixed placements first: they must not collide or swap
         c = there[i]
         if c == UNDECIDED:
             continue
-        node = c >> 3
+        fixed, node = True, c >> 3
         if _collides_with(occ_there, there, grid.table, grid.reach, width, grid.height, i, node % width,
-                          node // width, c & 7) or occ_there[node] >= 0:
-            ok = False
-            break
-        j = occ_here[node]
-        if j >= 0 and j != i and there[j] != UNDECIDED and (there[j] >> 3) == (here[i] >> 3):
+                          node // width, c & 7) or occ_there[node] >= 0 or _swaps(i, node, here, there, occ_here):
             ok = False
             break
         occ_there[node] = i
     options = grid.headings.shape[0] + 1
     pushes = _Pushes(np.empty(count, np.int64), np.empty((count, options), np.int64), np.empty(count, np.int64),
                      np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64))
-    if ok:  # whoever stands where a decided placement goes must make room
-        for i in range(count):
-            if there[i] != UNDECIDED:
-                top = _settle(i, False, grid, p, pushes, top)
-                if top < 0:
-                    ok = False
-                    break
-    if ok:
-        for i in order:
-            if there[i] == UNDECIDED:
-                top = _settle(i, True, grid, p, pushes, top)
-                if top < 0:
-                    ok = False
-                    break
+    top = 0 if ok else -1
+    if top >= 0 and fixed:  # whoever stands where a fixed placement goes must make room
+        top = _settle(np.arange(count), False, grid, p, pushes, top)
+    if top >= 0:  # then the others choose, in order
+        top = _settle(order, True, grid, p, pushes, top)
+    ok = top >= 0
     for i in range(count):
         occ_here[here[i] >> 3] = -1
         if there[i] != UNDECIDED:
             occ_there[there[i] >> 3] = -1
-    p.undo[:] = -1
+    undo[:] = -1
     return ok
