@@ -106,7 +106,7 @@ class ObservationLayout:
         return self.updown.stop
 
     @functools.cached_property
-    def blocks(self) -> "Blocks":
+    def blocks(self) -> Blocks:
         """Where the compiled pass writes: the starts of ``o_p``, ``o_n`` and ``o_d``, and the
         neighbour block."""
         return Blocks(self.path.start, self.updown.start, self.neighbours.start, self.neighbour_size,
