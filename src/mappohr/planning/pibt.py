@@ -9,7 +9,9 @@ goal, ties by a seeded draw. A candidate is refused when it collides with a plac
 decided for the next tick (the grid test through the offset table,
 docs/model.md#collision-model) or swaps cells with a decided agent. An undecided agent whose
 *current* placement the candidate collides with must make room: it inherits the priority and
-chooses in turn (recursively). If one of those cannot move, the candidate fails.
+chooses in turn. If one of those cannot move, the candidate fails. The chain of agents making
+room runs on an explicit stack (:class:`_Pushes`, one frame per agent), not by recursion: a
+chain as long as the crowd must not overflow the C stack.
 
 What changes for footprints. A point agent pushes at most one other, so a failed push leaves
 nothing behind; a large agent may push several, and a first push may succeed before a second
@@ -25,12 +27,50 @@ that do not turn the heading is always 0 (they collide the same at every heading
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
 from .graph import STEPS
 
 UNDECIDED = -1
+_TRYING, _MAKING_ROOM = 0, 1  # a frame chooses its agent's next candidate / pushes who is in its way
+
+
+class Grid(NamedTuple):
+    """The moves and the collision model PIBT plays on (node = y * width + x)."""
+
+    static: np.ndarray    # (V, 8) bool: the move of that heading out of the node is valid
+    table: np.ndarray     # (8, 8, 2r+1, 2r+1) bool: headings a, b collide at offset (dx + r, dy + r)
+    reach: int            # r
+    width: int
+    height: int
+    headings: np.ndarray  # the headings of the moves
+    turns: bool           # the footprint turns with its heading (else every placement has heading 0)
+
+
+class Placements(NamedTuple):
+    """Where the agents are and where they go: what one call of PIBT reads and fills."""
+
+    dist: np.ndarray       # (N, V): each agent's distance to its goal
+    ties: np.ndarray       # (N, A + 1): each agent's draw for ties between its candidates
+    here: np.ndarray       # (N,) packed placements now
+    there: np.ndarray      # (N,) packed next placements, UNDECIDED until decided
+    occ_here: np.ndarray   # (V,) node -> the agent whose placement now is at that node, or -1
+    occ_there: np.ndarray  # (V,) node -> the agent decided to go there, or -1
+    undo: np.ndarray       # (N,) the agents in the order they were decided, for a rollback
+
+
+class _Pushes(NamedTuple):
+    """The push chain, one frame per agent being decided (at most one frame per agent)."""
+
+    agent: np.ndarray       # (N,) the frame's agent
+    candidates: np.ndarray  # (N, A + 1) its candidate placements, best first ...
+    count: np.ndarray       # (N,) ... how many ...
+    tried: np.ndarray       # (N,) ... and how many it has tried
+    mark: np.ndarray        # (N,) the undo stack's top before its current candidate
+    scan: np.ndarray        # (N,) the next offset its make-room scan looks at
 
 
 @numba.njit(cache=True)
@@ -73,45 +113,84 @@ def _candidates(static, headings, turns, width, dist_i, ties_i, here):
 
 
 @numba.njit(cache=True)
-def _push(i, static, table, reach, width, height, headings, turns, dist, ties, here, there, occ_here,
-          occ_there, undo, top):
-    """Agent i chooses its next placement, making room as PIBT does. Returns the new top of the
-    undo stack, or -1 when it cannot move anywhere (its decisions undone)."""
-    for c in _candidates(static, headings, turns, width, dist[i], ties[i], here[i]):
-        node = c >> 3
-        x, y, h = node % width, node // width, c & 7
-        if _collides_with(occ_there, there, table, reach, width, height, i, x, y, h):
+def _settle(roots, choose, grid, p, pushes, top):
+    """Each agent of ``roots`` still to settle (``choose``: undecided, it chooses its next
+    placement; else decided already) has whoever stands in the way of its placement make room,
+    in turn, as PIBT does. Returns the new top of the undo stack, or -1 at the first failure:
+    a root that cannot move anywhere (its decisions undone), or one in a decided root's way
+    that cannot."""
+    width, height, reach, table = grid.width, grid.height, grid.reach, grid.table
+    here, there, occ_here, occ_there, undo = p.here, p.there, p.occ_here, p.occ_there, p.undo
+    agent, candidates, count, tried, mark, scan = pushes.agent, pushes.candidates, pushes.count, pushes.tried, \
+        pushes.mark, pushes.scan
+    side = 2 * reach + 1
+    for root in roots:
+        if (there[root] == UNDECIDED) != choose:
             continue
-        j = occ_here[node]  # a swap: j moves to my cell while I move to its cell
-        if j >= 0 and j != i and there[j] != UNDECIDED and (there[j] >> 3) == (here[i] >> 3):
-            continue
-        mark = top
-        there[i], occ_there[node], undo[top] = c, i, i
-        top += 1
-        ok = True
-        for dy in range(-reach, reach + 1):
-            if not ok:
-                break
-            oy = y + dy
-            if oy < 0 or oy >= height:
+        depth, state = 0, _MAKING_ROOM
+        agent[0], scan[0] = root, 0
+        if choose:
+            state = _enter(0, root, grid, p, pushes)
+        while True:
+            a = agent[depth]
+            if state == _TRYING:  # its next candidate clear of every decision, or the frame fails
+                while state == _TRYING and tried[depth] < count[depth]:
+                    c = candidates[depth, tried[depth]]
+                    tried[depth] += 1
+                    node = c >> 3
+                    if not _collides_with(occ_there, there, table, reach, width, height, a, node % width,
+                                          node // width, c & 7) and not _swaps(a, node, here, there, occ_here):
+                        mark[depth], scan[depth] = top, 0
+                        there[a], occ_there[node], undo[top] = c, a, a
+                        top += 1
+                        state = _MAKING_ROOM
+                if state == _MAKING_ROOM:
+                    continue
+                if depth == 0 or (depth == 1 and not choose):
+                    return -1  # the root cannot move, or a decided root has no other candidate
+                depth -= 1  # the candidate that pushed it fails with it
+                top = _rollback(undo, mark[depth], top, there, occ_there)
                 continue
-            for dx in range(-reach, reach + 1):
-                ox = x + dx
-                if ox < 0 or ox >= width:
+            # Making room: the next agent, not decided yet, whose placement now meets a's next one.
+            c = there[a]
+            node = c >> 3
+            x, y, h = node % width, node // width, c & 7
+            blocker = -1
+            while blocker < 0 and scan[depth] < side * side:
+                offset = scan[depth]
+                scan[depth] += 1
+                dy, dx = offset // side - reach, offset % side - reach
+                oy, ox = y + dy, x + dx
+                if oy < 0 or oy >= height or ox < 0 or ox >= width:
                     continue
                 j = occ_here[oy * width + ox]
-                if j < 0 or j == i or there[j] != UNDECIDED or not table[h, here[j] & 7, dy + reach, dx + reach]:
-                    continue
-                pushed = _push(j, static, table, reach, width, height, headings, turns, dist, ties, here, there,
-                               occ_here, occ_there, undo, top)
-                if pushed < 0:  # j undid its own decisions: the stack is back at ``top``
-                    ok = False
-                    break
-                top = pushed
-        if ok:
-            return top
-        top = _rollback(undo, mark, top, there, occ_there)
-    return -1
+                if j >= 0 and j != a and there[j] == UNDECIDED and table[h, here[j] & 7, dy + reach, dx + reach]:
+                    blocker = j
+            if blocker >= 0:  # it chooses in turn, one frame up
+                depth += 1
+                agent[depth] = blocker
+                state = _enter(depth, blocker, grid, p, pushes)
+            elif depth == 0:
+                break  # the root's placement stands, room made
+            else:  # a's placement stands, room made: back to the one that pushed it
+                depth -= 1
+    return top
+
+
+@numba.njit(cache=True)
+def _enter(depth, a, grid, p, pushes):
+    """Frame ``depth`` starts agent a's choice: its candidates, none tried yet. Returns ``_TRYING``."""
+    options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.ties[a], p.here[a])
+    pushes.candidates[depth, :options.shape[0]] = options
+    pushes.count[depth], pushes.tried[depth] = options.shape[0], 0
+    return _TRYING
+
+
+@numba.njit(cache=True, inline="always")
+def _swaps(a, node, here, there, occ_here):
+    """Whether a moving to ``node`` swaps with a decided agent: j moves to a's cell while a moves to j's."""
+    j = occ_here[node]
+    return j >= 0 and j != a and there[j] != UNDECIDED and (there[j] >> 3) == (here[a] >> 3)
 
 
 @numba.njit(cache=True)
@@ -124,63 +203,46 @@ def _rollback(undo, mark, top, there, occ_there):
     return mark
 
 
-@numba.njit(cache=True)
 def next_configuration(static, table, reach, width, height, headings, turns, dist, ties, here, there, order,
                        occ_here, occ_there, undo):
     """Fill ``there`` (the next placement of every agent; entries already >= 0 are fixed:
     LaCAM's constraints, agents that may not move) by PIBT in ``order``. Returns whether a
     valid configuration was found: no two placements collide, no swaps, every agent stays or
     makes a valid move. ``occ_here``, ``occ_there`` (one entry per node) and ``undo`` (one per
-    agent) are scratch arrays, all -1 on entry and on return."""
+    agent) are scratch arrays, all -1 on entry and on return. (LaCAM's call; the compiled
+    :func:`configure` takes the grid's arrays as one record.)"""
+    return configure(Grid(static, table, reach, width, height, headings, turns), dist, ties, here, there, order,
+                     occ_here, occ_there, undo)
+
+
+@numba.njit(cache=True)
+def configure(grid, dist, ties, here, there, order, occ_here, occ_there, undo):
+    """:func:`next_configuration` on the grid's record."""
+    p = Placements(dist, ties, here, there, occ_here, occ_there, undo)
+    width = grid.width
     count = here.shape[0]
     for i in range(count):
         occ_here[here[i] >> 3] = i
-    top, ok = 0, True
+    ok, fixed = True, False
     for i in range(count):  # the fixed placements first: they must not collide or swap
         c = there[i]
         if c == UNDECIDED:
             continue
-        node = c >> 3
-        if _collides_with(occ_there, there, table, reach, width, height, i, node % width, node // width, c & 7) \
-                or occ_there[node] >= 0:
-            ok = False
-            break
-        j = occ_here[node]
-        if j >= 0 and j != i and there[j] != UNDECIDED and (there[j] >> 3) == (here[i] >> 3):
+        fixed, node = True, c >> 3
+        if _collides_with(occ_there, there, grid.table, grid.reach, width, grid.height, i, node % width,
+                          node // width, c & 7) or occ_there[node] >= 0 or _swaps(i, node, here, there, occ_here):
             ok = False
             break
         occ_there[node] = i
-    if ok:  # whoever stands where a fixed placement goes must make room
-        for i in range(count):
-            c = there[i]
-            if c == UNDECIDED or not ok:
-                continue
-            node = c >> 3
-            x, y, h = node % width, node // width, c & 7
-            for dy in range(-reach, reach + 1):
-                oy = y + dy
-                if not ok or oy < 0 or oy >= height:
-                    continue
-                for dx in range(-reach, reach + 1):
-                    ox = x + dx
-                    if ox < 0 or ox >= width:
-                        continue
-                    j = occ_here[oy * width + ox]
-                    if j < 0 or j == i or there[j] != UNDECIDED or not table[h, here[j] & 7, dy + reach, dx + reach]:
-                        continue
-                    top = _push(j, static, table, reach, width, height, headings, turns, dist, ties, here, there,
-                                occ_here, occ_there, undo, top)
-                    if top < 0:
-                        ok = False
-                        break
-    if ok:
-        for i in order:
-            if there[i] == UNDECIDED:
-                top = _push(i, static, table, reach, width, height, headings, turns, dist, ties, here, there,
-                            occ_here, occ_there, undo, top)
-                if top < 0:
-                    ok = False
-                    break
+    options = grid.headings.shape[0] + 1
+    pushes = _Pushes(np.empty(count, np.int64), np.empty((count, options), np.int64), np.empty(count, np.int64),
+                     np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64))
+    top = 0 if ok else -1
+    if top >= 0 and fixed:  # whoever stands where a fixed placement goes must make room
+        top = _settle(np.arange(count), False, grid, p, pushes, top)
+    if top >= 0:  # then the others choose, in order
+        top = _settle(order, True, grid, p, pushes, top)
+    ok = top >= 0
     for i in range(count):
         occ_here[here[i] >> 3] = -1
         if there[i] != UNDECIDED:
