@@ -6,7 +6,7 @@ import numpy as np
 from mappohr import Footprint, GridMap
 from mappohr.geometry import collision_model
 from mappohr.planning.graph import move_graph
-from mappohr.planning.pibt import UNDECIDED, next_configuration
+from mappohr.planning.pibt import UNDECIDED, Grid, next_configuration
 
 CHAIN = 1000  # agents in the chain, each one frame of the push stack
 
@@ -23,13 +23,13 @@ def corridor_chain(count: int, free_ahead: int):
     ties = np.zeros((count, len(headings) + 1))
     here = np.arange(count, dtype=np.int64) * 8  # node x at heading 0
     scratch = (np.full(width, -1, np.int64), np.full(width, -1, np.int64), np.full(count, -1, np.int64))
-    return (static, table, reach, width, 1, headings, False, dist, ties, here,
+    return (Grid(static, table, reach, width, 1, headings, False), dist, ties, here,
             np.full(count, UNDECIDED, np.int64), np.arange(count, dtype=np.int64), *scratch)
 
 
 def test_a_push_chain_of_hundreds_of_agents_moves_the_whole_chain():
     arrays = corridor_chain(CHAIN, free_ahead=5)
-    here, there, occ_here, occ_there, undo = arrays[9], arrays[10], *arrays[12:]
+    here, there, occ_here, occ_there, undo = arrays[3], arrays[4], *arrays[6:]
     assert next_configuration(*arrays)
     before, after = here >> 3, there >> 3
     assert len(set(after.tolist())) == CHAIN, "no two agents on one cell"
@@ -40,6 +40,6 @@ def test_a_push_chain_of_hundreds_of_agents_moves_the_whole_chain():
 
 def test_a_chain_against_the_wall_stays_where_it_is():
     arrays = corridor_chain(CHAIN, free_ahead=0)
-    here, there = arrays[9], arrays[10]
+    here, there = arrays[3], arrays[4]
     assert next_configuration(*arrays), "everyone can at least stay"
     assert (there == here).all()

@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .risk import _hit
+from .risk import hit
 from .world import World
 
 PROGRESS_CLIP = 2.0  # what is left can exceed the start's after replans, backs or detours
@@ -257,7 +257,7 @@ def _guides_cross(i, j, k, guides, lookahead, tables):
     for a in range(k[i] + 1, min(k[i] + lookahead + 1, path_len[i])):
         ax, ay, ah = path_cells[i, a, 0], path_cells[i, a, 1], path_headings[i, a]
         for b in range(k[j] + 1, min(k[j] + lookahead + 1, path_len[j])):
-            if _hit(table, reach, ah, path_headings[j, b], path_cells[j, b, 0] - ax, path_cells[j, b, 1] - ay):
+            if hit(table, reach, ah, path_headings[j, b], path_cells[j, b, 0] - ax, path_cells[j, b, 1] - ay):
                 return True
     return False
 
@@ -272,16 +272,16 @@ def _collision_possible(i, j, guided, agents, risks, tables):
     if guided:
         ax, ay, ah = (nxt[i, 0], nxt[i, 1], nxt[i, 2]) if has_next[i] else (cells[i, 0], cells[i, 1], headings[i])
         bx, by, bh = (nxt[j, 0], nxt[j, 1], nxt[j, 2]) if has_next[j] else (cells[j, 0], cells[j, 1], headings[j])
-        return _hit(table, reach, ah, bh, bx - ax, by - ay)
+        return hit(table, reach, ah, bh, bx - ax, by - ay)
     if not active[i]:
         return False
     x, y = cells[i, 0], cells[i, 1]
     dx, dy = cells[j, 0] - x, cells[j, 1] - y
-    if _hit(table, reach, headings[i], headings[j], dx, dy):
+    if hit(table, reach, headings[i], headings[j], dx, dy):
         return True
     for m in range(grid_headings.shape[0]):
         h = grid_headings[m]
-        if static_edges[y, x, h] and _hit(table, reach, h, headings[j], dx - steps[h, 0], dy - steps[h, 1]):
+        if static_edges[y, x, h] and hit(table, reach, h, headings[j], dx - steps[h, 0], dy - steps[h, 1]):
             return True
     return False
 

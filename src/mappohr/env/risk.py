@@ -17,7 +17,9 @@ import numpy as np
 
 
 @numba.njit(cache=True, inline="always")
-def _hit(table, reach, h, other_h, dx, dy):
+def hit(table, reach, h, other_h, dx, dy):
+    """Whether a placement at heading h collides with one at other_h offset by (dx, dy): the
+    grid test (docs/model.md#collision-model), read from the offset table."""
     return -reach <= dx <= reach and -reach <= dy <= reach and table[h, other_h, dy + reach, dx + reach]
 
 
@@ -99,14 +101,14 @@ def _probe_all(tables, pos, head, probes, counts, back, has_back, risks):
                     if blocked:
                         break
                     j = near[m]
-                    blocked = _hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - cy)
+                    blocked = hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - cy)
                 updown[i, side * lookahead + k] = blocked
         back_risk[i] = False
         if has_back[i]:
             bx, by = back[i, 0], back[i, 1]
             for j in range(count):
-                if j != i and (_hit(table, reach, h, head[j], pos[j, 0] - bx, pos[j, 1] - by) or (
-                        has_next[j] and _hit(table, reach, h, nxt[j, 2], nxt[j, 0] - bx, nxt[j, 1] - by))):
+                if j != i and (hit(table, reach, h, head[j], pos[j, 0] - bx, pos[j, 1] - by) or (
+                        has_next[j] and hit(table, reach, h, nxt[j, 2], nxt[j, 0] - bx, nxt[j, 1] - by))):
                     back_risk[i] = True
 
 
@@ -138,10 +140,10 @@ def _guide_probes(tables, i, pos, head, probes, count, near, risks):
         for k in range(count):
             x, y, h = probes[i, k, 0], probes[i, k, 1], probes[i, k, 2]
             bit = np.uint64(1) << np.uint64(k)
-            if _hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - y):
+            if hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - y):
                 cell_bits |= bit
                 guide_risk[i, k] = True
-            if has_next[j] and _hit(table, reach, h, nxt[j, 2], nxt[j, 0] - x, nxt[j, 1] - y):
+            if has_next[j] and hit(table, reach, h, nxt[j, 2], nxt[j, 0] - x, nxt[j, 1] - y):
                 next_bits |= bit
                 guide_risk[i, k] = True
         risks.at_cell[i, j], risks.at_next[i, j] = cell_bits, next_bits

@@ -30,10 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import DIRECTIONS, HEADING_NAMES
+from ..geometry import HEADING_NAMES, HEADING_OF_STEP, STEPS
 from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
 from ..planning.graph import cost_to_go
-from ..planning.problem import Status
+from ..planning.problem import COST_TOLERANCE, Status
 from ..scenario import Scenario
 from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT  # noqa: F401 (re-exported)
 from .recording import ARRIVED, AgentRecord
@@ -105,7 +105,7 @@ def path_arrays(cells) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     and the cumulative Euclidean length at each node."""
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     steps = np.diff(cells, axis=0)
-    headings = np.concatenate([[-1], _HEADING_OF_STEP[steps[:, 1] + 1, steps[:, 0] + 1]]).astype(np.int64)
+    headings = np.concatenate([[-1], HEADING_OF_STEP[steps[:, 0] + 1, steps[:, 1] + 1]]).astype(np.int64)
     return cells, headings, np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
 
 
@@ -125,10 +125,6 @@ class GuidePath:
         return int(self.cells[k, 0]), int(self.cells[k, 1])
 
 
-STEP_OF = np.array(DIRECTIONS, dtype=np.int64)  # (8, 2): the unit step of each heading
-_HEADING_OF_STEP = np.full((3, 3), -1, dtype=np.int64)  # [dy + 1, dx + 1] -> heading
-for _h, (_dx, _dy) in enumerate(DIRECTIONS):
-    _HEADING_OF_STEP[_dy + 1, _dx + 1] = _h
 
 
 class AgentState:
@@ -255,7 +251,7 @@ class World:
             arrival_reward=float(reward.arrival))
         self.tables = Tables(
             table=self.model.offset_table, reach=int(self.model.reach), cspace=self.model.cspace,
-            static_edges=self.graph.static_edges, steps=STEP_OF, grid_headings=np.array(self.grid_moves, np.int64),
+            static_edges=self.graph.static_edges, steps=STEPS, grid_headings=np.array(self.grid_moves, np.int64),
             costs=data.cost_stack, start_costs=data.start_costs, guide_lengths=data.guide_length_array,
             width=int(self.scenario.map.width), height=int(self.scenario.map.height))
         self.reset()
@@ -435,7 +431,7 @@ class World:
         finish_tick(self.arrays, self.tick)
         self.stop_tick[(self.stop_tick < 0) & (self.collided | self.capped)] = self.tick
         self.distance_left = self.data.cost_stack[np.arange(count), self.cells[:, 1], self.cells[:, 0]]
-        closer = self.distance_left < self.closest - 1e-9
+        closer = self.distance_left < self.closest - COST_TOLERANCE
         self.closest = np.minimum(self.closest, self.distance_left)
         self.stalled = np.where(closer, 0, self.stalled + 1)
         parts = components(reward, b.terms, *b.counts[3:5].tolist())

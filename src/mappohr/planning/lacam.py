@@ -39,7 +39,8 @@ How :func:`lacam` makes a plan:
    seeded with the plan as a known solution, until the time limit.
 
 It stops before the time limit when it has proved its plan optimal (the plan costs what the
-agents' shortest paths cost alone, or two agents' plan is their joint search's optimum), or
+agents' shortest paths cost alone, or, for two agents, CBS or their joint search has found
+their optimum), or
 when LaCAM* has generated ``patience`` configurations without a cheaper plan; the
 :class:`~.problem.Solution` says which (``stopped_by``). Patience is counted in
 configurations, not seconds, so that the plan does not depend on the machine's speed.
@@ -62,9 +63,9 @@ import numpy as np
 
 from ..geometry import STEPS
 from . import sipp, spacetime
-from .cbs import reservations
+from .cbs import cbs, reservations
 from .graph import cost_to_go, tiny_graph
-from .pibt import UNDECIDED, next_configuration
+from .pibt import UNDECIDED, Grid, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath
 from .sipp import plan_sipp, reserve
 from .spacetime import Constraints, headings_of_moves, path_cost, plan_pair, plan_timed
@@ -109,6 +110,7 @@ class _Search:
         height, width = graph.shape
         self.width, self.height, self.turns = width, height, graph.model.footprint.turns
         self.static, self.table, self.reach, self.headings = graph.compiled
+        self.grid = Grid(self.static, self.table, self.reach, width, height, self.headings, self.turns)
         self.count, others = len(self.group), len(around)
         self.goals = np.array([problem.goals[i][1] * width + problem.goals[i][0] for i in self.group], np.int64)
         self.rows = np.arange(self.count)
@@ -191,8 +193,7 @@ class _Search:
         who, where = constraint
         there[list(who)] = where
         ties = self.rng.random((len(node.config), len(self.headings) + 1))
-        ok = next_configuration(self.static, self.table, self.reach, self.width, self.height, self.headings,
-                                self.turns, self.dist, ties, node.config, there, node.order, self.occ_here,
+        ok = next_configuration(self.grid, self.dist, ties, node.config, there, node.order, self.occ_here,
                                 self.occ_there, self.undo)
         return there if ok else None
 
@@ -368,6 +369,15 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
         return finished(Status.SOLVED, "first")
     if len(free) < 2 or _optimal(problem, paths, free):  # one agent: SIPP's path, optimal around the fixed ones
         return finished(Status.SOLVED, "optimal")
+    if len(free) == 2 and not subproblems.fixed:
+        # Two agents: CBS proves their optimum, often far sooner than their joint search (on
+        # airport-test case 02, 10 s where the joint search had not ended after 59 s).
+        optimum = cbs(problem, deadline)
+        generated += optimum.expansions
+        if optimum.status == Status.SOLVED:
+            if optimum.cost < _cost(paths) - COST_TOLERANCE:
+                paths = dict(enumerate(optimum.paths))
+            return finished(Status.SOLVED, "optimal")
     spent, proved = _improve_by_neighbourhoods(problem, paths, free, deadline, np.random.default_rng(subproblems.seed()))
     generated += spent
     if proved or _optimal(problem, paths, free):

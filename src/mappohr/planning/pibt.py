@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .graph import STEPS
+from ..geometry import STEPS
 
 UNDECIDED = -1
 _TRYING, _MAKING_ROOM = 0, 1  # a frame chooses its agent's next candidate / pushes who is in its way
@@ -203,21 +203,13 @@ def _rollback(undo, mark, top, there, occ_there):
     return mark
 
 
-def next_configuration(static, table, reach, width, height, headings, turns, dist, ties, here, there, order,
-                       occ_here, occ_there, undo):
-    """Fill ``there`` (the next placement of every agent; entries already >= 0 are fixed:
-    LaCAM's constraints, agents that may not move) by PIBT in ``order``. Returns whether a
-    valid configuration was found: no two placements collide, no swaps, every agent stays or
-    makes a valid move. ``occ_here``, ``occ_there`` (one entry per node) and ``undo`` (one per
-    agent) are scratch arrays, all -1 on entry and on return. (LaCAM's call; the compiled
-    :func:`configure` takes the grid's arrays as one record.)"""
-    return configure(Grid(static, table, reach, width, height, headings, turns), dist, ties, here, there, order,
-                     occ_here, occ_there, undo)
-
-
 @numba.njit(cache=True)
-def configure(grid, dist, ties, here, there, order, occ_here, occ_there, undo):
-    """:func:`next_configuration` on the grid's record."""
+def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there, undo):
+    """Fill ``there`` (the next placement of every agent; entries already >= 0 are fixed:
+    LaCAM's constraints, agents that may not move) by PIBT in ``order`` on ``grid`` (a
+    :class:`Grid`). Returns whether a valid configuration was found: no two placements collide,
+    no swaps, every agent stays or makes a valid move. ``occ_here``, ``occ_there`` (one entry
+    per node) and ``undo`` (one per agent) are scratch arrays, all -1 on entry and on return."""
     p = Placements(dist, ties, here, there, occ_here, occ_there, undo)
     width = grid.width
     count = here.shape[0]
