@@ -297,7 +297,7 @@ def test_cbs_solves_airport_test_and_its_plans_are_played_collision_free_and_val
     reports = validate_file(tmp_path / "trajectories.json")
     assert len(reports) == 10 and all(r.claimed_success and not r.problems for r in reports)
     for row, record in zip(airport_optimum.rows, airport_optimum.cases):
-        assert record["solver"]["status"] == Status.SOLVED
+        assert record["solver"]["status"] == str(Status.SOLVED)
         assert math.isclose(row.total, row.added + row.waiting)  # planning stays out of Total
 
 
