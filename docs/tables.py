@@ -37,7 +37,7 @@ NOT_RUN = "not run"
 #       --cases airport-test --validate --out runs/headline
 # then copy runs/headline/record.json to docs/records/headline.json, set HEADLINE = "headline" and
 # run python docs/tables.py (airport_test_rows reads a benchmark's record as well).
-HEADLINE = "report-mappohr"
+HEADLINE = "headline"
 
 
 def load(name: str) -> dict:
