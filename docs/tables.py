@@ -198,9 +198,11 @@ def controllers_of(summary: list[dict]) -> list[str]:
     return list(dict.fromkeys(r["controller"] for r in summary))
 
 
-def lax_success(record: dict) -> list[str]:
+def success_and_total(record: dict) -> list[str]:
+    """Successes and the mean Total over all the cases, by agent count."""
     summary = record["summary"]
-    return by_agents(summary, controllers_of(summary), lambda r: f"{r['successes']}/{r['episodes']}")
+    return by_agents(summary, controllers_of(summary),
+                     lambda r: f"{r['successes']}/{r['episodes']} · {fixed(r['total'])}")
 
 
 def common_set(summary: list[dict], controllers: list[str]) -> list[str]:
@@ -218,7 +220,7 @@ def common_set(summary: list[dict], controllers: list[str]) -> list[str]:
                      found.get((c, s), {}).get("successes") for s in suites)])
 
 
-def lax_common(record: dict) -> list[str]:
+def common(record: dict) -> list[str]:
     summary = record["summary"]
     return common_set(summary, controllers_of(summary))
 
@@ -235,37 +237,9 @@ def times(summary: list[dict], controllers: list[str], suites: list[str] | None 
                      lambda c: "solve s, median" if c in offline else "tick ms, p50 / p99")
 
 
-def lax_times(record: dict) -> list[str]:
+def thinking_times(record: dict) -> list[str]:
     summary = record["summary"]
     return times(summary, [c for c in controllers_of(summary) if c != "follow"])
-
-
-def planners_rows(record: dict) -> list[dict]:
-    """Every controller's rows, each from the first summary that has it."""
-    rows, seen = [], set()
-    for part in record["summaries"]:
-        for r in part["summary"]:
-            if (r["controller"], r["suite"]) not in seen:
-                seen.add((r["controller"], r["suite"]))
-                rows.append(r)
-    return rows
-
-
-def planners(record: dict) -> list[str]:
-    rows = planners_rows(record)
-    suites = list(dict.fromkeys(r["suite"] for r in rows))
-    return by_agents(rows, controllers_of(rows), lambda r: f"{r['successes']}/{r['episodes']} · {fixed(r['total'])}",
-                     suites)
-
-
-def planners_common(record: dict) -> list[str]:
-    last = record["summaries"][-1]["summary"]
-    return common_set(last, controllers_of(last))
-
-
-def planners_times(record: dict) -> list[str]:
-    rows = planners_rows(record)
-    return times(rows, controllers_of(rows), list(dict.fromkeys(r["suite"] for r in rows)))
 
 
 #: Each table by its marker name: (the record it is made from, how).
@@ -278,12 +252,12 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "mappohr-n-seeds": ("report-any-n", mappohr_n_seeds),
     "mappohr-n-validation": ("report-any-n", mappohr_n_validation),
     "mappohr-n-goals": ("report-any-n", mappohr_n_goals),
-    "lax-success": ("benchmark-lax", lax_success),
-    "lax-common": ("benchmark-lax", lax_common),
-    "lax-times": ("benchmark-lax", lax_times),
-    "planners": ("benchmark-planners", planners),
-    "planners-common": ("benchmark-planners", planners_common),
-    "planners-times": ("benchmark-planners", planners_times),
+    "lax-offline": ("lax-offline", success_and_total),
+    "lax-offline-common": ("lax-offline", common),
+    "lax-offline-times": ("lax-offline", thinking_times),
+    "lax-online": ("lax-online", success_and_total),
+    "lax-online-common": ("lax-online", common),
+    "lax-online-times": ("lax-online", thinking_times),
 }
 
 
