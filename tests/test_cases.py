@@ -206,6 +206,7 @@ def test_a_goal_on_a_bridge_is_refused_unless_asked_for():
     assert not all(well_formed(c) for c in loose), "without the check some goal sits in the corridor"
 
 
+@pytest.mark.slow
 @given(seed=st.integers(0, 2**16), density=st.floats(0.0, 0.3), agents=st.integers(2, 6))
 def test_generated_cases_are_well_formed_on_random_maps(seed, density, agents):
     rng = np.random.default_rng(seed)

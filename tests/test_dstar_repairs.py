@@ -10,6 +10,7 @@ environment does.
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from mappohr import Footprint, GridMap, collision_model, load_map
@@ -128,6 +129,7 @@ def episode(graph, rng, standing, moving, repairs, tally):
         result = check_against_astar(graph, planner, twin, start, goal, others, chunk, tally)
 
 
+@pytest.mark.slow
 def test_dstar_lite_repairs_equal_a_fresh_astar_with_off_path_starts():
     tally = {"repairs": 0, "found": 0, "touching": 0}
 

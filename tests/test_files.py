@@ -78,6 +78,7 @@ while True:
 """
 
 
+@pytest.mark.slow
 def test_kill_9_at_any_moment_leaves_one_generation(tmp_path):
     """A real writer killed by SIGKILL at 12 moments: every time, all files of the set are one generation's."""
     for k in range(12):

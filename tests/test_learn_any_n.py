@@ -138,6 +138,7 @@ def test_the_experts_priority_is_a_setting_that_reaches_its_labels(tmp_path):
     assert asked == ["progress"] and labelled, "the expert made for the setting's priority labels the states"
 
 
+@pytest.mark.slow
 def test_the_shipped_mappohr_n_plays_any_count_without_a_checkpoint(tmp_path):
     """``--controller mappohr-n`` needs no ``--checkpoint``: the package ships one policy for any
     number of aircraft, and what it does at 2 and at 8 is what the exact-geometry validator accepts."""

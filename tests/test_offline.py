@@ -194,6 +194,7 @@ def turning_problems(draw):
     return oracle, Problem(graph, (s0, s1), (h0, h1), goals, tick_limit=60)
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(turning_problems())
 def test_cbs_and_the_pair_search_match_the_joint_optimum_with_turning_asymmetric_shapes(case):

@@ -124,6 +124,7 @@ def test_dstar_lite_repairs_equal_fresh_astar_on_random_maps():
     assert checked >= 200 and found >= 100
 
 
+@pytest.mark.slow
 def test_dstar_lite_repairs_equal_fresh_astar_for_aircraft_on_the_airport():
     graph = move_graph(collision_model(load_map("airport"), Footprint.preset("aircraft"), 1.0), 8)
     checked, found = random_walk_episode(graph, np.random.default_rng(3), agents_moving=2, steps=60)

@@ -118,6 +118,7 @@ print("shown")
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("Xvfb") is None, reason="no Xvfb for a virtual display: apt-get install xvfb")
 def test_human_mode_opens_a_window_on_a_display(tmp_path):
     pytest.importorskip("tkinter", reason="no Tk for matplotlib's window")
