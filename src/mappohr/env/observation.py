@@ -41,6 +41,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..geometry import STEPS
 from .risk import hit
 from .world import World
 
@@ -179,7 +180,7 @@ def _observe(world, blocks, slots, out):
     agents, guides, tables, risks = world.agents, world.guides, world.tables, world.risks
     guided, cells, headings, goals, k = world.rules.guided, agents.cells, agents.headings, agents.goals, agents.k
     path_len, path_cumulative = guides.length, guides.cumulative
-    width, height, steps = tables.width, tables.height, tables.steps
+    width, height = tables.width, tables.height
     guide_lengths, fields, initial = tables.guide_lengths, tables.costs, tables.start_costs
     guide_risk, updown = risks.guide_risk, risks.updown
     path_start, updown_start, clip = blocks.path, blocks.updown, PROGRESS_CLIP
@@ -197,8 +198,8 @@ def _observe(world, blocks, slots, out):
             out[i, 2] = _cost_ratio_at(fields, initial, i, x, y, clip)
             h = headings[i]
             for m in range(lookahead):
-                out[i, path_start + m] = _cost_ratio_at(fields, initial, i, x + (m + 1) * steps[h, 0],
-                                                        y + (m + 1) * steps[h, 1], clip)
+                out[i, path_start + m] = _cost_ratio_at(fields, initial, i, x + (m + 1) * STEPS[h, 0],
+                                                        y + (m + 1) * STEPS[h, 1], clip)
         for m in range(2 * lookahead):
             out[i, updown_start + m] = updown[i, m]
     if slots > 0:
@@ -267,8 +268,7 @@ def _collision_possible(i, j, guided, agents, risks, tables):
     """Guided: my next guide node against its next (or its cell). Grid: any of my moves against its cell."""
     cells, headings, active, nxt, has_next = agents.cells, agents.headings, agents.active, risks.next_nodes, \
         risks.has_next
-    static_edges, grid_headings, steps, table, reach = tables.static_edges, tables.grid_headings, tables.steps, \
-        tables.table, tables.reach
+    static_edges, grid_headings, table, reach = tables.static_edges, tables.grid_headings, tables.table, tables.reach
     if guided:
         ax, ay, ah = (nxt[i, 0], nxt[i, 1], nxt[i, 2]) if has_next[i] else (cells[i, 0], cells[i, 1], headings[i])
         bx, by, bh = (nxt[j, 0], nxt[j, 1], nxt[j, 2]) if has_next[j] else (cells[j, 0], cells[j, 1], headings[j])
@@ -281,7 +281,7 @@ def _collision_possible(i, j, guided, agents, risks, tables):
         return True
     for m in range(grid_headings.shape[0]):
         h = grid_headings[m]
-        if static_edges[y, x, h] and hit(table, reach, h, headings[j], dx - steps[h, 0], dy - steps[h, 1]):
+        if static_edges[y, x, h] and hit(table, reach, h, headings[j], dx - STEPS[h, 0], dy - STEPS[h, 1]):
             return True
     return False
 

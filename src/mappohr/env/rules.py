@@ -24,6 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..geometry import STEPS
 from .tick import LENGTH_TOLERANCE
 from .world import BACK, MOVE, REPLAN, WAIT, World
 
@@ -46,8 +47,7 @@ def _masks(world, out):
     replanned_alone, last_action = agents.replanned_alone, agents.last_action
     history_cells, history_len, path_len, path_cumulative = history.cells, history.length, guides.length, \
         guides.cumulative
-    static_edges, grid_headings, steps, cost_stack = tables.static_edges, tables.grid_headings, tables.steps, \
-        tables.costs
+    static_edges, grid_headings, cost_stack = tables.static_edges, tables.grid_headings, tables.costs
     back_risk, guide_risk = world.risks.back_risk, world.risks.guide_risk
     count, n_actions = out.shape
     arrived_total, active_total, active_waited = 0, 0, 0
@@ -73,7 +73,7 @@ def _masks(world, out):
         out[i, MOVE] = k[i] + 1 < path_len[i]
         if history_len[i] > 0 and not back_risk[i]:
             tx, ty = history_cells[i, history_len[i] - 1, 0], history_cells[i, history_len[i] - 1, 1]
-            out[i, BACK] = tx - x == -steps[h, 0] and ty - y == -steps[h, 1] and static_edges[ty, tx, h]
+            out[i, BACK] = tx - x == -STEPS[h, 0] and ty - y == -STEPS[h, 1] and static_edges[ty, tx, h]
         out[i, REPLAN] = 1
         if not rule_mask:
             continue

@@ -45,7 +45,6 @@ class Tables(NamedTuple):
     reach: int                 # r: no collision beyond this offset on either axis
     cspace: np.ndarray         # (8, H, W) bool: the footprint at that heading at (x, y) meets the map
     static_edges: np.ndarray   # (H, W, 8) bool: the move of that heading out of (x, y) is valid
-    steps: np.ndarray          # (8, 2): the unit step of each heading
     grid_headings: np.ndarray  # grid mode: the heading of each move action
     costs: np.ndarray          # (N, H, W): each agent's static cost-to-go, inf where it cannot go home
     start_costs: np.ndarray    # (N,): the cost-to-go from each start

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..geometry import STEPS
 from .actions import BACK, MOVE, REPLAN, WAIT
 from .rewards import base_rewards
 from .risk import probe_world
@@ -104,8 +105,7 @@ def _move(world):
     """The moves of :func:`finish_tick`: every Move, Back and grid move, from the buffers' ``executed``."""
     rules, tables, agents, history, guides, b = world.rules, world.tables, world.agents, world.history, \
         world.guides, world.buffers
-    executed, guided, n_actions, grid_headings, steps = b.executed, rules.guided, rules.n_actions, \
-        tables.grid_headings, tables.steps
+    executed, guided, n_actions, grid_headings = b.executed, rules.guided, rules.n_actions, tables.grid_headings
     cells, headings, k, replan_failed, arrived = agents.cells, agents.headings, agents.k, agents.replan_failed, \
         agents.arrived
     path_cells, path_headings = guides.cells, guides.headings
@@ -123,13 +123,13 @@ def _move(world):
                 cells[i, 0], cells[i, 1], headings[i] = path_cells[i, node, 0], path_cells[i, node, 1], path_headings[i, node]
                 k[i], replan_failed[i] = node, False
             elif a == BACK:
-                _back(i, cells, k, guides, history, steps)
+                _back(i, cells, k, guides, history)
                 replan_failed[i] = False
         elif a < n_actions - 1:
             h = grid_headings[a]
             _push(history, cells, i)
-            cells[i, 0] += steps[h, 0]
-            cells[i, 1] += steps[h, 1]
+            cells[i, 0] += STEPS[h, 0]
+            cells[i, 1] += STEPS[h, 1]
             headings[i], replan_failed[i] = h, False
 
 
@@ -183,7 +183,7 @@ def _push(history, cells, i):
 
 
 @numba.njit(cache=True)
-def _back(i, cells, k, guides, history, steps):
+def _back(i, cells, k, guides, history):
     """Pop the history and reverse into that cell, keeping the heading; the cell left goes back
     on the front of the guide path (or the path's previous node is that cell already)."""
     path_cells, path_headings, path_cumulative, path_len = guides.cells, guides.headings, guides.cumulative, \
@@ -205,7 +205,7 @@ def _back(i, cells, k, guides, history, steps):
     for m in range(1, size):
         dx, dy = path_cells[i, m, 0] - path_cells[i, m - 1, 0], path_cells[i, m, 1] - path_cells[i, m - 1, 1]
         for h in range(8):
-            if steps[h, 0] == dx and steps[h, 1] == dy:
+            if STEPS[h, 0] == dx and STEPS[h, 1] == dy:
                 path_headings[i, m] = h
         path_cumulative[i, m] = path_cumulative[i, m - 1] + np.hypot(dx, dy)
     path_len[i], k[i] = size, 0

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import HEADING_NAMES, HEADING_OF_STEP, STEPS
+from ..geometry import HEADING_NAMES, HEADING_OF_STEP
 from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
 from ..planning.graph import cost_to_go
 from ..planning.problem import COST_TOLERANCE, Status
@@ -123,8 +123,6 @@ class GuidePath:
     def cell(self, k: int) -> Cell:
         """Node k as an (x, y) tuple."""
         return int(self.cells[k, 0]), int(self.cells[k, 1])
-
-
 
 
 class AgentState:
@@ -251,7 +249,7 @@ class World:
             arrival_reward=float(reward.arrival))
         self.tables = Tables(
             table=self.model.offset_table, reach=int(self.model.reach), cspace=self.model.cspace,
-            static_edges=self.graph.static_edges, steps=STEPS, grid_headings=np.array(self.grid_moves, np.int64),
+            static_edges=self.graph.static_edges, grid_headings=np.array(self.grid_moves, np.int64),
             costs=data.cost_stack, start_costs=data.start_costs, guide_lengths=data.guide_length_array,
             width=int(self.scenario.map.width), height=int(self.scenario.map.height))
         self.reset()
