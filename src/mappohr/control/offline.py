@@ -6,7 +6,7 @@ without Back), ``pp`` prioritized planning, a fast suboptimal classical baseline
 :mod:`mappohr.planning.cbs`. They run without the rule mask, with the tick limit only: the
 environment checks the plan's collisions like anyone else's. Each agent's guide path becomes
 its plan's cells and the controller chooses Move when the plan moves on this tick, Wait when it
-stays. The solver's seconds are reported apart (``planning_seconds``), not in Total. When the
+stays. The solver's seconds are reported apart (``solution.seconds``), not in Total. When the
 solver fails (its time limit, or no solution), every agent waits until the tick limit: a failure
 with a failure's cost, never a plan that was not proved conflict-free.
 """
@@ -25,11 +25,6 @@ class OfflineController(Controller):
     def __init__(self, name: str, solve: Planner, time_limit: float):
         self.name, self.solve, self.time_limit = name, solve, time_limit
         self.solution: Solution | None = None
-
-    @property
-    def planning_seconds(self) -> float:
-        """The solver's wall time on the last case."""
-        return self.solution.seconds if self.solution else 0.0
 
     def reset(self, env, seed):
         """Solve the case; on success, every agent's guide path becomes its plan's cells."""
