@@ -27,6 +27,7 @@ from .base import Controller
 VALIDITY = MappingProxyType({"mode": "guided", "rule_mask": False, "decision_cap": None})
 RULES = MappingProxyType({"mode": "guided", "rule_mask": True, "decision_cap": DECISION_CAP})
 PLAN = VALIDITY  # an offline plan is played as given: the environment only checks it
+GRID = MappingProxyType({"mode": "grid", "rule_mask": False, "decision_cap": None})  # a move of one's own choosing
 PLAN_TIME_LIMIT = 60.0  # seconds per case for cbs and pp, unless --time-limit
 # lacam's: what a user waits for a plan; it stops sooner once its plan is proved optimal or
 # LaCAM* has run out of patience (planning/lacam.py).
@@ -154,6 +155,11 @@ def _rhcr(options: Options) -> Controller:
     return RollingHorizonController()
 
 
+def _pibt(options: Options) -> Controller:
+    from .pibt import PibtController
+    return PibtController()
+
+
 def _mappo_policy(name: str) -> Callable[[Options], Controller]:
     def make(options: Options) -> Controller:
         from .learned import LearnedController  # torch: only when a learned controller is built
@@ -211,6 +217,8 @@ register(ControllerSpec("lacam", "LaCAM* for large agents over independent subpr
                         PLAN, _plan_first("lacam", _lacam), time_limit=LACAM_TIME_LIMIT))
 register(ControllerSpec("rhcr", "rolling-horizon collision resolution: every 5 ticks a conflict-free window of "
                                 "20 ticks for everyone, played online", VALIDITY, _rhcr))
+register(ControllerSpec("pibt", "footprint PIBT every tick: everybody's next move at once, collision-free by "
+                                "construction; those about to meet head-on are planned together", GRID, _pibt))
 for _learner in LEARNERS.values():
     register(playing(_learner))
 # An exported actor runs in the environment it was trained in; one registration has one

@@ -32,7 +32,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..geometry import STEPS
+from ..geometry import STEP_COST, STEPS
+from .problem import COST_TOLERANCE
 
 UNDECIDED = -1
 _TRYING, _MAKING_ROOM = 0, 1  # a frame chooses its agent's next candidate / pushes who is in its way
@@ -241,3 +242,94 @@ def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there
             occ_there[there[i] >> 3] = -1
     undo[:] = -1
     return ok
+
+
+@numba.njit(cache=True)
+def route_meets(dist, static, headings, width, node, blocked):
+    """Whether the way straight down ``dist`` (one agent's cost-to-go, node-major) from ``node``
+    to its goal passes a placement that ``blocked`` (8, V: my footprint at that heading and
+    node meets an obstacle) marks: the test of whether an aircraft parking somewhere lies on
+    another's way. Each step takes the first move, in heading order, that keeps to a shortest
+    way; False where there is no way at all."""
+    if not np.isfinite(dist[node]):
+        return False
+    for _ in range(dist.shape[0]):
+        if dist[node] <= 0.0:
+            return False
+        step = -1
+        for k in range(headings.shape[0]):
+            d = headings[k]
+            if static[node, d]:
+                v = node + STEPS[d, 1] * width + STEPS[d, 0]
+                if abs(dist[node] - STEP_COST[d] - dist[v]) < COST_TOLERANCE:
+                    step = d
+                    break
+        if step < 0:
+            return False  # not a distance field of these moves
+        node = node + STEPS[step, 1] * width + STEPS[step, 0]
+        if blocked[step, node]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def ways_ahead(dist, static, headings, width, nodes, moving_headings, moving, steps):
+    """(N, steps + 1) nodes and headings: each moving agent's way straight down its cost-to-go
+    (``dist``, one row per agent) for ``steps`` ticks, as :func:`route_meets` walks it; an agent
+    that is not moving, or has arrived, rests where it is (heading -1 while it rests)."""
+    count = nodes.shape[0]
+    way = np.empty((count, steps + 1), np.int64)
+    heading = np.full((count, steps + 1), -1, np.int64)
+    for i in range(count):
+        node = nodes[i]
+        way[i, 0], heading[i, 0] = node, moving_headings[i] if moving[i] else -1
+        for t in range(1, steps + 1):
+            step = -1
+            if moving[i] and np.isfinite(dist[i, node]) and dist[i, node] > 0.0:
+                for k in range(headings.shape[0]):
+                    d = headings[k]
+                    if static[node, d]:
+                        v = node + STEPS[d, 1] * width + STEPS[d, 0]
+                        if abs(dist[i, node] - STEP_COST[d] - dist[i, v]) < COST_TOLERANCE:
+                            step = d
+                            break
+            if step >= 0:
+                node = node + STEPS[step, 1] * width + STEPS[step, 0]
+            way[i, t], heading[i, t] = node, step
+    return way, heading
+
+
+@numba.njit(cache=True)
+def head_on(way, heading, table, reach, width, height, turns, occupancy):
+    """(k, 2) pairs i < j whose ways ahead (:func:`ways_ahead`) collide at some tick while both
+    move and head apart by 135 degrees or more: two aircraft about to meet nose to nose, which
+    in a one-lane taxiway neither can get out of. ``occupancy`` (one entry per node) is
+    scratch, all -1 on entry and on return."""
+    count, ticks = way.shape
+    found = np.zeros((count, count), np.bool_)
+    for t in range(ticks):
+        for i in range(count):
+            occupancy[way[i, t]] = i
+        for i in range(count):
+            hi = heading[i, t]
+            if hi < 0:
+                continue
+            x, y = way[i, t] % width, way[i, t] // width
+            for dy in range(-reach, reach + 1):
+                oy = y + dy
+                if oy < 0 or oy >= height:
+                    continue
+                for dx in range(-reach, reach + 1):
+                    ox = x + dx
+                    if ox < 0 or ox >= width:
+                        continue
+                    j = occupancy[oy * width + ox]
+                    if j < 0 or j == i or heading[j, t] < 0:
+                        continue
+                    apart = (hi - heading[j, t]) % 8
+                    if 3 <= apart <= 5 and table[hi if turns else 0, heading[j, t] if turns else 0,
+                                                 dy + reach, dx + reach]:
+                        found[min(i, j), max(i, j)] = True
+        for i in range(count):
+            occupancy[way[i, t]] = -1
+    return np.argwhere(found)

@@ -1,0 +1,88 @@
+"""The online ``pibt`` controller: collision-free by construction (checked by the exact-geometry
+validator on drawn crowds), never a swap, and head-on meetings in a one-lane corridor resolved."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from mappohr import AgentSpec, Footprint, GridMap, Scenario, load_map, save_map
+from mappohr.cases import generate_cases, write_cases
+from mappohr.control import make_controller
+from mappohr.control.pibt import OnlinePibt
+from mappohr.env import make_env
+from mappohr.errors import InputError
+from mappohr.evaluate import evaluate
+from mappohr.validate import validate_file
+
+SHAPES = {"point": (Footprint.preset("point"), 0.0), "square": (Footprint.preset("square-3"), 0.5)}
+
+
+def play(case: Scenario, seed: int = 0):
+    """One episode of ``pibt``: the finished world, the controller, and each tick's cells."""
+    controller = make_controller("pibt")
+    env = make_env([case], **controller.settings)
+    observations, infos = env.reset(seed=seed)
+    controller.reset(env, seed)
+    cells = [env.world.cells.copy()]
+    while env.agents:
+        observations, _, _, _, infos = env.step(controller.act(env, observations, infos))
+        cells.append(env.world.cells.copy())
+    return env.world, controller, np.stack(cells)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16), density=st.sampled_from([0.0, 0.1, 0.2]), agents=st.integers(2, 8),
+       shape=st.sampled_from(sorted(SHAPES)))
+def test_drawn_crowds_never_collide_and_the_validator_confirms_every_tick(tmp_path_factory, seed, density,
+                                                                          agents, shape):
+    rng = np.random.default_rng(seed)
+    footprint, d = SHAPES[shape]
+    folder = tmp_path_factory.mktemp("crowd")
+    save_map(GridMap(rng.random((16, 20)) < density), folder / "crowd.map")
+    grid = load_map(folder / "crowd.map")
+    try:
+        cases = generate_cases(grid, agents, 2, None, seed=seed, footprint=footprint, safety_distance=d,
+                               min_length=4, max_attempts=20)
+    except InputError:
+        assume(False)  # a map too cut up for so many: nothing to play
+    write_cases(cases, folder / "cases")
+    result = evaluate("pibt", str(folder / "cases"), seed=seed)
+    assert not any(agent["collided"] for case in result.cases for agent in case["agents"])
+    result.write(folder / "out")
+    reports = validate_file(folder / "out" / "trajectories.json")
+    assert all(not r.problems for r in reports), [r.problems for r in reports]
+    assert sum(r.claimed_success for r in reports) == result.successes
+
+
+def test_no_two_agents_swap_cells_on_a_crowded_ring():
+    grid = np.ones((5, 7), dtype=bool)
+    grid[1:4, 1:6] = False
+    grid[2, 2:5] = True  # a ring of free cells round a block
+    ring = [(1, 1), (2, 1), (3, 1), (4, 1), (5, 1), (5, 2), (5, 3), (4, 3), (3, 3), (2, 3), (1, 3), (1, 2)]
+    agents = tuple(AgentSpec(ring[k], ring[(k + 6) % 12]) for k in range(0, 12, 2))
+    world, _, cells = play(Scenario("ring", GridMap(grid), agents, Footprint.preset("point"), 0.0, 4))
+    assert not world.collided.any()
+    for before, after in zip(cells[:-1], cells[1:]):
+        for i in range(len(agents)):
+            for j in range(len(agents)):
+                assert i == j or not ((after[i] == before[j]).all() and (after[j] == before[i]).all())
+
+
+def test_two_aircraft_head_on_in_a_one_lane_corridor_give_way_in_the_bay():
+    # Nose to nose, neither could back out (turning round sweeps the body into the other): the
+    # controller sees the meeting coming and plans the two together, one waiting in the bay.
+    grid = np.ones((17, 60), dtype=bool)
+    grid[8:17, :] = False      # the corridor, one aircraft with its safety distance high
+    grid[0:8, 20:42] = False   # the bay above it
+    agents = (AgentSpec((4, 12), (55, 12), heading=0), AgentSpec((55, 12), (4, 12), heading=4))
+    case = Scenario("corridor", GridMap(grid), agents, Footprint.preset("aircraft"), 1.0, 4)
+    world, controller, _ = play(case)
+    assert world.arrived.all() and not world.collided.any()
+    assert controller.report["plans"] >= 1 and controller.report["stalls"] == 0  # foreseen, not stalled into
+
+
+def test_settings_out_of_range_are_refused():
+    for bad in ({"stall_ticks": 0}, {"foresight": 0}, {"plan_time_limit": 0.0}):
+        with pytest.raises(ValueError, match="pibt needs"):
+            OnlinePibt(**bad)
