@@ -258,6 +258,8 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "lax-online": ("lax-online", success_and_total),
     "lax-online-common": ("lax-online", common),
     "lax-online-times": ("lax-online", thinking_times),
+    "pibt-online": ("pibt-online", success_and_total),
+    "pibt-online-times": ("pibt-online", thinking_times),
 }
 
 
