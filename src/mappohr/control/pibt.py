@@ -55,8 +55,11 @@ class OnlinePibt:
     planned together within ``plan_time_limit`` seconds."""
 
     stall_ticks: int = 8
-    foresight: int = 30
-    plan_time_limit: float = 1.0
+    # Tuned on lax-16-train (16 aircraft; 3 s plannings): looking 30, 60, 90 and 150 ticks ahead
+    # solved 3, 5, 7 and 6 of its 10 cases; 5 s plannings at 60 ticks, 6. A meeting must be seen
+    # while there is still a bay between the two.
+    foresight: int = 90
+    plan_time_limit: float = 3.0
 
     def __post_init__(self):
         if self.stall_ticks < 1 or self.foresight < 1 or not self.plan_time_limit > 0:
