@@ -245,28 +245,31 @@ def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there
 
 
 @numba.njit(cache=True)
+def _downhill(dist, static, headings, width, node):
+    """The first move out of ``node``, in heading order, along a shortest way down ``dist`` (one
+    agent's cost-to-go, node-major); -1 at the goal, where there is no way, or where ``dist``
+    is not a distance field of these moves."""
+    if not np.isfinite(dist[node]) or dist[node] <= 0.0:
+        return -1
+    for k in range(headings.shape[0]):
+        d = headings[k]
+        if static[node, d] and abs(dist[node] - STEP_COST[d] - dist[node + STEPS[d, 1] * width + STEPS[d, 0]]) \
+                < COST_TOLERANCE:
+            return d
+    return -1
+
+
+@numba.njit(cache=True)
 def route_meets(dist, static, headings, width, node, blocked):
-    """Whether the way straight down ``dist`` (one agent's cost-to-go, node-major) from ``node``
-    to its goal passes a placement that ``blocked`` (8, V: my footprint at that heading and
-    node meets an obstacle) marks: the test of whether an aircraft parking somewhere lies on
-    another's way. Each step takes the first move, in heading order, that keeps to a shortest
-    way; False where there is no way at all."""
-    if not np.isfinite(dist[node]):
-        return False
+    """Whether the way straight down ``dist`` (:func:`_downhill` at every step) from ``node`` to
+    its goal passes a placement that ``blocked`` (8, V: my footprint at that heading and node
+    meets an obstacle) marks: the test of whether an aircraft parked somewhere lies on
+    another's way. False where there is no way at all."""
     for _ in range(dist.shape[0]):
-        if dist[node] <= 0.0:
-            return False
-        step = -1
-        for k in range(headings.shape[0]):
-            d = headings[k]
-            if static[node, d]:
-                v = node + STEPS[d, 1] * width + STEPS[d, 0]
-                if abs(dist[node] - STEP_COST[d] - dist[v]) < COST_TOLERANCE:
-                    step = d
-                    break
+        step = _downhill(dist, static, headings, width, node)
         if step < 0:
-            return False  # not a distance field of these moves
-        node = node + STEPS[step, 1] * width + STEPS[step, 0]
+            return False
+        node += STEPS[step, 1] * width + STEPS[step, 0]
         if blocked[step, node]:
             return True
     return False
@@ -284,17 +287,9 @@ def ways_ahead(dist, static, headings, width, nodes, moving_headings, moving, st
         node = nodes[i]
         way[i, 0], heading[i, 0] = node, moving_headings[i] if moving[i] else -1
         for t in range(1, steps + 1):
-            step = -1
-            if moving[i] and np.isfinite(dist[i, node]) and dist[i, node] > 0.0:
-                for k in range(headings.shape[0]):
-                    d = headings[k]
-                    if static[node, d]:
-                        v = node + STEPS[d, 1] * width + STEPS[d, 0]
-                        if abs(dist[i, node] - STEP_COST[d] - dist[i, v]) < COST_TOLERANCE:
-                            step = d
-                            break
+            step = _downhill(dist[i], static, headings, width, node) if moving[i] else -1
             if step >= 0:
-                node = node + STEPS[step, 1] * width + STEPS[step, 0]
+                node += STEPS[step, 1] * width + STEPS[step, 0]
             way[i, t], heading[i, t] = node, step
     return way, heading
 
