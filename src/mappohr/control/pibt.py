@@ -72,7 +72,6 @@ class PibtController(Controller):
 
     def __init__(self, name: str = "pibt", settings: OnlinePibt = OnlinePibt()):
         self.name, self.pibt = name, settings
-        self.report = {}
 
     def reset(self, env, seed):
         """The case's move graph and every agent's cost-to-go; priorities from a seeded draw."""
@@ -85,13 +84,13 @@ class PibtController(Controller):
         self.grid = Grid(static, table, reach, width, height, headings, self.turns)
         self.goals = tuple(a.goal for a in scenario.agents)
         self.dist = np.stack([cost_to_go(graph, g).ravel() for g in self.goals])  # cached per goal
-        # Agents that can no longer move, obstacles for ever: who, where, the moves around them,
-        # the placements they block, and whose cost-to-go goes round all of them.
+        # Agents that can no longer move, obstacles for ever: who, where, the placements they
+        # block, and whose cost-to-go goes round all of them.
         self.parked = np.zeros(len(self.goals), bool)
         self.parked_at: tuple = ()
-        self.edges = graph.static_edges
         self.parked_blocked = np.zeros((8, height * width), bool)
         self.round_parked = np.zeros(len(self.goals), bool)
+        self.moves_around: dict = {}   # obstacles -> the valid moves around them
         self.around_parked: dict = {}  # (goal, obstacles) -> cost-to-go around them
         self.goal_nodes = np.array([y * width + x for x, y in self.goals], np.int64)
         count = len(self.goals)
@@ -148,21 +147,23 @@ class PibtController(Controller):
         if new.any():
             self.parked |= new
             self.parked_at = self._obstacles(view, self.parked)
-            self.edges = self.graph.edges(self.parked_at)
             self.parked_blocked |= self.graph.blocked_by(self._obstacles(view, new)).reshape(8, -1)
             self.round_parked[:] = False
         g = self.grid
         for j in np.flatnonzero(view.active & ~self.round_parked).tolist():
             if route_meets(self.dist[j], g.static, g.headings, g.width, nodes[j], self.parked_blocked):
-                self.dist[j] = self._around(self.goals[j], self.parked_at, self.edges)
+                self.dist[j] = self._around(self.goals[j], self.parked_at)
                 self.round_parked[j] = True
                 self.closest[j] = self.dist[j, nodes[j]]  # progress is measured on the new way
 
-    def _around(self, goal, obstacles, edges) -> np.ndarray:
-        """The cost-to-go of ``goal`` around ``obstacles`` (whose moves are ``edges``), cached."""
+    def _around(self, goal, obstacles) -> np.ndarray:
+        """The cost-to-go of ``goal`` around ``obstacles``; both it and the moves around them are
+        computed once (a held agent asks again every tick)."""
         key = (goal, obstacles)
         if key not in self.around_parked:
-            self.around_parked[key] = distances_to(self.graph, edges, goal).ravel()
+            if obstacles not in self.moves_around:
+                self.moves_around[obstacles] = self.graph.edges(obstacles)
+            self.around_parked[key] = distances_to(self.graph, self.moves_around[obstacles], goal).ravel()
         return self.around_parked[key]
 
     @staticmethod
@@ -218,8 +219,7 @@ class PibtController(Controller):
             if not others:
                 continue
             obstacles = self.parked_at + (parking,)
-            edges = self.graph.edges(obstacles)
-            if any(not np.isfinite(self._around(self.goals[j], obstacles, edges)[nodes[j]]) for j in others):
+            if any(not np.isfinite(self._around(self.goals[j], obstacles)[nodes[j]]) for j in others):
                 held.append(i)
         return held
 
