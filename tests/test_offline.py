@@ -2,7 +2,6 @@
 the environment plays without a collision, and the offline controllers in evaluate."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -14,7 +13,7 @@ from mappohr.evaluate import evaluate
 from mappohr.geometry import collision_model
 from mappohr.metrics import case_metrics
 from mappohr.planning.cbs import cbs, conflicts, prioritized
-from mappohr.planning.problem import Problem, Solution, Status
+from mappohr.planning.problem import Problem, Solution, Status, clock
 from mappohr.planning.graph import cost_to_go, move_graph
 from mappohr.planning.spacetime import Constraints, path_cost, plan_pair, plan_timed
 from mappohr.scenario import AgentSpec, Scenario, load_cases
@@ -373,9 +372,9 @@ def test_the_time_limit_holds_inside_the_low_level_searches(merge_after):
     problem = hard_airport_problem()
     load_compiled_code()  # the contract is on the solve, not on loading compiled code (cbs does it untimed too)
     limit = 2.0
-    began = time.perf_counter()
+    began = clock()  # the planning clock, CPU seconds: what the limit counts
     solution = cbs(problem, deadline=limit, merge_after=merge_after)
-    elapsed = time.perf_counter() - began
+    elapsed = clock() - began
     assert solution.status == Status.TIMEOUT and solution.paths is None
     # Not before the limit (a search stopped by an estimated budget would), nor 10% after it
     # (a search that cannot see the clock would run on); 0.3 s for Python between searches.

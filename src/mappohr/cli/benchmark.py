@@ -23,7 +23,7 @@ def arguments(parser) -> None:
                         help="evaluation seeds 0..K-1; with seed s, case i of a suite runs with seed s + i, "
                              "as mappohr evaluate --seed s (default 1)")
     parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
-                        help=f"per case, for {', '.join(controllers_taking('takes_time_limit'))} "
+                        help=f"CPU seconds per case, for {', '.join(controllers_taking('takes_time_limit'))} "
                              f"(defaults: {time_limit_defaults()}); the others take none")
     parser.add_argument("--workers", type=bounded(int, 1, 256), metavar="W",
                         help="local worker processes (default 1: in this process, one job at a time, which "

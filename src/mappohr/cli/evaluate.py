@@ -24,7 +24,7 @@ def arguments(parser) -> None:
                         help=f"the policy of a learned controller ({_taking('takes_checkpoint')}); "
                              "default: the shipped one, where there is one")
     parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
-                        help=f"per case, for {_taking('takes_time_limit')} (defaults: {time_limit_defaults()}): "
+                        help=f"CPU seconds per case, for {_taking('takes_time_limit')} (defaults: {time_limit_defaults()}): "
                              "past it the case counts as failed; lacam stops sooner once its plan is proved "
                              "optimal or out of patience")
     parser.add_argument("--sample", action="store_true",

@@ -66,7 +66,7 @@ from . import sipp, spacetime
 from .cbs import cbs, reservations
 from .graph import cost_to_go, tiny_graph
 from .pibt import UNDECIDED, Grid, next_configuration
-from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath
+from .problem import COST_TOLERANCE, Deadline, clock, Problem, Solution, Status, TimedPath
 from .sipp import plan_sipp, reserve
 from .spacetime import Constraints, headings_of_moves, path_cost, plan_pair, plan_timed
 
@@ -342,7 +342,7 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
     up to that tick are resolved (rolling-horizon planning)."""
     load_compiled_code()
     started, deadline = time.perf_counter(), Deadline.of(deadline)
-    limit = max(deadline.left(), 0.0)
+    begun, limit = clock(), max(deadline.left(), 0.0)  # the deadline's clock, not the reported one
     subproblems = _Decomposition(problem, seed, fixed, window, deadline)
     free, resting = subproblems.free, list(subproblems.resting.values())
     paths, explored, generated = None, 0, 0
@@ -351,14 +351,14 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
         time.perf_counter() - started, generated, explored, stopped_by=stopped_by)
     if window is None and len(free) > 1:
         whole = _Search(problem, free, resting, subproblems.seed(), None)
-        best, exhausted, explored, generated, _ = whole.search(Deadline(started + WHOLE_SHARE * limit), False)
+        best, exhausted, explored, generated, _ = whole.search(Deadline(begun + WHOLE_SHARE * limit), False)
         if best is not None:
             paths = {**subproblems.paths, **dict(zip(free, whole.paths(best)))}
         elif exhausted:
             return finished(Status.INFEASIBLE)
     if paths is None or anytime:  # LaCAM's first plan is often far from the best: try the decomposition too
         if paths is not None:
-            subproblems.deadline = Deadline(min(deadline.at, started + DECOMPOSITION_SHARE * limit))
+            subproblems.deadline = Deadline(min(deadline.at, begun + DECOMPOSITION_SHARE * limit))
         decomposed = subproblems.solve()
         explored, generated = explored + subproblems.explored, generated + subproblems.generated
         if decomposed is not None and (paths is None or _cost(decomposed) < _cost(paths)):

@@ -2,8 +2,8 @@
 
 - :class:`Status`: how a search or a solver ended (one enum for all: A*, D* Lite, space-time
   A*, SIPP, CBS, prioritized planning, LaCAM; ``evaluate``'s ``reason`` column uses its names);
-- :class:`Deadline`: a point on ``time.perf_counter``'s clock that a search stops at; compiled
-  searches read the clock every :data:`CLOCK_EVERY` expansions with :func:`now`;
+- :class:`Deadline`: a point on the planning :func:`clock` (the thread's CPU seconds) that a
+  search stops at; compiled searches read it every :data:`CLOCK_EVERY` expansions with :func:`now`;
 - :class:`PlanResult`: one agent's path on the static map (A*, D* Lite);
 - :class:`TimedPath`: one agent's state tick by tick (the space-time searches);
 - :class:`Problem`, :class:`Solution` and the :class:`Planner` protocol of the offline solvers
@@ -35,6 +35,12 @@ COST_TOLERANCE = 1e-9
 # a few ms for a pair, against a clock call of about 1 us.
 CLOCK_EVERY = 256
 
+# Time limits count the planning thread's CPU seconds, not the wall's: a search given 3 s does
+# the same work whether the machine is idle or busy beside it (a benchmark's other workers, the
+# test suite's), so that a seeded run decides (nearly) the same under load. On an idle machine
+# the two clocks agree. What is reported as Planning stays wall seconds.
+clock = time.thread_time
+
 
 class Status(enum.IntEnum):
     """How a search or a solver ended. An IntEnum so that compiled searches return it; its
@@ -52,17 +58,19 @@ class Status(enum.IntEnum):
         return format(str(self), spec)
 
 
+# numba's cache of a caller (spacetime.py, sipp.py) does not notice a change here: change what
+# ``now`` reads and touch their files too, or their cached code keeps reading the old clock.
 @numba.njit(cache=True)
 def now() -> float:
-    """``time.perf_counter()`` from compiled code (an object-mode call, about 1 us)."""
+    """:func:`clock` from compiled code (an object-mode call, about 1 us)."""
     with numba.objmode(t="float64"):
-        t = time.perf_counter()
+        t = time.thread_time()
     return t
 
 
 @dataclass(frozen=True)
 class Deadline:
-    """A point on ``time.perf_counter``'s clock; ``at`` is what compiled searches compare
+    """A point on the planning :func:`clock`; ``at`` is what compiled searches compare
     :func:`now` with, every :data:`CLOCK_EVERY` expansions."""
 
     at: float = math.inf
@@ -70,7 +78,7 @@ class Deadline:
     @classmethod
     def after(cls, seconds: float) -> "Deadline":
         """The deadline ``seconds`` from now."""
-        return cls(time.perf_counter() + seconds)
+        return cls(clock() + seconds)
 
     @classmethod
     def of(cls, limit: "Deadline | float | None") -> "Deadline":
@@ -81,15 +89,15 @@ class Deadline:
 
     def passed(self) -> bool:
         """Whether the clock is past it."""
-        return time.perf_counter() > self.at
+        return clock() > self.at
 
     def left(self) -> float:
         """Seconds until it (negative once passed)."""
-        return self.at - time.perf_counter()
+        return self.at - clock()
 
     def share(self, fraction: float) -> "Deadline":
         """A deadline ``fraction`` of the time left from now, never later than this one."""
-        return Deadline(min(self.at, time.perf_counter() + max(self.left(), 0.0) * fraction))
+        return Deadline(min(self.at, clock() + max(self.left(), 0.0) * fraction))
 
 
 NEVER = Deadline()

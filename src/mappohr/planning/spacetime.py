@@ -32,7 +32,7 @@ Footprints that do not turn collide the same at every heading, so the search dro
 from the state for them (8 times fewer states); the path gets its real headings back afterwards.
 
 numba, like the other searches: CBS calls this thousands of times per case. Both searches
-look at the wall clock every ``CLOCK_EVERY`` expansions (:func:`.problem.now`) and give up
+look at the planning clock (CPU seconds) every ``CLOCK_EVERY`` expansions (:func:`.problem.now`) and give up
 with ``TIMEOUT`` past their :class:`~.problem.Deadline`, so that a solver's time limit holds
 inside a long search too.
 """
