@@ -1,6 +1,9 @@
-"""Shared test helpers: the ../shared data folder (skipped with a reason where absent); checkpoint comparison."""
+"""Shared test helpers: the ../shared data folder (skipped with a reason where absent); checkpoint
+comparison; numba's cache filled before the test workers start."""
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +17,36 @@ settings.load_profile("ci" if os.environ.get("CI") else "mappohr")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
+
+
+def pytest_sessionstart(session):
+    """With test workers (pytest-xdist), compile the package's numba code first, in two
+    processes side by side (tests/warm_compiled.py), unless numba's cache is already newer than
+    every compiled module: otherwise each worker, and each command a test runs, compiles what it
+    meets first, often the same functions at the same time (about 80 s of CI's 2 cores)."""
+    if session.config.pluginmanager.getplugin("dsession") is None or numba_cache_is_fresh():
+        return
+    script = Path(__file__).with_name("warm_compiled.py")
+    parts = [subprocess.Popen([sys.executable, str(script), part], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True) for part in ("searches", "rest")]
+    for part in parts:
+        _, err = part.communicate()
+        if part.returncode:  # the tests that use that code will fail and say why
+            lines = err.strip().splitlines() or ["(no output)"]
+            print(f"tests/warm_compiled.py {part.args[-1]} failed: {lines[-1]}", file=sys.stderr)
+
+
+def numba_cache_is_fresh() -> bool:
+    """Whether every module of the package with compiled functions has a numba cache index
+    newer than itself, beside it (where numba keeps it when the package folder is writable)."""
+    import mappohr
+
+    for module in Path(mappohr.__file__).parent.rglob("*.py"):
+        if "numba.njit" in module.read_text(encoding="utf-8"):
+            indexes = (module.parent / "__pycache__").glob(f"{module.stem}.*.nbi")
+            if max((i.stat().st_mtime for i in indexes), default=0.0) < module.stat().st_mtime:
+                return False
+    return True
 
 
 def shared_data(*parts: str) -> Path:

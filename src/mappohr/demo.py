@@ -5,10 +5,12 @@ animation of the case where the two differ most."""
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from .evaluate import Evaluation, evaluate
+from .executors import Execution, run_jobs
 
 SUITE = "airport-test"
 # The two planners the demo sets side by side, with their titles.
@@ -46,18 +48,33 @@ def largest_gap(first: Evaluation, second: Evaluation) -> int:
     return max(range(len(first.rows)), key=lambda i: abs(first.rows[i].total - second.rows[i].total))
 
 
-def run_demo(out: str | os.PathLike = "runs/demo", progress: bool = False) -> Demo:
-    """Evaluate both planners on the test suite; write their files and pictures into ``out/<name>``."""
-    from .plots import animate_case, plot_trajectories  # matplotlib: only when drawing
+def run_demo(out: str | os.PathLike = "runs/demo", progress: bool = False, workers: int | None = None) -> Demo:
+    """Evaluate both planners on the test suite; write their files and pictures into ``out/<name>``.
+    ``workers``: processes the two planners run in side by side (default: 2 where there are two
+    cores, so that each compiles its code and draws its pictures on a core of its own)."""
+    from .plots import animate_case  # matplotlib: only when drawing
 
     out = Path(out)
-    results = {}
-    for name, _ in PLANNERS:
-        results[name] = evaluate(name, SUITE, progress=progress)
-        results[name].write(out / name)
-        plot_trajectories(out / name / "trajectories.json", out / name / "plots", progress=progress)
-    baseline, learned = (results[name] for name, _ in PLANNERS)
+    workers = min(len(PLANNERS), os.cpu_count() or 1) if workers is None else workers
+    if progress and workers > 1:  # two processes' bars would write over each other: one line instead
+        print(f"{' and '.join(title for _, title in PLANNERS)} on {SUITE}, side by side in {workers} processes "
+              "(the first run compiles their code: about a minute) ...", file=sys.stderr, flush=True)
+    jobs = [(name, out / name, progress and workers == 1) for name, _ in PLANNERS]
+    results = dict(result for _, result in run_jobs(_evaluate_and_draw, jobs, Execution(workers)))
+    results = {name: results[name] for name, _ in PLANNERS}
+    baseline, learned = results.values()
     case = learned.cases[largest_gap(baseline, learned)]
     folder = out / PLANNERS[1][0]
     movie = animate_case(case, folder, folder / f"{case['name']}.gif", progress=progress)
     return Demo(out, results, Path(movie))
+
+
+def _evaluate_and_draw(_, job: tuple[str, Path, bool]) -> tuple[str, Evaluation]:
+    """One planner on the suite: its files and a picture per case in ``folder``."""
+    from .plots import plot_trajectories
+
+    name, folder, progress = job
+    result = evaluate(name, SUITE, progress=progress)
+    result.write(folder)
+    plot_trajectories(folder / "trajectories.json", folder / "plots", progress=progress)
+    return name, result
