@@ -3,6 +3,7 @@ module imports on its own, first, in a fresh interpreter."""
 
 import ast
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -111,7 +112,10 @@ print(json.dumps(failures))
 """
     names = sorted(modules())
     assert "mappohr.learn.checkpoint" in names and "mappohr.cli.evaluate" in names
+    # Byte code written (where the environment says not to): each module is compiled from source
+    # once, not once for every module that imports it (a third of the time).
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     done = subprocess.run([sys.executable, "-c", script, json.dumps(names)], capture_output=True, text=True,
-                          check=True, cwd=PACKAGE.parent)
+                          check=True, cwd=PACKAGE.parent, env=env)
     failures = json.loads(done.stdout.splitlines()[-1])
     assert not failures, "\n".join(f"{name}:\n{trace}" for name, trace in failures.items())

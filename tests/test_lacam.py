@@ -160,6 +160,15 @@ def test_lacam_with_fixed_agents_keeps_them_where_they_are():
     assert len(found.paths[1].cells) == 1
 
 
+def test_lacam_plans_round_fixed_agents_that_overlap():
+    """Two agents that collided before stand on one cell, fixed for ever: a conflict between
+    them is nobody's to resolve (it used to end the decomposition in a KeyError)."""
+    problem = point_problem(5, 3, [(0, 1), (2, 0), (2, 0)], [(4, 1), (2, 0), (2, 0)])
+    found = lacam(problem, 2.0, seed=0, fixed=[False, True, True])
+    assert found.status == Status.SOLVED and found.paths[0].cells[-1].tolist() == [4, 1]
+    assert [len(found.paths[i].cells) for i in (1, 2)] == [1, 1]
+
+
 # --- on the airport, with exact geometry -------------------------------------------------------
 
 @pytest.mark.parametrize("controller", ["lacam", "rhcr"])

@@ -265,7 +265,7 @@ def test_demo_runs_from_any_folder_with_the_shipped_policy(tmp_path, monkeypatch
 
     assert shipped_policy("mappohr").exists(), "the package ships a MAPPOHR policy"
     monkeypatch.chdir(tmp_path)
-    assert main(["demo", "--out", "demo"]) == 0
+    assert main(["demo", "--out", "demo", "--workers", "1"]) == 0  # two processes: the README's first command
     out = capsys.readouterr().out
     assert "D* Lite on airport-test" in out and "MAPPOHR (shipped policy) on airport-test" in out
     assert "Summary" in out and out.count("Mean") == 2

@@ -18,15 +18,20 @@ from mappohr.validate import validate_file
 SHAPES = {"point": (Footprint.preset("point"), 0.0), "square": (Footprint.preset("square-3"), 0.5)}
 
 
-def play(case: Scenario, seed: int = 0):
-    """One episode of ``pibt``: the finished world, the controller, and each tick's cells."""
-    controller = make_controller("pibt")
+def play(case: Scenario, seed: int = 0, name: str = "pibt", hold: float = 0.0):
+    """One episode of controller ``name``: the finished world, the controller, and each tick's
+    cells. ``hold``: each tick, each agent told to move is held where it is (its action made
+    Wait) with this probability, seeded: an aircraft that does not move as told."""
+    controller = make_controller(name)
     env = make_env([case], **controller.settings)
     observations, infos = env.reset(seed=seed)
     controller.reset(env, seed)
+    rng, wait = np.random.default_rng(seed), env.n_actions - 1  # grid mode: Wait is the last action
     cells = [env.world.cells.copy()]
     while env.agents:
-        observations, _, _, _, infos = env.step(controller.act(env, observations, infos))
+        actions = controller.act(env, observations, infos)
+        actions = {a: wait if rng.random() < hold else action for a, action in actions.items()}
+        observations, _, _, _, infos = env.step(actions)
         cells.append(env.world.cells.copy())
     return env.world, controller, np.stack(cells)
 
@@ -80,6 +85,40 @@ def test_two_aircraft_head_on_in_a_one_lane_corridor_give_way_in_the_bay():
     world, controller, _ = play(case)
     assert world.arrived.all() and not world.collided.any()
     assert controller.report["plans"] >= 1 and controller.report["stalls"] == 0  # foreseen, not stalled into
+
+
+COLUMN = [AgentSpec((4 + 8 * k, 5), (40 + 8 * k, 5), heading=0) for k in range(3)]  # nose to tail
+
+
+@pytest.mark.parametrize("name", ["pibt", "pibt-cautious"])
+def test_a_column_held_at_random_runs_into_itself_unless_cautious(name):
+    """Three aircraft nose to tail down a corridor, each held where it is on a third of the ticks
+    it is told to move: plain PIBT moves the followers into the space the one ahead leaves, so
+    a hold makes them collide; the cautious controller never enters occupied space, and ends."""
+    grid = np.ones((11, 70), dtype=bool)
+    grid[1:10, :] = False  # one aircraft with its safety distance high
+    case = Scenario("column", GridMap(grid), tuple(COLUMN), Footprint.preset("aircraft"), 1.0, 4)
+    collided = []
+    for seed in range(3):
+        world, controller, _ = play(case, seed, name, hold=1 / 3)
+        collided.append(bool(world.collided.any()))
+        if name == "pibt-cautious":
+            assert world.arrived.all() and controller.report["held_back"] > 0
+    assert any(collided) == (name == "pibt")
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16), agents=st.integers(2, 8), shape=st.sampled_from(sorted(SHAPES)))
+def test_cautious_crowds_never_collide_whoever_is_held(seed, agents, shape):
+    footprint, d = SHAPES[shape]
+    grid = GridMap(np.random.default_rng(seed).random((16, 20)) < 0.1)
+    try:
+        cases = generate_cases(grid, agents, 1, None, seed=seed, footprint=footprint, safety_distance=d,
+                               min_length=4, max_attempts=20)
+    except InputError:
+        assume(False)
+    world, _, _ = play(cases[0], seed, "pibt-cautious", hold=0.3)
+    assert not world.collided.any()
 
 
 def test_settings_out_of_range_are_refused():

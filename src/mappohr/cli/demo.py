@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
-from .command import Command, output_folder
+from .command import Command, bounded, output_folder
 
 
 def arguments(parser) -> None:
-    """--out."""
+    """--out, --workers."""
     parser.add_argument("--out", default="runs/demo", metavar="DIR", help="default runs/demo")
+    parser.add_argument("--workers", type=bounded(int, 1, 2), metavar="W",
+                        help="processes the two planners run in, side by side (default: 2 where there are two "
+                             "cores; 1: one after the other, in this process, with progress bars)")
 
 
 def run(args) -> int:
     """Run the demo, print its report."""
     from ..demo import run_demo
 
-    print(run_demo(output_folder(args.out), progress=True).report())
+    print(run_demo(output_folder(args.out), progress=True, workers=args.workers).report())
     return 0
 
 

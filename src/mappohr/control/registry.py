@@ -160,6 +160,11 @@ def _pibt(options: Options) -> Controller:
     return PibtController()
 
 
+def _pibt_cautious(options: Options) -> Controller:
+    from .pibt import OnlinePibt, PibtController
+    return PibtController("pibt-cautious", OnlinePibt(cautious=True))
+
+
 def _mappo_policy(name: str) -> Callable[[Options], Controller]:
     def make(options: Options) -> Controller:
         from .learned import LearnedController  # torch: only when a learned controller is built
@@ -219,6 +224,9 @@ register(ControllerSpec("rhcr", "rolling-horizon collision resolution: every 5 t
                                 "20 ticks for everyone, played online", VALIDITY, _rhcr))
 register(ControllerSpec("pibt", "footprint PIBT every tick: everybody's next move at once, collision-free by "
                                 "construction; those about to meet head-on are planned together", GRID, _pibt))
+register(ControllerSpec("pibt-cautious", "pibt that never moves an aircraft into space another occupies at the "
+                                         "start of the tick: whoever does not move as told is run into by nobody",
+                        GRID, _pibt_cautious))
 for _learner in LEARNERS.values():
     register(playing(_learner))
 # An exported actor runs in the environment it was trained in; one registration has one

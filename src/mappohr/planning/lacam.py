@@ -601,15 +601,18 @@ class _Decomposition:
         """The agents of the earliest conflict between free agents' paths (or with a fixed one)."""
         agents = sorted(self.paths)
         paths = [self.paths[i] for i in agents]
-        found = first_conflict(self.problem.graph, paths, self.window)
+        # Two fixed agents may overlap (they collided before): nothing to resolve between them.
+        found = first_conflict(self.problem.graph, paths, self.window, [i in self.fixed for i in agents])
         return None if found is None else (agents[found[0]], agents[found[1]])
 
 
-def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None) -> tuple[int, int] | None:
+def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None,
+                   fixed: Sequence[bool] | None = None) -> tuple[int, int] | None:
     """The pair (i, j), i < j, of the earliest conflict among timed paths (a collision by the
     grid test, or a swap; the first pair in order within a tick), up to tick ``window`` if
-    given; None when there is none. Tick by tick, the pairs near enough to meet come from a k-d
-    tree (scipy's), so that hundreds of agents cost no N x N array."""
+    given, leaving out pairs of which both are ``fixed``; None when there is none. Tick by
+    tick, the pairs near enough to meet come from a k-d tree (scipy's), so that hundreds of
+    agents cost no N x N array."""
     from scipy.spatial import cKDTree
 
     horizon = max(p.arrival for p in paths) + 1
@@ -617,6 +620,7 @@ def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None)
         horizon = min(horizon, window + 1)
     model = graph.model
     reach, table = model.reach, model.offset_table
+    fixed = None if fixed is None else np.asarray(fixed, bool)
     states = np.empty((horizon, len(paths), 3), np.int64)
     for k, p in enumerate(paths):
         end = min(p.arrival + 1, horizon)
@@ -636,6 +640,8 @@ def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None)
             before = states[t - 1, :, :2]
             hit |= ((cells[i] == before[j]).all(axis=1) & (cells[j] == before[i]).all(axis=1)
                     & (cells[i] != cells[j]).any(axis=1))
+        if fixed is not None:
+            hit &= ~(fixed[i] & fixed[j])
         if hit.any():
             first = np.lexsort((j[hit], i[hit]))[0]
             return int(i[hit][first]), int(j[hit][first])

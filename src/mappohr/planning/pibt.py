@@ -245,6 +245,33 @@ def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there
 
 
 @numba.njit(cache=True)
+def hold_entering(grid, here, there, occ_here):
+    """Cautious execution: every agent whose next placement (``there``) meets another agent's
+    placement *now* (``here``) stays instead. Then nobody moves into space that another still
+    occupies at the start of the tick, so an agent that does not move as told (held, delayed)
+    is run into by nobody: a moving agent's next placement is clear of every placement now,
+    whoever stays. One pass is enough, since the test is against the placements now, which
+    holding does not change. ``occ_here`` (one entry per node) is scratch, all -1 on entry and
+    on return. Returns how many agents were held."""
+    count, width = here.shape[0], grid.width
+    for i in range(count):
+        occ_here[here[i] >> 3] = i
+    held = 0
+    for i in range(count):
+        c = there[i]
+        if c == here[i]:
+            continue
+        node = c >> 3
+        if _collides_with(occ_here, here, grid.table, grid.reach, width, grid.height, i, node % width, node // width,
+                          c & 7):
+            there[i] = here[i]
+            held += 1
+    for i in range(count):
+        occ_here[here[i] >> 3] = -1
+    return held
+
+
+@numba.njit(cache=True)
 def _downhill(dist, static, headings, width, node):
     """The first move out of ``node``, in heading order, along a shortest way down ``dist`` (one
     agent's cost-to-go, node-major); -1 at the goal, where there is no way, or where ``dist``
