@@ -41,7 +41,7 @@ from ..geometry import HEADING_OF_STEP, STEP_COST
 from ..planning import scenario_graph
 from ..planning.graph import cost_to_go, distances_to, move_headings
 from ..planning.lacam import lacam
-from ..planning.pibt import UNDECIDED, Grid, head_on, hold_entering, next_configuration, route_meets, ways_ahead
+from ..planning.pibt import UNDECIDED, Grid, head_on, next_configuration, route_meets, ways_ahead
 from ..planning.problem import COST_TOLERANCE, Problem, Status
 from .base import Controller
 
@@ -60,9 +60,10 @@ class OnlinePibt:
     # while there is still a bay between the two.
     foresight: int = 90
     plan_time_limit: float = 3.0
-    # Cautious: no agent moves into space another occupies at the start of the tick, so that an
-    # aircraft that does not move as told (held by ground control, delayed) is run into by
-    # nobody; a column of aircraft then closes up one tick behind its head, not in step with it.
+    # Cautious: no agent moves into space another occupies at the start of the tick, in PIBT's
+    # step and in the joint plans, so that an aircraft that does not move as told (held by
+    # ground control, delayed) is run into by nobody; a column of aircraft then closes up one
+    # tick behind the one ahead, not in step with it.
     cautious: bool = False
 
     def __post_init__(self):
@@ -85,7 +86,7 @@ class PibtController(Controller):
         height, width = graph.shape
         static, table, reach, headings = graph.compiled
         self.turns = graph.model.footprint.turns
-        self.grid = Grid(static, table, reach, width, height, headings, self.turns)
+        self.grid = Grid(static, table, reach, width, height, headings, self.turns, self.pibt.cautious)
         self.goals = tuple(a.goal for a in scenario.agents)
         self.dist = np.stack([cost_to_go(graph, g).ravel() for g in self.goals])  # cached per goal
         # Agents that can no longer move, obstacles for ever: who, where, the placements they
@@ -116,9 +117,8 @@ class PibtController(Controller):
         self.group = np.zeros(count, bool)
         self.next_planning = 0         # no planning before this tick ...
         self.failures = 0              # ... after this many failed in a row
-        # For the trajectories file: stalls met, plannings tried and found, ticks PIBT found no
-        # joint move, and (cautious) moves held back because they entered space occupied now.
-        self.report = {"stalls": 0, "plannings": 0, "plans": 0, "no_joint_move": 0, "held_back": 0}
+        # For the trajectories file: stalls met, plannings tried and found, ticks PIBT found no joint move.
+        self.report = {"stalls": 0, "plannings": 0, "plans": 0, "no_joint_move": 0}
 
     def _nodes(self, view) -> np.ndarray:
         return view.cells[:, 1] * self.grid.width + view.cells[:, 0]
@@ -199,8 +199,6 @@ class PibtController(Controller):
                                    self.undo)
         self.dist[held, self.goal_nodes[held]] = kept
         if found:
-            if self.pibt.cautious:
-                self.report["held_back"] += hold_entering(self.grid, here, there, self.occ_here)
             return there
         if self.plan is not None:  # the plan's next placements and the others' cannot be reconciled
             self.plan, self.group = None, np.zeros_like(self.group)
@@ -258,7 +256,7 @@ class PibtController(Controller):
         problem = Problem(self.graph, tuple(map(tuple, view.cells.tolist())), tuple(view.headings.tolist()),
                           self.goals, max(1, view.tick_limit - view.tick))
         solution = lacam(problem, self.pibt.plan_time_limit, int(self.rng.integers(2**31)), fixed=~group,
-                         anytime=False)
+                         anytime=False, cautious=self.pibt.cautious)
         self.report["plannings"] += 1
         if solution.status != Status.SOLVED:
             self.next_planning = view.tick + self.pibt.stall_ticks * 2 ** self.failures

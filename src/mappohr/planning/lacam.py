@@ -103,14 +103,15 @@ class _Search:
     A configuration holds the group's placements, then the others'. Until the last of the
     others rests (``horizon``), configurations are told apart by their tick too."""
 
-    def __init__(self, problem: Problem, group, around, seed: int, window: int | None = None):
+    def __init__(self, problem: Problem, group, around, seed: int, window: int | None = None,
+                 cautious: bool = False):
         graph = problem.graph
         self.problem, self.group = problem, list(group)
         self.rng = np.random.default_rng(seed)
         height, width = graph.shape
         self.width, self.height, self.turns = width, height, graph.model.footprint.turns
         self.static, self.table, self.reach, self.headings = graph.compiled
-        self.grid = Grid(self.static, self.table, self.reach, width, height, self.headings, self.turns)
+        self.grid = Grid(self.static, self.table, self.reach, width, height, self.headings, self.turns, cautious)
         self.count, others = len(self.group), len(around)
         self.goals = np.array([problem.goals[i][1] * width + problem.goals[i][0] for i in self.group], np.int64)
         self.rows = np.arange(self.count)
@@ -330,7 +331,8 @@ def _cost(paths: dict[int, TimedPath]) -> float:
 
 
 def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fixed: Sequence[bool] | None = None,
-          window: int | None = None, anytime: bool = True, patience: int | None = PATIENCE) -> Solution:
+          window: int | None = None, anytime: bool = True, patience: int | None = PATIENCE,
+          cautious: bool = False) -> Solution:
     """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time),
     else (or, when ``anytime``, also) over independent subproblems, the cheaper kept; then, when
     ``anytime``, improved by LaCAM* over all agents until ``deadline`` (a
@@ -339,8 +341,14 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
     (docs/model.md#lacam-for-large-agents).
 
     ``fixed[i]``: agent i stays where it is, an obstacle for ever. ``window``: only conflicts
-    up to that tick are resolved (rolling-horizon planning)."""
+    up to that tick are resolved (rolling-horizon planning). ``cautious``: no agent moves into
+    space another occupies at the start of the tick (:class:`~.pibt.Grid`); such a plan comes
+    from LaCAM over all the free agents alone, for the whole time limit (the decomposition and
+    the improvement plan agents one at a time, which may follow one another closely), and is
+    the first found."""
     load_compiled_code()
+    if cautious:
+        return _cautious(problem, Deadline.of(deadline), seed, fixed, window)
     started, deadline = time.perf_counter(), Deadline.of(deadline)
     begun, limit = clock(), max(deadline.left(), 0.0)  # the deadline's clock, not the reported one
     subproblems = _Decomposition(problem, seed, fixed, window, deadline)
@@ -392,6 +400,19 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
         explored, generated = explored + more, generated + tried
         stopped_by = "patience" if bored else "exhausted" if exhausted else "deadline"
     return finished(Status.SOLVED, stopped_by)
+
+
+def _cautious(problem: Problem, deadline: Deadline, seed: int, fixed, window: int | None) -> Solution:
+    """:func:`lacam`'s cautious plan: LaCAM over all the free agents, the first plan."""
+    started = time.perf_counter()
+    subproblems = _Decomposition(problem, seed, fixed, window, deadline)
+    free = subproblems.free
+    whole = _Search(problem, free, list(subproblems.resting.values()), subproblems.seed(), window, cautious=True)
+    best, exhausted, explored, generated, _ = whole.search(deadline, False)
+    paths = None if best is None else {**subproblems.paths, **dict(zip(free, whole.paths(best)))}
+    status = Status.SOLVED if paths else Status.INFEASIBLE if exhausted else Status.TIMEOUT
+    return Solution(status, None if paths is None else [paths[i] for i in range(len(problem.starts))],
+                    time.perf_counter() - started, generated, explored, stopped_by="first" if paths else None)
 
 
 def _optimal(problem: Problem, paths: dict[int, TimedPath], free) -> bool:

@@ -20,6 +20,10 @@ configuration as it was before the candidate was tried. That keeps the invariant
 level needs: every decided placement is clear of every undecided agent's current placement,
 so an agent reached at the top level can at least stay.
 
+Cautious PIBT (``Grid.cautious``) also refuses a candidate that meets another agent's
+placement *now*, so that an agent that does not move as told is run into by nobody; then
+nobody is pushed, since no decided placement meets an undecided agent's placement now.
+
 A placement is packed as ``node * 8 + heading`` with node ``y * width + x``; for footprints
 that do not turn the heading is always 0 (they collide the same at every heading), as in
 :mod:`.spacetime`. Compiled with numba: LaCAM calls it thousands of times per case.
@@ -49,6 +53,10 @@ class Grid(NamedTuple):
     height: int
     headings: np.ndarray  # the headings of the moves
     turns: bool           # the footprint turns with its heading (else every placement has heading 0)
+    # Cautious: no agent may move into space that another occupies now, so that whoever does not
+    # move as told (held, delayed) is run into by nobody. Nobody is then pushed: room is made
+    # only by agents moving of their own accord, and taken a tick after it is made.
+    cautious: bool = False
 
 
 class Placements(NamedTuple):
@@ -140,7 +148,8 @@ def _settle(roots, choose, grid, p, pushes, top):
                     tried[depth] += 1
                     node = c >> 3
                     if not _collides_with(occ_there, there, table, reach, width, height, a, node % width,
-                                          node // width, c & 7) and not _swaps(a, node, here, there, occ_here):
+                                          node // width, c & 7) and not _swaps(a, node, here, there, occ_here) \
+                            and not _enters_occupied(grid, a, c, here, occ_here):
                         mark[depth], scan[depth] = top, 0
                         there[a], occ_there[node], undo[top] = c, a, a
                         top += 1
@@ -187,6 +196,17 @@ def _enter(depth, a, grid, p, pushes):
     return _TRYING
 
 
+@numba.njit(cache=True)
+def _enters_occupied(grid, a, c, here, occ_here):
+    """Cautious PIBT: whether agent a at placement c (not its own now) meets another agent's
+    placement now."""
+    if not grid.cautious or c == here[a]:
+        return False
+    node = c >> 3
+    return _collides_with(occ_here, here, grid.table, grid.reach, grid.width, grid.height, a, node % grid.width,
+                          node // grid.width, c & 7)
+
+
 @numba.njit(cache=True, inline="always")
 def _swaps(a, node, here, there, occ_here):
     """Whether a moving to ``node`` swaps with a decided agent: j moves to a's cell while a moves to j's."""
@@ -223,7 +243,8 @@ def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there
             continue
         fixed, node = True, c >> 3
         if _collides_with(occ_there, there, grid.table, grid.reach, width, grid.height, i, node % width,
-                          node // width, c & 7) or occ_there[node] >= 0 or _swaps(i, node, here, there, occ_here):
+                          node // width, c & 7) or occ_there[node] >= 0 or _swaps(i, node, here, there, occ_here) \
+                or _enters_occupied(grid, i, c, here, occ_here):
             ok = False
             break
         occ_there[node] = i
@@ -242,33 +263,6 @@ def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there
             occ_there[there[i] >> 3] = -1
     undo[:] = -1
     return ok
-
-
-@numba.njit(cache=True)
-def hold_entering(grid, here, there, occ_here):
-    """Cautious execution: every agent whose next placement (``there``) meets another agent's
-    placement *now* (``here``) stays instead. Then nobody moves into space that another still
-    occupies at the start of the tick, so an agent that does not move as told (held, delayed)
-    is run into by nobody: a moving agent's next placement is clear of every placement now,
-    whoever stays. One pass is enough, since the test is against the placements now, which
-    holding does not change. ``occ_here`` (one entry per node) is scratch, all -1 on entry and
-    on return. Returns how many agents were held."""
-    count, width = here.shape[0], grid.width
-    for i in range(count):
-        occ_here[here[i] >> 3] = i
-    held = 0
-    for i in range(count):
-        c = there[i]
-        if c == here[i]:
-            continue
-        node = c >> 3
-        if _collides_with(occ_here, here, grid.table, grid.reach, width, grid.height, i, node % width, node // width,
-                          c & 7):
-            there[i] = here[i]
-            held += 1
-    for i in range(count):
-        occ_here[here[i] >> 3] = -1
-    return held
 
 
 @numba.njit(cache=True)
