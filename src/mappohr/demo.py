@@ -60,8 +60,8 @@ def run_demo(out: str | os.PathLike = "runs/demo", progress: bool = False, worke
         print(f"{' and '.join(title for _, title in PLANNERS)} on {SUITE}, side by side in {workers} processes "
               "(the first run compiles their code: about a minute) ...", file=sys.stderr, flush=True)
     jobs = [(name, out / name, progress and workers == 1) for name, _ in PLANNERS]
-    results = dict(result for _, result in run_jobs(_evaluate_and_draw, jobs, Execution(workers)))
-    results = {name: results[name] for name, _ in PLANNERS}
+    finished = dict(result for _, result in run_jobs(_evaluate_and_draw, jobs, Execution(workers)))
+    results = {name: finished[name] for name, _ in PLANNERS}  # in the order of PLANNERS, whichever finished first
     baseline, learned = results.values()
     case = learned.cases[largest_gap(baseline, learned)]
     folder = out / PLANNERS[1][0]

@@ -258,7 +258,7 @@ class PibtController(Controller):
         solution = lacam(problem, self.pibt.plan_time_limit, int(self.rng.integers(2**31)), fixed=~group,
                          anytime=False, cautious=self.pibt.cautious)
         self.report["plannings"] += 1
-        if solution.status != Status.SOLVED:
+        if solution.status != Status.SOLVED or self._parks_early(solution.paths, group):
             self.next_planning = view.tick + self.pibt.stall_ticks * 2 ** self.failures
             self.failures += 1
             if reshuffle:
@@ -267,6 +267,16 @@ class PibtController(Controller):
         self.failures = 0
         self.report["plans"] += 1
         self.plan, self.planned_at, self.group = solution.paths, view.tick, group
+
+    def _parks_early(self, paths, group: np.ndarray) -> bool:
+        """Whether the plan brings an agent of ``group`` onto its goal before its final arrival:
+        a plan may pass through a goal, but the world parks an aircraft there for good the
+        first time it arrives, so that the rest of the plan could not be played."""
+        for i in np.flatnonzero(group).tolist():
+            path = paths[i]
+            if (path.cells[:path.arrival] == self.goals[i]).all(axis=1).any():
+                return True
+        return False
 
     def _follow_plan(self, view, here) -> None:
         """Drop the joint plan when it has been played to its end, or when one of its agents is

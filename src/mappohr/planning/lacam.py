@@ -66,7 +66,7 @@ from . import sipp, spacetime
 from .cbs import cbs, reservations
 from .graph import cost_to_go, tiny_graph
 from .pibt import UNDECIDED, Grid, next_configuration
-from .problem import COST_TOLERANCE, Deadline, clock, Problem, Solution, Status, TimedPath
+from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath, clock
 from .sipp import plan_sipp, reserve
 from .spacetime import Constraints, headings_of_moves, path_cost, plan_pair, plan_timed
 
