@@ -154,6 +154,22 @@ def test_cautious_moves_stay_clear_of_every_placement_at_the_start_of_the_tick(s
                         (t, i, j, gap)
 
 
+def test_a_joint_plan_that_parks_an_aircraft_early_is_refused():
+    """The world parks an aircraft for good the first time it reaches its goal: a plan that
+    passes through the goal before its final arrival could not be played to its end."""
+    from mappohr.control.pibt import PibtController
+    from mappohr.planning.problem import TimedPath
+
+    controller = PibtController()
+    controller.goals = ((2, 0), (5, 5))
+    through = TimedPath(np.array([(0, 0), (1, 0), (2, 0), (3, 0), (2, 0)]), np.zeros(5, np.int64), 4.0)
+    ending = TimedPath(np.array([(0, 0), (1, 0), (1, 0), (2, 0)]), np.zeros(4, np.int64), 3.0)
+    elsewhere = TimedPath(np.array([(5, 5), (5, 6), (5, 5)]), np.zeros(3, np.int64), 2.0)
+    assert controller._parks_early([through, elsewhere], np.array([True, False]))
+    assert not controller._parks_early([ending, elsewhere], np.array([True, False]))
+    assert controller._parks_early([ending, elsewhere], np.array([True, True]))  # (5, 5) at tick 0
+
+
 def test_settings_out_of_range_are_refused():
     for bad in ({"stall_ticks": 0}, {"foresight": 0}, {"plan_time_limit": 0.0}):
         with pytest.raises(ValueError, match="pibt needs"):
