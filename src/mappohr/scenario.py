@@ -353,7 +353,16 @@ def test_suite_holding(scenario: Scenario) -> str | None:
 
 @functools.cache
 def _test_case_index() -> dict:
-    return {(case.map.digest, case.agents): name for name in test_suites() for case in load_cases(name)}
+    """(map digest, agents) -> the test suite of every built-in test case. They are package data,
+    checked by the test suite: read here without checking their placements again (1.0 s
+    instead of 3.3 s here, most of it the suites of 32 aircraft, in every process that trains)."""
+    index = {}
+    for name in test_suites():
+        for path in suite_files(name):
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+            grid = load_map(data["map"] if data["map"] in BUILTIN_MAPS else path.parent / data["map"])
+            index[(grid.digest, tuple(_agents(data["agents"], lambda *_: None)))] = name
+    return index
 
 
 def describe_suites(names: Iterable[str]) -> str:
