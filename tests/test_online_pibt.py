@@ -101,24 +101,29 @@ def test_a_column_held_at_random_runs_into_itself_unless_cautious(name):
     case = Scenario("column", GridMap(grid), tuple(COLUMN), Footprint.preset("aircraft"), 1.0, 4)
     collided = []
     for seed in range(3):
-        world, controller, _ = play(case, seed, name, hold=1 / 3)
+        world, _, _ = play(case, seed, name, hold=1 / 3)
         collided.append(bool(world.collided.any()))
         if name == "pibt-cautious":
             assert world.arrived.all()
     assert any(collided) == (name == "pibt")
 
 
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2**16), agents=st.integers(2, 8), shape=st.sampled_from(sorted(SHAPES)))
-def test_cautious_crowds_never_collide_whoever_is_held(seed, agents, shape):
+def drawn_case(seed: int, agents: int, shape: str) -> Scenario:
+    """One case of ``agents`` of a :data:`SHAPES` footprint on a drawn 16 x 20 map (a tenth of it
+    blocked); a map too cut up for so many is no example (hypothesis draws another)."""
     footprint, d = SHAPES[shape]
     grid = GridMap(np.random.default_rng(seed).random((16, 20)) < 0.1)
     try:
-        cases = generate_cases(grid, agents, 1, None, seed=seed, footprint=footprint, safety_distance=d,
-                               min_length=4, max_attempts=20)
+        return generate_cases(grid, agents, 1, None, seed=seed, footprint=footprint, safety_distance=d,
+                              min_length=4, max_attempts=20)[0]
     except InputError:
         assume(False)
-    world, _, _ = play(cases[0], seed, "pibt-cautious", hold=0.3)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16), agents=st.integers(2, 8), shape=st.sampled_from(sorted(SHAPES)))
+def test_cautious_crowds_never_collide_whoever_is_held(seed, agents, shape):
+    world, _, _ = play(drawn_case(seed, agents, shape), seed, "pibt-cautious", hold=0.3)
     assert not world.collided.any()
 
 
@@ -127,14 +132,8 @@ def test_cautious_crowds_never_collide_whoever_is_held(seed, agents, shape):
 def test_cautious_moves_stay_clear_of_every_placement_at_the_start_of_the_tick(seed, agents, shape):
     """By exact geometry (shapely): a cautious agent that moves ends the tick at least the safety
     distance from where every other agent began it."""
-    footprint, d = SHAPES[shape]
-    grid = GridMap(np.random.default_rng(seed).random((16, 20)) < 0.1)
-    try:
-        cases = generate_cases(grid, agents, 1, None, seed=seed, footprint=footprint, safety_distance=d,
-                               min_length=4, max_attempts=20)
-    except InputError:
-        assume(False)
-    record = evaluate("pibt-cautious", cases, seed=seed).cases[0]
+    d = SHAPES[shape][1]
+    record = evaluate("pibt-cautious", [drawn_case(seed, agents, shape)], seed=seed).cases[0]
     horizon = max(len(a["states"]) for a in record["agents"])
 
     def shape_at(agent, t):
