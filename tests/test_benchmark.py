@@ -355,8 +355,9 @@ def cluster(tmp_path):
         finally:
             client.close()
         yield address
-    finally:
-        _stop(processes[::-1])
+    finally:  # the workers first: one whose scheduler goes first waits 10 s for it before it exits
+        _stop(processes[1:])
+        _stop(processes[:1])
         log.close()
 
 

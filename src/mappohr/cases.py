@@ -180,6 +180,7 @@ class _Placement:
         """A path (nodes y * W + x) from start to goal with ``blocked`` (8, H, W) as obstacles, or None."""
         height, width = self.graph.shape
         edges = move_edges(self.fits & ~blocked, self.graph.connectivity).reshape(-1, 8)
+        edges.flags.writeable = False  # read-only like the graph's own edges: one compiled _breadth_first
         source, target = start[1] * width + start[0], goal[1] * width + goal[0]
         hops, parent = _breadth_first(edges, width, source, target, False)
         if hops[target] < 0:

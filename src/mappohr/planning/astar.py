@@ -89,7 +89,7 @@ def _astar(static, table, reach, headings, others, width, start, goal, octile, b
     gx, gy = goal % width, goal // width
     g[start] = 0.0
     h0 = heuristic(start % width, start // width, gx, gy, octile)
-    size = _push(hf, hh, hn, 0, h0, h0, start)
+    size = _push(hf, hh, hn, np.int64(0), h0, h0, start)  # not a literal 0: _push would compile twice
     expansions = 0
     while size > 0:
         u, size = _pop(hf, hh, hn, size)

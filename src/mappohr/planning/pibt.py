@@ -139,7 +139,7 @@ def _settle(roots, choose, grid, p, pushes, top):
         depth, state = 0, _MAKING_ROOM
         agent[0], scan[0] = root, 0
         if choose:
-            state = _enter(0, root, grid, p, pushes)
+            state = _enter(np.int64(0), root, grid, p, pushes)  # not a literal 0: _enter would compile twice
         while True:
             a = agent[depth]
             if state == _TRYING:  # its next candidate clear of every decision, or the frame fails
@@ -191,7 +191,8 @@ def _settle(roots, choose, grid, p, pushes, top):
 def _enter(depth, a, grid, p, pushes):
     """Frame ``depth`` starts agent a's choice: its candidates, none tried yet. Returns ``_TRYING``."""
     options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.ties[a], p.here[a])
-    pushes.candidates[depth, :options.shape[0]] = options
+    for k in range(options.shape[0]):  # not a slice assignment, which compiles numba's shape-error formatting
+        pushes.candidates[depth, k] = options[k]
     pushes.count[depth], pushes.tried[depth] = options.shape[0], 0
     return _TRYING
 
@@ -252,10 +253,11 @@ def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there
     pushes = _Pushes(np.empty(count, np.int64), np.empty((count, options), np.int64), np.empty(count, np.int64),
                      np.empty(count, np.int64), np.empty(count, np.int64), np.empty(count, np.int64))
     top = 0 if ok else -1
-    if top >= 0 and fixed:  # whoever stands where a fixed placement goes must make room
-        top = _settle(np.arange(count), False, grid, p, pushes, top)
-    if top >= 0:  # then the others choose, in order
-        top = _settle(order, True, grid, p, pushes, top)
+    # First whoever stands where a fixed placement goes makes room, then the others choose, in
+    # order. (A loop, so that ``choose`` is a bool to numba: _settle compiles once, not per literal.)
+    for choose in (False, True):
+        if top >= 0 and (choose or fixed):
+            top = _settle(order if choose else np.arange(count), choose, grid, p, pushes, top)
     ok = top >= 0
     for i in range(count):
         occ_here[here[i] >> 3] = -1

@@ -232,12 +232,13 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
     (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting, landmarks, landmark_next,
      landmark_dist, landmark_rest, no_rest, deadline, deadline_heading, rest_after, h_static, h_final,
      start, h0, goal) = m
-    if not _member_allows(m, table, reach, width, start, h0, 0, window):
+    t0 = np.int64(0)  # tick 0 as a variable: a literal 0 would compile every callee again for it
+    if not _member_allows(m, table, reach, width, start, h0, t0, window):
         return Status.INFEASIBLE, empty, empty, 0.0, 0
     cells, hs, ts, gs, parents = [start], [h0], [0], [0.0], [-1]
     size = static.shape[0]
     best = {h0 * size + start: 0.0}
-    heap = [(_member_to_go(m, start, 0, window, width), 0.0, 0)]
+    heap = [(_member_to_go(m, start, t0, window, width), 0.0, 0)]
     expansions = 0
     while heap:
         _, _, n = heapq.heappop(heap)
@@ -331,13 +332,14 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
     empty = np.zeros(0, dtype=np.int64)
     size = static.shape[0] * 16
     span = window + 2
-    if not (_member_allows(m1, table, reach, width, m1.start, m1.h0, 0, window)
-            and _member_allows(m2, table, reach, width, m2.start, m2.h0, 0, window)):
+    t0 = np.int64(0)  # tick 0 as a variable: a literal 0 would compile every callee again for it
+    if not (_member_allows(m1, table, reach, width, m1.start, m1.h0, t0, window)
+            and _member_allows(m2, table, reach, width, m2.start, m2.h0, t0, window)):
         return Status.INFEASIBLE, empty, empty, empty, empty, 0.0, 0
     c1s, h1s, r1s, c2s, h2s, r2s = [m1.start], [m1.h0], [False], [m2.start], [m2.h0], [False]
     ts, gs, parents = [0], [0.0], [-1]
     best = {((m1.start * 8 + m1.h0) * 2 * size + (m2.start * 8 + m2.h0) * 2) * span: 0.0}
-    heap = [(_member_to_go(m1, m1.start, 0, window, width) + _member_to_go(m2, m2.start, 0, window, width), 0.0, 0)]
+    heap = [(_member_to_go(m1, m1.start, t0, window, width) + _member_to_go(m2, m2.start, t0, window, width), 0.0, 0)]
     expansions = 0
     while heap:
         _, _, n = heapq.heappop(heap)
