@@ -66,8 +66,9 @@ def test_maddpg_trains_checkpoints_resumes_and_evaluates(tmp_path):
 @pytest.mark.slow
 def test_compare_trains_every_variant_and_draws_the_figure(tmp_path, capsys):
     out = tmp_path / "cmp"
+    # In this process (--workers 1): the pool that benchmark and compare share is tested by benchmark's tests.
     argv = ["compare", "--algos", "mappohr,maddpg", "--steps", "1500", "--seeds", "2", "--out", str(out),
-            "--test-cases", "airport-examples"]
+            "--test-cases", "airport-examples", "--workers", "1"]
     assert main(argv) == 0
     printed = capsys.readouterr().out
     table = json.loads((out / "comparison.json").read_text())
@@ -93,10 +94,16 @@ def test_compare_trains_every_variant_and_draws_the_figure(tmp_path, capsys):
     assert table["rows"]["dstar"]["waiting"] == sum(r.waiting for r in dstar.rows)
     assert "| dstar | - | 2/2 |" in printed
     assert Image.open(out / "comparison.png").size == (1600, 450)
-    # Finished runs are reused: the same checkpoints, no training.
-    checkpoints = sorted(p.name for p in out.glob("*/checkpoint-*.pt"))
-    assert len(checkpoints) == 4 and main(argv) == 0
-    assert sorted(p.name for p in out.glob("*/checkpoint-*.pt")) == checkpoints
+    # Finished runs are reused: the same checkpoints, no training (one of them, to keep it short).
+    checkpoints = {p: p.stat().st_mtime_ns for p in out.glob("*/checkpoint-*.pt")}
+    assert len(checkpoints) == 4
+    assert main(["compare", "--algos", "maddpg", "--steps", "1500", "--seeds", "1", "--out", str(out),
+                 "--test-cases", "airport-examples", "--workers", "1"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in out.glob("*/checkpoint-*.pt")} == checkpoints
+    again = json.loads((out / "comparison.json").read_text())["rows"]["maddpg"]
+    first = table["rows"]["maddpg"]["per_seed"][0]
+    assert (again["seed"], again["success"], again["added"], again["waiting"]) == \
+        (0, first["success"], pytest.approx(first["added"]), first["waiting"])  # seed 0's checkpoint, played again
     assert main(["compare", "--algos", "mappohr,nope", "--steps", "10", "--out", str(out)]) == 2
 
 

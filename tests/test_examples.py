@@ -13,6 +13,7 @@ import csv
 import json
 import math
 import os
+import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -52,13 +53,13 @@ def read_csv(path: Path) -> list[dict]:
 
 def assert_picture(path: Path, min_width: int = 300, min_height: int = 200) -> None:
     """A PNG that holds a real picture: big enough, and not one flat colour."""
-    import matplotlib.image
+    from PIL import Image
 
     assert path.is_file(), f"{path} was not written"
-    image = matplotlib.image.imread(path)
-    height, width = image.shape[:2]
-    assert width >= min_width and height >= min_height, f"{path}: only {width} x {height} pixels"
-    colours = np.unique(image[..., :3].reshape(-1, 3), axis=0)
+    with Image.open(path) as image:
+        width, height = image.size
+        assert width >= min_width and height >= min_height, f"{path}: only {width} x {height} pixels"
+        colours = image.convert("RGB").getcolors(maxcolors=width * height)  # in C: np.unique(axis=0) takes 3 s
     assert len(colours) > 20, f"{path}: {len(colours)} colours, nothing drawn"
 
 
@@ -195,7 +196,8 @@ def test_compare_controllers_has_a_row_per_case_and_controller(tmp_path):
 # --- train_and_evaluate.py ------------------------------------------------------------------
 
 @pytest.mark.slow
-def test_train_and_evaluate_trains_and_evaluates_the_checkpoint(tmp_path):
+def test_train_and_evaluate_trains_and_evaluates_the_checkpoint(tmp_path, monkeypatch):
+    from mappohr.cli import main as mappohr_main
     from mappohr.learn.checkpoint import read
 
     ticks = 3000
@@ -226,13 +228,17 @@ def test_train_and_evaluate_trains_and_evaluates_the_checkpoint(tmp_path):
     (tmp_path / "two").mkdir()
     for name in ("case-00.toml", "case-01.toml"):
         (tmp_path / "two" / name).write_bytes((builtin_suites()["airport-test"] / name).read_bytes())
-    mappohr("evaluate", "--controller", "mappohr", "--checkpoint", checkpoint, "--cases", "two", "--seed", 1,
-            "--out", "cli", cwd=tmp_path)
+    # The rest in this process (the first run showed the script runs as a user runs it): a
+    # fresh interpreter with torch costs several seconds.
+    monkeypatch.chdir(tmp_path)
+    assert mappohr_main(["evaluate", "--controller", "mappohr", "--checkpoint", str(checkpoint), "--cases", "two",
+                         "--seed", "1", "--out", "cli"]) == 0
     same = ("case", "added", "waiting", "success", "ticks", "decisions", "reason")
     assert ([[r[k] for k in same] for r in read_csv(tmp_path / "cli" / "results.csv")]
             == [[r[k] for k in same] for r in read_csv(out / "evaluate-brief" / "results.csv")])
     # Run again into the same folder: the earlier run is replaced, not mixed with the new one.
-    run([EXAMPLES / "train_and_evaluate.py", "--ticks", 1000, "--eval-cases", 1, "--out", "te"], tmp_path)
+    script = runpy.run_path(str(EXAMPLES / "train_and_evaluate.py"))  # not as __main__: nothing runs on import
+    assert script["main"](["--ticks", "1000", "--eval-cases", "1", "--out", "te"]) == 0
     assert [p.name for p in (out / "train").glob("*.pt")] == ["checkpoint-0000001000.pt"]
 
 

@@ -38,8 +38,7 @@ def test_plot_writes_a_png_per_case(small_run, tmp_path):
     assert main(["plot", str(folder / "trajectories.json"), "--out", str(tmp_path)]) == 0
     image = Image.open(tmp_path / "pass.png")
     assert image.format == "PNG" and image.size == (600, 400), "6 x 4 inches at 100 dpi for a small map"
-    pixels = np.asarray(image.convert("RGB"))
-    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 20, "more than a blank canvas"
+    assert len(image.convert("RGB").getcolors(maxcolors=600 * 400)) > 20, "more than a blank canvas"
     assert main(["plot", str(folder / "trajectories.json"), "--out", str(tmp_path / "one"), "--case", "pass"]) == 0
     assert (tmp_path / "one" / "pass.png").exists()
     assert main(["plot", str(folder / "trajectories.json"), "--out", str(tmp_path), "--case", "7"]) == 2

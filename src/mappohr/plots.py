@@ -47,6 +47,9 @@ MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.35, 0.35, 0.38]])
 def save_figure(fig, out: str | os.PathLike) -> Path:
     """Lay out, write (creating the folder) and close a figure."""
     fig.tight_layout()
+    # Laid out once: with the layout engine tight_layout leaves behind, savefig would draw the
+    # whole figure twice (a third of a case picture's time), for the same pixels.
+    fig.set_layout_engine(None)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
