@@ -151,12 +151,21 @@ def test_a_failing_job_names_itself_and_the_rows_before_it_stay(suites, tmp_path
 
 
 @pytest.mark.slow
+def rows_of_the_first_seed(original: Path, rows: list[dict]) -> list[dict]:
+    """The reference run's rows of the episodes in ``rows``, a run of its first seed only (the
+    runs in other processes play half the episodes: each process costs seconds to start)."""
+    assert len(rows) == len(CONTROLLERS) * 4, "every controller on every case, once"
+    played = {key(row) for row in rows}
+    return [row for row in read_rows(original / "results.csv") if key(row) in played]
+
+
 def test_two_local_workers_give_the_rows_of_one(suites, local, tmp_path):
     original, _ = local
     argv = ["benchmark", "--controllers", ",".join(CONTROLLERS), "--cases", *suites, "--out", str(tmp_path),
-            "--seeds", str(SEEDS), "--workers", "2"]
+            "--seeds", "1", "--workers", "2"]
     assert main(argv) == 0
-    assert timeless(read_rows(tmp_path / "results.csv")) == timeless(read_rows(original / "results.csv"))
+    rows = read_rows(tmp_path / "results.csv")
+    assert timeless(rows) == timeless(rows_of_the_first_seed(original, rows))
 
 
 def test_the_summary_is_what_results_csv_gives(suites, local):
@@ -366,8 +375,9 @@ def test_a_dask_cluster_gives_the_rows_of_the_local_run(suites, local, cluster, 
     original, _ = local
     out = tmp_path / "out"
     argv = ["benchmark", "--controllers", ",".join(CONTROLLERS), "--cases", *suites, "--out", str(out),
-            "--seeds", str(SEEDS), "--cluster", cluster]
+            "--seeds", "1", "--cluster", cluster]
     assert main(argv) == 0
     assert f"on the Dask cluster at {cluster}" in capsys.readouterr().out
-    assert timeless(read_rows(out / "results.csv")) == timeless(read_rows(original / "results.csv"))
+    rows = read_rows(out / "results.csv")
+    assert timeless(rows) == timeless(rows_of_the_first_seed(original, rows))
     assert not math.isnan(float(read_rows(out / "summary.csv")[0]["success_rate"]))

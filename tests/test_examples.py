@@ -140,17 +140,22 @@ def test_movingai_files_are_what_the_seeded_script_writes(tmp_path):
 
 
 @pytest.mark.slow
-def test_movingai_scen_runs_like_the_benchmark(tmp_path):
-    """The README's commands: check, evaluate 16 point agents, validate, plot."""
+def test_movingai_scen_runs_like_the_benchmark(tmp_path, monkeypatch, capsys):
+    """The README's commands: check, evaluate 16 point agents, validate, plot (the first as a
+    user runs it, the others in this process: a fresh interpreter costs seconds)."""
+    from mappohr.cli import main
+
     assert "1 scenario valid" in mappohr("check", SCEN, "--agents", "16", cwd=tmp_path).stdout
-    mappohr("evaluate", "--controller", "pp", "--cases", SCEN, "--agents", "16", "--out", "pp", cwd=tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "--controller", "pp", "--cases", str(SCEN), "--agents", "16", "--out", "pp"]) == 0
     [row] = read_csv(tmp_path / "pp" / "results.csv")
     assert (row["case"], row["n_agents"], row["success"]) == ("blocks-32-32-random-1-16", "16", "1")
-    assert "1 confirmed, 0 refuted" in mappohr("validate", "pp/trajectories.json", cwd=tmp_path).stdout
+    capsys.readouterr()
+    assert main(["validate", "pp/trajectories.json"]) == 0 and "1 confirmed, 0 refuted" in capsys.readouterr().out
     [case] = json.loads((tmp_path / "pp" / "trajectories.json").read_text())["cases"]
     assert case["safety_distance"] == 0 and len(case["agents"]) == 16
     assert len(case["agents"][0]["polygon"]) == 4  # the point footprint: one cell's square
-    mappohr("plot", "pp/trajectories.json", "--out", "plots", cwd=tmp_path)
+    assert main(["plot", "pp/trajectories.json", "--out", "plots"]) == 0
     assert_picture(tmp_path / "plots" / "blocks-32-32-random-1-16.png")
 
 
