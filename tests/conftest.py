@@ -2,6 +2,7 @@
 comparison; numba's cache filled before the test workers start."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -36,13 +37,18 @@ def pytest_sessionstart(session):
             print(f"tests/warm_compiled.py {part.args[-1]} failed: {lines[-1]}", file=sys.stderr)
 
 
+# A compiled function numba caches on its own: not one that is always inlined into its callers
+# (planning/graph.py holds only those: no cache index is ever written beside it).
+CACHED = re.compile(r'@numba\.njit\((?![^)]*inline="always")')
+
+
 def numba_cache_is_fresh() -> bool:
     """Whether every module of the package with compiled functions has a numba cache index
     newer than itself, beside it (where numba keeps it when the package folder is writable)."""
     import mappohr
 
     for module in Path(mappohr.__file__).parent.rglob("*.py"):
-        if "numba.njit" in module.read_text(encoding="utf-8"):
+        if CACHED.search(module.read_text(encoding="utf-8")):
             indexes = (module.parent / "__pycache__").glob(f"{module.stem}.*.nbi")
             if max((i.stat().st_mtime for i in indexes), default=0.0) < module.stat().st_mtime:
                 return False

@@ -71,6 +71,7 @@ def test_a_bounded_flag_refuses_a_bad_value_in_one_line(path, flag, value, capsy
     assert err.count("\n") == 1 and flag in err and "expected" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path, flag, value", TRAIN_PROBES, ids=[f"{' '.join(p)} {f}={v!r}" for p, f, v in TRAIN_PROBES])
 def test_train_refuses_a_setting_out_of_range_in_one_line(path, flag, value, tmp_path, capsys):
     out = tmp_path / "run"
@@ -149,6 +150,7 @@ COMMANDS_ON_TRAJECTORIES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", list(COMMANDS_ON_TRAJECTORIES))
 def test_broken_trajectory_files_give_clear_errors(command, good_trajectories, tmp_path, capsys):
     files = _broken_files(tmp_path, good_trajectories)

@@ -67,6 +67,7 @@ def local(suites, tmp_path_factory):
     return out, result
 
 
+@pytest.mark.slow
 def test_jobs_cover_every_controller_case_and_seed_longest_first(suites, local):
     jobs = plan_jobs(settings("unused", suites), load_suites(suites))
     assert len(jobs) == len(CONTROLLERS) * 4 * SEEDS == len({job.key for job in jobs})
@@ -84,6 +85,7 @@ def test_jobs_cover_every_controller_case_and_seed_longest_first(suites, local):
     assert all(int(rows[j.key]["n_agents"]) == j.agents for j in jobs)
 
 
+@pytest.mark.slow
 def test_a_row_is_evaluates_row_of_the_case_with_the_seed_s_plus_i(suites, local):
     out, result = local
     rows = read_rows(out / "results.csv")
@@ -108,6 +110,7 @@ def test_a_row_is_evaluates_row_of_the_case_with_the_seed_s_plus_i(suites, local
         assert (out / name).stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_resume_runs_only_the_missing_rows_and_keeps_the_others(suites, local, tmp_path, monkeypatch):
     original, _ = local
     out = shutil.copytree(original, tmp_path / "out")
@@ -150,7 +153,6 @@ def test_a_failing_job_names_itself_and_the_rows_before_it_stay(suites, tmp_path
     assert sorted(r["case"] for r in read_rows(tmp_path / "results.csv")) == sorted(played)
 
 
-@pytest.mark.slow
 def rows_of_the_first_seed(original: Path, rows: list[dict]) -> list[dict]:
     """The reference run's rows of the episodes in ``rows``, a run of its first seed only (the
     runs in other processes play half the episodes: each process costs seconds to start)."""
@@ -159,6 +161,7 @@ def rows_of_the_first_seed(original: Path, rows: list[dict]) -> list[dict]:
     return [row for row in read_rows(original / "results.csv") if key(row) in played]
 
 
+@pytest.mark.slow
 def test_two_local_workers_give_the_rows_of_one(suites, local, tmp_path):
     original, _ = local
     argv = ["benchmark", "--controllers", ",".join(CONTROLLERS), "--cases", *suites, "--out", str(tmp_path),
@@ -168,6 +171,7 @@ def test_two_local_workers_give_the_rows_of_one(suites, local, tmp_path):
     assert timeless(rows) == timeless(rows_of_the_first_seed(original, rows))
 
 
+@pytest.mark.slow
 def test_the_summary_is_what_results_csv_gives(suites, local):
     out, result = local
     rows = read_rows(out / "results.csv")
@@ -206,6 +210,7 @@ def teleport(record):
     return fake
 
 
+@pytest.mark.slow
 def test_validate_confirms_real_successes_and_refutes_a_doctored_one(suites, tmp_path, monkeypatch):
     real_run_case = bench.run_case
     doctored = []
@@ -233,6 +238,7 @@ def test_validate_confirms_real_successes_and_refutes_a_doctored_one(suites, tmp
     assert line["common_total"] == pytest.approx(float(rows["case-01"]["total"]), abs=1e-5)
 
 
+@pytest.mark.slow
 def test_a_folder_of_another_benchmark_is_refused(suites, local, tmp_path):
     original, _ = local
     out = shutil.copytree(original, tmp_path / "out")
@@ -259,6 +265,7 @@ def test_a_folder_of_another_benchmark_is_refused(suites, local, tmp_path):
         benchmark(settings(tmp_path / "evaluated", suites, controllers=("dstar",)))
 
 
+@pytest.mark.slow
 def test_a_checkpoint_travels_with_the_jobs_and_binds_the_folder(tmp_path, capsys):
     from mappohr.learn.registry import shipped_policy
 

@@ -105,6 +105,7 @@ def test_every_suite_at_scale_is_shipped():
     assert scale == {tool.suite_name(m, n, t) for m, ns in tool.SCALE_SUITES.items() for n in ns for t in (0, 1)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("map_name", sorted(regenerate_data().SCALE_SUITES))
 def test_the_suites_at_scale_of_a_map_are_sound(map_name):
     tool = regenerate_data()
@@ -119,6 +120,7 @@ def test_the_suites_at_scale_of_a_map_are_sound(map_name):
         assert well_formed(case)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("map_name, agents, train", [("airport", 4, False), ("lax", 16, True), ("atl-crop", 8, False)])
 def test_suites_at_scale_are_what_the_generator_makes(map_name, agents, train):
     tool = regenerate_data()
@@ -237,6 +239,7 @@ def test_first_conflict_is_the_pairwise_first_with_many_agents():
         assert (found and (found.tick, found.i, found.j, found.kind)) == first_conflict_pairwise(case, paths)
 
 
+@pytest.mark.slow
 def test_a_full_map_says_how_many_agents_it_holds():
     with pytest.raises(InputError, match=r"holds no more than about \d+ such agents"):
         generate_cases(load_map("airport"), 40, 1, None, seed=0, max_attempts=3)

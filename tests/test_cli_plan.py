@@ -113,6 +113,7 @@ def test_a_movingai_scen_file_is_taken_wherever_scenarios_are(tmp_path, capsys):
     assert capsys.readouterr().err.strip().endswith("agents: a MovingAI .scen file needs a number of agents (--agents N)")
 
 
+@pytest.mark.slow
 def test_a_scen_file_trains_benchmarks_and_makes_an_environment(tmp_path, capsys):
     from mappohr import make_env
 

@@ -59,6 +59,7 @@ def baseline_by_geometry(world, horizon, priority="index"):
     return actions
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agents,horizon,priority", [(2, HORIZON, "index"), (4, HORIZON, "index"),
                                                      (8, HORIZON, "index"), (4, 1, "index"), (4, 7, "index"),
                                                      (8, HORIZON, "progress")])

@@ -44,6 +44,7 @@ def rollout_observations(env, episodes=3, seed=0, max_ticks=150):
             yield observations
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agents", [2, 4, 8])
 @pytest.mark.parametrize("settings", [{}, {"rule_mask": False}, {"mode": "grid", "rule_mask": False},
                                       {"k_nearest": 3, "lookahead": 5}])

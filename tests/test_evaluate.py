@@ -22,6 +22,7 @@ def dstar_run(tmp_path_factory):
     return result, out
 
 
+@pytest.mark.slow
 def test_dstar_solves_airport_test_and_validate_confirms_every_success(dstar_run):
     result, out = dstar_run
     assert result.successes == 10
@@ -179,6 +180,7 @@ def test_validate_finds_swaps():
 
 
 # random at 8 aircraft would replan at random for 500 ticks a case (10 s) to refute nothing more.
+@pytest.mark.slow
 @pytest.mark.parametrize("agents, rate, controllers", [(4, 0.5, ("dstar", "rules", "random")),
                                                        (8, 1.0, ("dstar", "rules"))])
 def test_controllers_run_many_aircraft_and_their_successes_validate(tmp_path, agents, rate, controllers):

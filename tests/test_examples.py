@@ -75,6 +75,7 @@ def test_four_aircraft_scenario_is_valid_and_commented(tmp_path):
         assert any(line.startswith(field) and "#" in line for line in text.splitlines()), f"{field} is not explained"
 
 
+@pytest.mark.slow
 def test_four_aircraft_guide_paths_conflict(tmp_path):
     """As the README says: always moving along the guide paths collides, so the case is a test."""
     mappohr("evaluate", "--controller", "follow", "--cases", FOUR, "--out", "follow", cwd=tmp_path)

@@ -64,6 +64,7 @@ def recorded():
     return controller.actor, observation, mask, hidden, action
 
 
+@pytest.mark.slow
 def test_onnxruntime_takes_the_torch_actors_actions_on_recorded_decisions(exported, recorded):
     actor, observation, mask, hidden, action = recorded
     with torch.no_grad():
@@ -124,6 +125,7 @@ print([agent.arrived for agent in env.world.agents])
 '''
 
 
+@pytest.mark.slow
 def test_the_runner_plays_an_episode_without_torch(exported):
     # torch made unimportable before anything of ours loads: the README's snippet, then evaluate
     # through the registry's --controller onnx.

@@ -114,6 +114,7 @@ def grid_test(fa, ha, fb, hb, d, dx, dy) -> bool:
     return bool(as_set(fa.cells(ha, d)) & b_body) or bool(as_set(fa.cells(ha, 0.0)) & b_grown)
 
 
+@pytest.mark.slow
 @settings(max_examples=500)
 @given(footprints(), footprints(), headings, headings, distances, st.integers(-9, 9), st.integers(-9, 9))
 def test_grid_test_never_misses_an_agent_collision(fa, fb, ha, hb, d, dx, dy):
@@ -129,6 +130,7 @@ def sparse_maps(draw, max_size=12):
     return np.random.default_rng(seed).random((height, width)) < density
 
 
+@pytest.mark.slow
 @settings(max_examples=250)
 @given(footprints(), headings, distances, sparse_maps(), st.integers(0, 11), st.integers(0, 11))
 def test_cspace_never_misses_a_map_collision(footprint, heading, d, blocked, x, y):
@@ -156,6 +158,7 @@ def test_cspace_equals_a_brute_force_check(footprint, heading, d, blocked):
             assert model.cspace[heading, y, x] == hits
 
 
+@pytest.mark.slow
 @settings(max_examples=250)
 @given(footprints(), headings, headings, distances, st.integers(-12, 12), st.integers(-12, 12))
 def test_offset_mask_equals_two_placed_footprints(footprint, ha, hb, d, dx, dy):

@@ -110,6 +110,7 @@ def test_lacam_reaches_cbs_optimum_on_tiny_cases_and_never_goes_below_it(case):
     assert math.isclose(found.cost, best.cost)
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 10_000), st.integers(2, 4), st.sampled_from([4, 8]))
 def test_lacam_plans_are_valid_and_never_cheaper_than_the_optimum(seed, count, connectivity):
@@ -171,6 +172,7 @@ def test_lacam_plans_round_fixed_agents_that_overlap():
 
 # --- on the airport, with exact geometry -------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["lacam", "rhcr"])
 def test_large_agent_plans_are_played_collision_free_and_validated(controller, tmp_path):
     kwargs = {"time_limit": 5} if controller == "lacam" else {}
@@ -244,6 +246,7 @@ def test_every_planner_in_the_environment_costs_at_least_cbs_and_lacam_its_optim
         assert not solved or total >= cost["cbs"][1] - 1e-9, name
 
 
+@pytest.mark.slow
 def test_lacam_finds_the_plan_of_guides_that_never_conflict():
     """Regression: four aircraft whose A* guides never conflict (follow and CBS: nothing added).
     The decomposition's first paths conflict; its LaCAM groups were poor, and the joint search

@@ -108,6 +108,7 @@ def test_chunks_hold_whole_sequences_with_padding_masked():
     assert batch["valid"].sum() == 7 and batch["valid"][1].tolist() == [1, 1, 0, 0]
 
 
+@pytest.mark.slow
 def test_checkpoints_round_trip_and_resume(tmp_path):
     cases = load_cases("airport-train")[:3]
     settings = TrainSettings(steps=2500, num_envs=2, ticks_per_update=1000, seed=5, save_every=1)
@@ -239,6 +240,7 @@ def test_train_cli_and_learned_controllers(tmp_path, capsys):
     assert done[1] == f"{tmp_path / 'empty'}: skipped, not finished" and done[2].startswith("policies evaluated: 1;")
 
 
+@pytest.mark.slow
 def test_sampled_evaluation_is_seeded_allowed_and_named(tmp_path, capsys):
     from mappohr.cli import main
     from mappohr.evaluate import evaluate

@@ -116,6 +116,7 @@ def small_problems(draw):
     return graph, Problem(graph, tuple(starts), (0, 0), tuple(goals), tick_limit=60)
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(small_problems())
 def test_cbs_and_the_pair_search_cost_the_joint_space_optimum_and_never_more_than_pp(case):
@@ -213,6 +214,7 @@ def test_cbs_and_the_pair_search_match_the_joint_optimum_with_turning_asymmetric
     check_against_oracle(oracle, problem, pair, best)
 
 
+@pytest.mark.slow
 def test_two_aircraft_dodge_each_other_on_a_small_map_at_the_joint_optimum():
     # 14 x 14, no obstacles: their wings overlap on row 6 or 7 if both keep their rows, so
     # both step aside diagonally on the way (two oracle seconds; the joint space is large).
@@ -312,6 +314,7 @@ def test_cbs_never_costs_more_than_pp_dstar_or_rules(airport_optimum):
                 assert optimum[row.case] <= row.added + row.waiting + 1e-9, (name, row.case)
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(st.randoms(use_true_random=False))
 def test_three_agents_with_a_merged_pair_match_the_joint_space_optimum(rng):
@@ -365,6 +368,7 @@ def hard_airport_problem() -> Problem:
                    tuple(a.goal for a in agents), data.tick_limit)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("merge_after", [64, 1])  # 1: a pair search runs from the first conflict on
 def test_the_time_limit_holds_inside_the_low_level_searches(merge_after):
     from mappohr.planning.spacetime import load_compiled_code

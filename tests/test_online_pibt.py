@@ -37,6 +37,7 @@ def play(case: Scenario, seed: int = 0, name: str = "pibt", hold: float = 0.0):
     return env.world, controller, np.stack(cells)
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**16), density=st.sampled_from([0.0, 0.1, 0.2]), agents=st.integers(2, 8),
        shape=st.sampled_from(sorted(SHAPES)))
@@ -120,6 +121,7 @@ def drawn_case(seed: int, agents: int, shape: str) -> Scenario:
         assume(False)
 
 
+@pytest.mark.slow
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**16), agents=st.integers(2, 8), shape=st.sampled_from(sorted(SHAPES)))
 def test_cautious_crowds_never_collide_whoever_is_held(seed, agents, shape):

@@ -39,6 +39,7 @@ def untrained(tmp_path_factory):
     return {**files, "onnx": str(export_onnx(out / "mappohr.onnx", files["mappohr"]))}
 
 
+@pytest.mark.slow
 def test_every_registered_controller_builds_and_runs_a_case(untrained):
     case = load_cases("airport-examples")[:1]
     assert set(untrained) <= set(CONTROLLERS), "every learner is a controller of the same name"

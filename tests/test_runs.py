@@ -249,6 +249,7 @@ def test_a_new_run_into_a_folder_of_another_is_refused_and_force_starts_over(tra
     assert len(list((run / "tensorboard").glob("events.out.tfevents.*"))) == 1, "the old run's events are gone"
 
 
+@pytest.mark.slow
 def test_log_is_trimmed_to_the_checkpoint_on_resume(tmp_path):
     run = tmp_path / "run"
     train(replace(TINY, steps=700), examples(), run, progress_bar=False)

@@ -40,6 +40,7 @@ def _cross(world, i, j, n) -> bool:
     return any(world.model.agents_collide(a, ha, b, hb) for a, ha in mine for b, hb in theirs)
 
 
+@pytest.mark.slow
 def test_priority_and_crossing_features_equal_an_independent_computation():
     env = make_env("lax-8", features="scale", k_nearest=4, **make_controller("dstar").settings)
     controller = make_controller("dstar")

@@ -138,6 +138,7 @@ def test_an_earlier_arrival_with_more_diagonals_does_not_hide_a_later_cheaper_on
     check_sipp_path(graph, earlier, (0, 0), (2, 1), path)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(small_problems())
 def test_prioritized_with_sipp_is_valid_and_never_cheaper_than_cbs(case):

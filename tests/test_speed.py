@@ -5,6 +5,7 @@ observations and the recorded trajectories. No wall-clock times here: benchmarks
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import env_oracle as oracle
@@ -86,6 +87,7 @@ SETTINGS = st.sampled_from([{}, {"rule_mask": False}, {"mode": "grid", "rule_mas
                             {"mode": "grid", "rule_mask": False, "reward": "metric"}])
 
 
+@pytest.mark.slow
 @settings(max_examples=12, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), fields=SETTINGS, case=st.integers(0, 9))
 def test_two_aircraft_match_the_oracle(seed, fields, case):
@@ -93,6 +95,7 @@ def test_two_aircraft_match_the_oracle(seed, fields, case):
     play(env, seed, 40)
 
 
+@pytest.mark.slow
 @settings(max_examples=20, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), fields=SETTINGS, agents=st.integers(2, 9),
        shape=st.sampled_from([("point", 0.0), ("point", 1.0), ("square-3", 0.0), ("aircraft", 0.0)]),

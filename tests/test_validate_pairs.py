@@ -3,6 +3,7 @@ against the plain loop over ticks and pairs, with shapely pair by pair, on good 
 trajectories: the same problems in the same order."""
 
 import numpy as np
+import pytest
 import shapely
 from hypothesis import given, settings, strategies as st
 
@@ -69,6 +70,7 @@ def test_pair_problems_are_those_of_the_plain_loop(seed, agents, ticks, shape):
     assert report.problems == plain_pairs([polygon] * agents, turns, states, d)
 
 
+@pytest.mark.slow
 def test_the_random_walks_meet_swap_and_touch():
     # The comparison above must see every kind of pair, or it proves little.
     seen = set()
