@@ -200,10 +200,10 @@ def _back(i, cells, k, guides, history):
     tail = path_cells[i, node:path_len[i]].copy()
     size = tail.shape[0] + 1
     path_cells[i, 0, 0], path_cells[i, 0, 1] = tx, ty
-    for m in range(1, size):  # element by element: a slice assignment compiles numba's shape-error formatting (~5 s)
-        path_cells[i, m, 0], path_cells[i, m, 1] = tail[m - 1, 0], tail[m - 1, 1]
     path_headings[i, 0], path_cumulative[i, 0] = -1, 0.0
     for m in range(1, size):
+        # Cell by cell: a slice assignment would compile numba's shape-error formatting (~5 s).
+        path_cells[i, m, 0], path_cells[i, m, 1] = tail[m - 1, 0], tail[m - 1, 1]
         dx, dy = path_cells[i, m, 0] - path_cells[i, m - 1, 0], path_cells[i, m, 1] - path_cells[i, m - 1, 1]
         for h in range(8):
             if STEPS[h, 0] == dx and STEPS[h, 1] == dy:
