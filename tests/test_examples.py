@@ -2,7 +2,8 @@
 
 Each example is started in a fresh temporary folder with this Python (``sys.executable``),
 ``mappohr`` taken from this checkout's ``src`` whatever else is installed; the tests then read
-the files it wrote. The MovingAI example's optimal lengths are checked against a shortest-path
+the files it wrote; some run their later commands in their own process (a fresh interpreter
+with torch costs seconds). The MovingAI example's optimal lengths are checked against a shortest-path
 oracle written here from MovingAI's definition, sharing nothing with mappohr.
 """
 
