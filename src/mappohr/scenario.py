@@ -172,7 +172,7 @@ def scenario_from_dict(data: dict, path: Path) -> Scenario:
             f"built-in maps: {', '.join(BUILTIN_MAPS)})")
     else:
         try:
-            grid = load_map(map_ref if map_ref in BUILTIN_MAPS else path.parent / map_ref)
+            grid = _map_of(path, map_ref)
         except InputError as err:  # the map file's own problems, naming that file
             problems.extend(err.problems)
 
@@ -208,6 +208,11 @@ def _is_number(value) -> bool:
 
 def _is_cell(value) -> bool:
     return isinstance(value, list) and len(value) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+
+
+def _map_of(path: Path, ref: str) -> GridMap:
+    """The map a scenario file names: a built-in map, or a file relative to the scenario's."""
+    return load_map(ref if ref in BUILTIN_MAPS else path.parent / ref)
 
 
 def _agents(entries, bad) -> list[AgentSpec]:
@@ -360,7 +365,7 @@ def _test_case_index() -> dict:
     for name in test_suites():
         for path in suite_files(name):
             data = tomllib.loads(path.read_text(encoding="utf-8"))
-            grid = load_map(data["map"] if data["map"] in BUILTIN_MAPS else path.parent / data["map"])
+            grid = _map_of(path, data["map"])
             index[(grid.digest, tuple(_agents(data["agents"], lambda *_: None)))] = name
     return index
 
