@@ -1,5 +1,5 @@
 """Shared test helpers: the ../shared data folder (skipped with a reason where absent); checkpoint
-comparison; numba's cache filled before the test workers start."""
+comparison; numba's cache filled before the test workers start; the slow tests run first."""
 
 import os
 import re
@@ -35,6 +35,13 @@ def pytest_sessionstart(session):
         if part.returncode:  # the tests that use that code will fail and say why
             lines = err.strip().splitlines() or ["(no output)"]
             print(f"tests/warm_compiled.py {part.args[-1]} failed: {lines[-1]}", file=sys.stderr)
+
+
+def pytest_collection_modifyitems(items):
+    """The slow tests first (in their order), then the rest: with every core busy, a long test
+    started last leaves the other cores idle while it runs; started first, the short ones fill in
+    around it."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 # A compiled function numba caches on its own: not one that is always inlined into its callers

@@ -262,19 +262,32 @@ def test_sampled_evaluation_is_seeded_allowed_and_named(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_demo_runs_from_any_folder_with_the_shipped_policy(tmp_path, monkeypatch, capsys):
+    """The demo in this process, with its drawing recorded rather than done: test_plots.py draws
+    case pictures and animations and checks them, and CI's first command runs the demo as a
+    user does, pictures and all; drawing took two thirds of this test's time."""
+    from mappohr import plots
     from mappohr.cli import main
     from mappohr.control.learned import shipped_policy
 
     assert shipped_policy("mappohr").exists(), "the package ships a MAPPOHR policy"
+    drawn, animated = [], []
+    monkeypatch.setattr(plots, "plot_trajectories", lambda path, out, **_: drawn.append((Path(path), Path(out))))
+    monkeypatch.setattr(plots, "animate_case",
+                        lambda case, base, out, **_: animated.append((case["name"], Path(base), Path(out))) or out)
     monkeypatch.chdir(tmp_path)
     assert main(["demo", "--out", "demo", "--workers", "1"]) == 0  # two processes: the README's first command
     out = capsys.readouterr().out
     assert "D* Lite on airport-test" in out and "MAPPOHR (shipped policy) on airport-test" in out
     assert "Summary" in out and out.count("Mean") == 2
-    for name in ("dstar", "mappohr"):
-        assert (tmp_path / "demo" / name / "results.csv").exists()
-        assert len(list((tmp_path / "demo" / name / "plots").glob("*.png"))) == 10
-    assert len(list((tmp_path / "demo" / "mappohr").glob("*.gif"))) == 1
+    folders = {name: Path("demo", name) for name in ("dstar", "mappohr")}
+    assert drawn == [(folder / "trajectories.json", folder / "plots") for folder in folders.values()]
+    totals = {}
+    for name, folder in folders.items():
+        with open(folder / "results.csv") as f:
+            totals[name] = {r["case"]: float(r["total"]) for r in csv.DictReader(f)}
+    widest = max(totals["dstar"], key=lambda case: abs(totals["dstar"][case] - totals["mappohr"][case]))
+    assert animated == [(widest, folders["mappohr"], folders["mappohr"] / f"{widest}.gif")]
+    assert f"{folders['mappohr'] / widest}.gif" in out
     from mappohr.validate import validate_file
     for name in ("dstar", "mappohr"):
         reports = validate_file(tmp_path / "demo" / name / "trajectories.json")
