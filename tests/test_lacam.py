@@ -175,7 +175,7 @@ def test_lacam_plans_round_fixed_agents_that_overlap():
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", ["lacam", "rhcr"])
 def test_large_agent_plans_are_played_collision_free_and_validated(controller, tmp_path):
-    kwargs = {"time_limit": 5} if controller == "lacam" else {}
+    kwargs = {"time_limit": 1} if controller == "lacam" else {}  # case 2 plays what LaCAM has at 0.2 s as at 5 s
     result = evaluate(controller, "airport-examples", **kwargs)
     result.write(tmp_path)
     reports = validate_file(tmp_path / "trajectories.json")
