@@ -11,6 +11,8 @@ from pathlib import Path
 
 from .evaluate import Evaluation, evaluate
 from .executors import Execution, run_jobs
+from .planning.astar import load_compiled_code as load_astar_code
+from .planning.dstar_lite import load_compiled_code as load_dstar_code
 
 SUITE = "airport-test"
 # The two planners the demo sets side by side, with their titles.
@@ -74,6 +76,12 @@ def _evaluate_and_draw(_, job: tuple[str, Path, bool]) -> tuple[str, Evaluation]
     from .plots import plot_trajectories
 
     name, folder, progress = job
+    if name == PLANNERS[0][0]:
+        # On a fresh install both processes compile the same code: the environment, then A* and
+        # D* Lite (about a minute). This one compiles the planners first while the other
+        # compiles the environment; each then loads from numba's cache what the other compiled.
+        load_astar_code()
+        load_dstar_code()
     result = evaluate(name, SUITE, progress=progress)
     result.write(folder)
     plot_trajectories(folder / "trajectories.json", folder / "plots", progress=progress)

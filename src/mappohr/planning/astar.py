@@ -126,7 +126,7 @@ def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] 
     collides, so a start that collides at every heading has no path, and a start that is the
     goal has the one-cell path of length 0 (nothing has to move). D* Lite answers the same.
     """
-    _load_compiled_code()
+    load_compiled_code()
     height, width = graph.shape
     s, t = start[1] * width + start[0], goal[1] * width + goal[0]
     others_array = obstacle_array(others)
@@ -140,7 +140,7 @@ def astar(graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] 
 
 
 @functools.cache
-def _load_compiled_code() -> None:
+def load_compiled_code() -> None:
     """Compile (or load from numba's cache) once per process, outside any timed search."""
     _astar(*tiny_graph().compiled, obstacle_array([(0, 0, 0)]), 3, 0, 8, True, UNLIMITED)
 

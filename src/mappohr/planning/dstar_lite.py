@@ -254,7 +254,7 @@ class DStarLite:
     def __init__(self, graph: MoveGraph, start: Cell, goal: Cell, others: Sequence[Obstacle] = (),
                  budget: int | None = None):
         if graph is not tiny_graph():
-            _load_compiled_code()
+            load_compiled_code()
         height, width = graph.shape
         n = height * width
         self.graph, self.width, self.height = graph, width, height
@@ -321,7 +321,7 @@ class DStarLite:
 
 
 @functools.cache
-def _load_compiled_code() -> None:
+def load_compiled_code() -> None:
     """Compile (or load from numba's cache) once per process, outside any timed search."""
     planner = DStarLite(tiny_graph(), (0, 0), (2, 2))
     planner.plan()
