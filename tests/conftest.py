@@ -70,6 +70,12 @@ def shared_data(*parts: str) -> Path:
     return path
 
 
+def movable_cells(graph) -> list[tuple[int, int]]:
+    """The cells of a move graph that some move leaves, row by row (y, then x)."""
+    ys, xs = graph.static_edges.any(axis=2).nonzero()
+    return list(zip(xs.tolist(), ys.tolist()))
+
+
 def differences(a, b, path="") -> list[str]:
     """Where two checkpoint values differ: tensors, dicts, lists and plain values, recursively."""
     import torch  # here: most tests never load torch

@@ -16,6 +16,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from mappohr import Footprint, GridMap, collision_model, load_map
 from mappohr.planning import DStarLite, Status, astar, move_graph
 
+from conftest import movable_cells
+
 FOOTPRINTS = ["point", "square-3", "aircraft"]
 
 
@@ -87,8 +89,7 @@ def episode(graph, rng, standing, moving, repairs, tally):
     """Plan once, then ``repairs`` times: the start follows the path or jumps off it, the
     standing agents stay (sometimes one is placed anew next to the path), the moving ones step
     or jump; every repair is checked against a fresh A*."""
-    height, width = graph.shape
-    free = [(x, y) for y in range(height) for x in range(width) if graph.static_edges[y, x].any()]
+    free = movable_cells(graph)
     if len(free) < 2:
         return
     start, goal = (free[i] for i in rng.choice(len(free), size=2, replace=False))

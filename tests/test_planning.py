@@ -10,7 +10,7 @@ from mappohr import Footprint, GridMap, collision_model, load_map
 from mappohr.planning import DStarLite, Status, astar, move_graph
 from mappohr.scenario import movingai_rows
 
-from conftest import shared_data
+from conftest import movable_cells, shared_data
 from oracle import check_path, dijkstra_lengths, oracle_edges
 from test_geometry import footprints
 
@@ -78,8 +78,7 @@ def random_walk_episode(graph, rng, agents_moving, steps):
 
     Returns how many repairs were checked, and how many of them found a path.
     """
-    height, width = graph.shape
-    free = [(x, y) for y in range(height) for x in range(width) if graph.static_edges[y, x].any()]
+    free = movable_cells(graph)
     if len(free) < 2 + agents_moving:
         return 0, 0
     picks = rng.choice(len(free), size=2 + agents_moving, replace=False)
@@ -103,7 +102,8 @@ def random_walk_episode(graph, rng, agents_moving, steps):
         if expected.found:
             assert math.isclose(result.length, expected.length, abs_tol=1e-9)
             assert result.path[0] == start and result.path[-1] == goal
-            assert all(graph.is_move(u, v, graph.edges(others)) for u, v in zip(result.path, result.path[1:]))
+            edges = graph.edges(others)  # once: the whole map's edges, about 1 ms
+            assert all(graph.is_move(u, v, edges) for u, v in zip(result.path, result.path[1:]))
             found += 1
         checked += 1
     return checked, found
@@ -124,7 +124,6 @@ def test_dstar_lite_repairs_equal_fresh_astar_on_random_maps():
     assert checked >= 200 and found >= 100
 
 
-@pytest.mark.slow
 def test_dstar_lite_repairs_equal_fresh_astar_for_aircraft_on_the_airport():
     graph = move_graph(collision_model(load_map("airport"), Footprint.preset("aircraft"), 1.0), 8)
     checked, found = random_walk_episode(graph, np.random.default_rng(3), agents_moving=2, steps=60)
