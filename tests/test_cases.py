@@ -164,11 +164,11 @@ def well_formed(case) -> bool:
 def endpoints_clear(case) -> bool:
     """Oracle: no start or goal of one agent collides with one of another, at any fitting headings."""
     model = case.collision
-    points = [(i, cell) for i, a in enumerate(case.agents) for cell in (a.start, a.goal)]
-    for m, (i, a) in enumerate(points):
-        for j, b in points[m + 1:]:
-            if i != j and any(model.agents_collide(a, ha, b, hb) for ha in range(8) for hb in range(8)
-                              if model.admissible(*a, ha) and model.admissible(*b, hb)):
+    points = [(i, cell, [h for h in range(8) if model.admissible(*cell, h)])
+              for i, a in enumerate(case.agents) for cell in (a.start, a.goal)]
+    for m, (i, a, fitting_a) in enumerate(points):
+        for j, b, fitting_b in points[m + 1:]:
+            if i != j and any(model.agents_collide(a, ha, b, hb) for ha in fitting_a for hb in fitting_b):
                 return False
     return True
 

@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mappohr import Footprint, InputError, load_cases, load_movingai_scen, load_scenario, save_scenario
@@ -172,3 +173,27 @@ def test_console_script_runs_without_traceback(tmp_path):
 def test_import_prints_nothing():
     result = subprocess.run([sys.executable, "-c", "import mappohr"], capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout == "" and result.stderr == ""
+
+
+
+def test_two_starts_collide_exactly_where_the_collision_model_says():
+    """Two aircraft side by side, 1 to reach + 2 cells apart, on an open map: the starts are
+    reported as colliding exactly when some pair of their headings collides by the model (tried
+    here at every pair), near or beyond the model's reach (where the check stops looking)."""
+    from mappohr import GridMap
+    from mappohr.scenario import AgentSpec, Scenario, placement_problems
+
+    grid = GridMap(np.zeros((30, 40), dtype=bool))
+    outcomes = set()
+    for gap in range(1, 30):
+        starts = ((10, 15), (10 + gap, 15))
+        case = Scenario("pair", grid, (AgentSpec(starts[0], (10, 7)), AgentSpec(starts[1], (10 + gap, 23))),
+                        Footprint.preset("aircraft"), 1.0, 8)
+        model = case.collision
+        if gap > model.reach + 2 or 10 + gap + 4 >= grid.width:
+            break
+        collide = any(model.agents_collide(starts[0], ha, starts[1], hb) for ha in range(8) for hb in range(8))
+        reported = [p for p in placement_problems(case) if "the two starts collide" in p]
+        assert bool(reported) == collide, gap
+        outcomes.add(collide)
+    assert outcomes == {True, False} and gap > model.reach, "both answers met, and gaps beyond the reach"
