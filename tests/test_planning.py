@@ -102,7 +102,7 @@ def random_walk_episode(graph, rng, agents_moving, steps):
         if expected.found:
             assert math.isclose(result.length, expected.length, abs_tol=1e-9)
             assert result.path[0] == start and result.path[-1] == goal
-            edges = graph.edges(others)  # once: the whole map's edges, about 1 ms
+            edges = graph.edges(others)  # once a check: it computes the whole map's edges
             assert all(graph.is_move(u, v, edges) for u, v in zip(result.path, result.path[1:]))
             found += 1
         checked += 1

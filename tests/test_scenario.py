@@ -175,25 +175,23 @@ def test_import_prints_nothing():
     assert result.returncode == 0 and result.stdout == "" and result.stderr == ""
 
 
-
 def test_two_starts_collide_exactly_where_the_collision_model_says():
     """Two aircraft side by side, 1 to reach + 2 cells apart, on an open map: the starts are
-    reported as colliding exactly when some pair of their headings collides by the model (tried
-    here at every pair), near or beyond the model's reach (where the check stops looking)."""
-    from mappohr import GridMap
+    reported as colliding exactly when the model's offset table holds a collision at that offset
+    for some pair of headings, near or beyond its reach (where the check stops looking)."""
+    from mappohr import GridMap, collision_model
     from mappohr.scenario import AgentSpec, Scenario, placement_problems
 
-    grid = GridMap(np.zeros((30, 40), dtype=bool))
+    grid, aircraft = GridMap(np.zeros((30, 40), dtype=bool)), Footprint.preset("aircraft")
+    model = collision_model(grid, aircraft, 1.0)
     outcomes = set()
-    for gap in range(1, 30):
+    for gap in range(1, model.reach + 3):
         starts = ((10, 15), (10 + gap, 15))
         case = Scenario("pair", grid, (AgentSpec(starts[0], (10, 7)), AgentSpec(starts[1], (10 + gap, 23))),
-                        Footprint.preset("aircraft"), 1.0, 8)
-        model = case.collision
-        if gap > model.reach + 2 or 10 + gap + 4 >= grid.width:
-            break
-        collide = any(model.agents_collide(starts[0], ha, starts[1], hb) for ha in range(8) for hb in range(8))
+                        aircraft, 1.0, 8)
+        m = model.reach  # the offset table's half-width: it holds every pair of headings at offset (gap, 0)
+        collide = gap <= m and bool(model.offset_table[:, :, m, m + gap].any())
         reported = [p for p in placement_problems(case) if "the two starts collide" in p]
         assert bool(reported) == collide, gap
         outcomes.add(collide)
-    assert outcomes == {True, False} and gap > model.reach, "both answers met, and gaps beyond the reach"
+    assert outcomes == {True, False}, "both answers met"

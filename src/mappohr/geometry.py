@@ -237,10 +237,15 @@ class CollisionModel:
         _, height, width = self.cspace.shape
         return 0 <= x < width and 0 <= y < height and not self.cspace[heading, y, x]
 
+    def within_reach(self, a: tuple[int, int], b: tuple[int, int]) -> bool:
+        """Whether agents at cells a and b may collide at some headings: no farther apart than
+        :attr:`reach` on either axis."""
+        return max(abs(b[0] - a[0]), abs(b[1] - a[1])) <= self.reach
+
     def agents_collide(self, a: tuple[int, int], ha: int, b: tuple[int, int], hb: int) -> bool:
         """Whether agents at cell a (heading ha) and cell b (heading hb) collide (grid test)."""
-        dx, dy, m = b[0] - a[0], b[1] - a[1], self.reach
-        return abs(dx) <= m and abs(dy) <= m and bool(self.offset_table[ha, hb, dy + m, dx + m])
+        m = self.reach
+        return self.within_reach(a, b) and bool(self.offset_table[ha, hb, b[1] - a[1] + m, b[0] - a[0] + m])
 
     def collisions(self, cells: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """(N, N) bool: agents i and j (at ``cells[i]``, ``headings[i]``) collide by the grid

@@ -280,7 +280,7 @@ def placement_problems(scenario: Scenario) -> list[str]:
 
 def _clash(model: CollisionModel, a, headings_a, b, headings_b) -> tuple[int, int] | None:
     """The first headings (in their order) at which agents at cells a and b collide, or None."""
-    if max(abs(a[0] - b[0]), abs(a[1] - b[1])) > model.reach:  # apart at every heading: one test, not 64
+    if not model.within_reach(a, b):  # apart at every heading: one test, not 64
         return None
     for ha in headings_a:
         for hb in headings_b:
