@@ -95,7 +95,8 @@ def test_a_row_is_evaluates_row_of_the_case_with_the_seed_s_plus_i(suites, local
         assert (row["reason"] == "goal") == (row["success"] == "1"), row
         assert row["reason"] in ("goal", "collision", "decision_cap", "tick_limit", "stuck"), row
         assert (row["solve_s"] != "") == (row["controller"] == "pp")
-        assert float(row["tick_ms_p99"]) >= float(row["tick_ms_p50"]) > 0
+        p50, p99, mean, most = (float(row[f"tick_ms_{k}"]) for k in ("p50", "p99", "mean", "max"))
+        assert most >= p99 >= p50 > 0 and most >= mean > 0
         assert row["map"] == "airport" and row["validated"] == ""
     assert {r["reason"] for r in rows if r["controller"] == "random"} != {"goal"}
     seed = 1
@@ -197,6 +198,9 @@ def test_the_summary_is_what_results_csv_gives(suites, local):
             assert int(line["common_episodes"]) == len(common)
             p50 = sorted(float(r["tick_ms_p50"]) for r in mine)
             assert float(line["tick_ms_p50"]) == pytest.approx((p50[1] + p50[2]) / 2, abs=1e-5)  # four episodes
+            assert float(line["tick_ms_mean"]) == pytest.approx(sum(float(r["tick_ms_mean"]) for r in mine) / 4,
+                                                                abs=1e-5)
+            assert float(line["tick_ms_max"]) == pytest.approx(max(float(r["tick_ms_max"]) for r in mine), abs=1e-5)
             assert (line["solve_s_median"] != "") == (controller == "pp")
             assert line["agents"] == ("2" if suite == suites[0] else "3")
     markdown = (out / "summary.md").read_text()

@@ -38,10 +38,11 @@ def play(case: Scenario, seed: int = 0, name: str = "pibt", hold: float = 0.0):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("name", ["pibt", "pibt-pp"])
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**16), density=st.sampled_from([0.0, 0.1, 0.2]), agents=st.integers(2, 8),
        shape=st.sampled_from(sorted(SHAPES)))
-def test_drawn_crowds_never_collide_and_the_validator_confirms_every_tick(tmp_path_factory, seed, density,
+def test_drawn_crowds_never_collide_and_the_validator_confirms_every_tick(tmp_path_factory, name, seed, density,
                                                                           agents, shape):
     rng = np.random.default_rng(seed)
     footprint, d = SHAPES[shape]
@@ -54,7 +55,7 @@ def test_drawn_crowds_never_collide_and_the_validator_confirms_every_tick(tmp_pa
     except InputError:
         assume(False)  # a map too cut up for so many: nothing to play
     write_cases(cases, folder / "cases")
-    result = evaluate("pibt", str(folder / "cases"), seed=seed)
+    result = evaluate(name, str(folder / "cases"), seed=seed)
     assert not any(agent["collided"] for case in result.cases for agent in case["agents"])
     result.write(folder / "out")
     reports = validate_file(folder / "out" / "trajectories.json")
@@ -76,15 +77,17 @@ def test_no_two_agents_swap_cells_on_a_crowded_ring():
                 assert i == j or not ((after[i] == before[j]).all() and (after[j] == before[i]).all())
 
 
-def test_two_aircraft_head_on_in_a_one_lane_corridor_give_way_in_the_bay():
+@pytest.mark.parametrize("name", ["pibt", "pibt-pp"])
+def test_two_aircraft_head_on_in_a_one_lane_corridor_give_way_in_the_bay(name):
     # Nose to nose, neither could back out (turning round sweeps the body into the other): the
-    # controller sees the meeting coming and plans the two together, one waiting in the bay.
+    # controller sees the meeting coming (pibt-pp: plans everybody at once) and plans the two
+    # together, one waiting in the bay.
     grid = np.ones((17, 60), dtype=bool)
     grid[8:17, :] = False      # the corridor, one aircraft with its safety distance high
     grid[0:8, 20:42] = False   # the bay above it
     agents = (AgentSpec((4, 12), (55, 12), heading=0), AgentSpec((55, 12), (4, 12), heading=4))
     case = Scenario("corridor", GridMap(grid), agents, Footprint.preset("aircraft"), 1.0, 4)
-    world, controller, _ = play(case)
+    world, controller, _ = play(case, name=name)
     assert world.arrived.all() and not world.collided.any()
     assert controller.report["plans"] >= 1 and controller.report["stalls"] == 0  # foreseen, not stalled into
 
@@ -107,6 +110,19 @@ def test_a_column_held_at_random_runs_into_itself_unless_cautious(name):
         if name == "pibt-cautious":
             assert world.arrived.all()
     assert any(collided) == (name == "pibt")
+
+
+def test_pibt_pp_plays_its_first_plan_to_the_end_and_plans_again_when_one_is_held():
+    """Nobody held: one planning, at the first tick, played to every arrival. Aircraft of the
+    column held now and then:
+    the world leaves the plan, and everybody still moving is planned again from where they are."""
+    grid = np.ones((11, 70), dtype=bool)
+    grid[1:10, :] = False
+    case = Scenario("column", GridMap(grid), tuple(COLUMN), Footprint.preset("aircraft"), 1.0, 4)
+    world, controller, _ = play(case, name="pibt-pp")
+    assert world.arrived.all() and controller.report == {"stalls": 0, "plannings": 1, "plans": 1, "no_joint_move": 0}
+    _, held, _ = play(case, seed=1, name="pibt-pp", hold=0.05)
+    assert held.report["plannings"] > 1 and held.report["plans"] > 1
 
 
 def drawn_case(seed: int, agents: int, shape: str) -> Scenario:
@@ -174,4 +190,7 @@ def test_a_joint_plan_that_parks_an_aircraft_early_is_refused():
 def test_settings_out_of_range_are_refused():
     for bad in ({"stall_ticks": 0}, {"foresight": 0}, {"plan_time_limit": 0.0}):
         with pytest.raises(ValueError, match="pibt needs"):
+            OnlinePibt(**bad)
+    for bad in ({"planner": "cbs"}, {"planner": "pp", "cautious": True}):
+        with pytest.raises(ValueError, match="pibt plans with"):
             OnlinePibt(**bad)

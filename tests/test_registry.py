@@ -64,7 +64,7 @@ def test_evaluate_help_lists_every_controller_with_its_help_line(capsys):
         line = next((line for line in lines if line.split()[:1] == [name] and spec.help in line), None)
         assert line is not None, f"{name}: no line with its help in evaluate --help"
         assert spec.environment() in line
-    assert "per case, for cbs, pp, lacam (defaults: cbs 60 s, pp 60 s, lacam 10 s)" in " ".join(text.split())
+    assert "per case, for cbs, pp, lacam, pibt-pp (defaults: cbs 60 s, pp 60 s, lacam 10 s, pibt-pp 30 s)" in " ".join(text.split())
 
 
 def test_train_help_lists_every_learner(capsys):
@@ -84,7 +84,7 @@ def test_unknown_names_and_options_are_answered_with_the_valid_ones(capsys):
     assert err.count("\n") == 1 and all(name in err for name in CONTROLLERS)
     for argv, expected in (
             (["--controller", "dstar", "--sample"], "takes no --sample (only mappohr, mappoh, mappo, ppohr, mappohr-n do)"),
-            (["--controller", "rules", "--time-limit", "5"], "takes no --time-limit (only cbs, pp, lacam do)"),
+            (["--controller", "rules", "--time-limit", "5"], "takes no --time-limit (only cbs, pp, lacam, pibt-pp do)"),
             (["--controller", "random", "--checkpoint", "x.pt"],
              "takes no --checkpoint (only mappohr, mappoh, mappo, ppohr, mappohr-n, maddpg, onnx do)"),
             (["--controller", "cbs", "--time-limit", "0"], "--time-limit: expected a number greater than 0")):

@@ -123,6 +123,40 @@ def test_sipp_costs_what_space_time_astar_costs_under_the_same_reservations(case
     check_sipp_path(graph, earlier, start, goal, path)
 
 
+def reaches_early(path: TimedPath, goal) -> bool:
+    return bool((path.cells[:path.arrival] == goal).all(axis=1).any())
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(reserved_cases())
+def test_a_path_for_an_agent_that_parks_never_reaches_its_goal_before_it_arrives(case):
+    """``parks``: the cheapest path that does not pass through the goal before its final arrival:
+    never cheaper than the free optimum, and equal to it whenever the free one does not."""
+    assume(case is not None)
+    graph, earlier, start, heading, goal, tick_limit = case
+    free, _, _ = plan_sipp(graph, start, heading, goal, reserve(graph, earlier), tick_limit)
+    parked, status, _ = plan_sipp(graph, start, heading, goal, reserve(graph, earlier), tick_limit, parks=True)
+    assume(free is not None)
+    event("the free optimum passes through its goal" if reaches_early(free, goal) else "it does not")
+    if not reaches_early(free, goal):
+        assert status == Status.SOLVED and math.isclose(parked.cost, free.cost, abs_tol=1e-9)
+    if parked is not None:
+        assert not reaches_early(parked, goal) and parked.cost >= free.cost - 1e-9
+        check_sipp_path(graph, earlier, start, goal, parked)
+
+
+def test_an_agent_that_parks_does_not_pass_through_its_goal_to_make_way():
+    # Row 0: S G .    The earlier agent waits at (0, 1), steps into S at tick 2, through G at
+    # Row 1: E . .    tick 3 and down to rest at (1, 1). Free, the agent escapes through G and
+    # comes back at tick 4; one that parks where it first reaches G has no way out of S.
+    graph = open_graph(3, 2, connectivity=4)
+    earlier = [walk(graph, (0, 1), 0, [WAIT, 2, 0, 6])]
+    free, _, _ = plan_sipp(graph, (0, 0), 0, (1, 0), reserve(graph, earlier))
+    assert free.cells.tolist() == [[0, 0], [1, 0], [2, 0], [2, 0], [1, 0]] and reaches_early(free, (1, 0))
+    parked, status, _ = plan_sipp(graph, (0, 0), 0, (1, 0), reserve(graph, earlier), parks=True)
+    assert parked is None and status == Status.INFEASIBLE
+
+
 def test_an_earlier_arrival_with_more_diagonals_does_not_hide_a_later_cheaper_one():
     # Row 0: S . # .    The goal G = (2, 1) is reached only through X = (1, 1) (the diagonal
     # Row 1: . X G .    from (1, 0) cuts the blocked corner), and the earlier agent stands on G
@@ -152,6 +186,25 @@ def test_prioritized_with_sipp_is_valid_and_never_cheaper_than_cbs(case):
     assert_valid_plan(graph, problem, pp)
     best = cbs(problem, deadline=20)
     assert best.status == Status.SOLVED and best.cost <= pp.cost + 1e-9
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(small_problems())
+def test_prioritized_plans_around_the_agents_it_keeps_fixed(case):
+    """A fixed agent stands where it is for ever; the other's path is its cheapest around it, as
+    space-time A* finds it."""
+    assume(case is not None)
+    graph, problem = case
+    solution = prioritized(problem, deadline=20, fixed=[False, True])
+    standing = problem.standing(1)
+    best, _, _ = plan_timed(graph, problem.starts[0], problem.headings[0], problem.goals[0],
+                            reservations([standing]), problem.tick_limit)
+    assert (solution.status == Status.SOLVED) == (best is not None)
+    assume(best is not None)
+    moving, kept = solution.paths
+    assert kept.cells.tolist() == [list(problem.starts[1])] and kept.cost == 0
+    assert math.isclose(moving.cost, best.cost, abs_tol=1e-9)
+    check_sipp_path(graph, [standing], problem.starts[0], problem.goals[0], moving)
 
 
 def corridor_problem() -> Problem:

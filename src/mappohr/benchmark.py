@@ -9,14 +9,14 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
   jobs): the long ones do not end up alone at the end while the other workers idle.
 - ``OUT/results.csv`` holds one row per episode (:data:`RESULT_COLUMNS`: those of ``evaluate``,
   ``n_agents``, ``seed``, ``reason`` and ``solve_s`` among them, then ``suite``, ``map``,
-  ``tick_ms_p50``, ``tick_ms_p99``, ``validated``), rewritten atomically as jobs finish (at most once a second, and
+  ``tick_ms_p50``, ``tick_ms_p99``, ``tick_ms_mean``, ``tick_ms_max``, ``validated``), rewritten atomically as jobs finish (at most once a second, and
   at the end, whether the run finished, failed or was interrupted). A rerun keeps the rows
   already there and runs only the missing jobs; ``OUT/benchmark.json`` records what the rows
   depend on beside the job (each solver's time limit, each learned controller's policy file,
   each case's content) and a rerun that differs where rows depend on it is refused rather than
   mixing two benchmarks in one table.
-- ``tick_ms_p50``/``tick_ms_p99``: the median and 99th percentile over the episode's ticks of
-  the controller's thinking time for every agent at once: ``act`` and the tick's Replans (which
+- ``tick_ms_p50``/``tick_ms_p99``/``tick_ms_mean``/``tick_ms_max``: the median, 99th
+  percentile, mean and largest over the episode's ticks of the controller's thinking time for every agent at once: ``act`` and the tick's Replans (which
   the environment runs for a guided controller; the rest of the environment's step, moves,
   observations and masks, is not in it); ``solve_s``: an offline
   solver's seconds before the first tick (empty for an online controller, whose thinking is all
@@ -67,15 +67,15 @@ from .maps import GridMap, save_map
 from .records import run_record, write_record
 from .scenario import Scenario, load_cases
 
-EXTRA_COLUMNS = ("suite", "map", "tick_ms_p50", "tick_ms_p99", "validated")
+EXTRA_COLUMNS = ("suite", "map", "tick_ms_p50", "tick_ms_p99", "tick_ms_mean", "tick_ms_max", "validated")
 RESULT_COLUMNS = COLUMNS + EXTRA_COLUMNS
 KEY = ("controller", "suite", "case", "seed")  # one job, one row
 # Measured wall time: these differ from run to run, everything else is fixed by the seeds.
 # (Total holds Planning, the measured replanning time, for an online controller.)
-TIME_COLUMNS = ("planning", "total", "solve_s", "tick_ms_p50", "tick_ms_p99")
+TIME_COLUMNS = ("planning", "total", "solve_s", "tick_ms_p50", "tick_ms_p99", "tick_ms_mean", "tick_ms_max")
 SUMMARY_COLUMNS = ("controller", "suite", "agents", "episodes", "successes", "success_rate", "added", "waiting",
                    "total", "common_episodes", "common_added", "common_waiting", "common_total", "solve_s_median",
-                   "tick_ms_p50", "tick_ms_p99")
+                   "tick_ms_p50", "tick_ms_p99", "tick_ms_mean", "tick_ms_max")
 CONFIRMED, NOT_A_SUCCESS, REFUTED = "confirmed", "not a success", "refuted"
 OPTIONS_FILE, RESULTS_FILE = "benchmark.json", "results.csv"
 WRITE_EVERY = 1.0  # seconds between two rewrites of results.csv: a crash loses a second of rows at most
@@ -276,9 +276,10 @@ def episode_row(job: Job, episode: Episode, validated: str = "") -> dict:
     scenario = episode.world.scenario
     ticks = np.asarray(episode.tick_seconds) * 1000.0
     p50, p99 = np.percentile(ticks, [50, 99]) if len(ticks) else (math.nan, math.nan)
+    mean, most = (ticks.mean(), ticks.max()) if len(ticks) else (math.nan, math.nan)
     row = {**episode.metrics.row(), **episode.facts, "seed": job.seed, "suite": job.suite,
            "map": scenario.map.name or _stem(scenario.map.path), "tick_ms_p50": p50, "tick_ms_p99": p99,
-           "validated": validated}
+           "tick_ms_mean": mean, "tick_ms_max": most, "validated": validated}
     return {k: cell_text(row[k]) for k in RESULT_COLUMNS}
 
 
@@ -523,6 +524,9 @@ def summarize(rows: Sequence[Mapping[str, str]], controllers: Sequence[str], sui
                 **{f"common_{k}": _mean(shared, k) for k in ("added", "waiting", "total")},
                 "solve_s_median": _median(mine, "solve_s"),
                 "tick_ms_p50": _median(mine, "tick_ms_p50"), "tick_ms_p99": _median(mine, "tick_ms_p99"),
+                # The mean of the episodes' means, and the longest tick of any of them.
+                "tick_ms_mean": _mean(mine, "tick_ms_mean"), "tick_ms_max": max(_values(mine, "tick_ms_max"),
+                                                                                default=math.nan),
             })
     return summary
 
@@ -559,17 +563,17 @@ def write_summary(path: Path, summary: Sequence[dict]) -> Path:
 def summary_markdown(summary: Sequence[dict]) -> str:
     """The summary as a Markdown table, with a line on what the columns are."""
     lines = ["| controller | suite | agents | success | Added | Waiting | Total | common | Added | Waiting | Total "
-             "| solve s | tick ms p50 | p99 |", "|" + "---|" * 14]
+             "| solve s | tick ms p50 | p99 | mean | max |", "|" + "---|" * 16]
     for r in summary:
         lines.append(f"| {r['controller']} | {r['suite']} | {r['agents']} | {r['successes']}/{r['episodes']} "
                      f"({r['success_rate']:.0%}) | {_f(r['added'], 2)} | {_f(r['waiting'], 1)} | {_f(r['total'], 2)} "
                      f"| {r['common_episodes']} | {_f(r['common_added'], 2)} | {_f(r['common_waiting'], 1)} "
                      f"| {_f(r['common_total'], 2)} | {_f(r['solve_s_median'], 3)} | {_f(r['tick_ms_p50'], 3)} "
-                     f"| {_f(r['tick_ms_p99'], 3)} |")
+                     f"| {_f(r['tick_ms_p99'], 3)} | {_f(r['tick_ms_mean'], 3)} | {_f(r['tick_ms_max'], 1)} |")
     lines += ["", "Means over every episode (a failure costs what docs/model.md#metrics says), then over the "
                   "common set: the episodes (case and seed) that every controller solved (of those that solved any). solve s: the median of an "
                   "offline solver's seconds; tick ms: the medians over the episodes of each one's p50 and p99 "
-                  "of the time to choose every agent's action."]
+                  "of the time to choose every agent's action, the mean of their means and the longest tick."]
     return "\n".join(lines) + "\n"
 
 

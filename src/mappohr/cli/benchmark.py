@@ -24,7 +24,8 @@ def arguments(parser) -> None:
                              "as mappohr evaluate --seed s (default 1)")
     parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
                         help=f"CPU seconds per case, for {', '.join(controllers_taking('takes_time_limit'))} "
-                             f"(defaults: {time_limit_defaults()}); the others take none")
+                             f"(defaults: {time_limit_defaults()}; pibt-pp's: per planning of everybody); "
+                             "the others take none")
     parser.add_argument("--workers", type=bounded(int, 1, 256), metavar="W",
                         help="local worker processes (default 1: in this process, one job at a time, which "
                              "keeps the tick times free of other jobs' load)")
@@ -79,7 +80,7 @@ COMMAND = Command(
     "Play every controller on every case of every suite for every seed, one job per episode, longest first "
     "(agents x tick limit), in this process, in --workers local processes or on a Dask cluster (--cluster). "
     "OUT/results.csv gets one row per episode (the columns of evaluate, n_agents, seed, reason and solve_s among "
-    "them, then suite, map, tick_ms_p50, tick_ms_p99, validated), rewritten as jobs finish; a rerun keeps the rows there and "
+    "them, then suite, map, tick_ms_p50, tick_ms_p99, tick_ms_mean, tick_ms_max, validated), rewritten as jobs finish; a rerun keeps the rows there and "
     "runs only the missing ones. OUT/summary.csv and summary.md give per controller and suite the success rate and "
     "mean Added, Waiting and Total over all episodes and over those every controller solved, and solve and tick "
     "times; OUT/benchmark.png draws success rate, Total and tick time against the number of agents.",

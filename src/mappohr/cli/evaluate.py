@@ -26,7 +26,8 @@ def arguments(parser) -> None:
     parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
                         help=f"CPU seconds per case, for {_taking('takes_time_limit')} (defaults: {time_limit_defaults()}): "
                              "past it the case counts as failed; lacam stops sooner once its plan is proved "
-                             "optimal or out of patience")
+                             "optimal or out of patience; for pibt-pp, seconds per planning of everybody "
+                             "(when one fails, pibt plays on)")
     parser.add_argument("--sample", action="store_true",
                         help=f"{_taking('sampleable')}: draw each decision from the policy, seeded by --seed, "
                              "instead of the greedy action the evaluation is defined with")

@@ -40,6 +40,7 @@ import numpy as np
 from ..geometry import HEADING_OF_STEP, STEP_COST
 from ..planning import scenario_graph
 from ..planning.graph import cost_to_go, distances_to, move_headings
+from ..planning.cbs import prioritized
 from ..planning.lacam import lacam
 from ..planning.pibt import UNDECIDED, Grid, head_on, next_configuration, route_meets, ways_ahead
 from ..planning.problem import COST_TOLERANCE, Problem, Status
@@ -65,11 +66,18 @@ class OnlinePibt:
     # ground control, delayed) is run into by nobody; a column of aircraft then closes up one
     # tick behind the one ahead, not in step with it.
     cautious: bool = False
+    # The joint plannings' planner: "lacam" (its first plan) or "pp" (prioritized planning on SIPP).
+    planner: str = "lacam"
+    # Plan everybody at the first tick, and again whenever the world leaves the plan (an agent
+    # did not move as told), instead of only those about to meet; PIBT moves the others.
+    plan_ahead: bool = False
 
     def __post_init__(self):
         if self.stall_ticks < 1 or self.foresight < 1 or not self.plan_time_limit > 0:
             raise ValueError(f"pibt needs stall_ticks >= 1, foresight >= 1 and plan_time_limit > 0, got "
                              f"{self.stall_ticks}, {self.foresight} and {self.plan_time_limit:g}")
+        if self.planner not in ("lacam", "pp") or (self.planner == "pp" and self.cautious):
+            raise ValueError(f"pibt plans with 'lacam', or 'pp' when not cautious, got {self.planner!r}")
 
 
 class PibtController(Controller):
@@ -131,6 +139,16 @@ class PibtController(Controller):
         self._park(view, nodes)
         self._track_progress(view, nodes)
         self._follow_plan(view, here)
+        if self.pibt.plan_ahead and not self._covers(view):
+            self._plan(view, view.active.copy(), reshuffle=False)
+        if not (self.pibt.plan_ahead and self._covers(view)):  # else PIBT's step only checks the plan
+            self._resolve_meetings_and_stalls(view, nodes)
+        there = self._pibt(view, here)
+        self._age(nodes)
+        return self._actions(env, view, here, there)
+
+    def _resolve_meetings_and_stalls(self, view, nodes) -> None:
+        """Plan everybody after a stall, else those about to meet head-on."""
         if self.since_progress >= self.pibt.stall_ticks:
             self.report["stalls"] += 1
             self.since_progress = 0
@@ -139,9 +157,6 @@ class PibtController(Controller):
             meeting = self._head_on(view, nodes)
             if meeting.any() and not (meeting <= self.group).all():
                 self._plan(view, meeting | self.group, reshuffle=False)
-        there = self._pibt(view, here)
-        self._age(nodes)
-        return self._actions(env, view, here, there)
 
     def _park(self, view, nodes) -> None:
         """Agents that stop for ever (arrived, collided, capped) are obstacles: an agent still
@@ -255,8 +270,12 @@ class PibtController(Controller):
             return
         problem = Problem(self.graph, tuple(map(tuple, view.cells.tolist())), tuple(view.headings.tolist()),
                           self.goals, max(1, view.tick_limit - view.tick))
-        solution = lacam(problem, self.pibt.plan_time_limit, int(self.rng.integers(2**31)), fixed=~group,
-                         anytime=False, cautious=self.pibt.cautious)
+        seed = int(self.rng.integers(2**31))
+        if self.pibt.planner == "pp":
+            solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, parks=True)
+        else:
+            solution = lacam(problem, self.pibt.plan_time_limit, seed, fixed=~group, anytime=False,
+                             cautious=self.pibt.cautious)
         self.report["plannings"] += 1
         if solution.status != Status.SOLVED or self._parks_early(solution.paths, group):
             self.next_planning = view.tick + self.pibt.stall_ticks * 2 ** self.failures
@@ -288,6 +307,10 @@ class PibtController(Controller):
         if step >= max(p.arrival for p in self.plan) or not np.array_equal(placed[self.group] >> 3,
                                                                              here[self.group] >> 3):
             self.plan, self.group = None, np.zeros_like(self.group)
+
+    def _covers(self, view) -> bool:
+        """Whether a joint plan holds every agent still moving."""
+        return self.plan is not None and bool(self.group[view.active].all())
 
     def _placements(self, step: int) -> np.ndarray:
         """The joint plan's packed placements at ``step`` ticks from its start."""

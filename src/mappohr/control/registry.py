@@ -32,6 +32,9 @@ PLAN_TIME_LIMIT = 60.0  # seconds per case for cbs and pp, unless --time-limit
 # lacam's: what a user waits for a plan; it stops sooner once its plan is proved optimal or
 # LaCAM* has run out of patience (planning/lacam.py).
 LACAM_TIME_LIMIT = 10.0
+# pibt-pp's, for each planning of everybody. Tuned on lax-24-train: 10 s solved 5 of its 10
+# cases (the first plan not found in time), 30 s all 10 (lax-16-train: 10 of 10 at 10 s).
+PIBT_PP_TIME_LIMIT = 30.0
 
 
 @dataclass(frozen=True)
@@ -160,6 +163,11 @@ def _pibt(options: Options) -> Controller:
     return PibtController()
 
 
+def _pibt_pp(options: Options) -> Controller:
+    from .pibt import OnlinePibt, PibtController
+    return PibtController("pibt-pp", OnlinePibt(planner="pp", plan_ahead=True, plan_time_limit=options.time_limit))
+
+
 def _pibt_cautious(options: Options) -> Controller:
     from .pibt import OnlinePibt, PibtController
     return PibtController("pibt-cautious", OnlinePibt(cautious=True))
@@ -224,6 +232,9 @@ register(ControllerSpec("rhcr", "rolling-horizon collision resolution: every 5 t
                                 "20 ticks for everyone, played online", VALIDITY, _rhcr))
 register(ControllerSpec("pibt", "footprint PIBT every tick: everybody's next move at once, collision-free by "
                                 "construction; those about to meet head-on are planned together", GRID, _pibt))
+register(ControllerSpec("pibt-pp", "pibt with a plan of everybody by prioritized planning, made at the first tick "
+                                   "and again whenever the world leaves it; PIBT checks it and moves the rest",
+                        GRID, _pibt_pp, time_limit=PIBT_PP_TIME_LIMIT))
 register(ControllerSpec("pibt-cautious", "pibt that never moves an aircraft into space another occupies at the "
                                          "start of the tick: whoever does not move as told is run into by nobody",
                         GRID, _pibt_cautious))

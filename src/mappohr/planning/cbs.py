@@ -261,9 +261,13 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
 
 
 def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, budget: int = 5_000_000,
-                orders: int = 20, low_level: str = "sipp") -> Solution:
+                orders: int = 20, low_level: str = "sipp", fixed: Sequence[bool] | None = None,
+                parks: bool = False) -> Solution:
     """Prioritized planning: agents in index order, then seeded random orders, until one works
     or ``deadline`` (a :class:`~.problem.Deadline`, or seconds from the start) passes.
+    ``fixed[i]``: agent i stays where it is, an obstacle for ever, planned around by all.
+    ``parks``: no path reaches its goal before its final arrival (SIPP only; see
+    :func:`.sipp.plan_sipp`).
 
     Each agent gets its cheapest path around the reserved paths of those before it (their states
     tick by tick, their rest at their goals, no swaps with their moves). ``low_level`` picks the
@@ -278,18 +282,20 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
     load_sipp_code()
     started, deadline = time.perf_counter(), Deadline.of(deadline)
     count = len(problem.starts)
+    standing = {i: problem.standing(i) for i in range(count) if fixed is not None and fixed[i]}
+    free = [i for i in range(count) if i not in standing]
     rng = np.random.default_rng(seed)
     expansions = 0
     for attempt in range(orders):
-        order = list(range(count)) if attempt == 0 else list(rng.permutation(count))
-        paths: dict[int, TimedPath] = {}
+        order = free if attempt == 0 else [free[k] for k in rng.permutation(len(free))]
+        paths: dict[int, TimedPath] = dict(standing)
         for a in order:
             if deadline.passed():
                 return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
             if low_level == "sipp":
                 planned, status, spent = plan_sipp(problem.graph, problem.starts[a], problem.headings[a],
                                                    problem.goals[a], reserve(problem.graph, paths.values()),
-                                                   problem.tick_limit, budget, deadline)
+                                                   problem.tick_limit, budget, deadline, parks)
                 if status in (Status.BUDGET, Status.TIMEOUT):
                     return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions + spent,
                                     attempt + 1)

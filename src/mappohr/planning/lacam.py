@@ -527,7 +527,7 @@ class _Decomposition:
         self.problem, self.window, self.deadline = problem, window, deadline
         self.free = [i for i in range(count) if not fixed[i]]
         self.fixed = {i for i in range(count) if fixed[i]}
-        self.paths: dict[int, TimedPath] = {i: _standing(problem, i) for i in sorted(self.fixed)}
+        self.paths: dict[int, TimedPath] = {i: problem.standing(i) for i in sorted(self.fixed)}
         self.resting = {i: self.paths[i] for i in sorted(self.fixed)}
         self.seeds = np.random.SeedSequence(seed)
         self.generated = self.explored = 0
@@ -667,9 +667,4 @@ def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None,
             first = np.lexsort((j[hit], i[hit]))[0]
             return int(i[hit][first]), int(j[hit][first])
     return None
-
-
-def _standing(problem: Problem, i: int) -> TimedPath:
-    """Agent i where it is, for ever."""
-    return TimedPath(np.array([problem.starts[i]], np.int64), np.array([problem.headings[i]], np.int64), 0.0)
 

@@ -155,6 +155,10 @@ class Problem:
     goals: tuple[Cell, ...]
     tick_limit: int = 10_000
 
+    def standing(self, i: int) -> TimedPath:
+        """Agent i where it starts, for ever (an agent the planners keep fixed)."""
+        return TimedPath(np.array([self.starts[i]], np.int64), np.array([self.headings[i]], np.int64), 0.0)
+
 
 @dataclass
 class Solution:

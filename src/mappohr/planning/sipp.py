@@ -187,9 +187,9 @@ def _banned(swaps, key):
 @numba.njit(cache=True)
 def _search(static, table, reach, width, height, headings, turns, task, reserved, limit, budget, stop_at):
     """SIPP for one agent, ``task`` = (start node, start heading, goal node, static distance to
-    the goal). Returns (status, node per tick, heading per tick, expansions); TIMEOUT once the
+    the goal, whether the agent stops for good where it first reaches its goal). Returns (status, node per tick, heading per tick, expansions); TIMEOUT once the
     planning clock (:func:`.problem.now`) passes ``stop_at`` (a Deadline's ``at``)."""
-    start, h0, goal, h_static = task
+    start, h0, goal, h_static, parks = task
     swaps, window = reserved.swaps, reserved.window
     empty = np.zeros(0, dtype=np.int64)
     size = static.shape[0]
@@ -238,6 +238,8 @@ def _search(static, table, reach, width, height, headings, turns, task, reserved
                 upto = lt[m] - 1
                 m = lpar[m]
             return Status.SOLVED, out_c, out_h, expansions
+        if c == goal and parks:
+            continue  # it would stop here, inside an interval that ends: a dead end
         expansions += 1
         if expansions > budget:
             return Status.BUDGET, empty, empty, expansions
@@ -309,17 +311,20 @@ def _search(static, table, reach, width, height, headings, turns, task, reserved
 
 
 def plan_sipp(graph: MoveGraph, start, heading: int, goal, reserved: Reserved, tick_limit: int = 10_000,
-              budget: int = 5_000_000, deadline: Deadline = NEVER) -> tuple[TimedPath | None, Status, int]:
+              budget: int = 5_000_000, deadline: Deadline = NEVER, parks: bool = False
+              ) -> tuple[TimedPath | None, Status, int]:
     """The cheapest timed path around ``reserved`` (:func:`reserve`): (path or None, status,
     expansions); the same cost as ``plan_timed(graph, start, heading, goal, reservations(paths))``.
-    ``tick_limit``, ``budget`` and ``deadline`` as in :func:`.spacetime.plan_timed`."""
+    ``tick_limit``, ``budget`` and ``deadline`` as in :func:`.spacetime.plan_timed`. ``parks``:
+    the path does not reach the goal before its final arrival, for an agent that stops for good
+    where it first reaches its goal (the world's grid mode, docs/model.md#the-episode)."""
     height, width = graph.shape
     turns = graph.model.footprint.turns
     static, table, reach, headings = graph.compiled
     window = reserved.window
     limit = tick_limit if tick_limit < window + 1 else FOREVER  # as in space-time A* (module docstring)
     h_static = cost_to_go(graph, tuple(goal)).ravel()
-    task = (start[1] * width + start[0], heading if turns else 0, goal[1] * width + goal[0], h_static)
+    task = (start[1] * width + start[0], heading if turns else 0, goal[1] * width + goal[0], h_static, parks)
     status, nodes, hs, expansions = _search(static, table, reach, width, height, headings, turns, task, reserved,
                                             limit, budget, float(deadline.at))
     if status != Status.SOLVED:
