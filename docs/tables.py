@@ -226,15 +226,17 @@ def common(record: dict) -> list[str]:
 
 
 def times(summary: list[dict], controllers: list[str], suites: list[str] | None = None) -> list[str]:
-    """An offline solver's median solving seconds, an online controller's tick ms p50 / p99."""
+    """An offline solver's median solving seconds, an online controller's tick ms p50 / p99 (and
+    mean / max, in the records that have them)."""
     offline = {r["controller"] for r in summary if r["solve_s_median"] is not None}
+    kinds = ("p50", "p99", "mean", "max") if all("tick_ms_max" in r for r in summary) else ("p50", "p99")
 
     def show(r: dict) -> str:
         if r["controller"] in offline:
             return f"{r['solve_s_median']:.2f}"
-        return f"{r['tick_ms_p50']:.3g} / {r['tick_ms_p99']:.3g}"
+        return " / ".join(f"{r[f'tick_ms_{k}']:.3g}" for k in kinds)
     return by_agents(summary, controllers, show, suites,
-                     lambda c: "solve s, median" if c in offline else "tick ms, p50 / p99")
+                     lambda c: "solve s, median" if c in offline else f"tick ms, {' / '.join(kinds)}")
 
 
 def thinking_times(record: dict) -> list[str]:
@@ -260,6 +262,9 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "lax-online-times": ("lax-online", thinking_times),
     "pibt-online": ("pibt-online", success_and_total),
     "pibt-online-times": ("pibt-online", thinking_times),
+    "pibt-pp": ("pibt-pp", success_and_total),
+    "pibt-pp-common": ("pibt-pp", common),
+    "pibt-pp-times": ("pibt-pp", thinking_times),
 }
 
 

@@ -136,7 +136,9 @@ class PibtController(Controller):
         view = env.view()
         nodes = self._nodes(view)
         here = nodes * 8 + (view.headings if self.turns else 0)
-        self._park(view, nodes)
+        # What only PIBT's own choices need (ways round parked aircraft, goals held back) is
+        # skipped while a plan holds everybody: PIBT's step then only checks the plan.
+        self._park(view, nodes, reroute=not (self.pibt.plan_ahead and self._covers(view)))
         self._track_progress(view, nodes)
         self._follow_plan(view, here)
         if self.pibt.plan_ahead and not self._covers(view):
@@ -158,17 +160,19 @@ class PibtController(Controller):
             if meeting.any() and not (meeting <= self.group).all():
                 self._plan(view, meeting | self.group, reshuffle=False)
 
-    def _park(self, view, nodes) -> None:
+    def _park(self, view, nodes, reroute: bool = True) -> None:
         """Agents that stop for ever (arrived, collided, capped) are obstacles: an agent still
         moving whose way straight ahead runs into one takes the way around all of them. The
         test is made every tick (a way changes as the agent moves) for the agents whose
-        cost-to-go does not yet go round every parked aircraft."""
+        cost-to-go does not yet go round every parked aircraft, unless not ``reroute``."""
         new = ~view.active & ~self.parked
         if new.any():
             self.parked |= new
             self.parked_at = self._obstacles(view, self.parked)
             self.parked_blocked |= self.graph.blocked_by(self._obstacles(view, new)).reshape(8, -1)
             self.round_parked[:] = False
+        if not reroute:
+            return
         g = self.grid
         for j in np.flatnonzero(view.active & ~self.round_parked).tolist():
             if route_meets(self.dist[j], g.static, g.headings, g.width, nodes[j], self.parked_blocked):
@@ -207,7 +211,7 @@ class PibtController(Controller):
             there[planned] = self._placements(view.tick - self.planned_at + 1)[planned]
         order = np.argsort(-self.priority, kind="stable")
         ties = self.rng.random((len(here), len(self.grid.headings) + 1))
-        held = self._goals_held(view, here >> 3)
+        held = [] if self.pibt.plan_ahead and self._covers(view) else self._goals_held(view, here >> 3)
         kept = self.dist[held, self.goal_nodes[held]]
         self.dist[held, self.goal_nodes[held]] = np.inf  # no way in, for this tick
         found = next_configuration(self.grid, self.dist, ties, here, there, order, self.occ_here, self.occ_there,
