@@ -225,6 +225,11 @@ def common(record: dict) -> list[str]:
     return common_set(summary, controllers_of(summary))
 
 
+def ms(value: float) -> str:
+    """Three significant digits; a tick of seconds in whole milliseconds, not in powers of ten."""
+    return f"{value:,.0f}" if value >= 1000 else f"{value:.3g}"
+
+
 def times(summary: list[dict], controllers: list[str], suites: list[str] | None = None) -> list[str]:
     """An offline solver's median solving seconds, an online controller's tick ms p50 / p99 (and
     mean / max, in the records that have them)."""
@@ -234,7 +239,7 @@ def times(summary: list[dict], controllers: list[str], suites: list[str] | None 
     def show(r: dict) -> str:
         if r["controller"] in offline:
             return f"{r['solve_s_median']:.2f}"
-        return " / ".join(f"{r[f'tick_ms_{k}']:.3g}" for k in kinds)
+        return " / ".join(ms(r[f"tick_ms_{k}"]) for k in kinds)
     return by_agents(summary, controllers, show, suites,
                      lambda c: "solve s, median" if c in offline else f"tick ms, {' / '.join(kinds)}")
 
