@@ -9,14 +9,16 @@ independent jobs on this machine or a Dask cluster; one row per episode, a summa
   jobs): the long ones do not end up alone at the end while the other workers idle.
 - ``OUT/results.csv`` holds one row per episode (:data:`RESULT_COLUMNS`: those of ``evaluate``,
   ``n_agents``, ``seed``, ``reason`` and ``solve_s`` among them, then ``suite``, ``map``,
-  ``tick_ms_p50``, ``tick_ms_p99``, ``tick_ms_mean``, ``tick_ms_max``, ``validated``), rewritten atomically as jobs finish (at most once a second, and
-  at the end, whether the run finished, failed or was interrupted). A rerun keeps the rows
+  ``tick_ms_p50``, ``tick_ms_p99``, ``tick_ms_mean``, ``tick_ms_max``, ``validated``),
+  rewritten atomically as jobs finish (at most once a second, and at the end, whether the run
+  finished, failed or was interrupted). A rerun keeps the rows
   already there and runs only the missing jobs; ``OUT/benchmark.json`` records what the rows
   depend on beside the job (each solver's time limit, each learned controller's policy file,
   each case's content) and a rerun that differs where rows depend on it is refused rather than
   mixing two benchmarks in one table.
 - ``tick_ms_p50``/``tick_ms_p99``/``tick_ms_mean``/``tick_ms_max``: the median, 99th
-  percentile, mean and largest over the episode's ticks of the controller's thinking time for every agent at once: ``act`` and the tick's Replans (which
+  percentile, mean and largest over the episode's ticks of the controller's thinking time for
+  every agent at once: ``act`` and the tick's Replans (which
   the environment runs for a guided controller; the rest of the environment's step, moves,
   observations and masks, is not in it); ``solve_s``: an offline
   solver's seconds before the first tick (empty for an online controller, whose thinking is all

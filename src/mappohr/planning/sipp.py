@@ -187,8 +187,9 @@ def _banned(swaps, key):
 @numba.njit(cache=True)
 def _search(static, table, reach, width, height, headings, turns, task, reserved, limit, budget, stop_at):
     """SIPP for one agent, ``task`` = (start node, start heading, goal node, static distance to
-    the goal, whether the agent stops for good where it first reaches its goal). Returns (status, node per tick, heading per tick, expansions); TIMEOUT once the
-    planning clock (:func:`.problem.now`) passes ``stop_at`` (a Deadline's ``at``)."""
+    the goal, whether the agent stops for good where it first reaches its goal). Returns
+    (status, node per tick, heading per tick, expansions); TIMEOUT once the planning clock
+    (:func:`.problem.now`) passes ``stop_at`` (a Deadline's ``at``)."""
     start, h0, goal, h_static, parks = task
     swaps, window = reserved.swaps, reserved.window
     empty = np.zeros(0, dtype=np.int64)
