@@ -249,6 +249,27 @@ def thinking_times(record: dict) -> list[str]:
     return times(summary, [c for c in controllers_of(summary) if c != "follow"])
 
 
+def per_map(record: dict, show: Callable[[dict], str]) -> list[str]:
+    """One row per map and controller, one column per agent count, ``show(row)`` in each cell."""
+    summary = record["summary"]
+    maps = list(dict.fromkeys(r["suite"].rsplit("-", 1)[0] for r in summary))
+    counts = list(dict.fromkeys(r["agents"] for r in summary))
+    found = {(r["suite"].rsplit("-", 1)[0], r["controller"], r["agents"]): r for r in summary}
+    return table(["map", "controller", *(f"N = {n}" for n in counts)],
+                 [[m.upper(), f"`{c}`", *(show(found[m, c, n]) if (m, c, n) in found else NOT_RUN for n in counts)]
+                  for m in maps for c in controllers_of(summary)])
+
+
+def per_map_success(record: dict) -> list[str]:
+    return per_map(record, lambda r: f"{r['successes']}/{r['episodes']} · {fixed(r['total'])}")
+
+
+def per_map_times(record: dict) -> list[str]:
+    """An online controller's tick ms p99 / mean / max, an offline solver's median solve s."""
+    return per_map(record, lambda r: f"{r['solve_s_median']:.2f} s" if r["solve_s_median"] is not None else
+                   " / ".join(ms(r[f"tick_ms_{k}"]) for k in ("p99", "mean", "max")))
+
+
 #: Each table by its marker name: (the record it is made from, how).
 TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "airport-test": (HEADLINE, headline),
@@ -270,6 +291,8 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "pibt-pp": ("pibt-pp", success_and_total),
     "pibt-pp-common": ("pibt-pp", common),
     "pibt-pp-times": ("pibt-pp", thinking_times),
+    "pibt-pp-atl-dfw": ("pibt-pp-atl-dfw", per_map_success),
+    "pibt-pp-atl-dfw-times": ("pibt-pp-atl-dfw", per_map_times),
 }
 
 
