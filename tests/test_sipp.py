@@ -224,6 +224,18 @@ def test_prioritized_with_sipp_is_reproducible_and_reorders_when_an_order_fails(
         assert np.array_equal(a.cells, b.cells) and np.array_equal(a.headings, b.headings) and a.cost == b.cost
 
 
+def test_prioritized_can_plan_the_shortest_way_first():
+    """Agent 0 crosses the middle row (3 to go), agent 1 the middle column (2 to go), both
+    through (2, 1) at tick 1: the one planned first keeps its free optimum, the other waits."""
+    graph = open_graph(5, 3, connectivity=4)
+    problem = Problem(graph, ((1, 1), (2, 0)), (0, 0), ((4, 1), (2, 2)), tick_limit=40)
+    by_index, shortest = prioritized(problem, deadline=20), prioritized(problem, deadline=20, first="shortest")
+    assert [p.cost for p in by_index.paths] == [3.0, 3.0] and [p.cost for p in shortest.paths] == [4.0, 2.0]
+    assert_valid_plan(graph, problem, shortest)
+    with pytest.raises(ValueError, match="first must be"):
+        prioritized(problem, first="longest")
+
+
 def test_prioritized_rejects_an_unknown_low_level():
     with pytest.raises(ValueError, match="low_level"):
         prioritized(corridor_problem(), low_level="astar")

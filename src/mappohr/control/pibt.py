@@ -276,7 +276,8 @@ class PibtController(Controller):
                           self.goals, max(1, view.tick_limit - view.tick))
         seed = int(self.rng.integers(2**31))
         if self.pibt.planner == "pp":
-            solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, parks=True)
+            solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, parks=True,
+                                   first="shortest")
         else:
             solution = lacam(problem, self.pibt.plan_time_limit, seed, fixed=~group, anytime=False,
                              cautious=self.pibt.cautious)

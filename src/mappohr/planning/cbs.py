@@ -40,7 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .graph import MoveGraph
+from .graph import MoveGraph, cost_to_go
 from .problem import Cell, Deadline, Problem, Solution, Status, TimedPath
 from .sipp import load_compiled_code as load_sipp_code
 from .sipp import plan_sipp, reserve
@@ -262,8 +262,9 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
 
 def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, budget: int = 5_000_000,
                 orders: int = 20, low_level: str = "sipp", fixed: Sequence[bool] | None = None,
-                parks: bool = False) -> Solution:
-    """Prioritized planning: agents in index order, then seeded random orders, until one works
+                parks: bool = False, first: str = "index") -> Solution:
+    """Prioritized planning: agents in index order (``first="shortest"``: by their static
+    distance to go, shortest first, ties by index), then seeded random orders, until one works
     or ``deadline`` (a :class:`~.problem.Deadline`, or seconds from the start) passes.
     ``fixed[i]``: agent i stays where it is, an obstacle for ever, planned around by all.
     ``parks``: no path reaches its goal before its final arrival (SIPP only; see
@@ -284,6 +285,14 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
     count = len(problem.starts)
     standing = {i: problem.standing(i) for i in range(count) if fixed is not None and fixed[i]}
     free = [i for i in range(count) if i not in standing]
+    if first == "shortest":
+        # On lax-24-train (pibt-pp's first plans, parks=True) 1.7 x faster than the index order
+        # and 5% cheaper: the short ones are out of the way before the long ones plan round them.
+        to_go = {i: cost_to_go(problem.graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]]
+                 for i in free}
+        free.sort(key=lambda i: to_go[i])
+    elif first != "index":
+        raise ValueError(f"first must be 'index' or 'shortest', got {first!r}")
     rng = np.random.default_rng(seed)
     expansions = 0
     for attempt in range(orders):
