@@ -230,6 +230,11 @@ def ms(value: float) -> str:
     return f"{value:,.0f}" if value >= 1000 else f"{value:.3g}"
 
 
+def tick_ms(r: dict, kinds: tuple[str, ...]) -> str:
+    """An online controller's tick ms of ``kinds`` (p50, p99, mean, max), " / " between."""
+    return " / ".join(ms(r[f"tick_ms_{k}"]) for k in kinds)
+
+
 def times(summary: list[dict], controllers: list[str], suites: list[str] | None = None) -> list[str]:
     """An offline solver's median solving seconds, an online controller's tick ms p50 / p99 (and
     mean / max, in the records that have them)."""
@@ -239,7 +244,7 @@ def times(summary: list[dict], controllers: list[str], suites: list[str] | None 
     def show(r: dict) -> str:
         if r["controller"] in offline:
             return f"{r['solve_s_median']:.2f}"
-        return " / ".join(ms(r[f"tick_ms_{k}"]) for k in kinds)
+        return tick_ms(r, kinds)
     return by_agents(summary, controllers, show, suites,
                      lambda c: "solve s, median" if c in offline else f"tick ms, {' / '.join(kinds)}")
 
@@ -267,7 +272,7 @@ def per_map_success(record: dict) -> list[str]:
 def per_map_times(record: dict) -> list[str]:
     """An online controller's tick ms p99 / mean / max, an offline solver's median solve s."""
     return per_map(record, lambda r: f"{r['solve_s_median']:.2f} s" if r["solve_s_median"] is not None else
-                   " / ".join(ms(r[f"tick_ms_{k}"]) for k in ("p99", "mean", "max")))
+                   tick_ms(r, ("p99", "mean", "max")))
 
 
 #: Each table by its marker name: (the record it is made from, how).

@@ -92,7 +92,12 @@ def test_two_aircraft_head_on_in_a_one_lane_corridor_give_way_in_the_bay(name):
     assert controller.report["plans"] >= 1 and controller.report["stalls"] == 0  # foreseen, not stalled into
 
 
-COLUMN = [AgentSpec((4 + 8 * k, 5), (40 + 8 * k, 5), heading=0) for k in range(3)]  # nose to tail
+def column_case() -> Scenario:
+    """Three aircraft nose to tail down a corridor one aircraft (with its safety distance) high."""
+    grid = np.ones((11, 70), dtype=bool)
+    grid[1:10, :] = False
+    agents = tuple(AgentSpec((4 + 8 * k, 5), (40 + 8 * k, 5), heading=0) for k in range(3))
+    return Scenario("column", GridMap(grid), agents, Footprint.preset("aircraft"), 1.0, 4)
 
 
 @pytest.mark.parametrize("name", ["pibt", "pibt-cautious"])
@@ -100,9 +105,7 @@ def test_a_column_held_at_random_runs_into_itself_unless_cautious(name):
     """Three aircraft nose to tail down a corridor, each held where it is on a third of the ticks
     it is told to move: plain PIBT moves the followers into the space the one ahead leaves, so
     a hold makes them collide; the cautious controller never enters occupied space, and ends."""
-    grid = np.ones((11, 70), dtype=bool)
-    grid[1:10, :] = False  # one aircraft with its safety distance high
-    case = Scenario("column", GridMap(grid), tuple(COLUMN), Footprint.preset("aircraft"), 1.0, 4)
+    case = column_case()
     collided = []
     for seed in range(3):
         world, _, _ = play(case, seed, name, hold=1 / 3)
@@ -114,11 +117,9 @@ def test_a_column_held_at_random_runs_into_itself_unless_cautious(name):
 
 def test_pibt_pp_plays_its_first_plan_to_the_end_and_plans_again_when_one_is_held():
     """Nobody held: one planning, at the first tick, played to every arrival. Aircraft of the
-    column held now and then:
-    the world leaves the plan, and everybody still moving is planned again from where they are."""
-    grid = np.ones((11, 70), dtype=bool)
-    grid[1:10, :] = False
-    case = Scenario("column", GridMap(grid), tuple(COLUMN), Footprint.preset("aircraft"), 1.0, 4)
+    column held now and then: the world leaves the plan, and everybody still moving is planned
+    again from where they are."""
+    case = column_case()
     world, controller, _ = play(case, name="pibt-pp")
     assert world.arrived.all() and controller.report == {"stalls": 0, "plannings": 1, "plans": 1, "no_joint_move": 0}
     _, held, _ = play(case, seed=1, name="pibt-pp", hold=0.05)

@@ -138,12 +138,12 @@ class PibtController(Controller):
         here = nodes * 8 + (view.headings if self.turns else 0)
         # What only PIBT's own choices need (ways round parked aircraft, goals held back) is
         # skipped while a plan holds everybody: PIBT's step then only checks the plan.
-        self._park(view, nodes, reroute=not (self.pibt.plan_ahead and self._covers(view)))
+        self._park(view, nodes, reroute=not self._planned_ahead(view))
         self._track_progress(view, nodes)
         self._follow_plan(view, here)
-        if self.pibt.plan_ahead and not self._covers(view):
+        if self.pibt.plan_ahead and not self._planned_ahead(view):
             self._plan(view, view.active.copy(), reshuffle=False)
-        if not (self.pibt.plan_ahead and self._covers(view)):  # else PIBT's step only checks the plan
+        if not self._planned_ahead(view):  # else PIBT's step only checks the plan
             self._resolve_meetings_and_stalls(view, nodes)
         there = self._pibt(view, here)
         self._age(nodes)
@@ -211,7 +211,7 @@ class PibtController(Controller):
             there[planned] = self._placements(view.tick - self.planned_at + 1)[planned]
         order = np.argsort(-self.priority, kind="stable")
         ties = self.rng.random((len(here), len(self.grid.headings) + 1))
-        held = [] if self.pibt.plan_ahead and self._covers(view) else self._goals_held(view, here >> 3)
+        held = [] if self._planned_ahead(view) else self._goals_held(view, here >> 3)
         kept = self.dist[held, self.goal_nodes[held]]
         self.dist[held, self.goal_nodes[held]] = np.inf  # no way in, for this tick
         found = next_configuration(self.grid, self.dist, ties, here, there, order, self.occ_here, self.occ_there,
@@ -313,9 +313,9 @@ class PibtController(Controller):
                                                                              here[self.group] >> 3):
             self.plan, self.group = None, np.zeros_like(self.group)
 
-    def _covers(self, view) -> bool:
-        """Whether a joint plan holds every agent still moving."""
-        return self.plan is not None and bool(self.group[view.active].all())
+    def _planned_ahead(self, view) -> bool:
+        """Whether, planning ahead, a joint plan holds every agent still moving."""
+        return self.pibt.plan_ahead and self.plan is not None and bool(self.group[view.active].all())
 
     def _placements(self, step: int) -> np.ndarray:
         """The joint plan's packed placements at ``step`` ticks from its start."""

@@ -279,6 +279,8 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
     which of equally cheap paths they pick)."""
     if low_level not in ("sipp", "spacetime"):
         raise ValueError(f"low_level must be 'sipp' or 'spacetime', got {low_level!r}")
+    if first not in ("index", "shortest"):
+        raise ValueError(f"first must be 'index' or 'shortest', got {first!r}")
     load_compiled_code()  # once per process, before the clock starts
     load_sipp_code()
     started, deadline = time.perf_counter(), Deadline.of(deadline)
@@ -291,8 +293,6 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
         to_go = {i: cost_to_go(problem.graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]]
                  for i in free}
         free.sort(key=lambda i: to_go[i])
-    elif first != "index":
-        raise ValueError(f"first must be 'index' or 'shortest', got {first!r}")
     rng = np.random.default_rng(seed)
     expansions = 0
     for attempt in range(orders):
