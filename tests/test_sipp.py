@@ -145,6 +145,23 @@ def test_a_path_for_an_agent_that_parks_never_reaches_its_goal_before_it_arrives
         check_sipp_path(graph, earlier, start, goal, parked)
 
 
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(reserved_cases(), st.booleans())
+def test_the_earliest_arrival_search_finds_a_path_whenever_the_exact_one_does(case, parks):
+    """``exact=False``: the same status as the exact search, a valid path clear of the others,
+    never cheaper than the optimum."""
+    assume(case is not None)
+    graph, earlier, start, heading, goal, tick_limit = case
+    best, best_status, _ = plan_sipp(graph, start, heading, goal, reserve(graph, earlier), tick_limit, parks=parks)
+    fast, status, _ = plan_sipp(graph, start, heading, goal, reserve(graph, earlier), tick_limit, parks=parks,
+                                exact=False)
+    assert status == best_status and (fast is None) == (best is None)
+    if fast is not None:
+        event("dearer" if fast.cost > best.cost + 1e-9 else "as cheap")
+        assert fast.cost >= best.cost - 1e-9 and not (parks and reaches_early(fast, goal))
+        check_sipp_path(graph, earlier, start, goal, fast)
+
+
 def test_an_agent_that_parks_does_not_pass_through_its_goal_to_make_way():
     # Row 0: S G .    The earlier agent waits at (0, 1), steps into S at tick 2, through G at
     # Row 1: E . .    tick 3 and down to rest at (1, 1). Free, the agent escapes through G and
@@ -170,6 +187,8 @@ def test_an_earlier_arrival_with_more_diagonals_does_not_hide_a_later_cheaper_on
     path, status, _ = plan_sipp(graph, (0, 0), 0, (2, 1), reserve(graph, earlier))
     assert status == Status.SOLVED and math.isclose(reference.cost, 4.0) and math.isclose(path.cost, 4.0)
     check_sipp_path(graph, earlier, (0, 0), (2, 1), path)
+    fast, status, _ = plan_sipp(graph, (0, 0), 0, (2, 1), reserve(graph, earlier), exact=False)
+    assert status == Status.SOLVED and math.isclose(fast.cost, 3.0 + math.sqrt(2.0))  # it is that SIPP
 
 
 @pytest.mark.slow
@@ -239,6 +258,8 @@ def test_prioritized_can_plan_the_shortest_way_first():
 def test_prioritized_rejects_an_unknown_low_level():
     with pytest.raises(ValueError, match="low_level"):
         prioritized(corridor_problem(), low_level="astar")
+    with pytest.raises(ValueError, match="need low_level='sipp'"):
+        prioritized(corridor_problem(), low_level="spacetime", exact=False)
 
 
 @pytest.fixture(scope="module")

@@ -41,7 +41,7 @@ from ..geometry import HEADING_OF_STEP, STEP_COST
 from ..planning import scenario_graph
 from ..planning.graph import cost_to_go, distances_to, move_headings
 from ..planning.cbs import prioritized
-from ..planning.lacam import lacam
+from ..planning.lacam import lacam, load_compiled_code
 from ..planning.pibt import UNDECIDED, Grid, head_on, next_configuration, route_meets, ways_ahead
 from ..planning.problem import COST_TOLERANCE, Problem, Status
 from .base import Controller
@@ -88,6 +88,7 @@ class PibtController(Controller):
 
     def reset(self, env, seed):
         """The case's move graph and every agent's cost-to-go; priorities from a seeded draw."""
+        load_compiled_code()  # PIBT and the plannings' searches, before the first tick's clock
         view = env.view()
         scenario = view.scenario
         self.graph = graph = scenario_graph(scenario)
@@ -276,8 +277,10 @@ class PibtController(Controller):
                           self.goals, max(1, view.tick_limit - view.tick))
         seed = int(self.rng.integers(2**31))
         if self.pibt.planner == "pp":
+            # Earliest arrivals only (exact=False): on lax-32-train's first plans 4.3 x faster
+            # for sums of costs 2.2% higher (planning/sipp.py).
             solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, parks=True,
-                                   first="shortest")
+                                   first="shortest", exact=False)
         else:
             solution = lacam(problem, self.pibt.plan_time_limit, seed, fixed=~group, anytime=False,
                              cautious=self.pibt.cautious)

@@ -262,25 +262,28 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
 
 def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, budget: int = 5_000_000,
                 orders: int = 20, low_level: str = "sipp", fixed: Sequence[bool] | None = None,
-                parks: bool = False, first: str = "index") -> Solution:
+                parks: bool = False, first: str = "index", exact: bool = True) -> Solution:
     """Prioritized planning: agents in index order (``first="shortest"``: by their static
     distance to go, shortest first, ties by index), then seeded random orders, until one works
     or ``deadline`` (a :class:`~.problem.Deadline`, or seconds from the start) passes.
     ``fixed[i]``: agent i stays where it is, an obstacle for ever, planned around by all.
-    ``parks``: no path reaches its goal before its final arrival (SIPP only; see
-    :func:`.sipp.plan_sipp`).
+    ``parks``: no path reaches its goal before its final arrival; ``exact=False``: SIPP keeps
+    the earliest arrival per safe interval only, faster, each path not always the cheapest
+    (both SIPP only; see :func:`.sipp.plan_sipp`).
 
     Each agent gets its cheapest path around the reserved paths of those before it (their states
     tick by tick, their rest at their goals, no swaps with their moves). ``low_level`` picks the
     single-agent search: ``"sipp"`` (default), Safe Interval Path Planning over placements
     (:mod:`.sipp`); ``"spacetime"``, the time-expanded A* of :mod:`.spacetime` around
     :func:`reservations`, kept as the reference the tests and ``benchmarks/bench_pp.py`` compare
-    with. Both return the optimal cost for each agent, so the two differ only in speed (and in
-    which of equally cheap paths they pick)."""
+    with. Both return the optimal cost for each agent (SIPP when ``exact``), so the two differ
+    only in speed (and in which of equally cheap paths they pick)."""
     if low_level not in ("sipp", "spacetime"):
         raise ValueError(f"low_level must be 'sipp' or 'spacetime', got {low_level!r}")
     if first not in ("index", "shortest"):
         raise ValueError(f"first must be 'index' or 'shortest', got {first!r}")
+    if low_level == "spacetime" and (parks or not exact):
+        raise ValueError("parks and exact=False need low_level='sipp'")
     load_compiled_code()  # once per process, before the clock starts
     load_sipp_code()
     started, deadline = time.perf_counter(), Deadline.of(deadline)
@@ -304,7 +307,7 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
             if low_level == "sipp":
                 planned, status, spent = plan_sipp(problem.graph, problem.starts[a], problem.headings[a],
                                                    problem.goals[a], reserve(problem.graph, paths.values()),
-                                                   problem.tick_limit, budget, deadline, parks)
+                                                   problem.tick_limit, budget, deadline, parks, exact)
                 if status in (Status.BUDGET, Status.TIMEOUT):
                     return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions + spent,
                                     attempt + 1)

@@ -47,6 +47,16 @@ pops a label at the goal whose interval runs for ever (the agent may rest there:
 agent collides with it there later). Hence the cost is exactly the optimum of
 :func:`.spacetime.plan_timed` under ``reservations(paths)``; the tests check that on random cases.
 
+**Earliest arrival only** (``exact=False``): classic SIPP, one label per interval, the earliest
+arrival; a later one is dropped whatever its diagonals. Any timed path is still dominated in
+time, so the search finds a path whenever the exact one does (within the same limits), but it
+may cost up to the path's extra diagonals more than the optimum (the test case of a diagonal
+that hides a straight way). Where an agent must wait for others, the exact Pareto sets hold
+many labels per interval: on lax-32-train's first plans (pibt-pp's: 32 aircraft, shortest
+first, parking) this mode spent 7-10 x fewer expansions and 2.8-7.8 x less time (4.3 x in all),
+for sums of costs 2.2% higher (0.2% lower to 7.5% higher) on the nine cases both planned in
+their first order (/work/scratch/s38/prof_pp.py, one run each).
+
 **Limits, as in space-time A*.** The tick limit binds as it does there: space-time A* generates
 states up to ``tick_limit``, but a state one tick past the window is completed along static
 distances whatever the limit, so a path is cut by the limit only when the limit comes before the
@@ -187,10 +197,11 @@ def _banned(swaps, key):
 @numba.njit(cache=True)
 def _search(static, table, reach, width, height, headings, turns, task, reserved, limit, budget, stop_at):
     """SIPP for one agent, ``task`` = (start node, start heading, goal node, static distance to
-    the goal, whether the agent stops for good where it first reaches its goal). Returns
+    the goal, whether the agent stops for good where it first reaches its goal, whether labels
+    are Pareto on (tick, diagonals) or the earliest arrival only). Returns
     (status, node per tick, heading per tick, expansions); TIMEOUT once the planning clock
     (:func:`.problem.now`) passes ``stop_at`` (a Deadline's ``at``)."""
-    start, h0, goal, h_static, parks = task
+    start, h0, goal, h_static, parks, exact = task
     swaps, window = reserved.swaps, reserved.window
     empty = np.zeros(0, dtype=np.int64)
     size = static.shape[0]
@@ -282,10 +293,11 @@ def _search(static, table, reach, width, height, headings, turns, task, reserved
                     following = lnext[e]
                     if alive[e]:
                         te, de = lt[e], ld[e]
-                        if (te <= arrive and de <= d1) or (past and te > window and te + extra * de <= g1 + COST_TOLERANCE):
+                        ge, timeless = te + extra * de, past and te > window
+                        if (te <= arrive and (de <= d1 or not exact)) or (timeless and ge <= g1 + COST_TOLERANCE):
                             dominated = True
                             break
-                        if (arrive <= te and d1 <= de) or (past and te > window and g1 <= te + extra * de + COST_TOLERANCE):
+                        if (arrive <= te and (d1 <= de or not exact)) or (timeless and g1 <= ge + COST_TOLERANCE):
                             alive[e] = False
                     if not alive[e]:  # unlink it
                         if prev < 0:
@@ -312,20 +324,22 @@ def _search(static, table, reach, width, height, headings, turns, task, reserved
 
 
 def plan_sipp(graph: MoveGraph, start, heading: int, goal, reserved: Reserved, tick_limit: int = 10_000,
-              budget: int = 5_000_000, deadline: Deadline = NEVER, parks: bool = False
+              budget: int = 5_000_000, deadline: Deadline = NEVER, parks: bool = False, exact: bool = True
               ) -> tuple[TimedPath | None, Status, int]:
     """The cheapest timed path around ``reserved`` (:func:`reserve`): (path or None, status,
     expansions); the same cost as ``plan_timed(graph, start, heading, goal, reservations(paths))``.
     ``tick_limit``, ``budget`` and ``deadline`` as in :func:`.spacetime.plan_timed`. ``parks``:
     the path does not reach the goal before its final arrival, for an agent that stops for good
-    where it first reaches its goal (the world's grid mode, docs/model.md#the-episode)."""
+    where it first reaches its goal (the world's grid mode, docs/model.md#the-episode).
+    ``exact=False``: the earliest arrival per safe interval only, faster, not always the
+    cheapest (module docstring)."""
     height, width = graph.shape
     turns = graph.model.footprint.turns
     static, table, reach, headings = graph.compiled
     window = reserved.window
     limit = tick_limit if tick_limit < window + 1 else FOREVER  # as in space-time A* (module docstring)
     h_static = cost_to_go(graph, tuple(goal)).ravel()
-    task = (start[1] * width + start[0], heading if turns else 0, goal[1] * width + goal[0], h_static, parks)
+    task = (start[1] * width + start[0], heading if turns else 0, goal[1] * width + goal[0], h_static, parks, exact)
     status, nodes, hs, expansions = _search(static, table, reach, width, height, headings, turns, task, reserved,
                                             limit, budget, float(deadline.at))
     if status != Status.SOLVED:
