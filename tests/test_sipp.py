@@ -243,6 +243,25 @@ def test_prioritized_with_sipp_is_reproducible_and_reorders_when_an_order_fails(
         assert np.array_equal(a.cells, b.cells) and np.array_equal(a.headings, b.headings) and a.cost == b.cost
 
 
+def test_prioritized_can_move_the_agent_that_found_no_path_to_the_front():
+    # Index order fails at agent 1 (agent 0 rests in its way); promoted, agent 1 goes first on
+    # its free optimum (4 moves) while agent 0 waits in the bay, and the second order works.
+    problem = corridor_problem()
+    solution = prioritized(problem, deadline=20, reorder="promote")
+    assert solution.status == Status.SOLVED and solution.nodes == 2 and solution.paths[1].cost == 4.0
+    assert_valid_plan(problem.graph, problem, solution)
+    with pytest.raises(ValueError, match="reorder must be"):
+        prioritized(problem, reorder="sorted")
+
+
+def test_prioritized_finds_no_plan_that_arrives_after_the_tick_limit():
+    # Alone, nothing is reserved, so the search itself does not bind the limit (.sipp).
+    graph = open_graph(10, 1, connectivity=4)
+    late, in_time = (prioritized(Problem(graph, ((0, 0),), (0,), ((8, 0),), tick_limit=limit), deadline=20)
+                     for limit in (7, 8))
+    assert late.status == Status.INFEASIBLE and in_time.status == Status.SOLVED and in_time.paths[0].arrival == 8
+
+
 def test_prioritized_can_plan_the_shortest_way_first():
     """Agent 0 crosses the middle row (3 to go), agent 1 the middle column (2 to go), both
     through (2, 1) at tick 1: the one planned first keeps its free optimum, the other waits."""

@@ -278,9 +278,11 @@ class PibtController(Controller):
         seed = int(self.rng.integers(2**31))
         if self.pibt.planner == "pp":
             # Earliest arrivals only (exact=False): on lax-32-train's first plans 4.3 x faster
-            # for sums of costs 2.2% higher (planning/sipp.py).
+            # for sums of costs 2.2% higher (planning/sipp.py). The agent that found no path
+            # first in the next order: at 48 aircraft (generated validation cases), an agent
+            # whose start the earlier ones run over; drawn orders ran out of time there.
             solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, parks=True,
-                                   first="shortest", exact=False)
+                                   first="shortest", exact=False, reorder="promote")
         else:
             solution = lacam(problem, self.pibt.plan_time_limit, seed, fixed=~group, anytime=False,
                              cautious=self.pibt.cautious)

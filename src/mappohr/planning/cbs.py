@@ -262,17 +262,21 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
 
 def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, budget: int = 5_000_000,
                 orders: int = 20, low_level: str = "sipp", fixed: Sequence[bool] | None = None,
-                parks: bool = False, first: str = "index", exact: bool = True) -> Solution:
+                parks: bool = False, first: str = "index", exact: bool = True, reorder: str = "random"
+                ) -> Solution:
     """Prioritized planning: agents in index order (``first="shortest"``: by their static
-    distance to go, shortest first, ties by index), then seeded random orders, until one works
-    or ``deadline`` (a :class:`~.problem.Deadline`, or seconds from the start) passes.
+    distance to go, shortest first, ties by index), then seeded random orders (``reorder=
+    "promote"``: the last order with the agent that found no path moved to the front, a drawn
+    one where that order was tried), until one works or ``orders`` were tried or ``deadline`` (a
+    :class:`~.problem.Deadline`, or seconds from the start) passes.
     ``fixed[i]``: agent i stays where it is, an obstacle for ever, planned around by all.
     ``parks``: no path reaches its goal before its final arrival; ``exact=False``: SIPP keeps
     the earliest arrival per safe interval only, faster, each path not always the cheapest
     (both SIPP only; see :func:`.sipp.plan_sipp`).
 
     Each agent gets its cheapest path around the reserved paths of those before it (their states
-    tick by tick, their rest at their goals, no swaps with their moves). ``low_level`` picks the
+    tick by tick, their rest at their goals, no swaps with their moves); an order fails at the
+    first agent that has none, or none that arrives by the tick limit. ``low_level`` picks the
     single-agent search: ``"sipp"`` (default), Safe Interval Path Planning over placements
     (:mod:`.sipp`); ``"spacetime"``, the time-expanded A* of :mod:`.spacetime` around
     :func:`reservations`, kept as the reference the tests and ``benchmarks/bench_pp.py`` compare
@@ -282,6 +286,8 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
         raise ValueError(f"low_level must be 'sipp' or 'spacetime', got {low_level!r}")
     if first not in ("index", "shortest"):
         raise ValueError(f"first must be 'index' or 'shortest', got {first!r}")
+    if reorder not in ("random", "promote"):
+        raise ValueError(f"reorder must be 'random' or 'promote', got {reorder!r}")
     if low_level == "spacetime" and (parks or not exact):
         raise ValueError("parks and exact=False need low_level='sipp'")
     load_compiled_code()  # once per process, before the clock starts
@@ -297,9 +303,11 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
                  for i in free}
         free.sort(key=lambda i: to_go[i])
     rng = np.random.default_rng(seed)
-    expansions = 0
+    expansions, order, tried, failed = 0, free, set(), None
     for attempt in range(orders):
-        order = free if attempt == 0 else [free[k] for k in rng.permutation(len(free))]
+        if attempt > 0:
+            order = _next_order(order, failed, reorder, tried, lambda: [free[k] for k in rng.permutation(len(free))])
+        tried.add(tuple(order))
         paths: dict[int, TimedPath] = dict(standing)
         for a in order:
             if deadline.passed():
@@ -319,13 +327,26 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
                     return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions + stop.args[0],
                                     attempt + 1)
             expansions += spent
+            if planned is not None and planned[0].arrival > problem.tick_limit:
+                planned = None  # the searches bind the limit inside the window only (.sipp)
             if planned is None:
+                failed = a
                 break
             paths[a] = planned[0]
         else:
             return Solution(Status.SOLVED, [paths[a] for a in range(count)], time.perf_counter() - started,
                             expansions, attempt + 1)
     return Solution(Status.INFEASIBLE, None, time.perf_counter() - started, expansions, orders)
+
+
+def _next_order(order: list[int], failed: int, reorder: str, tried: set, drawn) -> list[int]:
+    """The order after ``order`` failed at agent ``failed``: a drawn one (``drawn()``), or with
+    ``reorder="promote"`` the same with the agent that failed first, unless that was tried."""
+    if reorder == "promote":
+        promoted = [failed, *(b for b in order if b != failed)]
+        if tuple(promoted) not in tried:
+            return promoted
+    return drawn()
 
 
 def reservations(paths) -> Constraints:
