@@ -269,6 +269,12 @@ def per_map_success(record: dict) -> list[str]:
     return per_map(record, lambda r: f"{r['successes']}/{r['episodes']} · {fixed(r['total'])}")
 
 
+def per_map_common(record: dict) -> list[str]:
+    """Mean Total over each suite's common set (its size in brackets); "-" where it solved none."""
+    return per_map(record, lambda r: f"{fixed(r['common_total'])} ({r['common_episodes']})" if r["successes"]
+                   else "-")
+
+
 def per_map_times(record: dict) -> list[str]:
     """An online controller's tick ms p99 / mean / max, an offline solver's median solve s."""
     return per_map(record, lambda r: f"{r['solve_s_median']:.2f} s" if r["solve_s_median"] is not None else

@@ -1,6 +1,6 @@
 """Regenerate the package's built-in data from the seeded functions and sources that made it.
 
-    python tools/regenerate_data.py [--frozen]
+    python tools/regenerate_data.py [--frozen] [--only SUITE ...]
 
 Writes:
 - the paper's airport map (:func:`mappohr.maps.make_airport`);
@@ -28,11 +28,11 @@ from mappohr.scenario import builtin_suites
 
 SHARED_AIRPORTS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "airports"
 
-#: map -> the agent counts of its suites: every N of 4, 8, 16, 24, 32 that the map holds
-#: (the paper's airport holds about 24 well-formed aircraft at most, and 10 cases of 24 are
-#: rare draws there).
-SCALE_SUITES = {"airport": (4, 8, 16), "atl-crop": (4, 8, 16, 24, 32), "lax": (4, 8, 16, 24, 32),
-                "dfw": (4, 8, 16, 24, 32), "atl": (4, 8, 16, 24, 32)}
+#: map -> the agent counts of its suites: every N of 4, 8, 16, 24, 32, 48, 64 that the map
+#: holds (the paper's airport holds about 24 well-formed aircraft at most, and 10 cases of 24
+#: are rare draws there; atl holds about 55; atl-crop is kept to 32).
+SCALE_SUITES = {"airport": (4, 8, 16), "atl-crop": (4, 8, 16, 24, 32), "lax": (4, 8, 16, 24, 32, 48, 64),
+                "dfw": (4, 8, 16, 24, 32, 48, 64), "atl": (4, 8, 16, 24, 32, 48)}
 SCALE_CASES = 10
 FROZEN_SUITES = {"airport-train": (20, 1), "airport-test": (10, 2)}
 
@@ -61,8 +61,20 @@ def write_suite(folder: Path, cases: list) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frozen", action="store_true", help="list the frozen suites and exit")
-    if parser.parse_args().frozen:
+    parser.add_argument("--only", nargs="+", metavar="SUITE", help="write these suites at scale only, nothing else")
+    args = parser.parse_args()
+    if args.frozen:
         print("frozen:", ", ".join(f"{name} ({count} cases, seed {seed})" for name, (count, seed) in FROZEN_SUITES.items()))
+        return
+    suites_folder = builtin_map_path("airport").parent.parent / "suites"
+    scale = [(m, n, t) for m, counts in SCALE_SUITES.items() for n in counts for t in (False, True)]
+    if args.only:
+        unknown = set(args.only) - {suite_name(*s) for s in scale}
+        if unknown:
+            parser.error(f"not a suite at scale: {', '.join(sorted(unknown))}")
+        for map_name, agents, train in scale:
+            if suite_name(map_name, agents, train) in args.only:
+                write_suite(suites_folder / suite_name(map_name, agents, train), scale_suite(map_name, agents, train))
         return
     print(save_map(make_airport(), builtin_map_path("airport")))
     for name, source in AIRPORT_FILES.items():
@@ -71,11 +83,8 @@ def main() -> None:
             print(builtin_map_path(name))
         else:
             print(f"{SHARED_AIRPORTS / source} is absent: {name} left as it is", file=sys.stderr)
-    suites_folder = builtin_map_path("airport").parent.parent / "suites"
-    for map_name, counts in SCALE_SUITES.items():
-        for agents in counts:
-            for train in (False, True):
-                write_suite(suites_folder / suite_name(map_name, agents, train), scale_suite(map_name, agents, train))
+    for map_name, agents, train in scale:
+        write_suite(suites_folder / suite_name(map_name, agents, train), scale_suite(map_name, agents, train))
     print("suites:", ", ".join(builtin_suites()))
 
 
