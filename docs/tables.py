@@ -299,11 +299,9 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "lax-online-times": ("lax-online", thinking_times),
     "pibt-online": ("pibt-online", success_and_total),
     "pibt-online-times": ("pibt-online", thinking_times),
-    "pibt-pp": ("pibt-pp", success_and_total),
-    "pibt-pp-common": ("pibt-pp", common),
-    "pibt-pp-times": ("pibt-pp", thinking_times),
-    "pibt-pp-atl-dfw": ("pibt-pp-atl-dfw", per_map_success),
-    "pibt-pp-atl-dfw-times": ("pibt-pp-atl-dfw", per_map_times),
+    "pibt-pp-scale": ("pibt-pp-scale", per_map_success),
+    "pibt-pp-scale-common": ("pibt-pp-scale", per_map_common),
+    "pibt-pp-scale-times": ("pibt-pp-scale", per_map_times),
 }
 
 
