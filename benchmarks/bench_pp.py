@@ -11,8 +11,9 @@ the median seconds over all cases (a timeout counts its seconds) and over the ca
 and the speed-up ratio of the medians (old / new). The settings (SETTINGS): ``spacetime`` and
 ``sipp`` plan each agent optimally around the same kind of reservations, so their costs differ
 only where equally cheap paths of earlier agents were picked differently; ``pibt-pp`` is the
-online controller's planning of everybody (parking at goals, shortest way first, SIPP keeping
-earliest arrivals only), ``pibt-pp-exact`` the same with exact SIPP.
+online controller's planning of everybody (parking at goals, shortest way first, the agent
+that found no path first in the next order, SIPP keeping earliest arrivals only),
+``pibt-pp-exact`` the same with exact SIPP.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ from mappohr.planning.problem import Status
 SETTINGS = {
     "spacetime": dict(low_level="spacetime"),
     "sipp": {},
-    "pibt-pp": dict(parks=True, first="shortest", exact=False),
-    "pibt-pp-exact": dict(parks=True, first="shortest"),
+    "pibt-pp": dict(parks=True, first="shortest", exact=False, reorder="promote"),
+    "pibt-pp-exact": dict(parks=True, first="shortest", reorder="promote"),
 }
 
 
