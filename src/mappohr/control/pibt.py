@@ -277,8 +277,8 @@ class PibtController(Controller):
                           self.goals, max(1, view.tick_limit - view.tick))
         seed = int(self.rng.integers(2**31))
         if self.pibt.planner == "pp":
-            # Earliest arrivals only (exact=False): on lax-32-train's first plans 4.3 x faster
-            # for sums of costs 2.2% higher (planning/sipp.py). The agent that found no path
+            # Earliest arrivals only (exact=False): on lax-32-train's first plans 4.5 x faster
+            # for sums of costs 2.1% higher (planning/sipp.py). The agent that found no path
             # first in the next order: at 48 aircraft (generated validation cases), an agent
             # whose start the earlier ones run over; drawn orders ran out of time there.
             solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, parks=True,

@@ -52,10 +52,10 @@ arrival; a later one is dropped whatever its diagonals. Any timed path is still 
 time, so the search finds a path whenever the exact one does (within the same limits), but it
 may cost up to the path's extra diagonals more than the optimum (the test case of a diagonal
 that hides a straight way). Where an agent must wait for others, the exact Pareto sets hold
-many labels per interval: on lax-32-train's first plans (pibt-pp's: 32 aircraft, shortest
-first, parking) this mode spent 7-10 x fewer expansions and 2.8-7.8 x less time (4.3 x in all),
-for sums of costs 2.2% higher (0.2% lower to 7.5% higher) on the nine cases both planned in
-their first order (/work/scratch/s38/prof_pp.py, one run each).
+many labels per interval: on lax-32-train, planning everybody as pibt-pp does (32 aircraft),
+this mode took 2.9-5.1 x less time (median 1.8 s against 8.0 s) for sums of costs 2.1% higher
+(0.2% lower to 7.5% higher): ``python benchmarks/bench_pp.py --old pibt-pp-exact --new pibt-pp
+--cases lax-32-train``, one run at abe6d41.
 
 **Limits, as in space-time A*.** The tick limit binds as it does there: space-time A* generates
 states up to ``tick_limit``, but a state one tick past the window is completed along static
