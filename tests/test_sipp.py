@@ -188,7 +188,7 @@ def test_an_earlier_arrival_with_more_diagonals_does_not_hide_a_later_cheaper_on
     assert status == Status.SOLVED and math.isclose(reference.cost, 4.0) and math.isclose(path.cost, 4.0)
     check_sipp_path(graph, earlier, (0, 0), (2, 1), path)
     fast, status, _ = plan_sipp(graph, (0, 0), 0, (2, 1), reserve(graph, earlier), exact=False)
-    assert status == Status.SOLVED and math.isclose(fast.cost, 3.0 + math.sqrt(2.0))  # it is that SIPP
+    assert status == Status.SOLVED and math.isclose(fast.cost, 3.0 + math.sqrt(2.0))  # kept the diagonal
 
 
 @pytest.mark.slow
