@@ -302,6 +302,7 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "pibt-pp-scale": ("pibt-pp-scale", per_map_success),
     "pibt-pp-scale-common": ("pibt-pp-scale", per_map_common),
     "pibt-pp-scale-times": ("pibt-pp-scale", per_map_times),
+    "lacam-20s": ("lacam-20s", per_map_success),
 }
 
 
