@@ -24,6 +24,7 @@ import statistics
 from bench_offline import problem_of
 
 from mappohr import load_cases
+from mappohr.control.pibt import PP_SETTINGS
 from mappohr.planning.cbs import prioritized
 from mappohr.planning.problem import Status
 
@@ -31,8 +32,8 @@ from mappohr.planning.problem import Status
 SETTINGS = {
     "spacetime": dict(low_level="spacetime"),
     "sipp": {},
-    "pibt-pp": dict(parks=True, first="shortest", exact=False, reorder="promote"),
-    "pibt-pp-exact": dict(parks=True, first="shortest", reorder="promote"),
+    "pibt-pp": PP_SETTINGS,
+    "pibt-pp-exact": {**PP_SETTINGS, "exact": True},
 }
 
 

@@ -198,11 +198,15 @@ def controllers_of(summary: list[dict]) -> list[str]:
     return list(dict.fromkeys(r["controller"] for r in summary))
 
 
+def successes_and_total(r: dict) -> str:
+    """One suite's cell: successes of episodes · mean Total."""
+    return f"{r['successes']}/{r['episodes']} · {fixed(r['total'])}"
+
+
 def success_and_total(record: dict) -> list[str]:
     """Successes and the mean Total over all the cases, by agent count."""
     summary = record["summary"]
-    return by_agents(summary, controllers_of(summary),
-                     lambda r: f"{r['successes']}/{r['episodes']} · {fixed(r['total'])}")
+    return by_agents(summary, controllers_of(summary), successes_and_total)
 
 
 def common_set(summary: list[dict], controllers: list[str]) -> list[str]:
@@ -266,7 +270,7 @@ def per_map(record: dict, show: Callable[[dict], str]) -> list[str]:
 
 
 def per_map_success(record: dict) -> list[str]:
-    return per_map(record, lambda r: f"{r['successes']}/{r['episodes']} · {fixed(r['total'])}")
+    return per_map(record, successes_and_total)
 
 
 def per_map_common(record: dict) -> list[str]:

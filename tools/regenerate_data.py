@@ -66,27 +66,24 @@ def main() -> None:
     if args.frozen:
         print("frozen:", ", ".join(f"{name} ({count} cases, seed {seed})" for name, (count, seed) in FROZEN_SUITES.items()))
         return
+    scale = {suite_name(m, n, t): (m, n, t)
+             for m, counts in SCALE_SUITES.items() for n in counts for t in (False, True)}
+    wanted = args.only or list(scale)
+    unknown = set(wanted) - set(scale)
+    if unknown:
+        parser.error(f"not a suite at scale: {', '.join(sorted(unknown))}")
+    if not args.only:
+        print(save_map(make_airport(), builtin_map_path("airport")))
+        for name, source in AIRPORT_FILES.items():
+            if (SHARED_AIRPORTS / source).is_file():
+                shutil.copyfile(SHARED_AIRPORTS / source, builtin_map_path(name))
+                print(builtin_map_path(name))
+            else:
+                print(f"{SHARED_AIRPORTS / source} is absent: {name} left as it is", file=sys.stderr)
     suites_folder = builtin_map_path("airport").parent.parent / "suites"
-    scale = [(m, n, t) for m, counts in SCALE_SUITES.items() for n in counts for t in (False, True)]
-    if args.only:
-        unknown = set(args.only) - {suite_name(*s) for s in scale}
-        if unknown:
-            parser.error(f"not a suite at scale: {', '.join(sorted(unknown))}")
-        for map_name, agents, train in scale:
-            if suite_name(map_name, agents, train) in args.only:
-                write_suite(suites_folder / suite_name(map_name, agents, train), scale_suite(map_name, agents, train))
-        return
-    print(save_map(make_airport(), builtin_map_path("airport")))
-    for name, source in AIRPORT_FILES.items():
-        if (SHARED_AIRPORTS / source).is_file():
-            shutil.copyfile(SHARED_AIRPORTS / source, builtin_map_path(name))
-            print(builtin_map_path(name))
-        else:
-            print(f"{SHARED_AIRPORTS / source} is absent: {name} left as it is", file=sys.stderr)
-    for map_name, agents, train in scale:
-        write_suite(suites_folder / suite_name(map_name, agents, train), scale_suite(map_name, agents, train))
+    for name in wanted:
+        write_suite(suites_folder / name, scale_suite(*scale[name]))
     print("suites:", ", ".join(builtin_suites()))
-
 
 if __name__ == "__main__":
     main()

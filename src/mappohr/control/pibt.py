@@ -48,6 +48,15 @@ from .base import Controller
 
 TIE = 1e-3  # the weight of the seeded draw in a starting priority: it only breaks ties of distance
 
+#: How the joint plannings call prioritized planning (``planner="pp"``). ``parks``: the world
+#: parks an aircraft where it first reaches its goal. The rest is for speed: the shortest ways
+#: first (planning/cbs.py says by how much); earliest arrivals only
+#: (``exact=False``: on lax-32-train's first plans 4.5 x faster for sums of costs 2.1% higher,
+#: planning/sipp.py); the agent that found no path first in the next order (at 48 aircraft,
+#: on generated validation cases, one whose start the earlier ones run over: drawn orders ran
+#: out of time there). benchmarks/bench_pp.py measures the same settings.
+PP_SETTINGS = dict(parks=True, first="shortest", exact=False, reorder="promote")
+
 
 @dataclass(frozen=True)
 class OnlinePibt:
@@ -277,12 +286,7 @@ class PibtController(Controller):
                           self.goals, max(1, view.tick_limit - view.tick))
         seed = int(self.rng.integers(2**31))
         if self.pibt.planner == "pp":
-            # Earliest arrivals only (exact=False): on lax-32-train's first plans 4.5 x faster
-            # for sums of costs 2.1% higher (planning/sipp.py). The agent that found no path
-            # first in the next order: at 48 aircraft (generated validation cases), an agent
-            # whose start the earlier ones run over; drawn orders ran out of time there.
-            solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, parks=True,
-                                   first="shortest", exact=False, reorder="promote")
+            solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, **PP_SETTINGS)
         else:
             solution = lacam(problem, self.pibt.plan_time_limit, seed, fixed=~group, anytime=False,
                              cautious=self.pibt.cautious)

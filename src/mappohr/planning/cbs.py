@@ -40,7 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .graph import MoveGraph, cost_to_go
+from .graph import MoveGraph
 from .problem import Cell, Deadline, Problem, Solution, Status, TimedPath
 from .sipp import load_compiled_code as load_sipp_code
 from .sipp import plan_sipp, reserve
@@ -299,9 +299,7 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
     if first == "shortest":
         # On lax-24-train (pibt-pp's first plans, parks=True) 1.7 x faster than the index order
         # and 5% cheaper: the short ones are out of the way before the long ones plan round them.
-        to_go = {i: cost_to_go(problem.graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]]
-                 for i in free}
-        free.sort(key=lambda i: to_go[i])
+        free.sort(key=problem.alone)
     rng = np.random.default_rng(seed)
     expansions, order, tried, failed = 0, free, set(), None
     for attempt in range(orders):

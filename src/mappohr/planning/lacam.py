@@ -418,8 +418,7 @@ def _cautious(problem: Problem, deadline: Deadline, seed: int, fixed, window: in
 def _optimal(problem: Problem, paths: dict[int, TimedPath], free) -> bool:
     """Whether the plan is proved optimal by the simplest bound: each free agent costs what its
     shortest path alone costs (the fixed ones cost nothing whatever the plan)."""
-    alone = sum(float(cost_to_go(problem.graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]])
-                for i in free)
+    alone = sum(problem.alone(i) for i in free)
     return sum(paths[i].cost for i in free) <= alone + COST_TOLERANCE
 
 
@@ -444,7 +443,7 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
     graph, spent, proved = problem.graph, 0, False
 
     def delay(i: int) -> float:
-        return paths[i].cost - cost_to_go(graph, problem.goals[i])[problem.starts[i][1], problem.starts[i][0]]
+        return paths[i].cost - problem.alone(i)
 
     def others(group) -> list[TimedPath]:
         return [p for j, p in paths.items() if j not in group]

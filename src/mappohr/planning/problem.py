@@ -23,7 +23,7 @@ from typing import Protocol
 import numba
 import numpy as np
 
-from .graph import MoveGraph
+from .graph import MoveGraph, cost_to_go
 
 Cell = tuple[int, int]
 State = tuple[int, int, int, int]  # t, x, y, heading
@@ -158,6 +158,11 @@ class Problem:
     def standing(self, i: int) -> TimedPath:
         """Agent i where it starts, for ever (an agent the planners keep fixed)."""
         return TimedPath(np.array([self.starts[i]], np.int64), np.array([self.headings[i]], np.int64), 0.0)
+
+    def alone(self, i: int) -> float:
+        """Agent i's cost alone: the static shortest distance from its start to its goal."""
+        x, y = self.starts[i]
+        return float(cost_to_go(self.graph, self.goals[i])[y, x])
 
 
 @dataclass
