@@ -3,6 +3,7 @@ configurations that never collide, plans never cheaper than CBS's optimum and va
 exact geometry, and no deadlock where a passing place exists."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,10 +15,12 @@ from mappohr.control.registry import make_controller
 from mappohr.env.actions import WAIT
 from mappohr.evaluate import evaluate
 from mappohr.geometry import DIRECTIONS, collision_model
-from mappohr.planning.cbs import cbs, conflicts
-from mappohr.planning.problem import Problem, Status, TimedPath
+import mappohr.planning.lacam as lacam_module
+from mappohr.planning.cbs import cbs, conflicts, prioritized
+from mappohr.planning.problem import NEVER, Problem, Status, TimedPath
 from mappohr.planning.graph import move_graph
-from mappohr.planning.lacam import _Search, first_conflict, lacam
+from mappohr.planning.lacam import _plan_alone, _Search, first_conflict, lacam
+from mappohr.planning.sipp import plan_sipp, reserve
 from mappohr.planning.spacetime import path_cost
 from mappohr.scenario import AgentSpec, Scenario
 from mappohr.validate import validate_file
@@ -297,3 +300,32 @@ def test_lacam_with_patience_gives_the_same_plan_for_the_same_seed():
     crossing = point_problem(10, 10, [(0, 0), (9, 0), (0, 9), (9, 9), (0, 5), (9, 4)],
                              [(9, 9), (0, 9), (9, 0), (0, 0), (9, 5), (0, 4)], (), 8)
     assert lacam(crossing, deadline=0.5, seed=0, patience=None).stopped_by == "deadline"  # no patience: the limit
+
+
+def test_lacam_takes_prioritized_planning_s_first_plan_when_lacam_over_everybody_finds_none(monkeypatch):
+    """With large agents LaCAM over everybody rarely finds a plan in its share of the time and
+    the decomposition can take the rest (28 of 30 lax/atl/dfw-32 cases within 20 s before);
+    prioritized planning comes next, before the decomposition."""
+    monkeypatch.setattr(lacam_module, "WHOLE_SHARE", 0.0)  # LaCAM over everybody out of time at once
+
+    def never(self):
+        raise AssertionError("the decomposition ran though prioritized planning had found a plan")
+
+    monkeypatch.setattr(lacam_module._Decomposition, "solve", never)
+    problem = point_problem(*TINY[3])
+    found = lacam(problem, 10.0, seed=0, anytime=False)
+    assert_valid_plan(problem.graph, problem, found)
+    assert found.stopped_by == "first"
+    expected = prioritized(problem, 10.0, seed=0, first="shortest", exact=False, reorder="promote")
+    assert math.isclose(found.cost, expected.cost)
+
+
+def test_an_agent_alone_is_not_given_a_path_past_the_tick_limit():
+    """SIPP binds the tick limit only within the others' paths; lacam's decomposition and its
+    neighbourhoods must not take a path that arrives later (regression: prioritized planning
+    played such plans)."""
+    problem = replace(point_problem(6, 1, [(0, 0)], [(5, 0)]), tick_limit=3)
+    path, _, _ = plan_sipp(problem.graph, (0, 0), 0, (5, 0), reserve(problem.graph, []), problem.tick_limit)
+    assert path.arrival == 5  # why the check is needed
+    assert _plan_alone(problem, 0, [], NEVER)[0] is None
+    assert _plan_alone(replace(problem, tick_limit=5), 0, [], NEVER)[0].arrival == 5

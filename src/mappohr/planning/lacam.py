@@ -29,12 +29,17 @@ How :func:`lacam` makes a plan:
 
 1. LaCAM over all agents at once, for a tenth of the time limit (``WHOLE_SHARE``): where
    LaCAM is at home, one-cell agents, that is all it takes.
-2. Then (when step 1 found no plan; or, when the plan is to be improved, within half the
-   time limit, the cheaper first plan kept) independence detection (:class:`_Decomposition`, Standley 2010): agents alone
+2. When step 1 found no plan, prioritized planning (:func:`.cbs.prioritized`, shortest ways
+   first, earliest arrivals, the agent that found no path first in the next order) until
+   nine tenths of the time limit (``PRIORITIZED_SHARE``): with large agents, where step 1
+   rarely finds a plan, it is what finds one at 32 and 48 aircraft.
+3. When neither found a plan (or, when the plan is to be improved, after LaCAM's first plan,
+   often far from the best, within half the time limit, the cheaper kept): independence
+   detection (:class:`_Decomposition`, Standley 2010): agents alone
    on their shortest timed paths; a group whose paths conflict with another's is planned
    again around everybody else (one agent by SIPP, :mod:`.sipp`; several by LaCAM around
    the others' timed paths), groups that keep conflicting are merged.
-3. Improvement: large-neighbourhood search (a few agents at a time replanned around the
+4. Improvement: large-neighbourhood search (a few agents at a time replanned around the
    others, kept when cheaper) while it finds better plans, then LaCAM* over all agents,
    seeded with the plan as a known solution, until the time limit.
 
@@ -46,7 +51,7 @@ when LaCAM* has generated ``patience`` configurations without a cheaper plan; th
 configurations, not seconds, so that the plan does not depend on the machine's speed.
 
 Agents may be *fixed* (``fixed[i]``): they stay where they are, obstacles for the others. With
-a ``window`` only conflicts up to that tick count (rolling-horizon planning, step 2 alone):
+a ``window`` only conflicts up to that tick count (rolling-horizon planning, step 3 alone):
 the rolling-horizon controller (:mod:`mappohr.control.rolling`) uses both.
 """
 
@@ -63,7 +68,7 @@ import numpy as np
 
 from ..geometry import STEPS
 from . import sipp, spacetime
-from .cbs import cbs, reservations
+from .cbs import cbs, prioritized, reservations
 from .graph import cost_to_go, tiny_graph
 from .pibt import UNDECIDED, Grid, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath, clock
@@ -324,6 +329,12 @@ WHOLE_SHARE = 0.1
 #: When LaCAM over all the agents found a plan, the decomposition may take up to this share of
 #: the time limit (from the start) for a cheaper first plan.
 DECOMPOSITION_SHARE = 0.5
+#: When LaCAM over all the agents found none, prioritized planning may take up to this share of
+#: the time limit (from the start) for the first plan. On the -train suites of 32 aircraft at
+#: 20 s, the decomposition tried after it as well found a cheaper plan for none of 20 cases
+#: (the time went to the improvement instead); at 48, prioritized planning within half the
+#: limit found 6 plans of 10 on lax-48-train, within nine tenths 10.
+PRIORITIZED_SHARE = 0.9
 
 
 def _cost(paths: dict[int, TimedPath]) -> float:
@@ -353,7 +364,7 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
     begun, limit = clock(), max(deadline.left(), 0.0)  # the deadline's clock, not the reported one
     subproblems = _Decomposition(problem, seed, fixed, window, deadline)
     free, resting = subproblems.free, list(subproblems.resting.values())
-    paths, explored, generated = None, 0, 0
+    paths, explored, generated, by_lacam = None, 0, 0, True
     finished = lambda status, stopped_by=None: Solution(  # noqa: E731
         status, None if paths is None else [paths[i] for i in range(len(problem.starts))],
         time.perf_counter() - started, generated, explored, stopped_by=stopped_by)
@@ -364,7 +375,13 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
             paths = {**subproblems.paths, **dict(zip(free, whole.paths(best)))}
         elif exhausted:
             return finished(Status.INFEASIBLE)
-    if paths is None or anytime:  # LaCAM's first plan is often far from the best: try the decomposition too
+        else:
+            quick = prioritized(problem, Deadline(min(deadline.at, begun + PRIORITIZED_SHARE * limit)),
+                                subproblems.seed(), fixed=fixed, first="shortest", exact=False, reorder="promote")
+            generated += quick.expansions
+            if quick.status == Status.SOLVED:
+                paths, by_lacam = dict(enumerate(quick.paths)), False
+    if paths is None or (anytime and by_lacam):  # LaCAM's first plan is often far from the best
         if paths is not None:
             subproblems.deadline = Deadline(min(deadline.at, begun + DECOMPOSITION_SHARE * limit))
         decomposed = subproblems.solve()
@@ -415,6 +432,17 @@ def _cautious(problem: Problem, deadline: Deadline, seed: int, fixed, window: in
                     time.perf_counter() - started, generated, explored, stopped_by="first" if paths else None)
 
 
+def _plan_alone(problem: Problem, i: int, around, deadline: Deadline) -> tuple[TimedPath | None, Status, int]:
+    """Agent i's cheapest path around the timed paths ``around`` (SIPP), None when there is none
+    that arrives by the tick limit (SIPP binds the limit only within the others' paths)."""
+    graph = problem.graph
+    path, status, spent = plan_sipp(graph, problem.starts[i], problem.headings[i], problem.goals[i],
+                                    reserve(graph, list(around)), problem.tick_limit, deadline=deadline)
+    if path is not None and path.arrival > problem.tick_limit:
+        return None, Status.INFEASIBLE, spent
+    return path, status, spent
+
+
 def _optimal(problem: Problem, paths: dict[int, TimedPath], free) -> bool:
     """Whether the plan is proved optimal by the simplest bound: each free agent costs what its
     shortest path alone costs (the fixed ones cost nothing whatever the plan)."""
@@ -453,8 +481,7 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
         planned, used = {}, 0
         for i in group:
             around = others(group) + list(planned.values())
-            path, _, expansions = plan_sipp(graph, problem.starts[i], problem.headings[i], problem.goals[i],
-                                            reserve(graph, around), problem.tick_limit, deadline=deadline)
+            path, _, expansions = _plan_alone(problem, i, around, deadline)
             used += expansions
             if path is None:
                 return used
@@ -485,6 +512,8 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
                                                    [problem.goals[i] for i in pair], [constraints, constraints],
                                                    problem.tick_limit, deadline=deadline.share(1.0 if alone else PAIR_SHARE))
                 spent += expansions
+                if planned is not None and max(p.arrival for p in planned) > problem.tick_limit:
+                    planned = None  # the pair search binds the limit only within the others' paths, as SIPP
                 if planned is not None and sum(p.cost for p in planned) < sum(paths[i].cost for i in pair) - COST_TOLERANCE:
                     paths.update(zip(pair, planned))
                     improved = True
@@ -569,11 +598,10 @@ class _Decomposition:
             return False
         if len(group) == 1:
             (i,) = group
-            where = (self.problem.graph, self.problem.starts[i], self.problem.headings[i], self.problem.goals[i])
             if self.window is None:
-                path, status, spent = plan_sipp(*where, reserve(self.problem.graph, list(around.values())),
-                                                self.problem.tick_limit, deadline=self.deadline)
+                path, status, spent = _plan_alone(self.problem, i, around.values(), self.deadline)
             else:  # a window: space-time A*, whose constraints say what holds up to the window's end
+                where = (self.problem.graph, self.problem.starts[i], self.problem.headings[i], self.problem.goals[i])
                 path, status, spent = plan_timed(*where, self.windowed(i, around), self.problem.tick_limit,
                                                  deadline=self.deadline)
             self.generated += spent
