@@ -303,10 +303,9 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "lax-online-times": ("lax-online", thinking_times),
     "pibt-online": ("pibt-online", success_and_total),
     "pibt-online-times": ("pibt-online", thinking_times),
-    "pibt-pp-scale": ("pibt-pp-scale", per_map_success),
-    "pibt-pp-scale-common": ("pibt-pp-scale", per_map_common),
-    "pibt-pp-scale-times": ("pibt-pp-scale", per_map_times),
-    "lacam-20s": ("lacam-20s", per_map_success),
+    "pibt-pp-lacam-20s": ("pibt-pp-lacam-20s", per_map_success),
+    "pibt-pp-lacam-20s-common": ("pibt-pp-lacam-20s", per_map_common),
+    "pibt-pp-lacam-20s-times": ("pibt-pp-lacam-20s", per_map_times),
 }
 
 

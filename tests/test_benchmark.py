@@ -243,6 +243,22 @@ def test_validate_confirms_real_successes_and_refutes_a_doctored_one(suites, tmp
 
 
 @pytest.mark.slow
+def test_validate_finds_cases_given_by_a_relative_path_or_not_on_the_worker(suites, tmp_path, monkeypatch):
+    """Regression: cases named relative to the folder the benchmark starts in were looked for
+    in the validator's temporary folder, and every success was refuted (FileNotFoundError)."""
+    monkeypatch.chdir(Path(suites[0]).parent)
+    result = benchmark(settings(tmp_path, ("two",), controllers=("pp",), seeds=1, validate=True))
+    assert [r["validated"] for r in read_rows(tmp_path / "results.csv")] == ["confirmed", "confirmed"]
+    # A worker on another machine has neither file: the job's copies are validated instead.
+    scenario = load_suites(("two",))["two"][0]
+    episode = bench.run_case(bench.make_controller("pp"), scenario, 0)
+    away = {**episode.record, "map": "/nowhere/airport.map", "scenario": "/nowhere/case-00.toml"}
+    assert bench.validation(away, scenario) == "confirmed"
+    assert bench.validation({**away, "agents": teleport(away)["agents"]}, scenario).startswith("refuted")
+    assert result.ran == 2
+
+
+@pytest.mark.slow
 def test_a_folder_of_another_benchmark_is_refused(suites, local, tmp_path):
     original, _ = local
     out = shutil.copytree(original, tmp_path / "out")

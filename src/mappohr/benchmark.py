@@ -53,7 +53,7 @@ import sys
 import tempfile
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
@@ -65,9 +65,9 @@ from .errors import InputError
 from .evaluate import COLUMNS, Episode, cell_text, csv_text, run_case
 from .executors import Execution, run_jobs
 from .files import atomic_write_text
-from .maps import GridMap, save_map
+from .maps import save_map
 from .records import run_record, write_record
-from .scenario import Scenario, load_cases
+from .scenario import Scenario, load_cases, save_scenario
 
 EXTRA_COLUMNS = ("suite", "map", "tick_ms_p50", "tick_ms_p99", "tick_ms_mean", "tick_ms_max", "validated")
 RESULT_COLUMNS = COLUMNS + EXTRA_COLUMNS
@@ -267,7 +267,7 @@ def run_job(shared: Shared, job: Job) -> dict:
         controller = make_controller(job.controller, policy.local_path() if policy else None, job.time_limit)
         with _torch_on_one_thread():
             episode = run_case(controller, scenario, job.seed + job.position)
-        validated = validation(episode.record, scenario.map) if job.validate else ""
+        validated = validation(episode.record, scenario) if job.validate else ""
     except Exception as err:
         raise RuntimeError(f"{job.controller} on {job.suite} {job.case} seed {job.seed}: {err}") from err
     return episode_row(job, episode, validated)
@@ -285,16 +285,23 @@ def episode_row(job: Job, episode: Episode, validated: str = "") -> dict:
     return {k: cell_text(row[k]) for k in RESULT_COLUMNS}
 
 
-def validation(record: dict, grid: GridMap) -> str:
+def validation(record: dict, scenario: Scenario) -> str:
     """The validator's verdict on one trajectories record: ``confirmed``, ``refuted: <the first
-    problem>`` or ``not a success`` (a failure has nothing to confirm). A worker on another
-    machine may not have the map file the record names: then the map is written to a temporary
-    file first (the record carries the map by path, the job carries it by content)."""
-    from .validate import validate_case
+    problem>`` or ``not a success`` (a failure has nothing to confirm). Paths in the record are
+    as the user gave them (relative ones to the folder the benchmark started in); a worker on
+    another machine may not have the files the record names: then the map and the scenario are
+    written to a temporary folder first (the record carries them by path, the job by content)."""
+    from .validate import resolve, validate_case
 
     with tempfile.TemporaryDirectory(prefix="mappohr-validate-") as folder:
         if not (record.get("map") and Path(record["map"]).is_file()):
-            record = {**record, "map": str(save_map(grid, Path(folder) / "map.map"))}
+            record = {**record, "map": str(save_map(scenario.map, Path(folder) / "map.map"))}
+        if record.get("scenario"):
+            found = resolve(record["scenario"], Path.cwd())
+            if not found.is_file():
+                here = replace(scenario, map=replace(scenario.map, path=Path(record["map"]).resolve()))
+                found = save_scenario(here, Path(folder) / "scenario.toml")
+            record = {**record, "scenario": str(found.resolve())}
         report = validate_case(record, Path(folder))
     if not report.claimed_success:
         return NOT_A_SUCCESS

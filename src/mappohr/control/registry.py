@@ -225,8 +225,9 @@ register(ControllerSpec("cbs", "conflict-based search: the optimal plan, solved 
                         PLAN, _plan_first("cbs", _cbs), time_limit=PLAN_TIME_LIMIT))
 register(ControllerSpec("pp", "prioritized planning: a fast suboptimal plan, solved first, then played",
                         PLAN, _plan_first("pp", _pp), time_limit=PLAN_TIME_LIMIT))
-register(ControllerSpec("lacam", "LaCAM* for large agents over independent subproblems: a first plan fast, "
-                                 "improved until proved optimal, out of patience or the time limit, then played",
+register(ControllerSpec("lacam", "LaCAM* for large agents: a first plan fast (LaCAM, prioritized planning or "
+                                 "independent subproblems), improved until proved optimal, out of patience or the "
+                                 "time limit, then played",
                         PLAN, _plan_first("lacam", _lacam), time_limit=LACAM_TIME_LIMIT))
 register(ControllerSpec("rhcr", "rolling-horizon collision resolution: every 5 ticks a conflict-free window of "
                                 "20 ticks for everyone, played online", VALIDITY, _rhcr))
