@@ -14,12 +14,13 @@ from mappohr import Footprint, GridMap, make_env
 from mappohr.control.registry import make_controller
 from mappohr.env.actions import WAIT
 from mappohr.evaluate import evaluate
-from mappohr.geometry import DIRECTIONS, collision_model
+from mappohr.geometry import DIRECTIONS, STEPS, collision_model
 import mappohr.planning.lacam as lacam_module
 from mappohr.planning.cbs import cbs, conflicts, prioritized
 from mappohr.planning.problem import NEVER, Problem, Status, TimedPath
 from mappohr.planning.graph import move_graph
 from mappohr.planning.lacam import _plan_alone, _Search, first_conflict, lacam
+from mappohr.planning.pibt import UNDECIDED, next_configuration
 from mappohr.planning.sipp import plan_sipp, reserve
 from mappohr.planning.spacetime import path_cost
 from mappohr.scenario import AgentSpec, Scenario
@@ -70,7 +71,16 @@ def test_a_pibt_step_never_collides_and_moves_only_along_valid_edges(data, shape
     if constraint == ((), ()):
         assert config is not None, "unconstrained, every agent can at least stay"
     assume(config is not None)  # LaCAM's constraint may ask what no configuration allows
+    assert_valid_step(graph, placements, config)
+    for i, v in zip(*constraint):
+        assert config[i] == v
+
+
+def assert_valid_step(graph, placements, config):
+    """No two next placements collide; each agent stays (keeping its heading) or makes one valid
+    move (heading := its direction); no two swap."""
     width, model = graph.shape[1], graph.model
+    starts = [(x, y) for x, y, _ in placements]
     cells = np.stack([(config >> 3) % width, (config >> 3) // width], axis=1)
     headings = config & 7
     assert not model.collisions(cells, headings).any()
@@ -83,9 +93,44 @@ def test_a_pibt_step_never_collides_and_moves_only_along_valid_edges(data, shape
             assert not model.footprint.turns or headings[i] == DIRECTIONS.index((v[0] - u[0], v[1] - u[1]))
         for j in range(len(placements)):  # no swaps
             assert i == j or not (v == starts[j] and tuple(cells[j]) == u)
-    for i, v in zip(*constraint):
-        assert config[i] == v
 
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data(), st.sampled_from(sorted(SHAPES)))
+def test_a_pibt_step_under_any_bias_never_collides(data, shape):
+    """The shield: whatever a policy adds to each candidate (drawn here, up to 100 cells of
+    distance either way), PIBT's joint move is valid, and with a bias that prefers one move
+    above all, the first agent in the order takes it when nobody is in its way."""
+    graph, placements, rng = random_world(data.draw, shape)
+    assume(placements)
+    starts = tuple((x, y) for x, y, _ in placements)
+    problem = Problem(graph, starts, tuple(h for _, _, h in placements), starts[::-1])
+    search = _Search(problem, range(len(starts)), (), seed=0)
+    node = search.root()
+    bias = rng.uniform(-100, 100, (len(starts), len(search.headings) + 1))
+    there = np.full(len(starts), UNDECIDED, np.int64)
+    found = next_configuration(search.grid, search.dist, bias, node.config, there, node.order, search.occ_here,
+                               search.occ_there, search.undo)
+    assert found, "unconstrained, every agent can at least stay"
+    assert_valid_step(graph, placements, there)
+    first, width = int(node.order[0]), search.width
+    here = int(node.config[first])
+    cell = here >> 3
+    choices = [(0, here)]  # (option index of the bias, placement): stay, then each move of search.headings
+    for k, d in enumerate(search.headings.tolist()):
+        v = cell + STEPS[d, 1] * width + STEPS[d, 0]
+        if search.static[cell, d] and np.isfinite(search.dist[first, v]):
+            choices.append((k + 1, v * 8 + (d if graph.model.footprint.turns else 0)))
+    k, wanted = choices[int(rng.integers(len(choices)))]
+    x, y, h = (wanted >> 3) % width, (wanted >> 3) // width, wanted & 7
+    assume(not any(graph.model.agents_collide((x, y), h, q[:2], q[2]) for j, q in enumerate(placements) if j != first))
+    bias[first] = 0.0
+    bias[first, k] = -1e6
+    there[:] = UNDECIDED
+    assert next_configuration(search.grid, search.dist, bias, node.config, there, node.order, search.occ_here,
+                              search.occ_there, search.undo)
+    assert_valid_step(graph, placements, there)
+    assert there[first] == wanted, "the first in order, free to choose, takes the move its bias prefers"
 
 def point_problem(width, height, starts, goals, blocked=(), connectivity=4):
     grid = np.zeros((height, width), dtype=bool)

@@ -42,7 +42,7 @@ from ..planning import scenario_graph
 from ..planning.graph import cost_to_go, distances_to, move_headings
 from ..planning.cbs import prioritized
 from ..planning.lacam import lacam, load_compiled_code
-from ..planning.pibt import UNDECIDED, Grid, head_on, next_configuration, route_meets, ways_ahead
+from ..planning.pibt import TIE_BREAK, UNDECIDED, Grid, head_on, next_configuration, route_meets, ways_ahead
 from ..planning.problem import COST_TOLERANCE, Problem, Status
 from .base import Controller
 
@@ -220,11 +220,11 @@ class PibtController(Controller):
             planned = self.group & view.active
             there[planned] = self._placements(view.tick - self.planned_at + 1)[planned]
         order = np.argsort(-self.priority, kind="stable")
-        ties = self.rng.random((len(here), len(self.grid.headings) + 1))
+        bias = self._bias(view)
         held = [] if self._planned_ahead(view) else self._goals_held(view, here >> 3)
         kept = self.dist[held, self.goal_nodes[held]]
         self.dist[held, self.goal_nodes[held]] = np.inf  # no way in, for this tick
-        found = next_configuration(self.grid, self.dist, ties, here, there, order, self.occ_here, self.occ_there,
+        found = next_configuration(self.grid, self.dist, bias, here, there, order, self.occ_here, self.occ_there,
                                    self.undo)
         self.dist[held, self.goal_nodes[held]] = kept
         if found:
@@ -234,6 +234,12 @@ class PibtController(Controller):
             return self._pibt(view, here)
         self.report["no_joint_move"] += 1
         return here.copy()
+
+    def _bias(self, view) -> np.ndarray:
+        """(N, A + 1): what each agent adds to the cost-to-go of each of its candidates this
+        tick (stay, then the moves of ``grid.headings``): here a seeded draw that only breaks
+        ties; a shield's policy adds its preferences (:mod:`.shield`)."""
+        return TIE_BREAK * self.rng.random((len(view.active), len(self.grid.headings) + 1))
 
     def _goals_held(self, view, nodes) -> list[int]:
         """The agents one move from their goal that must not take it yet: parked there, they

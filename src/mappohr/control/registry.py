@@ -173,6 +173,11 @@ def _pibt_cautious(options: Options) -> Controller:
     return PibtController("pibt-cautious", OnlinePibt(cautious=True))
 
 
+def _mappo_shield(options: Options) -> Controller:
+    from .shield import ShieldedController  # torch: only when a learned controller is built
+    return ShieldedController(options.checkpoint)
+
+
 def _mappo_policy(name: str) -> Callable[[Options], Controller]:
     def make(options: Options) -> Controller:
         from .learned import LearnedController  # torch: only when a learned controller is built
@@ -241,6 +246,10 @@ register(ControllerSpec("pibt-cautious", "pibt that never moves an aircraft into
                         GRID, _pibt_cautious))
 for _learner in LEARNERS.values():
     register(playing(_learner))
+register(ControllerSpec("mappo-shield", "a grid-mode MAPPO policy's ranking of each aircraft's moves, made "
+                                        "collision-free by pibt's step (a shield; needs --checkpoint)",
+                        MappingProxyType(LEARNERS["mappo"].variant.env_settings()), _mappo_shield,
+                        takes_checkpoint=True, learner="mappo"))
 # An exported actor runs in the environment it was trained in; one registration has one
 # environment, so this one plays the policies of MAPPOHR's (mappohr, ppohr).
 ONNX = MappingProxyType(LEARNERS["mappohr"].variant.env_settings())

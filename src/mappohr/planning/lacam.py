@@ -70,7 +70,7 @@ from ..geometry import STEPS
 from . import sipp, spacetime
 from .cbs import cbs, prioritized, reservations
 from .graph import cost_to_go, tiny_graph
-from .pibt import UNDECIDED, Grid, next_configuration
+from .pibt import TIE_BREAK, UNDECIDED, Grid, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath, clock
 from .sipp import plan_sipp, reserve
 from .spacetime import Constraints, headings_of_moves, path_cost, plan_pair, plan_timed
@@ -198,7 +198,7 @@ class _Search:
         there[self.count:] = self.others_at(node.depth + 1)
         who, where = constraint
         there[list(who)] = where
-        ties = self.rng.random((len(node.config), len(self.headings) + 1))
+        ties = TIE_BREAK * self.rng.random((len(node.config), len(self.headings) + 1))
         ok = next_configuration(self.grid, self.dist, ties, node.config, there, node.order, self.occ_here,
                                 self.occ_there, self.undo)
         return there if ok else None

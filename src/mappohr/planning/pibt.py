@@ -5,7 +5,9 @@ See docs/model.md#lacam-for-large-agents.
 Priority Inheritance with Backtracking (Okumura et al. 2022) decides every agent's next
 placement for one tick. Agents are taken in priority order; each tries its candidate
 placements (stay, or one valid move; heading := the move's direction) from the nearest to its
-goal, ties by a seeded draw. A candidate is refused when it collides with a placement already
+goal, ties by a seeded draw (``bias``: what each agent adds to each candidate's distance, a
+draw of size ``TIE_BREAK`` for PIBT's own order, or a policy's preferences, which PIBT then
+makes collision-free). A candidate is refused when it collides with a placement already
 decided for the next tick (the grid test through the offset table,
 docs/model.md#collision-model) or swaps cells with a decided agent. An undecided agent whose
 *current* placement the candidate collides with must make room: it inherits the priority and
@@ -40,6 +42,9 @@ from ..geometry import STEP_COST, STEPS
 from .problem import COST_TOLERANCE
 
 UNDECIDED = -1
+#: The scale of the seeded draw that breaks ties between equally near candidates (``bias``):
+#: far below any difference of distance.
+TIE_BREAK = 1e-6
 _TRYING, _MAKING_ROOM = 0, 1  # a frame chooses its agent's next candidate / pushes who is in its way
 
 
@@ -63,7 +68,7 @@ class Placements(NamedTuple):
     """Where the agents are and where they go: what one call of PIBT reads and fills."""
 
     dist: np.ndarray       # (N, V): each agent's distance to its goal
-    ties: np.ndarray       # (N, A + 1): each agent's draw for ties between its candidates
+    bias: np.ndarray       # (N, A + 1): added to each candidate's distance (stay, then each move)
     here: np.ndarray       # (N,) packed placements now
     there: np.ndarray      # (N,) packed next placements, UNDECIDED until decided
     occ_here: np.ndarray   # (V,) node -> the agent whose placement now is at that node, or -1
@@ -101,13 +106,13 @@ def _collides_with(occupancy, placements, table, reach, width, height, i, x, y, 
 
 
 @numba.njit(cache=True)
-def _candidates(static, headings, turns, width, dist_i, ties_i, here):
+def _candidates(static, headings, turns, width, dist_i, bias_i, here):
     """An agent's candidate placements from ``here``: stay, or a valid move towards a cell from
-    which its goal can still be reached; nearest to the goal first."""
+    which its goal can still be reached; the least distance to the goal plus bias first."""
     node = here >> 3
     out = np.empty(headings.shape[0] + 1, np.int64)
     keys = np.empty(headings.shape[0] + 1, np.float64)
-    out[0], keys[0], count = here, dist_i[node] + 1e-6 * ties_i[0], 1
+    out[0], keys[0], count = here, dist_i[node] + bias_i[0], 1
     for k in range(headings.shape[0]):
         d = headings[k]
         if static[node, d]:
@@ -115,7 +120,7 @@ def _candidates(static, headings, turns, width, dist_i, ties_i, here):
             if not np.isfinite(dist_i[v]):
                 continue  # a cell from which the goal cannot be reached: never enter it
             out[count] = v * 8 + (d if turns else 0)
-            keys[count] = dist_i[v] + 1e-6 * ties_i[k + 1]
+            keys[count] = dist_i[v] + bias_i[k + 1]
             count += 1
     order = np.argsort(keys[:count], kind="mergesort")
     return out[:count][order]
@@ -190,7 +195,7 @@ def _settle(roots, choose, grid, p, pushes, top):
 @numba.njit(cache=True)
 def _enter(depth, a, grid, p, pushes):
     """Frame ``depth`` starts agent a's choice: its candidates, none tried yet. Returns ``_TRYING``."""
-    options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.ties[a], p.here[a])
+    options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.bias[a], p.here[a])
     for k in range(options.shape[0]):  # not a slice assignment, which compiles numba's shape-error formatting
         pushes.candidates[depth, k] = options[k]
     pushes.count[depth], pushes.tried[depth] = options.shape[0], 0
@@ -226,13 +231,13 @@ def _rollback(undo, mark, top, there, occ_there):
 
 
 @numba.njit(cache=True)
-def next_configuration(grid, dist, ties, here, there, order, occ_here, occ_there, undo):
+def next_configuration(grid, dist, bias, here, there, order, occ_here, occ_there, undo):
     """Fill ``there`` (the next placement of every agent; entries already >= 0 are fixed:
     LaCAM's constraints, agents that may not move) by PIBT in ``order`` on ``grid`` (a
     :class:`Grid`). Returns whether a valid configuration was found: no two placements collide,
     no swaps, every agent stays or makes a valid move. ``occ_here``, ``occ_there`` (one entry
     per node) and ``undo`` (one per agent) are scratch arrays, all -1 on entry and on return."""
-    p = Placements(dist, ties, here, there, occ_here, occ_there, undo)
+    p = Placements(dist, bias, here, there, occ_here, occ_there, undo)
     width = grid.width
     count = here.shape[0]
     for i in range(count):
