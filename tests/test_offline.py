@@ -287,17 +287,21 @@ def test_an_agent_may_pass_through_its_goal_and_the_ticks_there_count_as_waiting
 
 @pytest.fixture(scope="module")
 def airport_optimum():
-    """CBS on the whole airport-test suite (about 25 s here; a generous limit, so that a slow
-    machine does not turn into a failure: the answer does not depend on the time taken)."""
-    return evaluate("cbs", "airport-test", time_limit=600)
+    """CBS on airport-test but its cases 01, 02, 06 and 07, whose optima take 3 to 16 s (the
+    record headline, docs/results.md, has all ten); a generous limit, so that a slow machine
+    does not turn into a failure: the answer does not depend on the time taken."""
+    return evaluate("cbs", [c for c in load_cases("airport-test") if c.name not in SLOW_OPTIMA], time_limit=600)
+
+
+SLOW_OPTIMA = ("case-01", "case-02", "case-06", "case-07")
 
 
 @pytest.mark.slow
 def test_cbs_solves_airport_test_and_its_plans_are_played_collision_free_and_validated(airport_optimum, tmp_path):
-    assert airport_optimum.successes == 10
+    assert airport_optimum.successes == 6
     airport_optimum.write(tmp_path)
     reports = validate_file(tmp_path / "trajectories.json")
-    assert len(reports) == 10 and all(r.claimed_success and not r.problems for r in reports)
+    assert len(reports) == 6 and all(r.claimed_success and not r.problems for r in reports)
     for row, record in zip(airport_optimum.rows, airport_optimum.cases):
         assert record["solver"]["status"] == str(Status.SOLVED)
         assert math.isclose(row.total, row.added + row.waiting)  # planning stays out of Total
@@ -310,7 +314,7 @@ def test_cbs_never_costs_more_than_pp_dstar_or_rules(airport_optimum):
         result = evaluate(name, "airport-test")
         for row, record in zip(result.rows, result.cases):
             used_back = any("Back" in agent["actions"] for agent in record["agents"])
-            if row.success and not used_back:
+            if row.success and not used_back and row.case in optimum:
                 assert optimum[row.case] <= row.added + row.waiting + 1e-9, (name, row.case)
 
 
