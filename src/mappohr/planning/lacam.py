@@ -345,8 +345,9 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
           window: int | None = None, anytime: bool = True, patience: int | None = PATIENCE,
           cautious: bool = False) -> Solution:
     """A plan for every agent: the first by LaCAM over all agents (for a tenth of the time),
-    else (or, when ``anytime``, also) over independent subproblems, the cheaper kept; then, when
-    ``anytime``, improved by LaCAM* over all agents until ``deadline`` (a
+    else by prioritized planning, else (or, when ``anytime`` and LaCAM found it, also) over
+    independent subproblems, the cheaper kept; then, when ``anytime``, improved by
+    large-neighbourhood search and LaCAM* over all agents until ``deadline`` (a
     :class:`~.problem.Deadline`, or seconds from the start), a proof of optimality, or
     ``patience`` configurations without a cheaper plan (None: no patience)
     (docs/model.md#lacam-for-large-agents).
