@@ -1,0 +1,51 @@
+"""``mappohr demonstrations``: an expert's actions as a learner sees them, one file for
+behaviour cloning (:mod:`mappohr.demonstrations`)."""
+
+from __future__ import annotations
+
+from ..errors import InputError
+from ..learn.config import VARIANTS
+from .command import SEED, TIME_LIMIT, Command, output_file
+
+
+def arguments(parser) -> None:
+    """The expert, the learner, the cases, the seed and the file to write."""
+    parser.add_argument("--cases", required=True, nargs="+", metavar="CASES",
+                        help="suites, folders or files to play (never a test suite: use the -train suites "
+                             "or generated cases)")
+    parser.add_argument("--expert", default="pibt-pp", metavar="NAME",
+                        help="a controller that acts in the learner's actions (default pibt-pp)")
+    parser.add_argument("--learner", default="mappo", choices=tuple(v for v in VARIANTS if VARIANTS[v].mode == "grid"),
+                        help="whose environment the rows are seen in (default mappo)")
+    parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
+                        help="the expert's time limit, where it takes one (pibt-pp: per planning of everybody)")
+    parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
+    parser.add_argument("--out", required=True, metavar="FILE.npz", help="the file to write")
+
+
+def run(args) -> int:
+    """Record and write; say how many rows from how many cases, and how many the expert solved."""
+    from ..demonstrations import record_demonstrations
+    from ..scenario import load_cases, test_suite_holding
+
+    out = output_file(args.out, (".npz",))
+    cases = [case for spec in args.cases for case in load_cases(spec)]
+    held_out = sorted({suite for suite in map(test_suite_holding, cases) if suite})
+    if held_out:
+        raise InputError.one("--cases", ", ".join(held_out), "a test suite: results are judged on it, "
+                             "so no learner may see it (use the -train suites or generated cases)")
+    try:
+        demos = record_demonstrations(cases, args.expert, args.learner, args.seed, args.time_limit, progress=True)
+    except ValueError as err:  # an unknown expert, or one of another action space
+        raise InputError.one("--expert", args.expert, str(err)) from None
+    written = demos.save(out)
+    solved = sum(case["solved"] for case in demos.meta["cases"])
+    print(f"wrote {written}: {len(demos.actions):,} rows from {len(cases)} cases, {solved} solved by {args.expert}")
+    return 0
+
+
+COMMAND = Command(
+    "demonstrations", "an expert's actions as a learner sees them: one .npz file for behaviour cloning",
+    "Play an expert controller (default pibt-pp) on every case in a learner's environment (default mappo's: "
+    "the grid moves and Wait) and write every agent's observation, action mask and expert action at every "
+    "tick to one compressed .npz file, with what made it. Test suites are refused.", arguments, run)

@@ -1,0 +1,122 @@
+"""Demonstrations: an expert controller's actions, seen as a learner would see them, written
+once to disk for behaviour cloning.
+
+An expert (by default ``pibt-pp``: prioritized planning of everybody, played through PIBT's
+step, 90 of 90 cases at 16 to 32 aircraft on the real airports) plays each case in the
+environment of a learner (by default ``mappo``'s: the eight grid moves and Wait). Every tick,
+every agent still moving gives one row: the observation the learner would have had, its
+action mask, and the action the expert took. The expert must act in the learner's action
+space, so it is an online controller of that mode: an offline plan (``lacam``, ``pp``) may
+pass through a goal and leave it, which the grid mode's world does not allow (it parks an
+aircraft where it first reaches its goal), and is played in the guided mode instead.
+
+The file is one compressed ``.npz`` (written atomically): the arrays of :class:`Demonstrations`
+and ``meta``, a JSON text saying who made it, how, and on which cases (each case's name, its
+source, its seed and whether the expert solved it), with the observation's layout, so that a
+training can check that it fits its environment and a reader can tell what the rows are.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from . import __version__
+from .control import make_controller
+from .env import make_env
+from .errors import InputError
+from .files import atomic_write
+from .learn.config import VARIANTS
+from .learn.layout import env_layout
+from .metrics import case_metrics
+from .scenario import Scenario
+
+ARRAYS = ("observations", "masks", "actions", "episodes", "agents", "ticks")
+
+
+@dataclass
+class Demonstrations:
+    """Rows of (observation, action mask, expert action), one per agent still moving per tick."""
+
+    observations: np.ndarray  # (R, F) float32
+    masks: np.ndarray         # (R, A) int8: the actions allowed
+    actions: np.ndarray       # (R,) int16: the expert's
+    episodes: np.ndarray      # (R,) int32: the row's episode, the cases in order
+    agents: np.ndarray        # (R,) int32: the agent's index in its case
+    ticks: np.ndarray         # (R,) int32
+    meta: dict                # expert, learner, environment settings, seed, cases, version
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the file atomically (temporary file, then rename)."""
+        arrays = {name: getattr(self, name) for name in ARRAYS}
+
+        def write(tmp: str) -> None:
+            with open(tmp, "wb") as handle:
+                np.savez_compressed(handle, meta=np.array(json.dumps(self.meta)), **arrays)
+
+        return atomic_write(path, write)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Demonstrations":
+        """Read a file of :meth:`save`; a file that is not one fails in one line naming it."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                missing = [k for k in ("meta", *ARRAYS) if k not in data.files]
+                if missing:
+                    raise InputError.one(path, missing[0], "missing: not a demonstrations file of mappohr")
+                loaded = cls(*(data[name] for name in ARRAYS), json.loads(str(data["meta"])))
+        except (OSError, ValueError, zipfile.BadZipFile) as err:
+            raise InputError.one(path, "file", f"cannot read it as demonstrations: {err}") from None
+        rows = len(loaded.actions)
+        if any(len(getattr(loaded, name)) != rows for name in ARRAYS):
+            raise InputError.one(path, "arrays", "not one row each: the file is damaged")
+        return loaded
+
+
+def record_demonstrations(cases: Sequence[Scenario], expert: str = "pibt-pp", learner: str = "mappo",
+                          seed: int = 0, time_limit: float | None = None, progress: bool = False) -> Demonstrations:
+    """Play ``expert`` on every case (case i with seed ``seed + i``) in ``learner``'s
+    environment and keep every agent's observation, mask and expert action at every tick."""
+    if not cases:
+        raise ValueError("no cases to record")
+    if learner not in VARIANTS:
+        raise ValueError(f"unknown learner {learner!r}: expected one of {', '.join(VARIANTS)}")
+    settings = VARIANTS[learner].env_settings()
+    controller = make_controller(expert, time_limit=time_limit)
+    if controller.settings["mode"] != settings["mode"]:
+        raise ValueError(f"{expert} acts in the {controller.settings['mode']} mode, {learner} learns in the "
+                         f"{settings['mode']} mode: the expert must act in the learner's actions")
+    columns: dict[str, list] = {name: [] for name in ARRAYS}
+    played, layout = [], None
+    for e, case in enumerate(tqdm(cases, desc=f"{expert} demonstrations", disable=not progress, leave=False)):
+        env = make_env([case], **settings)
+        layout = layout or {**env_layout(env), "agents": "any"}  # the actor's; the same for every case
+        observations, infos = env.reset(seed=seed + e)
+        controller.reset(env, seed + e)
+        while env.agents:
+            actions = controller.act(env, observations, infos)
+            moving = [(i, a) for i, a in enumerate(env.possible_agents) if a in actions]
+            columns["observations"].append(np.stack([observations[a]["observation"] for _, a in moving]))
+            columns["masks"].append(np.stack([observations[a]["action_mask"] for _, a in moving]))
+            columns["actions"].append(np.array([actions[a] for _, a in moving]))
+            columns["agents"].append(np.array([i for i, _ in moving]))
+            columns["episodes"].append(np.full(len(moving), e))
+            columns["ticks"].append(np.full(len(moving), env.view().tick))
+            observations, _, _, _, infos = env.step(actions)
+        solved = case_metrics(env.world, expert).success
+        played.append({"name": case.name, "source": str(case.source) if case.source else None,
+                       "agents": len(case.agents), "seed": seed + e, "solved": bool(solved)})
+    types = {"observations": np.float32, "masks": np.int8, "actions": np.int16, "episodes": np.int32,
+             "agents": np.int32, "ticks": np.int32}
+    arrays = {name: np.concatenate(columns[name]).astype(types[name]) for name in ARRAYS}
+    meta = {"expert": expert, "learner": learner, "environment": settings, "layout": layout, "seed": seed,
+            "cases": played,
+            "mappohr": __version__}
+    return Demonstrations(**arrays, meta=meta)
