@@ -61,7 +61,7 @@ def test_an_expert_that_acts_in_another_mode_is_refused():
 
 
 @pytest.mark.slow
-def test_the_command_writes_the_file_and_refuses_a_test_suite(tmp_path, capsys):
+def test_the_commands_write_the_file_refuse_a_test_suite_and_clone_it(tmp_path, capsys):
     from mappohr.cli import main
 
     out = tmp_path / "demos.npz"
@@ -73,3 +73,10 @@ def test_the_command_writes_the_file_and_refuses_a_test_suite(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "airport-test" in err and "test suite" in err
     assert not (tmp_path / "no.npz").exists()
+    assert main(["clone", "--demonstrations", str(out), "--epochs", "2", "--hidden", "16", "--out",
+                 str(tmp_path / "clone")]) == 0
+    printed = capsys.readouterr().out
+    assert "epoch 2: loss" in printed and "wrote " in printed and list((tmp_path / "clone").glob("checkpoint-*.pt"))
+    (tmp_path / "bad.npz").write_bytes(b"no")
+    assert main(["clone", "--demonstrations", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "c2")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1

@@ -273,6 +273,19 @@ class MADDPGSettings:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class CloneSettings:
+    """Behaviour cloning's settings."""
+
+    epochs: int = 30
+    lr: float = 1e-3
+    hidden: int = 128         # the actor's width (MAPPO's default)
+    chunk_length: int = 16    # ticks per training sequence
+    batch: int = 64           # sequences per gradient step
+    held_out: float = 0.2     # share of the episodes kept for validation (at least one)
+    seed: int = 0
+
+
 def check_known(kind, overrides: dict) -> None:
     """Every override names a field of the settings dataclass ``kind``."""
     known = {f.name for f in fields(kind)}
