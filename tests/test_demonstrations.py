@@ -80,3 +80,11 @@ def test_the_commands_write_the_file_refuse_a_test_suite_and_clone_it(tmp_path, 
     (tmp_path / "bad.npz").write_bytes(b"no")
     assert main(["clone", "--demonstrations", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "c2")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_cases_whose_observations_differ_are_refused():
+    from dataclasses import replace
+
+    case = load_cases("airport-4")[0]
+    with pytest.raises(ValueError, match="not the first case's"):
+        record_demonstrations([case, replace(case, name="four-way", connectivity=4)], "pibt-pp", "mappo")

@@ -97,7 +97,11 @@ def record_demonstrations(cases: Sequence[Scenario], expert: str = "pibt-pp", le
     played, layout = [], None
     for e, case in enumerate(tqdm(cases, desc=f"{expert} demonstrations", disable=not progress, leave=False)):
         env = make_env([case], **settings)
-        layout = layout or {**env_layout(env), "agents": "any"}  # the actor's; the same for every case
+        here = {**env_layout(env), "agents": "any"}  # the actor's: one for the whole file
+        if layout is not None and here != layout:
+            raise ValueError(f"case {case.name}: its observations are not the first case's "
+                             f"({here} against {layout}; a connectivity of its own?)")
+        layout = here
         observations, infos = env.reset(seed=seed + e)
         controller.reset(env, seed + e)
         while env.agents:
