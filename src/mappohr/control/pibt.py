@@ -40,7 +40,7 @@ import numpy as np
 from ..geometry import HEADING_OF_STEP, STEP_COST
 from ..planning import scenario_graph
 from ..planning.graph import cost_to_go, distances_to, move_headings
-from ..planning.cbs import prioritized
+from ..planning.cbs import QUICK, prioritized
 from ..planning.lacam import lacam, load_compiled_code
 from ..planning.pibt import TIE_BREAK, UNDECIDED, Grid, head_on, next_configuration, route_meets, ways_ahead
 from ..planning.problem import COST_TOLERANCE, Problem, Status
@@ -48,14 +48,10 @@ from .base import Controller
 
 TIE = 1e-3  # the weight of the seeded draw in a starting priority: it only breaks ties of distance
 
-#: How the joint plannings call prioritized planning (``planner="pp"``). ``parks``: the world
-#: parks an aircraft where it first reaches its goal. The rest is for speed: the shortest ways
-#: first (planning/cbs.py says by how much); earliest arrivals only
-#: (``exact=False``: on lax-32-train's first plans 4.5 x faster for sums of costs 2.1% higher,
-#: planning/sipp.py); the agent that found no path first in the next order (at 48 aircraft,
-#: on generated validation cases, one whose start the earlier ones run over: drawn orders ran
-#: out of time there). benchmarks/bench_pp.py measures the same settings.
-PP_SETTINGS = dict(parks=True, first="shortest", exact=False, reorder="promote")
+#: How the joint plannings call prioritized planning (``planner="pp"``): its settings for speed
+#: (planning/cbs.py's ``QUICK``), and ``parks``: the world parks an aircraft where it first
+#: reaches its goal. benchmarks/bench_pp.py measures the same settings.
+PP_SETTINGS = dict(parks=True, **QUICK)
 
 
 @dataclass(frozen=True)

@@ -260,6 +260,15 @@ def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
     return (x, y), h
 
 
+#: :func:`prioritized`'s settings for a first plan fast with many large agents (lacam's first
+#: plan, pibt-pp's plannings): the shortest ways first (see below by how much); earliest
+#: arrivals only (``exact=False``: on lax-32-train's first plans 4.5 x faster for sums of costs
+#: 2.1% higher, planning/sipp.py); the agent that found no path first in the next order (at 48
+#: aircraft, on generated validation cases, one whose start the earlier ones run over: drawn
+#: orders ran out of time there).
+QUICK = dict(first="shortest", exact=False, reorder="promote")
+
+
 def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, budget: int = 5_000_000,
                 orders: int = 20, low_level: str = "sipp", fixed: Sequence[bool] | None = None,
                 parks: bool = False, first: str = "index", exact: bool = True, reorder: str = "random"

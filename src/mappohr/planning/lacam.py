@@ -68,7 +68,7 @@ import numpy as np
 
 from ..geometry import STEPS
 from . import sipp, spacetime
-from .cbs import cbs, prioritized, reservations
+from .cbs import QUICK, cbs, prioritized, reservations
 from .graph import cost_to_go, tiny_graph
 from .pibt import TIE_BREAK, UNDECIDED, Grid, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath, clock
@@ -378,7 +378,7 @@ def lacam(problem: Problem, deadline: Deadline | float = 60.0, seed: int = 0, fi
             return finished(Status.INFEASIBLE)
         else:
             quick = prioritized(problem, Deadline(min(deadline.at, begun + PRIORITIZED_SHARE * limit)),
-                                subproblems.seed(), fixed=fixed, first="shortest", exact=False, reorder="promote")
+                                subproblems.seed(), fixed=fixed, **QUICK)
             generated += quick.expansions
             if quick.status == Status.SOLVED:
                 paths, by_lacam = dict(enumerate(quick.paths)), False
