@@ -32,6 +32,7 @@ from . import __version__
 from .control import make_controller
 from .env import make_env
 from .errors import InputError
+from .evaluate import run_episode
 from .files import atomic_write
 from .learn.config import VARIANTS
 from .learn.layout import env_layout
@@ -102,10 +103,8 @@ def record_demonstrations(cases: Sequence[Scenario], expert: str = "pibt-pp", le
             raise ValueError(f"case {case.name}: its observations are not the first case's "
                              f"({here} against {layout}; a connectivity of its own?)")
         layout = here
-        observations, infos = env.reset(seed=seed + e)
-        controller.reset(env, seed + e)
-        while env.agents:
-            actions = controller.act(env, observations, infos)
+
+        def keep(env, observations, actions, e=e):
             moving = [(i, a) for i, a in enumerate(env.possible_agents) if a in actions]
             columns["observations"].append(np.stack([observations[a]["observation"] for _, a in moving]))
             columns["masks"].append(np.stack([observations[a]["action_mask"] for _, a in moving]))
@@ -113,8 +112,8 @@ def record_demonstrations(cases: Sequence[Scenario], expert: str = "pibt-pp", le
             columns["agents"].append(np.array([i for i, _ in moving]))
             columns["episodes"].append(np.full(len(moving), e))
             columns["ticks"].append(np.full(len(moving), env.view().tick))
-            observations, _, _, _, infos = env.step(actions)
-        solved = case_metrics(env.world, expert).success
+
+        solved = case_metrics(run_episode(env, controller, 0, seed + e, watch=keep), expert).success
         played.append({"name": case.name, "source": str(case.source) if case.source else None,
                        "agents": len(case.agents), "seed": seed + e, "solved": bool(solved)})
     types = {"observations": np.float32, "masks": np.int8, "actions": np.int16, "episodes": np.int32,

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -127,11 +127,13 @@ def cell_text(value) -> str:
     return str(value)
 
 
-def run_episode(env, controller: Controller, case: int, seed: int, tick_seconds: list[float] | None = None) -> World:
+def run_episode(env, controller: Controller, case: int, seed: int, tick_seconds: list[float] | None = None,
+                watch: Callable[[object, dict, dict], None] | None = None) -> World:
     """One episode of ``controller`` on case ``case``; returns the finished world. ``tick_seconds``,
     when given, gets each tick's thinking time for every agent at once: the wall time of
     ``controller.act`` plus the tick's Replans, which the environment runs for a guided
-    controller (``reset``, where an offline solver plans, is not a tick)."""
+    controller (``reset``, where an offline solver plans, is not a tick). ``watch(env,
+    observations, actions)``, when given, sees each tick's actions before they are played."""
     observations, infos = env.reset(seed=seed, options={"case": case})
     controller.reset(env, seed)
     clock = time.perf_counter
@@ -139,6 +141,8 @@ def run_episode(env, controller: Controller, case: int, seed: int, tick_seconds:
         started = clock()
         actions = controller.act(env, observations, infos)
         chose, planned = clock() - started, env.world.replan_seconds
+        if watch is not None:
+            watch(env, observations, actions)
         observations, _, _, _, infos = env.step(actions)
         if tick_seconds is not None:
             tick_seconds.append(chose + env.world.replan_seconds - planned)
