@@ -1,17 +1,21 @@
 """Behaviour cloning from pibt-pp's demonstrations: the actor learns to take the expert's
 actions on episodes it never saw far better than the expert's most common action does, and
-the checkpoint plays as mappo and under the shield."""
+the checkpoint plays as mappo and under the shield, and a training can start from it."""
 
 import numpy as np
 import pytest
+import torch
 
 from mappohr import load_cases
 from mappohr.control.learned import LearnedController
 from mappohr.control.shield import ShieldedController
 from mappohr.demonstrations import record_demonstrations
+from mappohr.errors import InputError
 from mappohr.evaluate import evaluate
+from mappohr.learn.checkpoint import read
 from mappohr.learn.config import CloneSettings
 from mappohr.learn.imitation import _chunks, clone
+from mappohr.learn.registry import train_algo
 
 
 @pytest.mark.slow
@@ -33,3 +37,20 @@ def test_chunks_cover_every_row_once_in_tick_order_per_agent():
     pieces = _chunks(Rows, np.arange(7), 2)
     assert sorted(np.concatenate(pieces).tolist()) == list(range(7))
     assert [p.tolist() for p in pieces] == [[0, 2], [6], [1, 3], [4, 5]]
+
+
+@pytest.mark.slow
+def test_a_training_can_start_its_actor_from_another_checkpoint(tmp_path):
+    """``init``: the actor starts as the given checkpoint's (not as the run's own seed would
+    make it); a checkpoint of another observation is refused in one line."""
+    cases = load_cases("airport-examples")
+    first = train_algo("mappo-n", cases, tmp_path / "a", steps=0, num_envs=1, seed=1, progress_bar=False)
+    started = train_algo("mappo-n", cases, tmp_path / "b", steps=0, num_envs=1, seed=2, init=str(first),
+                         progress_bar=False)
+    fresh = train_algo("mappo-n", cases, tmp_path / "c", steps=0, num_envs=1, seed=2, progress_bar=False)
+    actor = lambda path: read(path)["actor"]
+    assert all(torch.equal(actor(started)[k], actor(first)[k]) for k in actor(first))
+    assert not all(torch.equal(actor(fresh)[k], actor(first)[k]) for k in actor(first))
+    other = train_algo("mappo", cases, tmp_path / "d", steps=0, num_envs=1, progress_bar=False)
+    with pytest.raises(InputError, match="does not fit the environment"):
+        train_algo("mappo-n", cases, tmp_path / "e", steps=0, num_envs=1, init=str(other), progress_bar=False)

@@ -83,10 +83,12 @@ def test_unknown_names_and_options_are_answered_with_the_valid_ones(capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and all(name in err for name in CONTROLLERS)
     for argv, expected in (
-            (["--controller", "dstar", "--sample"], "takes no --sample (only mappohr, mappoh, mappo, ppohr, mappohr-n do)"),
+            (["--controller", "dstar", "--sample"],
+             "takes no --sample (only mappohr, mappoh, mappo, ppohr, mappohr-n, mappo-n, mappo-first, mappo-n-first do)"),
             (["--controller", "rules", "--time-limit", "5"], "takes no --time-limit (only cbs, pp, lacam, pibt-pp do)"),
             (["--controller", "random", "--checkpoint", "x.pt"],
-             "takes no --checkpoint (only mappohr, mappoh, mappo, ppohr, mappohr-n, maddpg, mappo-shield, onnx do)"),
+             "takes no --checkpoint (only mappohr, mappoh, mappo, ppohr, mappohr-n, mappo-n, maddpg, mappo-shield, "
+             "mappo-first, mappo-n-shield, mappo-n-first, onnx do)"),
             (["--controller", "cbs", "--time-limit", "0"], "--time-limit: expected a number greater than 0")):
         assert main(["evaluate", "--cases", "airport-examples", *argv]) == 2
         assert expected in capsys.readouterr().err

@@ -11,6 +11,8 @@ from mappohr import Footprint, GridMap, make_env
 from mappohr.control.registry import make_controller
 from mappohr.env.observation import STALL_TICKS
 from mappohr.geometry import DIRECTIONS
+from mappohr.planning import scenario_graph
+from mappohr.planning.graph import cost_to_go, move_headings
 from mappohr.scenario import AgentSpec, Scenario
 
 
@@ -20,8 +22,35 @@ def test_the_size_does_not_depend_on_the_number_of_agents(suite, count):
     observations, _ = env.reset(seed=0)
     assert len(env.possible_agents) == count
     assert observations["agent_0"]["observation"].shape == (3 + 2 + 4 * (5 + 4) + 3 * 20,)
-    with pytest.raises(ValueError, match="guided mode only"):
-        make_env(suite, features="scale", mode="grid")
+    grid = make_env(suite, features="scale", k_nearest=4, mode="grid", rule_mask=False, decision_cap=None)
+    observations, _ = grid.reset(seed=0)
+    assert observations["agent_0"]["observation"].shape == (3 + 2 + 8 + 4 * (4 + 9) + 3 * 20,)
+
+
+def test_each_move_is_worth_its_change_of_the_planners_cost_to_go():
+    """``o_c`` (grid mode, at scale), worked out in Python from the planners' cost-to-go and move
+    graph, for every agent at every tick of a PIBT episode."""
+    env = make_env("lax-8", mode="grid", features="scale", k_nearest=4, rule_mask=False, decision_cap=None)
+    controller = make_controller("pibt")
+    observations, infos = env.reset(seed=0)
+    controller.reset(env, 0)
+    graph = scenario_graph(env.world.scenario)
+    fields = [cost_to_go(graph, a.goal) for a in env.world.scenario.agents]
+    moves, layout, checked = move_headings(env.world.scenario.connectivity), env.layout, 0
+    for _ in range(40):
+        for i, agent in enumerate(env.world.agents):
+            (x, y), here = agent.cell, fields[i][agent.cell[1], agent.cell[0]]
+            expected = []
+            for h in moves:
+                dx, dy = DIRECTIONS[h]
+                valid = graph.static_edges[y, x, h] and np.isfinite(here) and np.isfinite(fields[i][y + dy, x + dx])
+                expected.append(np.clip((fields[i][y + dy, x + dx] - here) / math.hypot(dx, dy), -1, 1) if valid else 1)
+            assert env.vectors[i, layout.moves] == pytest.approx(expected, abs=1e-6), (env.world.tick, i)
+            checked += int(min(expected) < 1)
+        if not env.agents:
+            break
+        observations, _, _, _, infos = env.step(controller.act(env, observations, infos))
+    assert checked > 100, "agents with moves to weigh"
 
 
 def _heading(cells, m) -> int:

@@ -1,14 +1,19 @@
-"""The shield (``mappo-shield``): with no weight on the policy it is ``pibt`` move for move; with
-a policy that wants to wait, nobody moves but whom pibt plans; whatever an (untrained) policy prefers, every
-episode is collision-free by the exact-geometry validator."""
+"""The shields: with no weight on the policy ``mappo-shield`` is ``pibt`` move for move; with a
+policy that wants to wait, nobody moves at the first tick but whom pibt plans, whether the
+policy ranks or gives its first choice; whatever an (untrained) policy prefers, every episode
+is collision-free by the exact-geometry validator; in training, the shield plays the joint
+move and the samples keep the policy's draws."""
 
+import numpy as np
 import pytest
 import torch
 
 from mappohr import load_cases, make_env
 from mappohr.control.pibt import PibtController
 from mappohr.control.registry import GRID
-from mappohr.control.shield import ShieldedController
+from mappohr.control.shield import PibtShield, ShieldedController
+from mappohr.learn.config import SettingError, TrainSettings
+from mappohr.learn.mappo import EnvSlot, Learner, Progress, collect, train
 from mappohr.errors import InputError
 from mappohr.evaluate import run_case
 from mappohr.learn.registry import train_algo
@@ -36,10 +41,11 @@ def test_with_no_weight_on_the_policy_the_shield_is_pibt(untrained):
         assert states(shielded) == states(run_case(pibt, case, 7)), case.name
 
 
-def test_a_policy_that_wants_to_wait_keeps_everybody_still_but_pibt_s_plannings(untrained):
+@pytest.mark.parametrize("choice", ["rank", "first"])
+def test_a_policy_that_wants_to_wait_keeps_everybody_still_but_pibt_s_plannings(untrained, choice):
     """Every agent waits at the first tick but those in pibt's joint plan of a head-on meeting,
-    which the shield keeps (the policy ranks PIBT's candidates, not the plan's placements)."""
-    shield = ShieldedController(untrained)
+    which the shield keeps (the policy orders PIBT's candidates, not the plan's placements)."""
+    shield = ShieldedController(untrained, choice)
     with torch.no_grad():
         shield.actor.head.weight.zero_()
         shield.actor.head.bias.fill_(-10.0)
@@ -70,3 +76,53 @@ def test_a_checkpoint_of_another_action_space_is_refused(tmp_path):
         ShieldedController(guided)
     with pytest.raises(ValueError, match="needs --checkpoint"):
         ShieldedController(None)
+
+
+class Watched(PibtShield):
+    """The training's shield, keeping what it was asked and what it answered."""
+
+    def __init__(self):
+        super().__init__()
+        self.asked, self.answered = [], []
+
+    def act_on(self, env, observations, infos, first):
+        actions = super().act_on(env, observations, infos, first)
+        self.asked.append(dict(first))
+        self.answered.append({i: actions[a] for i, a in enumerate(env.possible_agents) if a in actions})
+        return actions
+
+
+def _untrained_rollout(shield):
+    settings = TrainSettings(algo="mappo-n", shield=shield is not None, num_envs=1, ticks_per_update=300, seed=0)
+    slot = EnvSlot(make_env(load_cases("airport-8-train")[:3], **settings.env_settings()), shield=shield)
+    size = slot.env.layout.size
+    torch.manual_seed(0)
+    learner = Learner.build(settings, size, 3 * size, slot.env.n_actions)
+    sequences, episodes = collect([slot], learner, settings, np.random.default_rng(0), Progress(),
+                                  torch.Generator().manual_seed(0))
+    collisions = -sum(e["components"]["collision"] for e in episodes) / 100 + int(slot.env.world.collided.sum())
+    return sequences, episodes, collisions, int(slot.env.world.arrived.sum())
+
+
+@pytest.mark.slow
+def test_in_training_the_shield_plays_the_joint_move_and_the_samples_keep_the_policy_s_choices():
+    """An untrained mappo-n brings nobody to the goal on its own; with the shield in the loop
+    every episode is solved without a collision, each sample holds the action the policy drew
+    (the shield's first choice), and the world plays the shield's answer, which overrules some."""
+    _, episodes, _, arrived = _untrained_rollout(None)
+    assert arrived == 0 and not any(e["success"] for e in episodes)
+    shield = Watched()
+    sequences, episodes, collisions, _ = _untrained_rollout(shield)
+    assert collisions == 0 and episodes and all(e["success"] for e in episodes)
+    drawn = [s.action for seq in sequences for s in seq]
+    asked = [a for first in shield.asked for a in first.values()]
+    assert sorted(drawn) == sorted(asked) and len(drawn) > 500
+    overruled = sum(first[i] != answer[i] for first, answer in zip(shield.asked, shield.answered) for i in first)
+    assert 0 < overruled < len(asked)
+
+
+def test_the_shield_in_training_takes_grid_learners_only():
+    with pytest.raises(SettingError, match="shield"):
+        TrainSettings(algo="mappohr-n", shield=True)
+    with pytest.raises(SettingError, match="make_shield"):
+        train(TrainSettings(algo="mappo-n", shield=True, steps=0), load_cases("airport-examples"), "unused")

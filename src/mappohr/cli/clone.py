@@ -38,7 +38,9 @@ def run(args) -> int:
     for epoch in history:
         print(f"epoch {epoch.epoch}: loss {epoch.loss:.4f}, held-out accuracy {epoch.accuracy:.3f}")
     print(f"the expert's most common action alone: {baseline:.3f} of the held-out rows")
-    print(f"wrote {path} (play it with --controller {demos.meta['learner']} or mappo-shield --checkpoint {path})")
+    learner = demos.meta["learner"]
+    print(f"wrote {path} (play it with --controller {learner}, {learner}-first or {learner}-shield --checkpoint "
+          f"{path}; fine-tune it with mappohr train --algo {learner} --shield --init {path})")
     return 0
 
 
@@ -46,4 +48,4 @@ COMMAND = Command(
     "clone", "behaviour cloning: an actor taught to take an expert's actions, from mappohr demonstrations",
     "Train a MAPPO actor on a demonstrations file (cross-entropy to the expert's action under the mask, "
     "sequences of 16 ticks) with a fifth of its episodes held out, and write a checkpoint that the learned "
-    "controllers and mappo-shield play.", arguments, run)
+    "controllers and the shields play, and that mappohr train --init fine-tunes.", arguments, run)

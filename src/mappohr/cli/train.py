@@ -12,7 +12,7 @@ from .command import Command, bounded, refuse_test_suite
 
 # The settings that have a flag of their own; every other one is --set NAME=VALUE.
 FLAGS = {"steps": "--steps", "seed": "--seed", "num_envs": "--num-envs", "lr": "--lr", "entropy": "--entropy",
-         "anneal": "--anneal", "preset": "--preset"}
+         "anneal": "--anneal", "preset": "--preset", "shield": "--shield", "init": "--init"}
 
 
 def arguments(parser) -> None:
@@ -32,6 +32,12 @@ def arguments(parser) -> None:
                         help="MAPPO: learning rate and entropy bonus fall linearly to 0 over the run")
     parser.add_argument("--entropy", type=float, metavar="COEF",
                         help="MAPPO: entropy bonus coefficient (default: the preset's, 0.01)")
+    parser.add_argument("--shield", action="store_true",
+                        help="MAPPO, grid learners: the shield in the loop, each agent's sampled action its first "
+                             "choice, pibt's step the joint move played (docs/model.md#the-shield)")
+    parser.add_argument("--init", metavar="CHECKPOINT",
+                        help="MAPPO: start the actor from this checkpoint's (a clone: mappohr clone); the critic "
+                             "starts fresh")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="any other setting (a field of TrainSettings or MADDPGSettings), checked like the flags")
     parser.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
@@ -53,9 +59,9 @@ def overrides(args) -> dict:
 
     kind = MADDPGSettings if args.algo == "maddpg" else TrainSettings
     given = {"steps": args.steps, "seed": args.seed, "num_envs": args.num_envs, "lr": args.lr,
-             "anneal": args.anneal or None, "entropy": args.entropy}
+             "anneal": args.anneal or None, "entropy": args.entropy, "shield": args.shield or None, "init": args.init}
     if args.algo == "maddpg":  # MAPPO's flags only
-        for name in ("anneal", "entropy"):
+        for name in ("anneal", "entropy", "shield", "init"):
             if given.pop(name) is not None:
                 raise InputError.one(FLAGS[name], "", "maddpg takes no such setting (MAPPO's only)")
     args.set_names = set()
@@ -87,6 +93,7 @@ def run(args) -> int:
     import signal
 
     from ..control.classic import dstar_expert
+    from ..control.shield import PibtShield
     from ..learn import train_algo
     from ..learn.checkpoint import NonFiniteWeights
     from ..learn.runlog import Interrupted
@@ -98,7 +105,8 @@ def run(args) -> int:
     refuse_test_suite(cases)
     try:
         checkpoint = train_algo(args.algo, cases, args.out, preset=args.preset, resume=args.resume,
-                                force=args.force, progress_bar=not args.quiet, make_expert=dstar_expert, **settings)
+                                force=args.force, progress_bar=not args.quiet, make_expert=dstar_expert,
+                                make_shield=PibtShield, **settings)
     except SettingError as err:
         raise InputError.one(flag(err.field, args.set_names), "", err.message) from None
     except InputError:

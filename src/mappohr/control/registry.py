@@ -19,6 +19,7 @@ from types import MappingProxyType
 from typing import Callable, Mapping
 
 from ..env.settings import DECISION_CAP
+from ..errors import InputError
 from ..learn.registry import LEARNERS, LearnerSpec, shipped_policy
 from ..registry import Registry
 from .base import Controller
@@ -173,9 +174,17 @@ def _pibt_cautious(options: Options) -> Controller:
     return PibtController("pibt-cautious", OnlinePibt(cautious=True))
 
 
-def _mappo_shield(options: Options) -> Controller:
-    from .shield import ShieldedController  # torch: only when a learned controller is built
-    return ShieldedController(options.checkpoint)
+def _shielded(learner: str, choice: str) -> Callable[[Options], Controller]:
+    def make(options: Options) -> Controller:
+        from .shield import ShieldedController  # torch: only when a learned controller is built
+        suffix = "-first" if choice == "first" else "-shield"
+        name = f"{learner}{suffix}{'-sampled' if options.sample else ''}"
+        controller = ShieldedController(options.checkpoint, choice, sample=options.sample, name=name)
+        if controller.layout["algo"] != learner:
+            raise InputError.one(options.checkpoint, "checkpoint", f"a {controller.layout['algo']} checkpoint, not "
+                                 f"{learner}: use --controller {controller.layout['algo']}{suffix}")
+        return controller
+    return make
 
 
 def _mappo_policy(name: str) -> Callable[[Options], Controller]:
@@ -246,10 +255,17 @@ register(ControllerSpec("pibt-cautious", "pibt that never moves an aircraft into
                         GRID, _pibt_cautious))
 for _learner in LEARNERS.values():
     register(playing(_learner))
-register(ControllerSpec("mappo-shield", "a grid-mode MAPPO policy's ranking of each aircraft's moves, made "
-                                        "collision-free by pibt's step (a shield; needs --checkpoint)",
-                        MappingProxyType(LEARNERS["mappo"].variant.env_settings()), _mappo_shield,
-                        takes_checkpoint=True, learner="mappo"))
+# The shields (docs/model.md#the-shield): every grid-mode MAPPO learner's policy, made safe by pibt's step.
+for _learner in LEARNERS.values():
+    if _learner.family == "mappo" and _learner.variant.mode == "grid":
+        _settings = MappingProxyType(_learner.variant.env_settings())
+        register(ControllerSpec(f"{_learner.name}-shield", f"{_learner.name}'s ranking of each aircraft's moves, made "
+                                "collision-free by pibt's step (a shield; needs --checkpoint)", _settings,
+                                _shielded(_learner.name, "rank"), takes_checkpoint=True, learner=_learner.name))
+        register(ControllerSpec(f"{_learner.name}-first", f"{_learner.name}'s first choice (--sample: a drawn one) "
+                                "for each aircraft, then pibt's order, made collision-free by pibt's step (needs "
+                                "--checkpoint)", _settings, _shielded(_learner.name, "first"), takes_checkpoint=True,
+                                sampleable=True, learner=_learner.name))
 # An exported actor runs in the environment it was trained in; one registration has one
 # environment, so this one plays the policies of MAPPOHR's (mappohr, ppohr).
 ONNX = MappingProxyType(LEARNERS["mappohr"].variant.env_settings())

@@ -1,23 +1,27 @@
-"""``mappo-shield``: a grid-mode policy's preferences, made collision-free by PIBT.
+"""The shield: a grid-mode policy's preferences, made collision-free by PIBT.
 
 See docs/model.md#the-shield.
 
 A learned policy that picks every agent's move on its own collides, loops and jams as soon as
 the traffic is dense. A *shield* lets it choose and keeps its choices safe (CS-PIBT, Veerapaneni
-et al. 2024; SSIL, ICRA 2025): every tick the policy's action probabilities rank each agent's
-candidates (stay, or one of the grid moves) and footprint PIBT turns the ranked choices into
-one joint move that collides with nobody and swaps with nobody. The controller is the online
-``pibt`` controller (:mod:`.pibt`, its head-on and stall plannings included) with one change:
-where ``pibt`` orders each agent's candidates by cost-to-go alone, here a candidate's key is
+et al. 2024; SSIL, ICRA 2025): every tick the policy's preferences order each agent's
+candidates (stay, or one of the grid moves) and footprint PIBT turns them into one joint move
+that collides with nobody and swaps with nobody. The shield is the online ``pibt`` controller
+(:mod:`.pibt`, its head-on and stall plannings included) with one change: where ``pibt`` orders
+each agent's candidates by cost-to-go alone, here a candidate's key is its cost-to-go plus the
+agent's *preference* for its action. Two ways of preferring, two controllers per grid learner:
 
-    cost-to-go + ``weight`` x (-log p(its action)),
+- ``<learner>-first``: the policy's first choice (its most likely action, or with ``--sample``
+  one drawn from it) comes first, then PIBT's own order (the cost-to-go). This is how the
+  learner trains with the shield in the loop (``mappohr train --shield``), and what SSIL calls
+  "greedy action + shield".
+- ``<learner>-shield``: the policy's whole ranking, ``weight`` x (-log p(action)) added to the
+  cost-to-go, so with the default weight the policy's order rules and the cost-to-go only
+  breaks its ties.
 
-so with the default weight the policy's order rules and the cost-to-go only breaks its ties;
-with ``weight = 0`` it is ``pibt`` exactly (same draws, same moves), which is what the policy is
-measured against.
-
-The policy is a MAPPO actor of a grid-mode variant (``mappo``: the eight moves and Wait,
-validity mask only); its GRU state advances once a tick for every agent still moving.
+With no preference (weight 0, no first choice) either is ``pibt`` exactly (same draws, same
+moves): what a policy is measured against. The policy is a MAPPO actor of a grid-mode learner
+(``mappo``, ``mappo-n``); its GRU state advances once a tick for every agent still moving.
 """
 
 from __future__ import annotations
@@ -42,22 +46,58 @@ WEIGHT = 100.0
 #: Below this log-probability an action counts as impossible (its key stays finite, so that
 #: PIBT may still take it when pushed; it is then the last of the agent's candidates).
 FLOOR = -30.0
+#: What a first choice takes off its key: more than any cost-to-go on a map, so it comes first.
+FIRST = -1e7
+CHOICES = ("first", "rank")
 
 
-class ShieldedController(PibtController):
-    """A grid-mode MAPPO policy ranks each agent's moves, PIBT's step makes them safe."""
+class PibtShield(PibtController):
+    """``pibt`` whose candidates are ordered by per-agent preferences (:meth:`prefer`) before the
+    cost-to-go: the joint move of the agents' choices that PIBT can make safe."""
 
-    def __init__(self, checkpoint: str | None, weight: float = WEIGHT, name: str = "mappo-shield"):
+    def __init__(self, name: str = "pibt-shield"):
         super().__init__(name)
-        if checkpoint is None:
-            raise ValueError(f"{name} needs --checkpoint FILE: a checkpoint of a grid-mode learner "
-                             f"({', '.join(grid_learners())}; see mappohr train)")
-        self.path, self.weight = Path(checkpoint), float(weight)
-        data = read(self.path)
+        self.preference: np.ndarray | None = None
+
+    def prefer(self, preference: np.ndarray | None) -> None:
+        """(N, A): what each agent adds to the key of each of its actions (Wait last) at the
+        next :meth:`act`; None: none, ``pibt``'s own order."""
+        self.preference = preference
+
+    def act_on(self, env, observations, infos, first: dict[int, int]) -> dict[str, int]:
+        """The joint move in which each agent of ``first`` (index -> action) tries that action
+        first, then PIBT's order: the training's shield (``mappohr train --shield``)."""
+        preference = np.zeros((len(env.possible_agents), self.wait + 1))
+        if first:
+            agents = np.fromiter(first, np.int64, len(first))
+            preference[agents, np.fromiter(first.values(), np.int64, len(first))] = FIRST
+        self.prefer(preference)
+        return self.act(env, observations, infos)
+
+    def _bias(self, view) -> np.ndarray:
+        """pibt's tie-breaking draw plus each candidate's preference."""
+        bias = super()._bias(view)
+        if self.preference is None:
+            return bias
+        actions = np.concatenate([[self.wait], self.action_of[self.grid.headings]])  # stay, then each move
+        return bias + self.preference[:, actions]
+
+
+class ShieldedController(PibtShield):
+    """A grid-mode MAPPO policy prefers each agent's moves, PIBT's step makes them safe."""
+
+    def __init__(self, checkpoint: str | None, choice: str = "rank", weight: float = WEIGHT, sample: bool = False,
+                 name: str | None = None):
+        if choice not in CHOICES:
+            raise ValueError(f"choice must be one of {', '.join(CHOICES)}, got {choice!r}")
+        data = read(_needed(checkpoint, name or "the shield"))
         algo = data["settings"]["algo"]
         if algo not in grid_learners():
-            raise InputError.one(self.path, "checkpoint", f"a {algo} checkpoint, whose actions are not grid moves: "
-                                 f"{name} takes {', '.join(grid_learners())}")
+            raise InputError.one(checkpoint, "checkpoint", f"a {algo} checkpoint, whose actions are not grid "
+                                 f"moves: the shield takes {', '.join(grid_learners())}")
+        suffix = "-first" if choice == "first" else "-shield"
+        super().__init__(name or f"{algo}{suffix}{'-sampled' if sample else ''}")
+        self.path, self.choice, self.weight, self.sample = Path(checkpoint), choice, float(weight), sample
         self.settings = env_settings(algo)
         self.actor, self.layout = recurrent_actor(data, self.path)
 
@@ -66,24 +106,38 @@ class ShieldedController(PibtController):
         check_layout(self.layout, env_layout(env), self.path)
         super().reset(env, seed)
         self.hidden = torch.zeros((len(env.possible_agents), self.layout["hidden"]))
-        self.log_p = np.zeros((len(env.possible_agents), self.wait + 1))
+        self.generator = torch.Generator().manual_seed(seed or 0)
 
     @torch.no_grad()
     def act(self, env, observations, infos):
-        """The policy's log-probabilities for every agent still moving, then pibt's tick."""
+        """The policy's preferences for every agent still moving, then pibt's tick."""
         moving = [i for i, a in enumerate(env.possible_agents) if a in observations and a in env.agents]
+        preference = np.zeros((len(env.possible_agents), self.wait + 1))
         if moving:
             names = [env.possible_agents[i] for i in moving]
             obs = torch.from_numpy(np.stack([observations[a]["observation"] for a in names]))
             masks = torch.from_numpy(np.stack([observations[a]["action_mask"] for a in names]))
             logits, self.hidden[moving] = self.actor.step(obs, self.hidden[moving])
-            self.log_p[moving] = torch.log_softmax(masked_logits(logits, masks), -1).clamp(min=FLOOR).numpy()
+            logits = masked_logits(logits, masks)
+            if self.choice == "rank":
+                preference[moving] = -self.weight * torch.log_softmax(logits, -1).clamp(min=FLOOR).numpy()
+            if self.sample:
+                chosen = torch.multinomial(torch.softmax(logits, -1), 1, generator=self.generator).squeeze(1)
+            elif self.choice == "first":
+                chosen = logits.argmax(-1)
+            else:
+                chosen = None
+            if chosen is not None:
+                preference[moving, chosen.numpy()] += FIRST
+        self.prefer(preference)
         return super().act(env, observations, infos)
 
-    def _bias(self, view) -> np.ndarray:
-        """pibt's tie-breaking draw plus ``weight`` x -log p of each candidate's action."""
-        actions = np.concatenate([[self.wait], self.action_of[self.grid.headings]])  # stay, then each move
-        return super()._bias(view) - self.weight * self.log_p[:, actions]
+
+def _needed(checkpoint: str | None, name: str) -> str:
+    if checkpoint is None:
+        raise ValueError(f"{name} needs --checkpoint FILE: a checkpoint of a grid-mode learner "
+                         f"({', '.join(grid_learners())}; see mappohr train and mappohr clone)")
+    return checkpoint
 
 
 def grid_learners() -> tuple[str, ...]:

@@ -12,10 +12,15 @@ block       size    features (bounds)
                     goal, over 32, clipped to 1; its rank by distance left among the agents
                     still moving, over N - 1 (0: the farthest; ties by index, so no two agents
                     share a rank)
+``o_c``     A - 1   ``features="scale"`` in grid mode only: per grid move, how much it
+                    brings the agent closer to its goal, the change of the static cost-to-go
+                    over the move's length (-1..1: -1 straight down the cost-to-go); 1 where
+                    the move is off the pavement or leads nowhere
 ``o_d``     K(4+A)  per nearest other agent: dx / W, dy / H (-1..1), distance / diagonal
                     (0..1), collision possible next tick (0/1), its last action one-hot (0/1);
-                    zeros where fewer agents exist; ``features="scale"`` adds a sixth, whether
-                    its next n guide nodes and mine cross (a pair of them collides), K(5+A)
+                    zeros where fewer agents exist; ``features="scale"`` in guided mode adds
+                    one more, whether its next n guide nodes and mine cross (a pair of them
+                    collides), K(5+A)
 ``o_p``     n       risk at guide node k = 1..n (grid mode: the k-th cell ahead along the
                     heading, the map included); 0 past the goal
 ``o_n``     2n      my footprint at my heading k cells up (-y), then k cells down (+y),
@@ -23,8 +28,9 @@ block       size    features (bounds)
 ==========  ======  =========================================================================
 
 Two aircraft, K = 1, n = 20, guided (A = 4): 3 + 8 + 20 + 40 = 71 features, the paper's
-input; grid mode (A = 9): 76. ``features="scale"`` (guided mode only), K = 4: 3 + 2 + 36 + 60
-= 101, whatever the number of agents.
+input; grid mode (A = 9): 76. ``features="scale"``, K = 4: guided, 3 + 2 + 36 + 60 = 101; grid
+(the shield's policy, which chooses among the moves, so it is told what each is worth),
+3 + 2 + 8 + 52 + 60 = 125; whatever the number of agents.
 
 The critic input of agent i: its observation, the others' in agent order, a one-hot of i,
 and its distances to the others over the map diagonal (145 for two aircraft, guided); or,
@@ -41,7 +47,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..geometry import STEPS
+from ..geometry import STEP_COST, STEPS
 from .risk import hit
 from .world import World
 
@@ -57,6 +63,7 @@ class Blocks(NamedTuple):
     neighbours: int      # o_d's start
     neighbour_size: int  # features per neighbour
     crossing: bool       # the last feature of a neighbour: whether our guides cross
+    moves: int           # o_c's start, or -1: none
 
 
 @dataclass(frozen=True)
@@ -73,8 +80,8 @@ class ObservationLayout:
     @functools.cached_property
     def neighbour_size(self) -> int:
         """Features per neighbour: dx, dy, distance, collision possible, last action (and, at
-        scale, whether our guides cross)."""
-        return 4 + self.n_actions + (self.features == "scale")
+        scale in guided mode, whether our guides cross)."""
+        return 4 + self.n_actions + (self.features == "scale" and self.mode == "guided")
 
     @functools.cached_property
     def goal(self) -> slice:
@@ -87,9 +94,15 @@ class ObservationLayout:
         return slice(3, 5 if self.features == "scale" else 3)
 
     @functools.cached_property
+    def moves(self) -> slice:
+        """``o_c``: what each grid move is worth (empty but at scale in grid mode)."""
+        size = self.n_actions - 1 if self.features == "scale" and self.mode == "grid" else 0
+        return slice(self.priority.stop, self.priority.stop + size)
+
+    @functools.cached_property
     def neighbours(self) -> slice:
         """``o_d``: K blocks of :attr:`neighbour_size`."""
-        return slice(self.priority.stop, self.priority.stop + self.k_nearest * self.neighbour_size)
+        return slice(self.moves.stop, self.moves.stop + self.k_nearest * self.neighbour_size)
 
     @functools.cached_property
     def path(self) -> slice:
@@ -111,13 +124,15 @@ class ObservationLayout:
         """Where the compiled pass writes: the starts of ``o_p``, ``o_n`` and ``o_d``, and the
         neighbour block."""
         return Blocks(self.path.start, self.updown.start, self.neighbours.start, self.neighbour_size,
-                      self.features == "scale")
+                      self.features == "scale" and self.mode == "guided",
+                      self.moves.start if self.moves.stop > self.moves.start else -1)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) of the observation Box."""
         low, high = np.zeros(self.size, np.float32), np.ones(self.size, np.float32)
         low[:2] = -1.0
         high[2] = PROGRESS_CLIP
+        low[self.moves] = -1.0
         for slot in range(self.k_nearest):
             base = self.neighbours.start + slot * self.neighbour_size
             low[base:base + 2] = -1.0
@@ -200,6 +215,8 @@ def _observe(world, blocks, slots, out):
             for m in range(lookahead):
                 out[i, path_start + m] = _cost_ratio_at(fields, initial, i, x + (m + 1) * STEPS[h, 0],
                                                         y + (m + 1) * STEPS[h, 1], clip)
+            if blocks.moves >= 0:
+                _move_worth(fields[i], tables.static_edges, tables.grid_headings, x, y, out[i, blocks.moves:])
         for m in range(2 * lookahead):
             out[i, updown_start + m] = updown[i, m]
     if slots > 0:
@@ -284,6 +301,21 @@ def _collision_possible(i, j, guided, agents, risks, tables):
         if static_edges[y, x, h] and hit(table, reach, h, headings[j], dx - STEPS[h, 0], dy - STEPS[h, 1]):
             return True
     return False
+
+
+@numba.njit(cache=True)
+def _move_worth(field, static_edges, grid_headings, x, y, out):
+    """``o_c`` of one agent at (x, y), into ``out[:len(grid_headings)]``: each move's change of
+    the cost-to-go ``field`` over its length (-1 straight down it), 1 where the move is not on
+    the pavement or either end has no way to the goal."""
+    here = field[y, x]
+    for m in range(grid_headings.shape[0]):
+        h = grid_headings[m]
+        out[m] = 1.0
+        if static_edges[y, x, h] and np.isfinite(here):
+            there = field[y + STEPS[h, 1], x + STEPS[h, 0]]
+            if np.isfinite(there):
+                out[m] = min(1.0, max(-1.0, (there - here) / STEP_COST[h]))
 
 
 @numba.njit(cache=True, inline="always")

@@ -49,7 +49,7 @@ class EnvSettings:
     rule_mask: bool = True          # rule steps 1 to 6 on top of validity (step 0, always on)
     decision_cap: int | None = DECISION_CAP  # per agent, only with the rule mask (None: no cap)
     k_nearest: int = 1              # K other agents in the observation
-    features: str = "paper"         # "scale": priority inputs and guides that cross (docs/model.md#observation)
+    features: str = "paper"         # "scale": priority inputs, guides that cross or moves' worth (docs/model.md#observation)
     lookahead: int = 20             # n steps along the guide path, and up and down
     reward: RewardSettings = field(default_factory=RewardSettings)
     collision: str = "freeze"       # "freeze": colliders stay as obstacles; "end": the episode stops
@@ -63,8 +63,8 @@ class EnvSettings:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.collision not in COLLISIONS:
             raise ValueError(f"collision must be one of {COLLISIONS}, got {self.collision!r}")
-        if self.features not in FEATURES or (self.features == "scale" and self.mode != "guided"):
-            raise ValueError(f"features must be one of {FEATURES} (scale in guided mode only), got {self.features!r}")
+        if self.features not in FEATURES:
+            raise ValueError(f"features must be one of {FEATURES}, got {self.features!r}")
         if self.k_nearest < 0 or not 1 <= self.lookahead <= MAX_LOOKAHEAD:
             raise ValueError(f"k_nearest must be >= 0 and lookahead from 1 to {MAX_LOOKAHEAD}")
         if isinstance(self.reward, dict):

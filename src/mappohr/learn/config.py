@@ -11,11 +11,14 @@ mappo      grid        no         no            none          centralized
 ppohr      guided      yes        yes           60            own observation only
 mappohr-n  guided      yes        yes           60            pooled: own, mean and max of
                                                               the others' (any N)
+mappo-n    grid        no         no            none          pooled (any N)
 =========  ==========  =========  ============  ============  ==============================
 
-``mappohr-n`` observes K = 4 neighbours with the features for many agents
-(docs/model.md#observation); its actor and critic do not depend on the number of agents, so
-it trains on cases of several agent counts at once.
+``mappohr-n`` and ``mappo-n`` observe K = 4 neighbours with the features for many agents
+(docs/model.md#observation); their actors and critics do not depend on the number of agents,
+so they train on cases of several agent counts at once. ``mappo-n`` is the policy for the
+shield (``mappo-n-first``, ``mappo-n-shield``): it also sees what each grid move is worth on
+the cost-to-go.
 """
 
 from __future__ import annotations
@@ -126,6 +129,9 @@ VARIANTS = {
     "mappohr-n": Variant("guided", True, True, "MAPPOHR for any number of agents: K = 4 neighbours, priority "
                                                "inputs, a pooled critic; trains across agent counts",
                          pooled=True, k_nearest=4, features="scale"),
+    "mappo-n": Variant("grid", False, True, "plain MAPPO for any number of agents: grid moves, K = 4 neighbours, "
+                                            "priority inputs and each move's worth, a pooled critic (the shield's "
+                                            "policy)", pooled=True, k_nearest=4, features="scale"),
 }
 ALGOS = tuple(VARIANTS)
 PRESETS = ("fast", "paper")  # the first is the default
@@ -165,6 +171,10 @@ class TrainSettings:
     imitation: float = 0.0          # DAgger: weight of the cross-entropy to D* Lite's actions at the start
     imitation_share: float = 0.5    # of the run over which that weight falls linearly to 0
     expert_priority: str = "index"  # who yields in the expert's pairs at risk (env.view.PRIORITIES)
+    # The shield in the loop (grid learners): each agent's sampled action is its first choice,
+    # pibt's step makes the joint move the world plays; PPO learns from what followed.
+    shield: bool = False
+    init: str | None = None         # a checkpoint whose actor starts the run (a clone: mappohr clone)
 
     BOUNDS = {**COMMON_BOUNDS, "ticks_per_update": Bound(1, 10**7), "gae_lambda": Bound(0.0, 1.0),
               "clip": Bound(0.0, 1.0, open_low=True), "value_clip": Bound(0.0, 1e3, open_low=True),
@@ -179,6 +189,10 @@ class TrainSettings:
         check_choice("reward", self.reward, REWARDS)
         check_choice("anneal", self.anneal, (False, True))
         check_choice("expert_priority", self.expert_priority, PRIORITIES)
+        check_choice("shield", self.shield, (False, True))
+        if self.shield and VARIANTS[self.algo].mode != "grid":
+            raise SettingError("shield", f"{self.algo} acts along guide paths: the shield takes grid moves "
+                                         f"({', '.join(n for n, v in VARIANTS.items() if v.mode == 'grid')})")
         check_bounds(self, self.BOUNDS)
 
     @staticmethod
@@ -300,7 +314,7 @@ def parse_value(kind, field: str, text: str):
     if field not in types:
         check_known(kind, {field: None})
     wanted = types[field]
-    if wanted == "int | None" and text.lower() == "none":
+    if wanted in ("int | None", "str | None") and text.lower() == "none":
         return None
     try:
         if wanted in ("int", "int | None"):

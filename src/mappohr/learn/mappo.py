@@ -35,9 +35,10 @@ from ..env import make_env
 from ..env.observation import pooled_critic_inputs
 from ..metrics import case_metrics
 from ..scenario import Scenario
-from .checkpoint import NonFiniteWeights, latest_checkpoint, load_checkpoint, policy_layout, restore_learner, \
-    save_checkpoint
+from .checkpoint import NonFiniteWeights, check_weights, describe, latest_checkpoint, load_checkpoint, \
+    policy_layout, read, restore_learner, save_checkpoint
 from .config import SettingError, TrainSettings
+from .layout import ACTOR_KEYS, check_layout
 from .networks import RecurrentMLP, ValueNorm, masked_logits
 
 # The DAgger expert (``imitation`` > 0): a function of an environment giving every agent's
@@ -46,6 +47,11 @@ from .networks import RecurrentMLP, ValueNorm, masked_logits
 # built on this one.
 Expert = Callable[..., np.ndarray]
 MakeExpert = Callable[[str], Expert]
+# The shield in the loop (``shield``): made once per environment, it is reset with the episode
+# and turns each agent's sampled action, its first choice, into one collision-free joint move
+# (``act_on(env, observations, infos, first)``; mappohr.control.shield.PibtShield). Passed in
+# for the same reason as the expert.
+MakeShield = Callable[[], object]
 from .runfolder import RunFolder, Saver
 from .runlog import RunLog, interruptible, log_row, stopped
 
@@ -128,6 +134,7 @@ class EnvSlot:
     episode_return: float = 0.0
     components: dict = field(default_factory=dict)
     pending_actions: dict = field(default_factory=dict)  # what every agent does this tick
+    shield: object | None = None  # with the shield in the loop: it makes the joint move
 
 
 def critic_inputs(slot: EnvSlot, settings: TrainSettings) -> np.ndarray:
@@ -204,7 +211,10 @@ def collect(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng
 
 def _start_episode(slot: EnvSlot, settings: TrainSettings, rng: np.random.Generator) -> None:
     env = slot.env
-    slot.observations, slot.infos = env.reset(seed=int(rng.integers(2**31)))
+    seed = int(rng.integers(2**31))
+    slot.observations, slot.infos = env.reset(seed=seed)
+    if slot.shield is not None:
+        slot.shield.reset(env, seed)
     count = len(env.possible_agents)
     slot.actor_h = np.zeros((count, settings.hidden), dtype=np.float32)
     slot.critic_h = np.zeros((count, settings.hidden), dtype=np.float32)
@@ -246,6 +256,8 @@ def _decide(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, gen
         chosen = slot_actions[id(slot)]
         slot.pending_actions = {a: chosen.get(i, int(np.argmax(slot.env.masks[i])))
                                 for i, a in enumerate(slot.env.possible_agents)}
+        if slot.shield is not None:  # the samples keep the policy's choices; the world gets the shield's
+            slot.pending_actions.update(slot.shield.act_on(slot.env, slot.observations, slot.infos, chosen))
 
 
 def _advance(slot: EnvSlot, settings: TrainSettings) -> dict | None:
@@ -418,24 +430,28 @@ def diverged(err: NonFiniteWeights, ticks: int, last: Path | None) -> NonFiniteW
 # --- the training loop ----------------------------------------------------------------------
 
 def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike, resume: bool = False,
-          progress_bar: bool = True, force: bool = False, make_expert: MakeExpert | None = None) -> Path:
+          progress_bar: bool = True, force: bool = False, make_expert: MakeExpert | None = None,
+          make_shield: MakeShield | None = None) -> Path:
     """Train, log and checkpoint into ``out``; returns the last checkpoint's path. The run
     folder is locked while it runs (:class:`~.runfolder.RunFolder`): a new run refuses a
     folder holding another run unless ``resume`` continues it or ``force`` deletes it.
-    ``make_expert`` makes the DAgger expert, which ``imitation`` > 0 needs."""
+    ``make_expert`` makes the DAgger expert, which ``imitation`` > 0 needs; ``make_shield``
+    the shield, which ``shield`` needs."""
     if settings.imitation > 0 and make_expert is None:
         raise SettingError("imitation", "imitation needs an expert: pass make_expert "
                            "(mappohr.control.classic.dstar_expert)")
+    if settings.shield and make_shield is None:
+        raise SettingError("shield", "the shield in the loop needs make_shield (mappohr.control.shield.PibtShield)")
     expert = make_expert(settings.expert_priority) if settings.imitation > 0 else None
     out = Path(out)
     with RunFolder(out, resume, force):
-        return _train(settings, cases, out, resume, progress_bar, expert)
+        return _train(settings, cases, out, resume, progress_bar, expert, make_shield if settings.shield else None)
 
 
 def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bool, progress_bar: bool,
-           expert: Expert | None) -> Path:
+           expert: Expert | None, make_shield: MakeShield | None) -> Path:
     torch.set_num_threads(1)
-    slots = [EnvSlot(env) for env in training_envs(cases, settings)]
+    slots = [EnvSlot(env, shield=make_shield() if make_shield else None) for env in training_envs(cases, settings)]
     probe = slots[0].env
     observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
     critic_input = critic_size(probe, settings)
@@ -449,6 +465,8 @@ def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bo
         restored = load_checkpoint(last, layout, settings, learner.state())
         restore_learner(learner.load, restored.state, last)
         state, rng, generator = Progress(**restored.progress), restored.rng, restored.generator
+    elif settings.init:
+        start_actor_from(learner.actor, settings.init, layout)
     saver = Saver(lambda: save_checkpoint(out, learner.state(), settings, layout, vars(state), rng, generator),
                   settings.save_every, settings.save_seconds)
     saver.last = last  # the last good checkpoint until this run writes one
@@ -464,6 +482,15 @@ def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bo
     if interrupt["stop"]:
         raise stopped(interrupt, checkpoint, state.ticks)
     return checkpoint
+
+
+def start_actor_from(actor: RecurrentMLP, path: str, layout: dict) -> None:
+    """The actor's weights from another checkpoint of the same actor (a cloned one: ``mappohr
+    clone``): its layout must fit this run's environment and width; the critic starts fresh."""
+    data = read(path)
+    check_layout(data["layout"], layout, path, ACTOR_KEYS + ("hidden",))
+    check_weights({"actor": actor.state_dict()}, data, path, describe(data["layout"]))
+    actor.load_state_dict(data["actor"])
 
 
 def _one_update(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,

@@ -34,7 +34,8 @@ class LearnerSpec:
     family: str                         # one of FAMILIES: the policy its checkpoints hold
     presets: tuple[str, ...]            # what --preset may name; the first is the default
     make_settings: Callable[..., object]  # (preset, **overrides) -> its settings dataclass
-    train: Callable[..., Path]          # (settings, cases, out, resume, progress_bar, force, make_expert) -> last checkpoint
+    train: Callable[..., Path]          # (settings, cases, out, resume, progress_bar, force, make_expert,
+                                        #  make_shield) -> last checkpoint
 
     def __post_init__(self):
         if self.family not in FAMILIES:
@@ -56,28 +57,30 @@ def shipped_policy(name: str) -> Path:
 
 
 def train_algo(algo: str, cases, out: str | os.PathLike, preset: str | None = None, resume: bool = False,
-               progress_bar: bool = True, force: bool = False, make_expert=None, **overrides) -> Path:
+               progress_bar: bool = True, force: bool = False, make_expert=None, make_shield=None,
+               **overrides) -> Path:
     """Train a registered learner with its preset (default: its first) and overrides (None
     leaves a default); returns the last checkpoint. A folder holding another run is refused
     unless ``resume`` continues it or ``force`` deletes its files first. ``make_expert``: the
     DAgger expert for a priority, which ``imitation`` > 0 needs (the command line passes
-    :func:`mappohr.control.classic.dstar_expert`)."""
+    :func:`mappohr.control.classic.dstar_expert`); ``make_shield`` the shield that ``shield``
+    needs (:class:`mappohr.control.shield.PibtShield`)."""
     spec = learner(algo)
     preset = preset or spec.presets[0]
     if preset not in spec.presets:
         raise SettingError("preset", f"{algo} has the presets {', '.join(spec.presets)}, not {preset!r}")
     settings = spec.make_settings(preset, **{k: v for k, v in overrides.items() if v is not None})
-    return spec.train(settings, cases, out, resume, progress_bar, force, make_expert)
+    return spec.train(settings, cases, out, resume, progress_bar, force, make_expert, make_shield)
 
 
 # --- the built-in learners --------------------------------------------------------------------
 
-def _train_mappo(settings, cases, out, resume, progress_bar, force=False, make_expert=None):
+def _train_mappo(settings, cases, out, resume, progress_bar, force=False, make_expert=None, make_shield=None):
     from .mappo import train  # torch: only when training
-    return train(settings, cases, out, resume, progress_bar, force, make_expert)
+    return train(settings, cases, out, resume, progress_bar, force, make_expert, make_shield)
 
 
-def _train_maddpg(settings, cases, out, resume, progress_bar, force=False, make_expert=None):
+def _train_maddpg(settings, cases, out, resume, progress_bar, force=False, make_expert=None, make_shield=None):
     from .maddpg import train_maddpg  # torch: only when training
     return train_maddpg(settings, cases, out, resume, progress_bar, force)
 
