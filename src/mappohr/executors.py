@@ -2,7 +2,8 @@
 distributed cluster, behind one function, :func:`run_jobs`.
 
 ``run_jobs(function, jobs, execution, common)`` calls ``function(common, job)`` for every job
-and yields ``(index, result)`` as each one finishes. ``common`` is data every job reads (the
+and yields ``(index, result)`` as each one finishes; :class:`Workers` keeps the same workers
+for several rounds of jobs (a training's rollouts, one round per update). ``common`` is data every job reads (the
 benchmark's scenarios, say): it is sent once to each worker, not once per job. The jobs start
 in the order given (a pool hands them out in that order; on a cluster the earlier job has the
 higher priority), so a caller that wants the longest first puts them first.
@@ -54,11 +55,50 @@ def run_jobs(function: Callable[[Any, Any], Any], jobs: Sequence, execution: Exe
     ``function`` must be importable by name (a module-level function) for workers to call it."""
     if not jobs:
         return iter(())
-    if execution.cluster:
-        return _on_cluster(function, jobs, execution.cluster, common)
-    if execution.workers == 1:
-        return ((i, function(common, job)) for i, job in enumerate(jobs))
-    return _in_pool(function, jobs, min(execution.workers, len(jobs)), common)
+    if not execution.cluster and execution.workers > 1:
+        execution = Execution(min(execution.workers, len(jobs)))
+    return _run_once(function, jobs, execution, common)
+
+
+def _run_once(function, jobs, execution, common):
+    with Workers(execution, common) as workers:
+        yield from workers.run(function, jobs)
+
+
+class Workers:
+    """The workers of one :class:`Execution`, kept for several rounds of jobs (a training's
+    rollouts, one round per update): ``with Workers(execution, common) as w: w.run(f, jobs)``.
+    ``common`` goes to each worker once, when it starts; a worker process lives until the end of
+    the ``with``, so that what a job keeps in its process (built environments) serves the next."""
+
+    def __init__(self, execution: Execution = Execution(), common: Any = None):
+        self.execution, self.common = execution, common
+        self._pool = self._client = self._shared = None
+
+    def __enter__(self) -> "Workers":
+        if self.execution.cluster:
+            self._client = connect(self.execution.cluster)
+            # Every worker gets ``common`` once; the tasks refer to it.
+            self._shared = self._client.scatter(_Box(self.common), broadcast=True, hash=False)
+        elif self.execution.workers > 1:
+            self._pool = ProcessPoolExecutor(max_workers=self.execution.workers,
+                                             mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_remember, initargs=(self.common,))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._pool is not None:  # a failure, Ctrl-C or a caller that stopped reading: cancel the rest
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._client is not None:
+            self._client.close()
+
+    def run(self, function: Callable[[Any, Any], Any], jobs: Sequence) -> Iterator[tuple[int, Any]]:
+        """``(index, function(common, jobs[index]))`` for every job, as each finishes (see :func:`run_jobs`)."""
+        if self._client is not None:
+            return _on_cluster(self._client, self._shared, function, jobs)
+        if self._pool is not None:
+            return _in_pool(self._pool, function, jobs)
+        return ((i, function(self.common, job)) for i, job in enumerate(jobs))
 
 
 # --- a local pool -----------------------------------------------------------------------------
@@ -75,18 +115,17 @@ def _call_with_common(function: Callable, job: Any) -> Any:
     return function(_COMMON, job)
 
 
-def _in_pool(function: Callable, jobs: Sequence, workers: int, common: Any) -> Iterator[tuple[int, Any]]:
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_remember, initargs=(common,))
+def _in_pool(pool: ProcessPoolExecutor, function: Callable, jobs: Sequence) -> Iterator[tuple[int, Any]]:
+    # The pool's queue is first in, first out: submitted in order, the jobs start in order.
+    pending = {pool.submit(_call_with_common, function, job): i for i, job in enumerate(jobs)}
     try:
-        # The pool's queue is first in, first out: submitted in order, the jobs start in order.
-        pending = {pool.submit(_call_with_common, function, job): i for i, job in enumerate(jobs)}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in sorted(done, key=pending.get):
                 yield pending.pop(future), future.result()
-    finally:  # a failure, Ctrl-C or a caller that stops reading: cancel what has not started
-        pool.shutdown(wait=True, cancel_futures=True)
+    finally:  # the caller stopped reading, or a job failed: the rest is not started
+        for future in pending:
+            future.cancel()
 
 
 # --- a Dask cluster ---------------------------------------------------------------------------
@@ -116,15 +155,12 @@ def connect(address: str, timeout: float = 30.0):
         raise InputError.one("--cluster", "", f"no Dask scheduler answers at {address}: {err}") from None
 
 
-def _on_cluster(function: Callable, jobs: Sequence, address: str, common: Any) -> Iterator[tuple[int, Any]]:
+def _on_cluster(client, shared, function: Callable, jobs: Sequence) -> Iterator[tuple[int, Any]]:
     import distributed
 
-    client = connect(address)
     futures: list = []
     try:
-        # Every worker gets ``common`` once; the tasks refer to it.
-        shared = client.scatter(_Box(common), broadcast=True, hash=False)
-        run = uuid.uuid4().hex[:8]  # task keys of this run only: two runs on one cluster never mix
+        run = uuid.uuid4().hex[:8]  # task keys of this round only: two rounds or runs on one cluster never mix
         futures = [client.submit(_call_unboxed, function, shared, job, key=f"mappohr-{run}-{i}", pure=False,
                                  priority=len(jobs) - i) for i, job in enumerate(jobs)]
         index = {future.key: i for i, future in enumerate(futures)}
@@ -132,4 +168,3 @@ def _on_cluster(function: Callable, jobs: Sequence, address: str, common: Any) -
             yield index[future.key], future.result()
     finally:
         client.cancel(futures)
-        client.close()

@@ -12,7 +12,8 @@ from .command import Command, bounded, refuse_test_suite
 
 # The settings that have a flag of their own; every other one is --set NAME=VALUE.
 FLAGS = {"steps": "--steps", "seed": "--seed", "num_envs": "--num-envs", "lr": "--lr", "entropy": "--entropy",
-         "anneal": "--anneal", "preset": "--preset", "shield": "--shield", "init": "--init"}
+         "anneal": "--anneal", "preset": "--preset", "shield": "--shield", "init": "--init", "workers": "--workers",
+         "cluster": "--cluster"}
 
 
 def arguments(parser) -> None:
@@ -38,6 +39,12 @@ def arguments(parser) -> None:
     parser.add_argument("--init", metavar="CHECKPOINT",
                         help="MAPPO: start the actor from this checkpoint's (a clone: mappohr clone); the critic "
                              "starts fresh")
+    parser.add_argument("--workers", type=int, metavar="W",
+                        help="MAPPO: play each update's episodes in W local processes (at most --num-envs; default "
+                             "1, in this process); the updates run here")
+    parser.add_argument("--cluster", metavar="ADDRESS",
+                        help="MAPPO: play them on the workers of a Dask cluster instead (tcp://host:8786; "
+                             'pip install "mappohr[cluster]")')
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="any other setting (a field of TrainSettings or MADDPGSettings), checked like the flags")
     parser.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
@@ -59,9 +66,10 @@ def overrides(args) -> dict:
 
     kind = MADDPGSettings if args.algo == "maddpg" else TrainSettings
     given = {"steps": args.steps, "seed": args.seed, "num_envs": args.num_envs, "lr": args.lr,
-             "anneal": args.anneal or None, "entropy": args.entropy, "shield": args.shield or None, "init": args.init}
+             "anneal": args.anneal or None, "entropy": args.entropy, "shield": args.shield or None, "init": args.init,
+             "workers": args.workers, "cluster": args.cluster}
     if args.algo == "maddpg":  # MAPPO's flags only
-        for name in ("anneal", "entropy", "shield", "init"):
+        for name in ("anneal", "entropy", "shield", "init", "workers", "cluster"):
             if given.pop(name) is not None:
                 raise InputError.one(FLAGS[name], "", "maddpg takes no such setting (MAPPO's only)")
     args.set_names = set()

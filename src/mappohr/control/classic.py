@@ -5,6 +5,8 @@ Each runs under the settings its registration gives (docs/model.md#controllers-a
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from typing import Callable
 
 import numpy as np
@@ -128,11 +130,17 @@ def dstar_expert(priority: str = "index") -> Callable[..., np.ndarray]:
     """The DAgger expert of ``mappohr train --set imitation=W``: a function of an environment
     giving the D* Lite baseline's action for every agent (docs/model.md#the-d-lite-baseline), with
     ``priority`` deciding who yields, in MAPPOHR's own action space and a function of the tick
-    alone, so that it can label any state the learner reaches."""
-    controller = DStarController(priority=priority)
+    alone, so that it can label any state the learner reaches. An object, not a closure, so that
+    rollout workers can be sent it."""
+    return DStarLabels(DStarController(priority=priority))
 
-    def label(env) -> np.ndarray:
-        chosen = controller.act(env, None, None)
+
+@dataclass
+class DStarLabels:
+    """D* Lite's action for every agent of an environment (see :func:`dstar_expert`)."""
+
+    controller: "DStarController"
+
+    def __call__(self, env) -> np.ndarray:
+        chosen = self.controller.act(env, None, None)
         return np.array([chosen.get(a, WAIT) for a in env.possible_agents], dtype=np.int64)
-
-    return label

@@ -175,12 +175,14 @@ class TrainSettings:
     # pibt's step makes the joint move the world plays; PPO learns from what followed.
     shield: bool = False
     init: str | None = None         # a checkpoint whose actor starts the run (a clone: mappohr clone)
+    workers: int = 1                # rollout processes (1: in this process); the updates run here
+    cluster: str | None = None      # a Dask scheduler address: the rollouts run on its workers instead
 
     BOUNDS = {**COMMON_BOUNDS, "ticks_per_update": Bound(1, 10**7), "gae_lambda": Bound(0.0, 1.0),
               "clip": Bound(0.0, 1.0, open_low=True), "value_clip": Bound(0.0, 1e3, open_low=True),
               "epochs": Bound(1, 1000), "minibatches": Bound(1, 10**5), "chunk_length": Bound(1, 10**5),
               "entropy": Bound(0.0, 10.0), "huber_delta": Bound(0.0, 1e6, open_low=True),
-              "imitation": Bound(0.0, 100.0), "imitation_share": Bound(0.0, 1.0)}
+              "imitation": Bound(0.0, 100.0), "imitation_share": Bound(0.0, 1.0), "workers": Bound(1, MAX_ENVS)}
 
     def __post_init__(self):
         check_choice("algo", self.algo, ALGOS)
@@ -194,6 +196,9 @@ class TrainSettings:
             raise SettingError("shield", f"{self.algo} acts along guide paths: the shield takes grid moves "
                                          f"({', '.join(n for n, v in VARIANTS.items() if v.mode == 'grid')})")
         check_bounds(self, self.BOUNDS)
+        if self.workers > self.num_envs:
+            raise SettingError("workers", f"at most num_envs ({self.num_envs}): each worker plays environments "
+                                          f"of its own, got {self.workers}")
 
     @staticmethod
     def preset_settings(preset: str, **overrides) -> "TrainSettings":

@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import os
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 import torch
@@ -33,6 +34,7 @@ from torch import nn
 
 from ..env import make_env
 from ..env.observation import pooled_critic_inputs
+from ..executors import Execution, Workers
 from ..metrics import case_metrics
 from ..scenario import Scenario
 from .checkpoint import NonFiniteWeights, check_weights, describe, latest_checkpoint, load_checkpoint, \
@@ -154,9 +156,10 @@ def critic_size(env, settings: TrainSettings) -> int:
     return 3 * observation if settings.pooled else env.critic_size if settings.centralized else observation
 
 
-def training_envs(cases: list[Scenario], settings: TrainSettings) -> list:
-    """``settings.num_envs`` environments over ``cases``: with a critic of any N, one per agent
-    count in turn (so a run trains across counts); else one count only."""
+def training_envs(cases: list[Scenario], settings: TrainSettings, indices: Iterable[int] | None = None) -> list:
+    """``settings.num_envs`` environments over ``cases`` (or those of ``indices`` only): with a
+    critic of any N, one per agent count in turn (so a run trains across counts); else one
+    count only."""
     by_count: dict[int, list[Scenario]] = {}
     for case in cases:
         by_count.setdefault(len(case.agents), []).append(case)
@@ -164,7 +167,8 @@ def training_envs(cases: list[Scenario], settings: TrainSettings) -> list:
         raise SettingError("cases", f"{settings.algo}'s critic reads a fixed number of agents, and these cases have "
                                     f"{', '.join(map(str, sorted(by_count)))}: train mappohr-n across agent counts")
     groups = [by_count[n] for n in sorted(by_count)]
-    return [make_env(groups[k % len(groups)], **settings.env_settings()) for k in range(settings.num_envs)]
+    indices = range(settings.num_envs) if indices is None else indices
+    return [make_env(groups[k % len(groups)], **settings.env_settings()) for k in indices]
 
 
 # --- rollout --------------------------------------------------------------------------------
@@ -451,7 +455,9 @@ def train(settings: TrainSettings, cases: list[Scenario], out: str | os.PathLike
 def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bool, progress_bar: bool,
            expert: Expert | None, make_shield: MakeShield | None) -> Path:
     torch.set_num_threads(1)
-    slots = [EnvSlot(env, shield=make_shield() if make_shield else None) for env in training_envs(cases, settings)]
+    parallel = settings.workers > 1 or settings.cluster is not None
+    # Rolling out in workers, this process needs one environment only, for the sizes.
+    slots = make_slots(cases, settings, make_shield, [0] if parallel else None)
     probe = slots[0].env
     observation = probe.observation_space(probe.possible_agents[0])["observation"].shape[0]
     critic_input = critic_size(probe, settings)
@@ -470,11 +476,15 @@ def _train(settings: TrainSettings, cases: list[Scenario], out: Path, resume: bo
     saver = Saver(lambda: save_checkpoint(out, learner.state(), settings, layout, vars(state), rng, generator),
                   settings.save_every, settings.save_seconds)
     saver.last = last  # the last good checkpoint until this run writes one
+    common = Rollouts(cases, settings, make_shield, expert)
+    execution = Execution(settings.workers, settings.cluster)
     with RunLog(out, settings.steps, state.ticks, settings.algo, resume, progress_bar) as log, \
-            interruptible() as interrupt:
+            interruptible() as interrupt, Workers(execution, common) as workers:
+        gather = (lambda limit: rollout_in(workers, learner, settings, rng, state, limit)) if parallel else \
+            (lambda limit: collect(slots, learner, settings, rng, state, generator, limit, expert))
         while state.ticks < settings.steps and not interrupt["stop"]:
             try:
-                _one_update(slots, learner, settings, rng, state, generator, log, expert)
+                _one_update(gather, learner, settings, state, generator, log)
             except NonFiniteWeights as err:
                 raise diverged(err, state.ticks, saver.last) from None
             saver.maybe(state.updates)
@@ -493,12 +503,91 @@ def start_actor_from(actor: RecurrentMLP, path: str, layout: dict) -> None:
     actor.load_state_dict(data["actor"])
 
 
-def _one_update(slots: list[EnvSlot], learner: Learner, settings: TrainSettings, rng: np.random.Generator,
-                state: Progress, generator: torch.Generator, log: RunLog, expert: Expert | None) -> None:
+def make_slots(cases: list[Scenario], settings: TrainSettings, make_shield: MakeShield | None,
+               indices: Iterable[int] | None = None) -> list[EnvSlot]:
+    """The run's environments (those of ``indices`` only), each with its shield if it has one."""
+    return [EnvSlot(env, shield=make_shield() if make_shield else None)
+            for env in training_envs(cases, settings, indices)]
+
+
+# --- rollouts in worker processes -----------------------------------------------------------
+#
+# With ``workers`` > 1 (or a Dask ``cluster``) each update's episodes are played in workers, the
+# same execution layer as the benchmark's (mappohr.executors): worker w plays the environments
+# w, w + W, w + 2W, ... with the current weights, for its share of ``ticks_per_update``, and
+# returns its samples; the update runs here. Each worker's draws come from a seed this process
+# draws from the run's generator, so a run is the same whichever worker plays which share, and
+# a resumed run goes on as the uninterrupted one would.
+
+@dataclass(frozen=True)
+class Rollouts:
+    """What every rollout worker gets once: the cases, the settings, the shield, the expert."""
+
+    cases: list
+    settings: TrainSettings
+    make_shield: MakeShield | None
+    expert: Expert | None
+    run: str = field(default_factory=lambda: uuid.uuid4().hex)  # a worker keeps this run's environments by it
+
+
+@dataclass(frozen=True)
+class RolloutJob:
+    """One worker's share of an update: the weights, its environments, its seed, its ticks."""
+
+    weights: dict
+    envs: tuple[int, ...]
+    seed: int
+    ticks: int
+
+
+_WORKER_SLOTS: dict = {}  # a worker's environments, by (run, index): built once, reused by later updates
+
+
+def rollout(common: Rollouts, job: RolloutJob) -> tuple[list[list[Sample]], list[dict], Progress]:
+    """Play one share in this worker: its samples, its finished episodes and its counters."""
+    torch.set_num_threads(1)
+    settings = common.settings
+    missing = [k for k in job.envs if (common.run, k) not in _WORKER_SLOTS]
+    for k, slot in zip(missing, make_slots(common.cases, settings, common.make_shield, missing)):
+        _WORKER_SLOTS[common.run, k] = slot
+    slots = [_WORKER_SLOTS[common.run, k] for k in job.envs]
+    probe = slots[0].env
+    learner = Learner.build(settings, probe.layout.size, critic_size(probe, settings), probe.n_actions)
+    learner.actor.load_state_dict(job.weights["actor"])
+    learner.critic.load_state_dict(job.weights["critic"])
+    learner.value_norm.load_state_dict(job.weights["value_norm"])
+    progress = Progress()
+    share = TrainSettings(**{**settings.to_dict(), "ticks_per_update": job.ticks})
+    sequences, episodes = collect(slots, learner, share, np.random.default_rng(job.seed), progress,
+                                  torch.Generator().manual_seed(job.seed), job.ticks, common.expert)
+    return sequences, episodes, progress
+
+
+def rollout_in(workers: Workers, learner: Learner, settings: TrainSettings, rng: np.random.Generator,
+               progress: Progress, limit: int) -> tuple[list[list[Sample]], list[dict]]:
+    """One update's episodes, played by the workers: ``collect``'s answer, the shares in worker order."""
+    count = min(settings.workers, settings.num_envs) if settings.cluster is None else settings.num_envs
+    weights = {"actor": learner.actor.state_dict(), "critic": learner.critic.state_dict(),
+               "value_norm": learner.value_norm.state_dict()}
+    ticks = min(settings.ticks_per_update, limit)
+    jobs = [RolloutJob(weights, tuple(range(w, settings.num_envs, count)), int(rng.integers(2**31)),
+                       ticks // count + (w < ticks % count)) for w in range(count)]
+    shares = dict(workers.run(rollout, [job for job in jobs if job.ticks > 0]))
+    sequences, episodes = [], []
+    for w in sorted(shares):
+        part, ended, counted = shares[w]
+        sequences += part
+        episodes += ended
+        for name in ("ticks", "decisions", "episodes"):
+            setattr(progress, name, getattr(progress, name) + getattr(counted, name))
+    return sequences, episodes
+
+
+def _one_update(gather: Callable[[int], tuple[list[list[Sample]], list[dict]]], learner: Learner,
+                settings: TrainSettings, state: Progress, generator: torch.Generator, log: RunLog) -> None:
     """Collect (never past ``settings.steps`` ticks), update, log one row."""
     began, ticks_before = time.perf_counter(), state.ticks
-    sequences, episodes = collect(slots, learner, settings, rng, state, generator, settings.steps - state.ticks,
-                                 expert)
+    sequences, episodes = gather(settings.steps - state.ticks)
     left = max(0.0, 1.0 - state.ticks / settings.steps) if settings.anneal else 1.0
     for optimizer in (learner.actor_optimizer, learner.critic_optimizer):
         for group in optimizer.param_groups:
