@@ -42,15 +42,16 @@ def test_chunks_cover_every_row_once_in_tick_order_per_agent():
 @pytest.mark.slow
 def test_a_training_can_start_its_actor_from_another_checkpoint(tmp_path):
     """``init``: the actor starts as the given checkpoint's (not as the run's own seed would
-    make it); a checkpoint of another observation is refused in one line."""
+    make it), and while the critic warms up only the critic learns; a checkpoint of another
+    observation is refused in one line."""
     cases = load_cases("airport-examples")
     first = train_algo("mappo-n", cases, tmp_path / "a", steps=0, num_envs=1, seed=1, progress_bar=False)
-    started = train_algo("mappo-n", cases, tmp_path / "b", steps=0, num_envs=1, seed=2, init=str(first),
-                         progress_bar=False)
+    started = train_algo("mappo-n", cases, tmp_path / "b", steps=300, ticks_per_update=50, tick_limit=50,
+                         num_envs=1, seed=2, init=str(first), critic_warmup=100, progress_bar=False)
     fresh = train_algo("mappo-n", cases, tmp_path / "c", steps=0, num_envs=1, seed=2, progress_bar=False)
-    actor = lambda path: read(path)["actor"]
-    assert all(torch.equal(actor(started)[k], actor(first)[k]) for k in actor(first))
-    assert not all(torch.equal(actor(fresh)[k], actor(first)[k]) for k in actor(first))
+    same = lambda a, b, net: all(torch.equal(read(a)[net][k], read(b)[net][k]) for k in read(a)[net])
+    assert same(started, first, "actor") and not same(fresh, first, "actor")
+    assert not same(started, fresh, "critic"), "the critic learned"
     other = train_algo("mappo", cases, tmp_path / "d", steps=0, num_envs=1, progress_bar=False)
     with pytest.raises(InputError, match="does not fit the environment"):
         train_algo("mappo-n", cases, tmp_path / "e", steps=0, num_envs=1, init=str(other), progress_bar=False)

@@ -175,6 +175,7 @@ class TrainSettings:
     # pibt's step makes the joint move the world plays; PPO learns from what followed.
     shield: bool = False
     init: str | None = None         # a checkpoint whose actor starts the run (a clone: mappohr clone)
+    critic_warmup: int = 0          # updates at the start in which only the critic learns
     workers: int = 1                # rollout processes (1: in this process); the updates run here
     cluster: str | None = None      # a Dask scheduler address: the rollouts run on its workers instead
 
@@ -182,7 +183,8 @@ class TrainSettings:
               "clip": Bound(0.0, 1.0, open_low=True), "value_clip": Bound(0.0, 1e3, open_low=True),
               "epochs": Bound(1, 1000), "minibatches": Bound(1, 10**5), "chunk_length": Bound(1, 10**5),
               "entropy": Bound(0.0, 10.0), "huber_delta": Bound(0.0, 1e6, open_low=True),
-              "imitation": Bound(0.0, 100.0), "imitation_share": Bound(0.0, 1.0), "workers": Bound(1, MAX_ENVS)}
+              "imitation": Bound(0.0, 100.0), "imitation_share": Bound(0.0, 1.0), "workers": Bound(1, MAX_ENVS),
+              "critic_warmup": Bound(0, 10**6)}
 
     def __post_init__(self):
         check_choice("algo", self.algo, ALGOS)

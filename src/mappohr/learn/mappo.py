@@ -357,9 +357,10 @@ def chunked(sequences: list[list[Sample]], settings: TrainSettings) -> dict[str,
 
 def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSettings,
            generator: torch.Generator, entropy_coef: float | None = None,
-           imitation_coef: float = 0.0) -> dict[str, float]:
+           imitation_coef: float = 0.0, actor_learns: bool = True) -> dict[str, float]:
     """PPO epochs over shuffled minibatches of chunks; with ``imitation_coef``, plus that much
-    of the cross-entropy to the expert's actions where it labelled one."""
+    of the cross-entropy to the expert's actions where it labelled one; unless ``actor_learns``,
+    only the critic learns (its losses are reported all the same)."""
     entropy_coef = settings.entropy if entropy_coef is None else entropy_coef
     count = batch["obs"].shape[0]
     valid = batch["valid"].float()
@@ -399,6 +400,8 @@ def update(learner: Learner, batch: dict[str, torch.Tensor], settings: TrainSett
 
             for optimizer, loss, net in ((learner.actor_optimizer, policy_loss, learner.actor),
                                          (learner.critic_optimizer, value_loss, learner.critic)):
+                if net is learner.actor and not actor_learns:
+                    continue
                 finite(loss, "the policy loss" if net is learner.actor else "the value loss")
                 optimizer.zero_grad()
                 loss.backward()
@@ -595,8 +598,9 @@ def _one_update(gather: Callable[[int], tuple[list[list[Sample]], list[dict]]], 
     # The imitation term falls linearly to 0 over its share of the run, then PPO alone goes on.
     share = settings.imitation_share * settings.steps
     imitation = settings.imitation * max(0.0, 1.0 - state.ticks / share) if share > 0 else 0.0
-    stats = update(learner, chunked(sequences, settings), settings, generator,
-                   settings.entropy * left, imitation) if sequences else {}
+    # A fresh critic beside a trained actor (--init) first learns what the actor's play is worth.
+    stats = update(learner, chunked(sequences, settings), settings, generator, settings.entropy * left, imitation,
+                   actor_learns=state.updates >= settings.critic_warmup) if sequences else {}
     check_finite(learner.actor, learner.critic)
     state.updates += 1
     rate = (state.ticks - ticks_before) / max(time.perf_counter() - began, 1e-9)
