@@ -253,6 +253,10 @@ def test_sampled_evaluation_is_seeded_allowed_and_named(tmp_path, capsys):
     other = evaluate("mappohr", "airport-test", seed=1, sample=True)
     assert first.controller == "mappohr-sampled" and actions(first) == actions(again)
     assert actions(other) != actions(first) and actions(first) != actions(greedy)
+    by_name = evaluate("mappohr-sampled", "airport-test", seed=0)  # the name says it (benchmark's way)
+    assert by_name.controller == "mappohr-sampled" and actions(by_name) == actions(first)
+    with pytest.raises(ValueError, match="unknown controller 'dstar-sampled'"):
+        evaluate("dstar-sampled", "airport-test")
     # The independent checker finds every move valid, no collision and every claimed success true.
     first.write(tmp_path)
     assert all(not report.problems for report in validate_file(tmp_path / "trajectories.json"))

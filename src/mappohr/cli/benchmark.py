@@ -13,7 +13,8 @@ from .command import TIME_LIMIT, Command, bounded
 def arguments(parser) -> None:
     """The controllers, the suites, the output folder, the seeds, the time limit, where to run, --validate."""
     parser.add_argument("--controllers", required=True, metavar="A,B,...",
-                        help=f"comma-separated, of: {', '.join(CONTROLLERS)}")
+                        help=f"comma-separated, of: {', '.join(CONTROLLERS)}; a learned one's name "
+                             f"+ -sampled draws its actions (mappo-n-first-sampled)")
     parser.add_argument("--cases", required=True, nargs="+", metavar="SUITE",
                         help="built-in suite names, folders of *.toml or files; the suite column is what is named here")
     parser.add_argument("--out", required=True, metavar="DIR",

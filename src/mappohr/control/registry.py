@@ -91,16 +91,30 @@ CONTROLLERS: Registry[ControllerSpec] = Registry("controller")
 register = CONTROLLERS.register
 
 
+SAMPLED = "-sampled"  # a stochastic policy's name with it: the same controller drawing its actions
+
+
 def controller_spec(name: str) -> ControllerSpec:
-    """The registration of ``name``; an unknown name fails naming the known ones."""
-    return CONTROLLERS[name]
+    """The registration of ``name`` (``<name>-sampled``: of ``name``, if it samples); an unknown
+    name fails naming the known ones."""
+    base = sampled_base(name)
+    return CONTROLLERS[base or name]
+
+
+def sampled_base(name: str) -> str | None:
+    """The controller ``name`` is the sampled form of (``mappo-n-first-sampled``: ``mappo-n-first``), or None."""
+    base = name[:-len(SAMPLED)]
+    if name.endswith(SAMPLED) and name not in CONTROLLERS and base in CONTROLLERS and CONTROLLERS[base].sampleable:
+        return base
+    return None
 
 
 def make_controller(name: str, checkpoint: str | None = None, time_limit: float | None = None,
                     sample: bool = False) -> Controller:
     """A controller by name: a learned one loads ``checkpoint`` (or the shipped policy) and acts
-    greedily unless ``sample``; an offline one plans within ``time_limit`` seconds per case."""
-    return controller_spec(name).build(Options(checkpoint, time_limit, sample))
+    greedily unless ``sample`` (or its name ends in ``-sampled``); an offline one plans within
+    ``time_limit`` seconds per case."""
+    return controller_spec(name).build(Options(checkpoint, time_limit, sample or sampled_base(name) is not None))
 
 
 def learned_controller(algo: str) -> ControllerSpec:

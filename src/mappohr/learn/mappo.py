@@ -17,6 +17,12 @@ whose GRU states start from the states stored during the rollout: clipped ratios
 logits, entropy bonus, advantages normalised, Huber value loss with value clipping on
 normalised targets (running ValueNorm), gradient-norm clipping. Padding is masked out of every
 loss; agents that stopped (arrived, collided, capped) make no samples, so they are out too.
+
+Two options change where the episodes come from, not the algorithm: with the shield in the
+loop (``shield``, grid learners) each sampled action is its agent's first choice for PIBT's
+step, whose joint move the world plays (the samples keep the draws); with ``workers`` the
+episodes of each update are played in worker processes (the section "rollouts in worker
+processes" below).
 """
 
 from __future__ import annotations
@@ -569,7 +575,7 @@ def rollout(common: Rollouts, job: RolloutJob) -> tuple[list[list[Sample]], list
 def rollout_in(workers: Workers, learner: Learner, settings: TrainSettings, rng: np.random.Generator,
                progress: Progress, limit: int) -> tuple[list[list[Sample]], list[dict]]:
     """One update's episodes, played by the workers: ``collect``'s answer, the shares in worker order."""
-    count = min(settings.workers, settings.num_envs) if settings.cluster is None else settings.num_envs
+    count = settings.num_envs if settings.cluster else settings.workers  # a cluster: one share per environment
     weights = {"actor": learner.actor.state_dict(), "critic": learner.critic.state_dict(),
                "value_norm": learner.value_norm.state_dict()}
     ticks = min(settings.ticks_per_update, limit)
