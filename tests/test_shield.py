@@ -10,7 +10,7 @@ import torch
 
 from mappohr import load_cases, make_env
 from mappohr.control.pibt import PibtController
-from mappohr.control.registry import GRID
+from mappohr.control.registry import GRID, make_controller
 from mappohr.control.shield import PibtShield, ShieldedController
 from mappohr.learn.config import SettingError, TrainSettings
 from mappohr.learn.mappo import EnvSlot, Learner, Progress, collect, train
@@ -69,7 +69,9 @@ def test_whatever_the_policy_prefers_the_shield_never_collides(untrained, tmp_pa
     assert len(reports) == 2 and not any(r.problems for r in reports)
 
 
-def test_a_checkpoint_of_another_action_space_is_refused(tmp_path):
+def test_a_checkpoint_of_another_action_space_or_learner_is_refused(tmp_path, untrained):
+    with pytest.raises(InputError, match="a mappo checkpoint, not mappo-n: use --controller mappo-first"):
+        make_controller("mappo-n-first", untrained)
     guided = str(train_algo("mappohr", load_cases("airport-examples"), tmp_path / "mappohr", steps=0, num_envs=1,
                             progress_bar=False))
     with pytest.raises(InputError, match="whose actions are not grid moves"):

@@ -191,12 +191,10 @@ def _pibt_cautious(options: Options) -> Controller:
 def _shielded(learner: str, choice: str) -> Callable[[Options], Controller]:
     def make(options: Options) -> Controller:
         from .shield import ShieldedController  # torch: only when a learned controller is built
-        suffix = "-first" if choice == "first" else "-shield"
-        name = f"{learner}{suffix}{'-sampled' if options.sample else ''}"
-        controller = ShieldedController(options.checkpoint, choice, sample=options.sample, name=name)
-        if controller.layout["algo"] != learner:
+        controller = ShieldedController(options.checkpoint, choice, sample=options.sample)
+        if controller.layout["algo"] != learner:  # its name says which: use that controller
             raise InputError.one(options.checkpoint, "checkpoint", f"a {controller.layout['algo']} checkpoint, not "
-                                 f"{learner}: use --controller {controller.layout['algo']}{suffix}")
+                                 f"{learner}: use --controller {controller.name}")
         return controller
     return make
 
