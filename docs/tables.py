@@ -261,9 +261,10 @@ def thinking_times(record: dict) -> list[str]:
 def per_map(record: dict, show: Callable[[dict], str]) -> list[str]:
     """One row per map and controller, one column per agent count, ``show(row)`` in each cell."""
     summary = record["summary"]
-    maps = list(dict.fromkeys(r["suite"].rsplit("-", 1)[0] for r in summary))
+    map_of = lambda row: Path(row["suite"]).name.rsplit("-", 1)[0]  # a suite given as a folder: its name
+    maps = list(dict.fromkeys(map_of(r) for r in summary))
     counts = list(dict.fromkeys(r["agents"] for r in summary))
-    found = {(r["suite"].rsplit("-", 1)[0], r["controller"], r["agents"]): r for r in summary}
+    found = {(map_of(r), r["controller"], r["agents"]): r for r in summary}
     return table(["map", "controller", *(f"N = {n}" for n in counts)],
                  [[m.upper(), f"`{c}`", *(show(found[m, c, n]) if (m, c, n) in found else NOT_RUN for n in counts)]
                   for m in maps for c in controllers_of(summary)])
