@@ -20,9 +20,11 @@ when its output exists, so that a long run can be resumed:
    validator. Its ``record.json`` (command, commit, date, machine) and ``benchmark.json`` (the
    cases by digest, the policy by digest) are the record of the published table.
 
-No PPO fine-tuning here: measured once, 61,440 ticks of ``mappohr train --shield --init`` from
-a clone changed nothing that the noise of the training curve let one see (CHANGELOG, issue
-notes); the protocol measures what imitation alone gives.
+No PPO fine-tuning here. Measured once on validation cases (10 of 8 and 10 of 16 aircraft on
+LAX, generated with other seeds), 61,440 ticks of ``mappohr train --shield --init`` (about 13
+minutes on two cores) from a clone of a third of these demonstrations moved ``mappo-n-first``
+from a mean Total of 312.5 to 405.6 at 8 aircraft and from 7 to 8 solved of 10 at 16: no clear
+gain. The protocol measures what imitation alone gives.
 """
 
 from __future__ import annotations
