@@ -307,6 +307,9 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "pibt-pp-lacam-20s": ("pibt-pp-lacam-20s", per_map_success),
     "pibt-pp-lacam-20s-common": ("pibt-pp-lacam-20s", per_map_common),
     "pibt-pp-lacam-20s-times": ("pibt-pp-lacam-20s", per_map_times),
+    "report-shield": ("report-shield", per_map_success),
+    "report-shield-common": ("report-shield", per_map_common),
+    "report-shield-times": ("report-shield", per_map_times),
 }
 
 
