@@ -3,8 +3,9 @@ distributed cluster, behind one function, :func:`run_jobs`.
 
 ``run_jobs(function, jobs, execution, common)`` calls ``function(common, job)`` for every job
 and yields ``(index, result)`` as each one finishes; :class:`Workers` keeps the same workers
-for several rounds of jobs (a training's rollouts, one round per update). ``common`` is data every job reads (the
-benchmark's scenarios, say): it is sent once to each worker, not once per job. The jobs start
+for several rounds of jobs (a training's rollouts, one round per update). ``common`` is data
+every job reads (the benchmark's scenarios, say): it is sent once to each worker, not once
+per job. The jobs start
 in the order given (a pool hands them out in that order; on a cluster the earlier job has the
 higher priority), so a caller that wants the longest first puts them first.
 

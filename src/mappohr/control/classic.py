@@ -6,7 +6,6 @@ Each runs under the settings its registration gives (docs/model.md#controllers-a
 from __future__ import annotations
 
 from dataclasses import dataclass
-
 from typing import Callable
 
 import numpy as np
