@@ -5,9 +5,9 @@ distributed cluster, behind one function, :func:`run_jobs`.
 and yields ``(index, result)`` as each one finishes; :class:`Workers` keeps the same workers
 for several rounds of jobs (a training's rollouts, one round per update). ``common`` is data
 every job reads (the benchmark's scenarios, say): it is sent once to each worker, not once
-per job. The jobs start
-in the order given (a pool hands them out in that order; on a cluster the earlier job has the
-higher priority), so a caller that wants the longest first puts them first.
+per job. The jobs start in the order given (a pool hands them out in that order; on a cluster
+the earlier job has the higher priority), so a caller that wants the longest first puts them
+first.
 
 The result of a job does not depend on where it ran: a job gets everything it needs from
 ``common`` and itself, and leaves nothing behind for the next one. Local workers are spawned,
