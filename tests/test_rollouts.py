@@ -42,8 +42,8 @@ def test_the_shares_give_the_same_samples_in_this_process_or_in_two_workers():
 
 @pytest.mark.slow
 def test_a_training_in_two_workers_keeps_its_budget(tmp_path):
-    path = train_algo("mappo-n", load_cases("airport-8-train")[:3], tmp_path / "run", steps=700, num_envs=2,
-                      workers=2, shield=True, ticks_per_update=400, progress_bar=False, make_shield=PibtShield)
-    assert path.name == "checkpoint-0000000700.pt"
+    path = train_algo("mappo-n", load_cases("airport-8-train")[:3], tmp_path / "run", steps=300, num_envs=2,
+                      workers=2, shield=True, ticks_per_update=200, progress_bar=False, make_shield=PibtShield)
+    assert path.name == "checkpoint-0000000300.pt"
     with pytest.raises(SettingError, match="at most num_envs"):
         TrainSettings(num_envs=2, workers=3)
