@@ -4,6 +4,9 @@ policy ranks or gives its first choice; whatever an (untrained) policy prefers, 
 is collision-free by the exact-geometry validator; in training, the shield plays the joint
 move and the samples keep the policy's draws."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -47,9 +50,10 @@ def test_a_policy_that_wants_to_wait_keeps_everybody_still_but_pibt_s_plannings(
     which the shield keeps (the policy orders PIBT's candidates, not the plan's placements)."""
     shield = ShieldedController(untrained, choice)
     with torch.no_grad():
-        shield.actor.head.weight.zero_()
-        shield.actor.head.bias.fill_(-10.0)
-        shield.actor.head.bias[-1] = 10.0  # Wait, the last grid action
+        head = shield.policy.actor.head
+        head.weight.zero_()
+        head.bias.fill_(-10.0)
+        head.bias[-1] = 10.0  # Wait, the last grid action
     for case in load_cases("airport-8")[:3]:
         env = make_env([case], **shield.settings)
         observations, infos = env.reset(seed=0)
@@ -67,6 +71,40 @@ def test_whatever_the_policy_prefers_the_shield_never_collides(untrained, tmp_pa
     result.write(tmp_path)
     reports = validate_file(tmp_path / "trajectories.json")
     assert len(reports) == 2 and not any(r.problems for r in reports)
+
+
+@pytest.fixture(scope="module")
+def exported(untrained, tmp_path_factory):
+    """The untrained mappo policy exported as ONNX."""
+    from mappohr.control.export import export_onnx
+    return str(export_onnx(tmp_path_factory.mktemp("onnx") / "mappo.onnx", untrained))
+
+
+@pytest.mark.parametrize("choice", ["rank", "first"])
+def test_the_shield_plays_an_exported_policy_as_it_plays_its_checkpoint(untrained, exported, choice):
+    case = load_cases("airport-4")[0]
+    shielded = [ShieldedController(path, choice) for path in (untrained, exported)]
+    assert [type(s.policy).__name__ for s in shielded] == ["TorchPolicy", "OnnxPolicy"]
+    assert shielded[1].name == f"mappo{'-first' if choice == 'first' else '-shield'}"
+    want, got = (run_case(s, case, 3) for s in shielded)
+    assert states(got) == states(want) and got.metrics.row()["success"]
+
+
+SNIPPET = """
+import sys
+sys.modules["torch"] = None  # unimportable: the shield must run on onnxruntime alone
+from mappohr import load_cases
+from mappohr.evaluate import evaluate
+result = evaluate("mappo-first", load_cases("airport-4")[:1], checkpoint=sys.argv[1])
+print(result.rows[0].success, sys.modules["torch"])
+"""
+
+
+@pytest.mark.slow
+def test_the_shield_of_an_exported_policy_runs_without_torch(exported):
+    done = subprocess.run([sys.executable, "-c", SNIPPET, exported], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["1", "None"]
 
 
 def test_a_checkpoint_of_another_action_space_or_learner_is_refused(tmp_path, untrained):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,30 @@ def recurrent_actor(data: dict, path) -> tuple[RecurrentMLP, dict]:
     return actor.eval(), layout
 
 
+class TorchPolicy:
+    """A MAPPO checkpoint's actor with the interface of an exported one
+    (:class:`~mappohr.control.onnx.OnnxPolicy`): ``layout``, :meth:`initial_hidden` and
+    :meth:`step` on numpy batches, so that a controller plays either file the same way."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        data = read(self.path)
+        self.algo = data["settings"]["algo"]
+        self.actor, self.layout = recurrent_actor(data, self.path)
+
+    def initial_hidden(self, agents: int) -> np.ndarray:
+        """The GRU states of ``agents`` agents at the start of an episode: zeros."""
+        return np.zeros((agents, self.layout["hidden"]), dtype=np.float32)
+
+    @torch.no_grad()
+    def step(self, observation, action_mask, hidden) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(B, D) observations, (B, A) masks, (B, H) GRU states -> masked logits (B, A), greedy
+        actions (B,), the next GRU states (B, H)."""
+        logits, hidden_out = self.actor.step(torch.from_numpy(observation), torch.from_numpy(hidden))
+        logits = masked_logits(logits, torch.from_numpy(action_mask))
+        return logits.numpy(), logits.argmax(-1).numpy(), hidden_out.numpy()
+
+
 class LearnedController(Controller):
     """The shared actor, its GRU state advancing only at the agent's decisions. Greedy, as docs/model.md#learning
     evaluates; with ``sample`` it draws each decision from the policy instead, seeded by the
@@ -38,38 +63,34 @@ class LearnedController(Controller):
         path = Path(checkpoint) if checkpoint else shipped_policy(name)
         if checkpoint is None and not path.exists():
             raise ValueError(f"no shipped policy for {name!r}: give --checkpoint FILE (see mappohr train)")
-        data = read(path)
-        trained = data["settings"]["algo"]
-        if trained != name:
-            raise InputError.one(path, "checkpoint", f"a {trained} checkpoint, not {name}: use --controller {trained}")
+        self.policy = TorchPolicy(path)
+        if self.policy.algo != name:
+            raise InputError.one(path, "checkpoint", f"a {self.policy.algo} checkpoint, not {name}: "
+                                                     f"use --controller {self.policy.algo}")
         self.name, self.path, self.sample = (f"{name}-sampled" if sample else name), path, sample
         self.settings = env_settings(name)
-        self.actor, self.layout = recurrent_actor(data, path)
+        self.actor, self.layout = self.policy.actor, self.policy.layout
         self.hidden = None
 
     def reset(self, env, seed):
         """Check that the policy fits the environment; fresh GRU states; the episode's seed for sampling."""
         check_layout(self.layout, env_layout(env), self.path)
-        self.hidden = np.zeros((len(env.possible_agents), self.layout["hidden"]), dtype=np.float32)
+        self.hidden = self.policy.initial_hidden(len(env.possible_agents))
         self.generator = torch.Generator().manual_seed(seed)
 
-    @torch.no_grad()
     def act(self, env, observations, infos):
         """The most likely allowed action at a decision (or one drawn from the policy); the only
         allowed one otherwise."""
         actions, deciding = decisions(env, observations, infos)
         if deciding:
-            obs = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["observation"] for i in deciding]))
-            masks = torch.from_numpy(np.stack([observations[env.possible_agents[i]]["action_mask"] for i in deciding]))
-            logits, hidden = self.actor.step(obs, torch.from_numpy(self.hidden[deciding]))
-            logits = masked_logits(logits, masks)
+            agents = [env.possible_agents[i] for i in deciding]
+            logits, chosen, self.hidden[deciding] = self.policy.step(
+                np.stack([observations[a]["observation"] for a in agents]),
+                np.stack([observations[a]["action_mask"] for a in agents]), self.hidden[deciding])
             if self.sample:
-                chosen = torch.multinomial(torch.softmax(logits, -1), 1, generator=self.generator).squeeze(1)
-            else:
-                chosen = logits.argmax(-1)
-            for b, i in enumerate(deciding):
-                actions[env.possible_agents[i]] = int(chosen[b])
-                self.hidden[i] = hidden[b].numpy()
+                probabilities = torch.softmax(torch.from_numpy(logits), -1)
+                chosen = torch.multinomial(probabilities, 1, generator=self.generator).squeeze(1).numpy()
+            actions.update(zip(agents, chosen.tolist()))
         return actions
 
 

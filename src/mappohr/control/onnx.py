@@ -95,6 +95,7 @@ class OnnxPolicy:
         if bad or self.layout.get("algo") not in ALGOS:
             what = f"no valid {', '.join(bad)}" if bad else f"an unknown algo {self.layout.get('algo')!r}"
             raise _problem(self.path, f"its metadata has {what}")
+        self.algo = self.layout["algo"]
         self._check_graph()
 
     def _check_graph(self) -> None:

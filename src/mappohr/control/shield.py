@@ -21,22 +21,20 @@ agent's *preference* for its action. Two ways of preferring, two controllers per
 
 With no preference (weight 0, no first choice) either is ``pibt`` exactly (same draws, same
 moves): what a policy is measured against. The policy is a MAPPO actor of a grid-mode learner
-(``mappo``, ``mappo-n``); its GRU state advances once a tick for every agent still moving.
+(``mappo``, ``mappo-n``), a checkpoint or its export by ``mappohr export`` (``.onnx``: played by
+onnxruntime, without torch); its GRU state advances once a tick for every agent still moving.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from ..errors import InputError
-from ..learn.checkpoint import read
 from ..learn.config import VARIANTS, env_settings
 from ..learn.layout import check_layout, env_layout
-from ..learn.networks import masked_logits
-from .learned import recurrent_actor
 from .pibt import PibtController
 
 #: How far the policy's order outweighs the cost-to-go: a factor of e in probability is worth
@@ -84,53 +82,69 @@ class PibtShield(PibtController):
 
 
 class ShieldedController(PibtShield):
-    """A grid-mode MAPPO policy prefers each agent's moves, PIBT's step makes them safe."""
+    """A grid-mode MAPPO policy prefers each agent's moves, PIBT's step makes them safe. The
+    policy is a checkpoint (torch) or its export (``.onnx``, onnxruntime: no torch needed)."""
 
     def __init__(self, checkpoint: str | None, choice: str = "rank", weight: float = WEIGHT, sample: bool = False,
                  name: str | None = None):
         if choice not in CHOICES:
             raise ValueError(f"choice must be one of {', '.join(CHOICES)}, got {choice!r}")
-        data = read(_needed(checkpoint, name or "the shield"))
-        algo = data["settings"]["algo"]
+        self.policy = load_policy(_needed(checkpoint, name or "the shield"))
+        algo = self.policy.algo
         if algo not in grid_learners():
             raise InputError.one(checkpoint, "checkpoint", f"a {algo} checkpoint, whose actions are not grid "
                                  f"moves: the shield takes {', '.join(grid_learners())}")
         suffix = "-first" if choice == "first" else "-shield"
         super().__init__(name or f"{algo}{suffix}{'-sampled' if sample else ''}")
-        self.path, self.choice, self.weight, self.sample = Path(checkpoint), choice, float(weight), sample
+        self.path, self.choice, self.weight, self.sample = self.policy.path, choice, float(weight), sample
         self.settings = env_settings(algo)
-        self.actor, self.layout = recurrent_actor(data, self.path)
+        self.layout = self.policy.layout
 
     def reset(self, env, seed):
         """pibt's reset; the policy checked against the environment, fresh GRU states."""
         check_layout(self.layout, env_layout(env), self.path)
         super().reset(env, seed)
-        self.hidden = torch.zeros((len(env.possible_agents), self.layout["hidden"]))
-        self.generator = torch.Generator().manual_seed(seed or 0)
+        self.hidden = self.policy.initial_hidden(len(env.possible_agents))
+        self.draws = np.random.default_rng(seed or 0)
 
-    @torch.no_grad()
     def act(self, env, observations, infos):
         """The policy's preferences for every agent still moving, then pibt's tick."""
         moving = [i for i, a in enumerate(env.possible_agents) if a in observations and a in env.agents]
         preference = np.zeros((len(env.possible_agents), self.wait + 1))
         if moving:
             names = [env.possible_agents[i] for i in moving]
-            obs = torch.from_numpy(np.stack([observations[a]["observation"] for a in names]))
-            masks = torch.from_numpy(np.stack([observations[a]["action_mask"] for a in names]))
-            logits, self.hidden[moving] = self.actor.step(obs, self.hidden[moving])
-            logits = masked_logits(logits, masks)
+            logits, greedy, self.hidden[moving] = self.policy.step(
+                np.stack([observations[a]["observation"] for a in names]),
+                np.stack([observations[a]["action_mask"] for a in names]), self.hidden[moving])
+            log_p = _log_softmax(logits)
             if self.choice == "rank":
-                preference[moving] = -self.weight * torch.log_softmax(logits, -1).clamp(min=FLOOR).numpy()
-            if self.sample:
-                chosen = torch.multinomial(torch.softmax(logits, -1), 1, generator=self.generator).squeeze(1)
-            elif self.choice == "first":
-                chosen = logits.argmax(-1)
+                preference[moving] = -self.weight * np.maximum(log_p, FLOOR)
+            if self.sample:  # one uniform draw per agent, through its cumulative distribution
+                below = np.cumsum(np.exp(log_p), -1) < self.draws.random((len(moving), 1))
+                chosen = np.minimum(below.sum(-1), log_p.shape[1] - 1)
             else:
-                chosen = None
+                chosen = greedy if self.choice == "first" else None
             if chosen is not None:
-                preference[moving, chosen.numpy()] += FIRST
+                preference[moving, chosen] += FIRST
         self.prefer(preference)
         return super().act(env, observations, infos)
+
+
+def _log_softmax(logits: np.ndarray) -> np.ndarray:
+    """Each row's log-probabilities, in float64. (Not scipy's: it probes for torch arrays, and
+    the shield of an exported policy must run where torch is not even importable.)"""
+    shifted = logits.astype(np.float64) - logits.max(-1, keepdims=True)
+    return shifted - np.log(np.exp(shifted).sum(-1, keepdims=True))
+
+
+def load_policy(path: str | os.PathLike):
+    """The actor of a checkpoint (``.pt``, played by torch) or of its export (``.onnx``, by
+    onnxruntime), both with :class:`~mappohr.control.onnx.OnnxPolicy`'s interface."""
+    if Path(path).suffix == ".onnx":
+        from .onnx import OnnxPolicy
+        return OnnxPolicy(path)
+    from .learned import TorchPolicy  # torch: only for a checkpoint
+    return TorchPolicy(path)
 
 
 def _needed(checkpoint: str | None, name: str) -> str:
