@@ -10,6 +10,11 @@ ratio of the medians:
   joint steps per second. mappohr: grid mode, 4-connected (5 actions, as POGEMA), the point
   footprint at d = 0, no rule mask, no cap, tick limit 256; POGEMA: ``GridConfig(num_agents=64,
   size=64, density=0.3, max_episode_steps=256)``, its default observation radius 5.
+- **crowd-guided**, **crowd-grid-n**: the crowd's agents and maps in the environments the any-N
+  learners train in, against the same POGEMA figure: ``mappohr-n``'s (guided, the rule mask,
+  the decision cap, K = 4 with the features for many; random masked actions without Replan, as
+  in the aircraft workload) and ``mappo-n``'s (grid mode with each move's worth on the
+  cost-to-go; random actions over its mask).
 - **aircraft**: 2 aircraft on the airport map (``airport-train``, MAPPOHR's settings without the
   cap, random masked actions without Replan, as in bench_env.py) against POGEMA's 2 agents on
   its 64 x 64 map.
@@ -66,6 +71,10 @@ SRC = HERE.parents[1] / "src"
 LAX = HERE.parents[2] / "shared" / "data" / "airports" / "lax_342x222.map"
 
 
+# The any-N learners' workloads: the crowd's agents and maps in each learner's own environment.
+LEARNER_WORKLOADS = {"crowd-guided": "mappohr-n", "crowd-grid-n": "mappo-n"}
+
+
 # --- workers: each runs in its own subprocess and prints one JSON line --------------------
 
 
@@ -113,6 +122,29 @@ def work_crowd(args) -> dict:
     rng = np.random.default_rng(args.seed)
     draw = lambda _: dict(zip(env.agents, rng.integers(env.n_actions, size=len(env.agents)).tolist()))
     timed_steps(env, 100, draw)  # warm up: compiled code, guide paths, cost-to-go fields
+    return {"steps_per_s": timed_steps(env, args.steps, draw)}
+
+
+def work_learner(args) -> dict:
+    """mappohr, 64 point agents in an any-N learner's own environment, random masked actions."""
+    import numpy as np
+
+    from mappohr import make_env
+    from mappohr.env import REPLAN
+    from mappohr.learn.config import env_settings
+
+    settings = {**env_settings(args.algo), "tick_limit": 256}
+    env = make_env(crowd_cases(args.agents, 64, 0.3, 3, args.seed), **settings)
+    rng = np.random.default_rng(args.seed)
+    guided = settings["mode"] == "guided"
+
+    def draw(observations):
+        # Uniform over the allowed actions (guided: Replan taken out, as in the aircraft workload).
+        masks = np.stack([observations[a]["action_mask"] for a in env.agents])
+        masks = masks[:, :REPLAN] if guided else masks
+        return dict(zip(env.agents, np.argmax(masks * rng.random(masks.shape), axis=1).tolist()))
+
+    timed_steps(env, 100, draw)
     return {"steps_per_s": timed_steps(env, args.steps, draw)}
 
 
@@ -198,7 +230,7 @@ def work_validate(args) -> dict:
             "digest": hashlib.sha1(text.encode()).hexdigest()[:12]}
 
 
-WORKERS = {"crowd": work_crowd, "aircraft": work_aircraft, "pogema": work_pogema, "dstar": work_dstar,
+WORKERS = {"crowd": work_crowd, "learner": work_learner, "aircraft": work_aircraft, "pogema": work_pogema, "dstar": work_dstar,
            "validate": work_validate}
 
 
@@ -272,8 +304,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--map", type=Path, default=LAX, help="the validation figure's map (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--only", nargs="*", choices=("crowd", "aircraft", "dstar", "validate"),
-                        default=["crowd", "aircraft", "dstar", "validate"])
+    workloads = ("crowd", *LEARNER_WORKLOADS, "aircraft", "dstar", "validate")
+    parser.add_argument("--only", nargs="*", choices=workloads, default=list(workloads))
     parser.add_argument("--crowd-steps", type=int, default=1500)
     parser.add_argument("--aircraft-steps", type=int, default=8000)
     parser.add_argument("--dstar-episodes", type=int, default=2)
@@ -282,6 +314,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000, help=argparse.SUPPRESS)
     parser.add_argument("--episodes", type=int, default=2, help=argparse.SUPPRESS)
     parser.add_argument("--trajectories", help=argparse.SUPPRESS)
+    parser.add_argument("--algo", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         print(json.dumps(WORKERS[args.worker](args)))
@@ -302,6 +335,12 @@ def measure(args) -> None:
         jobs += [("crowd", s, py, src, "crowd", ["--steps", str(args.crowd_steps)]) for s, py, src in sides]
         if pogema:
             jobs.append(("crowd", "pogema", args.pogema_python, None, "pogema", ["--steps", str(args.crowd_steps)]))
+    for workload, algo in LEARNER_WORKLOADS.items():
+        if workload in args.only:
+            jobs += [(workload, s, py, src, "learner", ["--steps", str(args.crowd_steps), "--algo", algo])
+                     for s, py, src in sides]
+            if pogema:
+                jobs.append((workload, "pogema", args.pogema_python, None, "pogema", ["--steps", str(args.crowd_steps)]))
     if "aircraft" in args.only:
         jobs += [("aircraft", s, py, src, "aircraft", ["--steps", str(args.aircraft_steps)]) for s, py, src in sides]
         if pogema:
@@ -331,6 +370,7 @@ def median(runs: list[dict], key: str) -> float:
 def report(results: dict) -> None:
     """Print each workload's medians and the ratios against the reference sides."""
     for workload, key, unit, better in (("crowd", "steps_per_s", "joint steps/s", "higher"),
+                                        *((w, "steps_per_s", "joint steps/s", "higher") for w in LEARNER_WORKLOADS),
                                         ("aircraft", "steps_per_s", "joint steps/s", "higher"),
                                         ("dstar", "ms_per_tick", "ms per tick", "lower"),
                                         ("validate", "seconds", "s", "lower")):

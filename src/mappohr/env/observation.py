@@ -267,11 +267,16 @@ def _neighbour_features(world, blocks, slots, lookahead, out):
                 out[i, base + size - 1] = _guides_cross(i, j, agents.k, world.guides, lookahead, tables)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _guides_cross(i, j, k, guides, lookahead, tables):
     """Whether one of i's next ``lookahead`` guide nodes collides with one of j's."""
     path_len, path_cells, path_headings = guides.length, guides.cells, guides.headings
     table, reach = tables.table, tables.reach
+    # The boxes of the two stretches first: apart by more than the reach, no pair can collide
+    # (most pairs: the pairwise test below is lookahead^2 lookups).
+    if _apart(_box(path_cells[i], k[i] + 1, min(k[i] + lookahead + 1, path_len[i])),
+              _box(path_cells[j], k[j] + 1, min(k[j] + lookahead + 1, path_len[j])), reach):
+        return False
     for a in range(k[i] + 1, min(k[i] + lookahead + 1, path_len[i])):
         ax, ay, ah = path_cells[i, a, 0], path_cells[i, a, 1], path_headings[i, a]
         for b in range(k[j] + 1, min(k[j] + lookahead + 1, path_len[j])):
@@ -280,7 +285,24 @@ def _guides_cross(i, j, k, guides, lookahead, tables):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
+def _box(cells, begin, end):
+    """(x min, y min, x max, y max) of ``cells[begin:end]`` (empty: min above max)."""
+    x0, y0, x1, y1 = 1 << 30, 1 << 30, -(1 << 30), -(1 << 30)
+    for a in range(begin, end):
+        x0, y0 = min(x0, cells[a, 0]), min(y0, cells[a, 1])
+        x1, y1 = max(x1, cells[a, 0]), max(y1, cells[a, 1])
+    return x0, y0, x1, y1
+
+
+@numba.njit(cache=True, inline="always")
+def _apart(a, b, reach):
+    """Whether two boxes are more than ``reach`` apart along x or y (or one is empty)."""
+    return a[0] > a[2] or b[0] > b[2] or b[0] - a[2] > reach or a[0] - b[2] > reach or \
+        b[1] - a[3] > reach or a[1] - b[3] > reach
+
+
+@numba.njit(cache=True, inline="always")
 def _collision_possible(i, j, guided, agents, risks, tables):
     """Guided: my next guide node against its next (or its cell). Grid: any of my moves against its cell."""
     cells, headings, active, nxt, has_next = agents.cells, agents.headings, agents.active, risks.next_nodes, \
@@ -303,7 +325,7 @@ def _collision_possible(i, j, guided, agents, risks, tables):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _move_worth(field, static_edges, grid_headings, x, y, out):
     """``o_c`` of one agent at (x, y), into ``out[:len(grid_headings)]``: each move's change of
     the cost-to-go ``field`` over its length (-1 straight down it), 1 where the move is not on

@@ -181,20 +181,36 @@ def obstacle_array(others: Sequence[Obstacle]) -> np.ndarray:
 @functools.lru_cache(maxsize=4096)
 def cost_to_go(graph: MoveGraph, goal: Cell) -> np.ndarray:
     """(H, W): the static shortest distance from every cell to ``goal`` (inf: none). Cached per goal."""
-    dist = distances_to(graph, graph.static_edges, goal)
+    from scipy.sparse.csgraph import dijkstra
+
+    height, width = graph.shape
+    dist = dijkstra(_reversed_static(graph), directed=True, indices=goal[1] * width + goal[0]).reshape(height, width)
     dist.setflags(write=False)
     return dist
 
 
-def distances_to(graph: MoveGraph, edges: np.ndarray, goal: Cell) -> np.ndarray:
-    """(H, W): the shortest distance from every cell to ``goal`` over ``edges`` (H, W, 8), by
-    scipy's Dijkstra on the reversed graph (inf: no way)."""
+@functools.lru_cache(maxsize=32)
+def _reversed_static(graph: MoveGraph):
+    """The reversed sparse graph of the static moves, built once per graph: building it is most
+    of a cost-to-go's time on a small map (a case of 64 agents asks for 64 of them)."""
+    return _reversed(graph, graph.static_edges)
+
+
+def _reversed(graph: MoveGraph, edges: np.ndarray):
+    """The sparse matrix of ``edges`` (H, W, 8) reversed, weighted by the moves' lengths."""
     from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import dijkstra
 
     height, width = graph.shape
     ys, xs, hs = np.nonzero(edges)
     u = ys * width + xs
     v = (ys + STEPS[hs, 1]) * width + xs + STEPS[hs, 0]
-    reversed_graph = csr_matrix((STEP_COST[hs], (v, u)), shape=(height * width, height * width))
-    return dijkstra(reversed_graph, directed=True, indices=goal[1] * width + goal[0]).reshape(height, width)
+    return csr_matrix((STEP_COST[hs], (v, u)), shape=(height * width, height * width))
+
+
+def distances_to(graph: MoveGraph, edges: np.ndarray, goal: Cell) -> np.ndarray:
+    """(H, W): the shortest distance from every cell to ``goal`` over ``edges`` (H, W, 8), by
+    scipy's Dijkstra on the reversed graph (inf: no way)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    height, width = graph.shape
+    return dijkstra(_reversed(graph, edges), directed=True, indices=goal[1] * width + goal[0]).reshape(height, width)

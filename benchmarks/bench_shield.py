@@ -1,0 +1,86 @@
+"""The shield's tick with the policy on torch and on onnxruntime, beside ``pibt``'s own.
+
+    PYTHONPATH=src python benchmarks/bench_shield.py [--checkpoint CLONE.pt] [--cases lax-32-train] [--count 3]
+
+Each case is played, in this process and with the same seed, by ``pibt`` (the shield without a
+policy: the reference), by ``mappo-n-shield`` with the checkpoint played by torch, and by the
+same with its export (``mappohr export``) played by onnxruntime. Per controller: ticks, the
+tick's median, 99th percentile, mean and largest time (everything ``act`` does for all agents
+at once: the policy, PIBT's step and its plannings), and the policy's own share (its ``step``
+for the batch of moving agents). Without ``--checkpoint`` an untrained ``mappo-n`` actor is used:
+it costs what a trained one costs per step, but a trained policy moves the aircraft otherwise,
+and so changes PIBT's plannings and the number of ticks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mappohr import load_cases
+from mappohr.control.export import export_onnx
+from mappohr.control.registry import make_controller
+from mappohr.evaluate import run_case
+from mappohr.learn.registry import train_algo
+
+
+def timed_policy(controller) -> list[float]:
+    """Wrap the shield's policy step; returns the list its seconds are appended to."""
+    seconds, step = [], controller.policy.step
+
+    def step_timed(*arrays):
+        started = time.perf_counter()
+        result = step(*arrays)
+        seconds.append(time.perf_counter() - started)
+        return result
+
+    controller.policy.step = step_timed
+    return seconds
+
+
+def ms(values) -> str:
+    a = np.asarray(values) * 1000.0
+    return f"{np.median(a):7.2f} {np.percentile(a, 99):8.2f} {a.mean():7.2f} {a.max():8.1f}" if len(a) else "-"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--checkpoint", help="a mappo-n checkpoint (default: an untrained one, made here)")
+    parser.add_argument("--cases", default="lax-32-train")
+    parser.add_argument("--count", type=int, default=3, help="cases of the suite to play")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    cases = load_cases(args.cases)[:args.count]
+    with tempfile.TemporaryDirectory() as scratch:
+        checkpoint = args.checkpoint or str(train_algo("mappo-n", cases, Path(scratch) / "untrained", steps=0,
+                                                       num_envs=1, progress_bar=False))
+        exported = str(export_onnx(Path(scratch) / "actor.onnx", checkpoint))
+        players = {"pibt": ("pibt", None), "shield, torch": ("mappo-n-shield", checkpoint),
+                   "shield, onnx": ("mappo-n-shield", exported)}
+        print(f"{args.cases}, {len(cases)} cases of {len(cases[0].agents)} agents; checkpoint "
+              f"{args.checkpoint or 'untrained'}; times in ms: p50 p99 mean max")
+        print(f"{'controller':<14} {'solved':>6} {'ticks':>6} | {'tick':^33} | {'policy step':^33}")
+        policy_means = {}
+        for label, (name, path) in players.items():
+            ticks, policy, solved = [], [], 0
+            for k, scenario in enumerate(cases):
+                controller = make_controller(name, checkpoint=path)
+                if path is not None:
+                    policy_seconds = timed_policy(controller)
+                episode = run_case(controller, scenario, args.seed + k)
+                ticks += episode.tick_seconds
+                solved += bool(episode.metrics.row()["success"])
+                if path is not None:
+                    policy += policy_seconds
+            print(f"{label:<14} {solved:>6} {len(ticks):>6} | {ms(ticks)} | {ms(policy)}")
+            if policy:
+                policy_means[label] = float(np.mean(policy))
+        print(f"policy step, torch / onnx: {policy_means['shield, torch'] / policy_means['shield, onnx']:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
