@@ -40,19 +40,19 @@ colliders), and both count a step the same.
 ``--before-src DIR/src``), alternated with the others: the "before" and "after" figures below
 come from one invocation. The validator's reports are compared too (they must be identical).
 
-Figures of 2026-12-15 (2 cores shared with other work, so noisy; medians of 5 rounds, one
-invocation: ``python benchmarks/bench_scale.py --pogema-python POGEMA_VENV/bin/python
---before-src BEFORE/src --map ../shared/data/airports/lax_342x222.map``; "before"
-is commit 3ce9d09)::
+Figures of 2026-12-24 (2 cores, nothing else running; medians of 5 rounds, one invocation at
+6acaaf9: ``python benchmarks/bench_scale.py --pogema-python POGEMA_VENV/bin/python --before-src
+BEFORE/src --only crowd crowd-guided crowd-grid-n aircraft``; "before" is commit e209862, the
+observation's per-neighbour tests not yet inlined)::
 
-    workload    before               after                POGEMA     goal
-    crowd       365 steps/s (0.16x)  3,340 (1.43x)        2,343      >= 1x POGEMA: met
-    aircraft    7,889 (0.85x)        17,376 (1.87x)       9,301      >= 4x POGEMA: not met
-    dstar       4.6 ms per tick      3.5 ms (act 0.12)    -          <= 20 ms: met
-    validate    17.0 s               0.4 s                -          <= 10 s: met (same 2,138 problems)
+    workload      before               after                POGEMA     goal
+    crowd         4,346 steps/s (1.54x) 5,084 (1.81x)        2,814      >= 1x POGEMA: met
+    crowd-guided  2,710 (0.97x)        3,370 (1.21x)        2,795      >= 1x POGEMA: met
+    crowd-grid-n  3,113 (1.13x)        3,929 (1.43x)        2,751      >= 1x POGEMA: met
+    aircraft      26,251 (2.46x)       27,991 (2.62x)       10,685     >= 4x POGEMA: not met
 
-An earlier invocation of the same code gave 1.62x and 2.22x POGEMA (crowd, aircraft), 4.8 ms
-and 0.4 s (23.8 s before): the ratios move by about 0.3 from run to run on this machine.
+The figures of 2026-12-15 (dstar 3.5 ms per tick, act 0.12 ms; validate 0.4 s for 2,138
+problems) were not measured again. The ratios move by about 0.3 from run to run on this machine.
 """
 
 from __future__ import annotations
