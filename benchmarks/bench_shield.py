@@ -10,6 +10,20 @@ at once: the policy, PIBT's step and its plannings), and the policy's own share 
 for the batch of moving agents). Without ``--checkpoint`` an untrained ``mappo-n`` actor is used:
 it costs what a trained one costs per step, but a trained policy moves the aircraft otherwise,
 and so changes PIBT's plannings and the number of ticks.
+
+Figures of 2026-12-24 at ab1ba76 (2 cores, nothing else running; the clone of
+tools/report_shield.py, seed 0; ``--count 3``, 32 aircraft), times in ms::
+
+    controller     solved  ticks |  tick: p50    p99   mean     max | policy: p50   p99  mean  max
+    pibt                0   3002 |       0.85  10.56  16.45  3019.8 |           -
+    shield, torch       0   3002 |       1.14  11.58  15.46  3024.6 |         0.23  0.86  0.28  2.1
+    shield, onnx        0   3002 |       0.97  10.64  14.97  3011.1 |         0.10  0.26  0.11  0.4
+
+The policy on onnxruntime takes 2.6 x less time than on torch (means), a tenth of the tick's
+median; the tick's 99th percentile (10.6 ms) is PIBT's, and its largest ticks are the joint
+plannings of head-on meetings (up to their 3 s limit). No controller solved these three cases
+within their tick limits. With another process on the second core, torch's step had a 99th
+percentile of 42 ms (its thread pool), onnxruntime's (one thread) stayed at 0.25 ms.
 """
 
 from __future__ import annotations

@@ -107,6 +107,24 @@ def test_the_shield_of_an_exported_policy_runs_without_torch(exported):
     assert done.stdout.split() == ["1", "None"]
 
 
+@pytest.mark.slow
+def test_the_shipped_mappo_n_plays_under_both_shields_without_a_checkpoint(tmp_path):
+    """The package ships mappo-n's policy (the clone of pibt-pp): its file holds only what plays
+    it, and under either shield it solves cases of 2 and 8 aircraft that the exact-geometry
+    validator accepts."""
+    from mappohr.evaluate import evaluate
+    from mappohr.learn.checkpoint import read
+    from mappohr.learn.registry import shipped_policy
+
+    data = read(shipped_policy("mappo-n"))
+    assert data["layout"]["agents"] == "any" and data["layout"]["mode"] == "grid" and "critic" not in data
+    for name in ("mappo-n-first", "mappo-n-shield"):
+        result = evaluate(name, load_cases("airport-test")[:2] + load_cases("lax-8")[:1])
+        assert [row.success for row in result.rows] == [1, 1, 1], name
+        result.write(tmp_path / name)
+        assert not any(r.problems for r in validate_file(tmp_path / name / "trajectories.json")), name
+
+
 def test_a_checkpoint_of_another_action_space_or_learner_is_refused(tmp_path, untrained):
     with pytest.raises(InputError, match="a mappo checkpoint, not mappo-n: use --controller mappo-first"):
         make_controller("mappo-n-first", untrained)

@@ -1,6 +1,7 @@
 """The learned controller under the shield (``mappo-n``) against PIBT, on cases it never saw.
 
     python tools/report_shield.py --out runs/report-shield [--counts 8 16] [--cases 10] [--seed 0] [--workers 2]
+        [--ship]
 
 One protocol, each step a ``mappohr`` command run here (what a user would type), each reused
 when its output exists, so that a long run can be resumed:
@@ -20,6 +21,10 @@ when its output exists, so that a long run can be resumed:
    validator. Its ``record.json`` (command, commit, date, machine) and ``benchmark.json`` (the
    cases by digest, the policy by digest) are the record of the published table.
 
+With ``--ship`` the clone becomes the package's ``mappo-n`` policy
+(``src/mappohr/data/policies/mappo-n.pt``: the actor, its layout, settings and digest), which
+``mappo-n-first`` and ``mappo-n-shield`` play without ``--checkpoint``.
+
 No PPO fine-tuning here. Measured once on validation cases (10 of 8 and 10 of 16 aircraft on
 LAX, generated with other seeds), 61,440 ticks of ``mappohr train --shield --init`` (about 13
 minutes on two cores) from a clone of a third of these demonstrations moved ``mappo-n-first``
@@ -33,6 +38,8 @@ import argparse
 from pathlib import Path
 
 from mappohr.cli import main
+from mappohr.learn.checkpoint import export_policy
+from mappohr.learn.registry import shipped_policy
 
 MAPS = ("lax", "atl", "dfw")
 TRAIN = [f"{m}-{n}-train" for m in MAPS for n in (8, 16, 24, 32)]
@@ -46,8 +53,8 @@ def run(argv: list[str]) -> None:
         raise SystemExit(f"mappohr {argv[0]} failed")
 
 
-def protocol(out: Path, counts: list[int], cases: int, seed: int, workers: int) -> Path:
-    """Steps 1 to 4; returns the benchmark's folder."""
+def protocol(out: Path, counts: list[int], cases: int, seed: int, workers: int, ship: bool = False) -> Path:
+    """Steps 1 to 4 (and the clone shipped); returns the benchmark's folder."""
     demos, clone = out / "demos.npz", out / "clone"
     if not demos.exists():
         run(["demonstrations", "--cases", *TRAIN, "--learner", "mappo-n", "--seed", str(seed), "--out", str(demos)])
@@ -55,6 +62,8 @@ def protocol(out: Path, counts: list[int], cases: int, seed: int, workers: int) 
     if not checkpoints:
         run(["clone", "--demonstrations", str(demos), "--epochs", "10", "--seed", str(seed), "--out", str(clone)])
         checkpoints = sorted(clone.glob("checkpoint-*.pt"))
+    if ship:
+        print(f"shipped: {export_policy(checkpoints[-1], shipped_policy('mappo-n'))}")
     held = []
     for count in counts:
         for k, name in enumerate(MAPS):
@@ -76,5 +85,6 @@ if __name__ == "__main__":
     parser.add_argument("--cases", type=int, default=10, help="held-out cases per map and count")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--ship", action="store_true", help="make the clone the package's mappo-n policy")
     args = parser.parse_args()
-    print(f"wrote {protocol(args.out, args.counts, args.cases, args.seed, args.workers)}")
+    print(f"wrote {protocol(args.out, args.counts, args.cases, args.seed, args.workers, args.ship)}")

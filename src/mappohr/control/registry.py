@@ -191,7 +191,9 @@ def _pibt_cautious(options: Options) -> Controller:
 def _shielded(learner: str, choice: str) -> Callable[[Options], Controller]:
     def make(options: Options) -> Controller:
         from .shield import ShieldedController  # torch or onnxruntime: only when one is built
-        controller = ShieldedController(options.checkpoint, choice, sample=options.sample)
+        shipped = shipped_policy(learner)
+        checkpoint = options.checkpoint or (str(shipped) if shipped.exists() else None)
+        controller = ShieldedController(checkpoint, choice, sample=options.sample)
         if controller.layout["algo"] != learner:  # its name says which: use that controller
             raise InputError.one(options.checkpoint, "checkpoint", f"a {controller.layout['algo']} checkpoint, not "
                                  f"{learner}: use --controller {controller.name}")
@@ -271,13 +273,15 @@ for _learner in LEARNERS.values():
 for _learner in LEARNERS.values():
     if _learner.family == "mappo" and _learner.variant.mode == "grid":
         _settings = MappingProxyType(_learner.variant.env_settings())
+        _policy = ("the shipped policy unless --checkpoint" if shipped_policy(_learner.name).exists()
+                   else "needs --checkpoint") + ", a .pt or its .onnx export"
         register(ControllerSpec(f"{_learner.name}-shield", f"{_learner.name}'s ranking of each aircraft's moves, made "
-                                "collision-free by pibt's step (a shield; needs --checkpoint, a .pt or its .onnx export)", _settings,
+                                f"collision-free by pibt's step (a shield; {_policy})", _settings,
                                 _shielded(_learner.name, "rank"), takes_checkpoint=True, learner=_learner.name))
         register(ControllerSpec(f"{_learner.name}-first", f"{_learner.name}'s first choice (--sample: a drawn one) "
-                                "for each aircraft, then pibt's order, made collision-free by pibt's step (needs "
-                                "--checkpoint, a .pt or its .onnx export)", _settings, _shielded(_learner.name, "first"), takes_checkpoint=True,
-                                sampleable=True, learner=_learner.name))
+                                f"for each aircraft, then pibt's order, made collision-free by pibt's step ({_policy})",
+                                _settings, _shielded(_learner.name, "first"), takes_checkpoint=True, sampleable=True,
+                                learner=_learner.name))
 # An exported actor runs in the environment it was trained in; one registration has one
 # environment, so this one plays the policies of MAPPOHR's (mappohr, ppohr).
 ONNX = MappingProxyType(LEARNERS["mappohr"].variant.env_settings())
