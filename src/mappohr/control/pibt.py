@@ -201,11 +201,14 @@ class PibtController(Controller):
         return tuple((x, y, h) for (x, y), h in zip(view.cells[which].tolist(), view.headings[which].tolist()))
 
     def _track_progress(self, view, nodes) -> None:
-        """Ticks since some agent still moving came closer to its goal than ever before."""
+        """Ticks since some agent still moving came closer to its goal than ever before; none
+        are counted while a joint plan is played, whose way round may lead away from the goals
+        for a while (taking that for a stall replanned it every ``stall_ticks`` ticks)."""
         left = self.dist[np.arange(len(nodes)), nodes]
         closer = view.active & (left < self.closest - COST_TOLERANCE)
         self.closest = np.minimum(self.closest, left)
-        self.since_progress = 0 if closer.any() or not view.active.any() else self.since_progress + 1
+        playing = self.plan is not None
+        self.since_progress = 0 if closer.any() or playing or not view.active.any() else self.since_progress + 1
 
     def _pibt(self, view, here) -> np.ndarray:
         """PIBT's joint move, none of it parking an aircraft on another's only way; everybody
