@@ -10,6 +10,14 @@ space, so it is an online controller of that mode: an offline plan (``lacam``, `
 pass through a goal and leave it, which the grid mode's world does not allow (it parks an
 aircraft where it first reaches its goal), and is played in the guided mode instead.
 
+**States the learner reaches** (DAgger, Ross et al. 2011; MAPF-GPT-DDG, 2025): a policy cloned
+from the expert's own episodes meets states the expert never showed it (its mistakes compound).
+:func:`reached_states` plays each case with another controller (the learner under its shield)
+and takes the world every few ticks as a case of its own, from which the expert plays on, so
+that the rows show what the expert does where the learner goes. ``solved_only`` keeps the
+rows of the episodes the expert solved: from a state it cannot resolve either, its actions
+teach nothing worth copying.
+
 The file is one compressed ``.npz`` (written atomically): the arrays of :class:`Demonstrations`
 and ``meta``, a JSON text saying who made it, how, and on which cases (each case's name, its
 source, its seed and whether the expert solved it), with the observation's layout, so that a
@@ -21,7 +29,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -37,7 +45,7 @@ from .files import atomic_write
 from .learn.config import VARIANTS
 from .learn.layout import env_layout
 from .metrics import case_metrics
-from .scenario import Scenario
+from .scenario import AgentSpec, Scenario
 
 ARRAYS = ("observations", "masks", "actions", "episodes", "agents", "ticks")
 
@@ -81,10 +89,33 @@ class Demonstrations:
         return loaded
 
 
+def reached_states(cases: Sequence[Scenario], controller, every: int, seed: int = 0,
+                   progress: bool = False) -> list[Scenario]:
+    """The states ``controller`` (built by :func:`~mappohr.control.make_controller`) leads the
+    cases to, as cases of their own: in its episode of case i (seed ``seed + i``), every
+    ``every`` ticks while an agent still moves, each agent's cell and heading as its start (an
+    agent that has arrived starts on its goal, parked), named ``<case>@<tick>``."""
+    if every < 1:
+        raise ValueError(f"every must be a number of ticks >= 1, got {every}")
+    states: list[Scenario] = []
+    for e, case in enumerate(tqdm(cases, desc=f"{controller.name} states", disable=not progress, leave=False)):
+        def take(env, observations, actions, case=case):
+            world = env.world
+            if world.tick > 0 and world.tick % every == 0 and world.active.any():
+                agents = tuple(AgentSpec((x, y), spec.goal, h) for (x, y), h, spec in
+                               zip(world.cells.tolist(), world.headings.tolist(), case.agents))
+                states.append(replace(case, name=f"{case.name}@{world.tick}", agents=agents, source=None))
+
+        run_episode(make_env([case], **controller.settings), controller, 0, seed + e, watch=take)
+    return states
+
+
 def record_demonstrations(cases: Sequence[Scenario], expert: str = "pibt-pp", learner: str = "mappo",
-                          seed: int = 0, time_limit: float | None = None, progress: bool = False) -> Demonstrations:
+                          seed: int = 0, time_limit: float | None = None, progress: bool = False,
+                          solved_only: bool = False) -> Demonstrations:
     """Play ``expert`` on every case (case i with seed ``seed + i``) in ``learner``'s
-    environment and keep every agent's observation, mask and expert action at every tick."""
+    environment and keep every agent's observation, mask and expert action at every tick (of
+    the episodes it solved only, with ``solved_only``)."""
     if not cases:
         raise ValueError("no cases to record")
     if learner not in VARIANTS:
@@ -119,7 +150,9 @@ def record_demonstrations(cases: Sequence[Scenario], expert: str = "pibt-pp", le
     types = {"observations": np.float32, "masks": np.int8, "actions": np.int16, "episodes": np.int32,
              "agents": np.int32, "ticks": np.int32}
     arrays = {name: np.concatenate(columns[name]).astype(types[name]) for name in ARRAYS}
+    if solved_only:
+        kept = np.array([case["solved"] for case in played])[arrays["episodes"]]
+        arrays = {name: column[kept] for name, column in arrays.items()}
     meta = {"expert": expert, "learner": learner, "environment": settings, "layout": layout, "seed": seed,
-            "cases": played,
-            "mappohr": __version__}
+            "cases": played, "solved_only": solved_only, "mappohr": __version__}
     return Demonstrations(**arrays, meta=meta)

@@ -20,12 +20,22 @@ def arguments(parser) -> None:
     parser.add_argument("--time-limit", type=TIME_LIMIT, metavar="SECONDS",
                         help="the expert's time limit, where it takes one (pibt-pp: per planning of everybody)")
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="case i runs with seed S + i (default 0)")
+    parser.add_argument("--from", dest="reached_by", metavar="CONTROLLER",
+                        help="also from the states this controller reaches (the learner under its shield, "
+                             "e.g. mappo-n-first): it plays each case, every --every ticks the world becomes a "
+                             "case of its own, and the expert plays on from there (DAgger)")
+    parser.add_argument("--checkpoint", metavar="FILE", help="the policy --from plays (default: its shipped one)")
+    parser.add_argument("--every", type=int, default=50, metavar="T", help="ticks between two states of --from "
+                                                                         "(default 50)")
+    parser.add_argument("--solved-only", action="store_true",
+                        help="keep the rows of the episodes the expert solved only")
     parser.add_argument("--out", required=True, metavar="FILE.npz", help="the file to write")
 
 
 def run(args) -> int:
     """Record and write; say how many rows from how many cases, and how many the expert solved."""
-    from ..demonstrations import record_demonstrations
+    from ..control import make_controller
+    from ..demonstrations import reached_states, record_demonstrations
     from ..scenario import load_cases, test_suite_holding
 
     out = output_file(args.out, (".npz",))
@@ -34,13 +44,33 @@ def run(args) -> int:
     if held_out:
         raise InputError.one("--cases", ", ".join(held_out), "a test suite: results are judged on it, "
                              "so no learner may see it (use the -train suites or generated cases)")
+    if args.every < 1:
+        raise InputError.one("--every", str(args.every), "must be a number of ticks >= 1")
+    if args.checkpoint and not args.reached_by:
+        raise InputError.one("--checkpoint", args.checkpoint, "is the policy of --from, which is not given")
+    given = len(cases)
+    if args.reached_by:
+        try:
+            controller = make_controller(args.reached_by, checkpoint=args.checkpoint)
+        except InputError:  # a checkpoint's problem, naming its file
+            raise
+        except ValueError as err:  # an unknown controller, or one that takes no checkpoint
+            raise InputError.one("--from", args.reached_by, str(err)) from None
+        cases += reached_states(cases, controller, args.every, args.seed, progress=True)
     try:
-        demos = record_demonstrations(cases, args.expert, args.learner, args.seed, args.time_limit, progress=True)
+        demos = record_demonstrations(cases, args.expert, args.learner, args.seed, args.time_limit, progress=True,
+                                      solved_only=args.solved_only)
     except ValueError as err:  # an unknown expert, or one of another action space
         raise InputError.one("--expert", args.expert, str(err)) from None
+    if args.reached_by:
+        demos.meta["reached_by"] = {"controller": args.reached_by, "checkpoint": args.checkpoint, "every": args.every}
+        demos.meta["given_cases"] = given
     written = demos.save(out)
     solved = sum(case["solved"] for case in demos.meta["cases"])
-    print(f"wrote {written}: {len(demos.actions):,} rows from {len(cases)} cases, {solved} solved by {args.expert}")
+    states = f" ({len(cases) - given} of them states {args.reached_by} reached)" if args.reached_by else ""
+    kept = ", their rows only" if args.solved_only else ""
+    print(f"wrote {written}: {len(demos.actions):,} rows from {len(cases)} cases{states}, {solved} solved by "
+          f"{args.expert}{kept}")
     return 0
 
 
