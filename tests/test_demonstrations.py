@@ -1,15 +1,17 @@
 """Demonstrations: the rows replay the expert's episodes exactly (the same observations tick by
 tick, the same trajectories as the expert's own run), survive a round trip through the file,
-and a file that is not one fails in one line."""
+and a file that is not one fails in one line; the states another controller reaches are its
+own world at those ticks, and valid cases; ``solved_only`` keeps the solved episodes' rows."""
 
 import numpy as np
 import pytest
 
 from mappohr import load_cases, make_env
 from mappohr.control import make_controller
-from mappohr.demonstrations import Demonstrations, record_demonstrations
+from mappohr.demonstrations import Demonstrations, reached_states, record_demonstrations
 from mappohr.errors import InputError
 from mappohr.evaluate import run_case
+from mappohr.scenario import placement_problems
 
 
 @pytest.fixture(scope="module")
@@ -55,6 +57,45 @@ def test_a_file_round_trips_and_a_bad_one_fails_in_one_line(recorded, tmp_path):
     assert len(err.value.problems) == 1 and "bad.npz" in err.value.problems[0]
 
 
+def test_the_states_reached_are_the_controller_s_world_at_those_ticks():
+    cases = load_cases("airport-4")[:2]
+    controller = make_controller("pibt")
+    states = reached_states(cases, controller, every=10, seed=5)
+    for e, case in enumerate(cases):
+        played = run_case(controller, case, 5 + e)
+        mine = [s for s in states if s.name.startswith(f"{case.name}@")]
+        ticks = [int(s.name.rsplit("@", 1)[1]) for s in mine]
+        assert ticks == list(range(10, played.metrics.ticks, 10))[:len(ticks)] and len(ticks) >= 2, case.name
+        at = [{t: (x, y, h) for t, x, y, h in agent["states"]} for agent in played.record["agents"]]
+        for tick, state in zip(ticks, mine):
+            assert [(*a.start, a.heading) for a in state.agents] == [where[tick] for where in at], (case.name, tick)
+            assert [a.goal for a in state.agents] == [a.goal for a in case.agents] and not placement_problems(state)
+    with pytest.raises(ValueError, match="every"):
+        reached_states(cases, controller, every=0)
+
+
+def test_solved_only_keeps_the_rows_of_the_solved_episodes(monkeypatch):
+    import mappohr.demonstrations as demonstrations
+
+    cases = load_cases("airport-4")[:3]
+    everything = record_demonstrations(cases, "pibt-pp", "mappo")
+    real = demonstrations.case_metrics
+    calls = []
+
+    def second_unsolved(world, name):  # as if the expert had failed on the second case
+        metrics = real(world, name)
+        calls.append(metrics)
+        return type(metrics)(**{**metrics.__dict__, "success": False}) if len(calls) == 2 else metrics
+
+    monkeypatch.setattr(demonstrations, "case_metrics", second_unsolved)
+    kept = record_demonstrations(cases, "pibt-pp", "mappo", solved_only=True)
+    assert [c["solved"] for c in kept.meta["cases"]] == [True, False, True] and kept.meta["solved_only"]
+    rows = everything.episodes != 1
+    assert np.array_equal(kept.episodes, everything.episodes[rows])
+    assert np.array_equal(kept.observations, everything.observations[rows])
+    assert np.array_equal(kept.actions, everything.actions[rows])
+
+
 def test_an_expert_that_acts_in_another_mode_is_refused():
     with pytest.raises(ValueError, match="the expert must act in the learner's actions"):
         record_demonstrations(load_cases("airport-4")[:1], "dstar", "mappo")
@@ -80,6 +121,19 @@ def test_the_commands_write_the_file_refuse_a_test_suite_and_clone_it(tmp_path, 
     (tmp_path / "bad.npz").write_bytes(b"no")
     assert main(["clone", "--demonstrations", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "c2")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+    more = tmp_path / "more.npz"
+    assert main(["demonstrations", "--cases", "airport-examples", "--from", "pibt", "--every", "20", "--out",
+                 str(more)]) == 0
+    assert "of them states pibt reached" in capsys.readouterr().out
+    reached = Demonstrations.load(more)
+    assert reached.meta["reached_by"] == {"controller": "pibt", "checkpoint": None, "every": 20}
+    assert len(reached.meta["cases"]) > reached.meta["given_cases"] == len(demos.meta["cases"])
+    for argv, expected in ((["--every", "0", "--from", "pibt"], "--every: 0: must be"),
+                           (["--checkpoint", "x.pt"], "--checkpoint: x.pt: is the policy of --from"),
+                           (["--from", "nobody"], "--from: nobody:")):
+        assert main(["demonstrations", "--cases", "airport-examples", *argv, "--out", str(tmp_path / "no.npz")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and expected in err, err
 
 
 def test_cases_whose_observations_differ_are_refused():
