@@ -181,18 +181,21 @@ def obstacle_array(others: Sequence[Obstacle]) -> np.ndarray:
 @functools.lru_cache(maxsize=4096)
 def cost_to_go(graph: MoveGraph, goal: Cell) -> np.ndarray:
     """(H, W): the static shortest distance from every cell to ``goal`` (inf: none). Cached per goal."""
-    from scipy.sparse.csgraph import dijkstra
-
-    height, width = graph.shape
-    dist = dijkstra(_reversed_static(graph), directed=True, indices=goal[1] * width + goal[0]).reshape(height, width)
+    dist = _dijkstra_to(graph, _reversed_static(graph), goal)
     dist.setflags(write=False)
     return dist
 
 
+def distances_to(graph: MoveGraph, edges: np.ndarray, goal: Cell) -> np.ndarray:
+    """(H, W): the shortest distance from every cell to ``goal`` over ``edges`` (H, W, 8), by
+    scipy's Dijkstra on the reversed graph (inf: no way)."""
+    return _dijkstra_to(graph, _reversed(graph, edges), goal)
+
+
 @functools.lru_cache(maxsize=32)
 def _reversed_static(graph: MoveGraph):
-    """The reversed sparse graph of the static moves, built once per graph: building it is most
-    of a cost-to-go's time on a small map (a case of 64 agents asks for 64 of them)."""
+    """The reversed graph of the static moves, built once per graph: building it is most of a
+    cost-to-go's time on a small map (a case of 64 agents asks for 64 of them)."""
     return _reversed(graph, graph.static_edges)
 
 
@@ -207,10 +210,8 @@ def _reversed(graph: MoveGraph, edges: np.ndarray):
     return csr_matrix((STEP_COST[hs], (v, u)), shape=(height * width, height * width))
 
 
-def distances_to(graph: MoveGraph, edges: np.ndarray, goal: Cell) -> np.ndarray:
-    """(H, W): the shortest distance from every cell to ``goal`` over ``edges`` (H, W, 8), by
-    scipy's Dijkstra on the reversed graph (inf: no way)."""
+def _dijkstra_to(graph: MoveGraph, reversed_graph, goal: Cell) -> np.ndarray:
     from scipy.sparse.csgraph import dijkstra
 
     height, width = graph.shape
-    return dijkstra(_reversed(graph, edges), directed=True, indices=goal[1] * width + goal[0]).reshape(height, width)
+    return dijkstra(reversed_graph, directed=True, indices=goal[1] * width + goal[0]).reshape(height, width)
