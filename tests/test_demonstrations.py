@@ -128,7 +128,7 @@ def test_the_commands_write_the_file_refuse_a_test_suite_and_clone_it(tmp_path, 
     reached = Demonstrations.load(more)
     assert reached.meta["reached_by"] == {"controller": "pibt", "checkpoint": None, "every": 20}
     assert len(reached.meta["cases"]) > reached.meta["given_cases"] == len(demos.meta["cases"])
-    for argv, expected in ((["--every", "0", "--from", "pibt"], "--every: 0: must be"),
+    for argv, expected in ((["--every", "0", "--from", "pibt"], "--every: expected a whole number from 1"),
                            (["--checkpoint", "x.pt"], "--checkpoint: x.pt: is the policy of --from"),
                            (["--from", "nobody"], "--from: nobody:")):
         assert main(["demonstrations", "--cases", "airport-examples", *argv, "--out", str(tmp_path / "no.npz")]) == 2

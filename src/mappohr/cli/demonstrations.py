@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ..errors import InputError
 from ..learn.config import VARIANTS
-from .command import SEED, TIME_LIMIT, Command, output_file
+from .command import SEED, TIME_LIMIT, Command, bounded, output_file
 
 
 def arguments(parser) -> None:
@@ -25,8 +25,8 @@ def arguments(parser) -> None:
                              "e.g. mappo-n-first): it plays each case, every --every ticks the world becomes a "
                              "case of its own, and the expert plays on from there (DAgger)")
     parser.add_argument("--checkpoint", metavar="FILE", help="the policy --from plays (default: its shipped one)")
-    parser.add_argument("--every", type=int, default=50, metavar="T", help="ticks between two states of --from "
-                                                                         "(default 50)")
+    parser.add_argument("--every", type=bounded(int, 1, 1_000_000), default=50, metavar="T",
+                        help="ticks between two states of --from (default 50)")
     parser.add_argument("--solved-only", action="store_true",
                         help="keep the rows of the episodes the expert solved only")
     parser.add_argument("--out", required=True, metavar="FILE.npz", help="the file to write")
@@ -44,8 +44,6 @@ def run(args) -> int:
     if held_out:
         raise InputError.one("--cases", ", ".join(held_out), "a test suite: results are judged on it, "
                              "so no learner may see it (use the -train suites or generated cases)")
-    if args.every < 1:
-        raise InputError.one("--every", str(args.every), "must be a number of ticks >= 1")
     if args.checkpoint and not args.reached_by:
         raise InputError.one("--checkpoint", args.checkpoint, "is the policy of --from, which is not given")
     given = len(cases)
