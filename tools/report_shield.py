@@ -29,7 +29,12 @@ No PPO fine-tuning here. Measured once on validation cases (10 of 8 and 10 of 16
 LAX, generated with other seeds), 61,440 ticks of ``mappohr train --shield --init`` (about 13
 minutes on two cores) from a clone of a third of these demonstrations moved ``mappo-n-first``
 from a mean Total of 312.5 to 405.6 at 8 aircraft and from 7 to 8 solved of 10 at 16: no clear
-gain. The protocol measures what imitation alone gives.
+gain. Nor did one round of the learner's own states (DAgger), measured once on validation
+cases (10 each of 8 on LAX and of 16 on LAX and ATL, seeds 777002-777004): ``mappohr
+demonstrations --from mappo-n-first --every 100 --solved-only`` on the 8-, 16- and 24-aircraft
+``-train`` suites (90 cases and 347 states the shipped clone reached; 713,176 rows; held-out
+accuracy 0.966) solved 27 of the 30 under ``-first`` as the shipped clone does, and 26 under the
+shield against its 29. The protocol measures what imitation alone gives.
 """
 
 from __future__ import annotations
