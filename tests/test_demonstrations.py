@@ -8,7 +8,7 @@ import pytest
 
 from mappohr import load_cases, make_env
 from mappohr.control import make_controller
-from mappohr.demonstrations import Demonstrations, reached_states, record_demonstrations
+from mappohr.demonstrations import Demonstrations, combined, reached_states, record_demonstrations
 from mappohr.errors import InputError
 from mappohr.evaluate import run_case
 from mappohr.scenario import placement_problems
@@ -96,6 +96,20 @@ def test_solved_only_keeps_the_rows_of_the_solved_episodes(monkeypatch):
     assert np.array_equal(kept.actions, everything.actions[rows])
 
 
+def test_files_combine_into_one_with_the_episodes_renumbered(recorded, tmp_path):
+    cases, demos = recorded
+    other = record_demonstrations(load_cases("airport-4")[2:5], "pibt", "mappo", seed=0)
+    both = combined([demos.save(tmp_path / "a.npz"), other.save(tmp_path / "b.npz")])
+    assert np.array_equal(both.episodes, np.concatenate([demos.episodes, other.episodes + len(cases)]))
+    for name in ("observations", "masks", "actions", "agents", "ticks"):
+        assert np.array_equal(getattr(both, name), np.concatenate([getattr(demos, name), getattr(other, name)]))
+    assert both.meta["cases"] == demos.meta["cases"] + other.meta["cases"]
+    assert [part["expert"] for part in both.meta["parts"]] == ["pibt-pp", "pibt"]
+    another = record_demonstrations(load_cases("airport-4")[:1], "pibt-pp", "mappo-n").save(tmp_path / "n.npz")
+    with pytest.raises(InputError, match="n.npz: learner: mappo-n is not .*a.npz's mappo"):
+        combined([tmp_path / "a.npz", another])
+
+
 def test_an_expert_that_acts_in_another_mode_is_refused():
     with pytest.raises(ValueError, match="the expert must act in the learner's actions"):
         record_demonstrations(load_cases("airport-4")[:1], "dstar", "mappo")
@@ -128,6 +142,9 @@ def test_the_commands_write_the_file_refuse_a_test_suite_and_clone_it(tmp_path, 
     reached = Demonstrations.load(more)
     assert reached.meta["reached_by"] == {"controller": "pibt", "checkpoint": None, "every": 20}
     assert len(reached.meta["cases"]) > reached.meta["given_cases"] == len(demos.meta["cases"])
+    assert main(["clone", "--demonstrations", str(out), str(more), "--epochs", "1", "--hidden", "8", "--out",
+                 str(tmp_path / "both")]) == 0  # the two files as one, DAgger's aggregate
+    assert "epoch 1: loss" in capsys.readouterr().out
     for argv, expected in ((["--every", "0", "--from", "pibt"], "--every: expected a whole number from 1"),
                            (["--checkpoint", "x.pt"], "--checkpoint: x.pt: is the policy of --from"),
                            (["--from", "nobody"], "--from: nobody:")):

@@ -89,6 +89,29 @@ class Demonstrations:
         return loaded
 
 
+def combined(files: Sequence[str | os.PathLike]) -> Demonstrations:
+    """The rows of several demonstrations files as one (DAgger's aggregate: a first expert's
+    episodes, then the rows of the states a learner reached): the episodes renumbered after
+    one another, ``meta`` the first file's with every file's cases and a ``parts`` list (each
+    file's path and expert). The files must be of one learner, environment and layout; one
+    that is not fails in one line naming it."""
+    parts = [Demonstrations.load(path) for path in files]
+    first = parts[0].meta
+    for path, part in zip(files, parts):
+        for key in ("learner", "environment", "layout"):
+            if part.meta[key] != first[key]:
+                raise InputError.one(path, key, f"{part.meta[key]} is not {files[0]}'s {first[key]}: "
+                                                f"demonstrations of one learner's environment only combine")
+    offsets = np.cumsum([0] + [len(part.meta["cases"]) for part in parts[:-1]])
+    arrays = {name: np.concatenate([getattr(part, name) + (offset if name == "episodes" else 0)
+                                    for part, offset in zip(parts, offsets)]).astype(getattr(parts[0], name).dtype)
+              for name in ARRAYS}
+    meta = {**first, "cases": [case for part in parts for case in part.meta["cases"]],
+            "parts": [{"file": str(path), "expert": part.meta["expert"], "cases": len(part.meta["cases"])}
+                      for path, part in zip(files, parts)]}
+    return Demonstrations(**arrays, meta=meta)
+
+
 def reached_states(cases: Sequence[Scenario], controller, every: int, seed: int = 0,
                    progress: bool = False) -> list[Scenario]:
     """The states ``controller`` (built by :func:`~mappohr.control.make_controller`) leads the

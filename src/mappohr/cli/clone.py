@@ -11,8 +11,9 @@ def arguments(parser) -> None:
     from ..learn.config import CloneSettings  # no torch: --help stays quick
 
     defaults = CloneSettings()
-    parser.add_argument("--demonstrations", required=True, metavar="FILE.npz",
-                        help="a file of mappohr demonstrations")
+    parser.add_argument("--demonstrations", required=True, nargs="+", metavar="FILE.npz",
+                        help="files of mappohr demonstrations, of one learner: several are cloned as one "
+                             "(say, an expert's episodes and the states a learner reached, as DAgger does)")
     parser.add_argument("--epochs", type=bounded(int, 1, 100_000), default=defaults.epochs, metavar="E",
                         help=f"passes over the training rows (default {defaults.epochs})")
     parser.add_argument("--hidden", type=bounded(int, 1, 4096), default=defaults.hidden, metavar="H",
@@ -23,18 +24,18 @@ def arguments(parser) -> None:
 
 def run(args) -> int:
     """Clone; print each epoch's loss and held-out accuracy, and the checkpoint written."""
-    from ..demonstrations import Demonstrations
+    from ..demonstrations import combined
     from ..errors import InputError
     from ..learn.config import CloneSettings
     from ..learn.imitation import clone
 
     out = output_folder(args.out)
-    demos = Demonstrations.load(args.demonstrations)
+    demos = combined(args.demonstrations)
     try:
         path, history, baseline = clone(demos, out, CloneSettings(epochs=args.epochs, hidden=args.hidden,
                                                                   seed=args.seed))
     except ValueError as err:
-        raise InputError.one(args.demonstrations, "demonstrations", str(err)) from None
+        raise InputError.one(", ".join(args.demonstrations), "demonstrations", str(err)) from None
     for epoch in history:
         print(f"epoch {epoch.epoch}: loss {epoch.loss:.4f}, held-out accuracy {epoch.accuracy:.3f}")
     print(f"the expert's most common action alone: {baseline:.3f} of the held-out rows")
