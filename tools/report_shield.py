@@ -34,7 +34,11 @@ cases (10 each of 8 on LAX and of 16 on LAX and ATL, seeds 777002-777004): ``map
 demonstrations --from mappo-n-first --every 100 --solved-only`` on the 8-, 16- and 24-aircraft
 ``-train`` suites (90 cases and 347 states the shipped clone reached; 713,176 rows; held-out
 accuracy 0.966) solved 27 of the 30 under ``-first`` as the shipped clone does, and 26 under the
-shield against its 29. The protocol measures what imitation alone gives.
+shield against its 29; cloned together with these demonstrations (``mappohr clone
+--demonstrations A B``, DAgger's aggregate; accuracy 0.958), 24 and 22. ``pibt-pp``'s actions
+come from its plan of everybody, which a policy that sees four neighbours can only partly
+infer; more varied states made that harder, not easier. The protocol measures what imitation
+alone gives.
 """
 
 from __future__ import annotations
