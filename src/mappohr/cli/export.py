@@ -32,9 +32,10 @@ def run(args) -> int:
 
 COMMAND = Command(
     "export", "write a learned policy's actor as an ONNX file, to run without torch",
-    "Write the shared actor of a MAPPO checkpoint (mappohr, mappoh, mappo, ppohr; by default the shipped "
-    "MAPPOHR policy) as ONNX: one step for a batch of agents, inputs observation, action_mask (int8) and hidden "
-    "(the GRU state), outputs logits (masked), action (greedy) and hidden_out; the policy's layout in its "
-    "metadata. The graph is checked against the actor before the file is written. Play it with "
-    "mappohr evaluate --controller onnx --checkpoint FILE.onnx. Needs pip install \"mappohr[export]\".",
+    "Write the shared actor of a MAPPO checkpoint (any MAPPO variant; by default the shipped MAPPOHR policy, "
+    "with --algo another shipped one) as ONNX: one step for a batch of agents, inputs observation, action_mask "
+    "(int8) and hidden (the GRU state), outputs logits (masked), action (greedy) and hidden_out; the policy's "
+    "layout in its metadata. The graph is checked against the actor before the file is written. Play it with "
+    "mappohr evaluate --controller onnx --checkpoint FILE.onnx (MAPPOHR's), or under a shield with --controller "
+    "mappo-n-shield --checkpoint FILE.onnx (mappo-n's). Needs pip install \"mappohr[export]\".",
     arguments, run)
