@@ -310,6 +310,8 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "report-shield": ("report-shield", per_map_success),
     "report-shield-common": ("report-shield", per_map_common),
     "report-shield-times": ("report-shield", per_map_times),
+    "shield-24-32": ("shield-24-32", per_map_success),
+    "shield-24-32-common": ("shield-24-32", per_map_common),
 }
 
 
