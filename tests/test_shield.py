@@ -1,8 +1,9 @@
 """The shields: with no weight on the policy ``mappo-shield`` is ``pibt`` move for move; with a
 policy that wants to wait, nobody moves at the first tick but whom pibt plans, whether the
 policy ranks or gives its first choice; whatever an (untrained) policy prefers, every episode
-is collision-free by the exact-geometry validator; in training, the shield plays the joint
-move and the samples keep the policy's draws."""
+is collision-free by the exact-geometry validator; an exported policy plays as its checkpoint,
+without torch; the shipped mappo-n plays under both shields; in training, the shield plays the
+joint move and the samples keep the policy's draws."""
 
 import subprocess
 import sys
