@@ -1,18 +1,16 @@
 """The shield's tick with the policy on torch and on onnxruntime, beside ``pibt``'s own.
 
-    PYTHONPATH=src python benchmarks/bench_shield.py [--checkpoint CLONE.pt] [--cases lax-32-train] [--count 3]
+    PYTHONPATH=src python benchmarks/bench_shield.py [--checkpoint POLICY.pt] [--cases lax-32-train] [--count 3]
 
 Each case is played, in this process and with the same seed, by ``pibt`` (the shield without a
 policy: the reference), by ``mappo-n-shield`` with the checkpoint played by torch, and by the
 same with its export (``mappohr export``) played by onnxruntime. Per controller: ticks, the
 tick's median, 99th percentile, mean and largest time (everything ``act`` does for all agents
 at once: the policy, PIBT's step and its plannings), and the policy's own share (its ``step``
-for the batch of moving agents). Without ``--checkpoint`` an untrained ``mappo-n`` actor is used:
-it costs what a trained one costs per step, but a trained policy moves the aircraft otherwise,
-and so changes PIBT's plannings and the number of ticks.
+for the batch of moving agents). The policy is ``mappo-n``'s shipped one unless ``--checkpoint``.
 
 Figures of 2026-12-24 at ab1ba76 (2 cores, nothing else running; the clone of
-tools/report_shield.py, seed 0; ``--count 3``, 32 aircraft), times in ms::
+tools/report_shield.py, seed 0, since shipped; ``--count 3``, 32 aircraft), times in ms::
 
     controller     solved  ticks |  tick: p50    p99   mean     max | policy: p50   p99  mean  max
     pibt                0   3002 |       0.85  10.56  16.45  3019.8 |           -
@@ -39,12 +37,12 @@ from mappohr import load_cases
 from mappohr.control.export import export_onnx
 from mappohr.control.registry import make_controller
 from mappohr.evaluate import run_case
-from mappohr.learn.registry import train_algo
+from mappohr.learn.registry import shipped_policy
 
 
-def timed_policy(controller) -> list[float]:
-    """Wrap the shield's policy step; returns the list its seconds are appended to."""
-    seconds, step = [], controller.policy.step
+def timed_policy(controller, seconds: list[float]) -> None:
+    """Wrap the shield's policy step: each call's seconds appended to ``seconds``."""
+    step = controller.policy.step
 
     def step_timed(*arrays):
         started = time.perf_counter()
@@ -53,7 +51,6 @@ def timed_policy(controller) -> list[float]:
         return result
 
     controller.policy.step = step_timed
-    return seconds
 
 
 def ms(values) -> str:
@@ -63,20 +60,19 @@ def ms(values) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--checkpoint", help="a mappo-n checkpoint (default: an untrained one, made here)")
+    parser.add_argument("--checkpoint", default=str(shipped_policy("mappo-n")),
+                        help="a mappo-n checkpoint (default: the shipped policy)")
     parser.add_argument("--cases", default="lax-32-train")
     parser.add_argument("--count", type=int, default=3, help="cases of the suite to play")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     cases = load_cases(args.cases)[:args.count]
     with tempfile.TemporaryDirectory() as scratch:
-        checkpoint = args.checkpoint or str(train_algo("mappo-n", cases, Path(scratch) / "untrained", steps=0,
-                                                       num_envs=1, progress_bar=False))
-        exported = str(export_onnx(Path(scratch) / "actor.onnx", checkpoint))
-        players = {"pibt": ("pibt", None), "shield, torch": ("mappo-n-shield", checkpoint),
+        exported = str(export_onnx(Path(scratch) / "actor.onnx", args.checkpoint))
+        players = {"pibt": ("pibt", None), "shield, torch": ("mappo-n-shield", args.checkpoint),
                    "shield, onnx": ("mappo-n-shield", exported)}
-        print(f"{args.cases}, {len(cases)} cases of {len(cases[0].agents)} agents; checkpoint "
-              f"{args.checkpoint or 'untrained'}; times in ms: p50 p99 mean max")
+        print(f"{args.cases}, {len(cases)} cases of {len(cases[0].agents)} agents; checkpoint {args.checkpoint}; "
+              "times in ms: p50 p99 mean max")
         print(f"{'controller':<14} {'solved':>6} {'ticks':>6} | {'tick':^33} | {'policy step':^33}")
         policy_means = {}
         for label, (name, path) in players.items():
@@ -84,12 +80,10 @@ def main() -> None:
             for k, scenario in enumerate(cases):
                 controller = make_controller(name, checkpoint=path)
                 if path is not None:
-                    policy_seconds = timed_policy(controller)
+                    timed_policy(controller, policy)
                 episode = run_case(controller, scenario, args.seed + k)
                 ticks += episode.tick_seconds
                 solved += bool(episode.metrics.row()["success"])
-                if path is not None:
-                    policy += policy_seconds
             print(f"{label:<14} {solved:>6} {len(ticks):>6} | {ms(ticks)} | {ms(policy)}")
             if policy:
                 policy_means[label] = float(np.mean(policy))
