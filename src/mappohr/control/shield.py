@@ -40,6 +40,8 @@ from .pibt import PibtController
 #: How far the policy's order outweighs the cost-to-go: a factor of e in probability is worth
 #: this many cells of distance; candidates of one agent differ by at most a move's length in
 #: cost-to-go, so the policy's order rules unless two actions are almost equally likely.
+#: Measured once with the shipped policy on 30 validation cases (LAX 8 and 16, ATL 16): 20 and
+#: 100 solved the same 29 at the same Totals (within 2%); 3, where the cost-to-go weighs more, 26.
 WEIGHT = 100.0
 #: Below this log-probability an action counts as impossible (its key stays finite, so that
 #: PIBT may still take it when pushed; it is then the last of the agent's candidates).
