@@ -78,10 +78,15 @@ class ObservationLayout:
     features: str = "paper"  # "scale": the priority block o_r and the guides-cross feature
 
     @functools.cached_property
+    def crossing(self) -> bool:
+        """Whether a neighbour's block ends with whether our guides cross (at scale, guided)."""
+        return self.features == "scale" and self.mode == "guided"
+
+    @functools.cached_property
     def neighbour_size(self) -> int:
-        """Features per neighbour: dx, dy, distance, collision possible, last action (and, at
-        scale in guided mode, whether our guides cross)."""
-        return 4 + self.n_actions + (self.features == "scale" and self.mode == "guided")
+        """Features per neighbour: dx, dy, distance, collision possible, last action (and
+        :attr:`crossing`)."""
+        return 4 + self.n_actions + self.crossing
 
     @functools.cached_property
     def goal(self) -> slice:
@@ -123,8 +128,7 @@ class ObservationLayout:
     def blocks(self) -> Blocks:
         """Where the compiled pass writes: the starts of ``o_p``, ``o_n`` and ``o_d``, and the
         neighbour block."""
-        return Blocks(self.path.start, self.updown.start, self.neighbours.start, self.neighbour_size,
-                      self.features == "scale" and self.mode == "guided",
+        return Blocks(self.path.start, self.updown.start, self.neighbours.start, self.neighbour_size, self.crossing,
                       self.moves.start if self.moves.stop > self.moves.start else -1)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
