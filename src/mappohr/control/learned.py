@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
-from .base import Controller, decisions
+from .base import Controller, PolicyController
 from ..learn.checkpoint import check_weights, describe, layout_sizes, read
 from ..learn.layout import WHOLE_KEYS, check_layout, env_layout
 from ..learn.config import ALGOS, MADDPG_VARIANT, env_settings
@@ -52,7 +52,7 @@ class TorchPolicy:
         return logits.numpy(), logits.argmax(-1).numpy(), hidden_out.numpy()
 
 
-class LearnedController(Controller):
+class LearnedController(PolicyController):
     """The shared actor, its GRU state advancing only at the agent's decisions. Greedy, as docs/model.md#learning
     evaluates; with ``sample`` it draws each decision from the policy instead, seeded by the
     episode's seed (named ``<name>-sampled`` in results)."""
@@ -70,28 +70,18 @@ class LearnedController(Controller):
         self.name, self.path, self.sample = (f"{name}-sampled" if sample else name), path, sample
         self.settings = env_settings(name)
         self.actor, self.layout = self.policy.actor, self.policy.layout
-        self.hidden = None
 
     def reset(self, env, seed):
         """Check that the policy fits the environment; fresh GRU states; the episode's seed for sampling."""
-        check_layout(self.layout, env_layout(env), self.path)
-        self.hidden = self.policy.initial_hidden(len(env.possible_agents))
+        super().reset(env, seed)
         self.generator = torch.Generator().manual_seed(seed)
 
-    def act(self, env, observations, infos):
-        """The most likely allowed action at a decision (or one drawn from the policy); the only
-        allowed one otherwise."""
-        actions, deciding = decisions(env, observations, infos)
-        if deciding:
-            agents = [env.possible_agents[i] for i in deciding]
-            logits, chosen, self.hidden[deciding] = self.policy.step(
-                np.stack([observations[a]["observation"] for a in agents]),
-                np.stack([observations[a]["action_mask"] for a in agents]), self.hidden[deciding])
-            if self.sample:
-                probabilities = torch.softmax(torch.from_numpy(logits), -1)
-                chosen = torch.multinomial(probabilities, 1, generator=self.generator).squeeze(1).numpy()
-            actions.update(zip(agents, chosen.tolist()))
-        return actions
+    def choose(self, logits, greedy):
+        """The most likely allowed action, or with ``sample`` one drawn from the policy."""
+        if not self.sample:
+            return greedy
+        probabilities = torch.softmax(torch.from_numpy(logits), -1)
+        return torch.multinomial(probabilities, 1, generator=self.generator).squeeze(1).numpy()
 
 
 class MADDPGController(Controller):

@@ -29,9 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .base import Controller, decisions
+from .base import PolicyController
 from ..learn.config import ALGOS, env_settings
-from ..learn.layout import check_layout, env_layout
 
 INPUTS = ("observation", "action_mask", "hidden")
 OUTPUTS = ("logits", "action", "hidden_out")
@@ -128,31 +127,13 @@ class OnnxPolicy:
         return logits, action, hidden_out
 
 
-class OnnxController(Controller):
+class OnnxController(PolicyController):
     """An exported actor acting greedily at each agent's decisions, as
-    :class:`~mappohr.control.learned.LearnedController` does with the checkpoint it came from:
-    each agent's GRU state advances only at its decisions; between them it takes the only
-    allowed action. It runs under the environment of the policy's algorithm."""
+    :class:`~mappohr.control.learned.LearnedController` does with the checkpoint it came from
+    (both are :class:`~.base.PolicyController`). It runs under the environment of the policy's
+    algorithm."""
 
     def __init__(self, path: str | os.PathLike, name: str = "onnx"):
         self.policy = OnnxPolicy(path)
         self.name, self.path, self.layout = name, self.policy.path, self.policy.layout
         self.settings = env_settings(self.layout["algo"])
-        self.hidden = None
-
-    def reset(self, env, seed):
-        """Check that the policy fits the environment; fresh GRU states."""
-        check_layout(self.layout, env_layout(env), self.path)
-        self.hidden = self.policy.initial_hidden(len(env.possible_agents))
-
-    def act(self, env, observations, infos):
-        """The most likely allowed action at a decision; the only allowed one otherwise."""
-        actions, deciding = decisions(env, observations, infos)
-        if deciding:
-            agents = [env.possible_agents[i] for i in deciding]
-            _, chosen, hidden = self.policy.step(np.stack([observations[a]["observation"] for a in agents]),
-                                                 np.stack([observations[a]["action_mask"] for a in agents]),
-                                                 self.hidden[deciding])
-            self.hidden[deciding] = hidden
-            actions.update(zip(agents, chosen.tolist()))
-        return actions
