@@ -4,6 +4,7 @@ import copy
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from mappohr import load_cases, load_map
@@ -290,3 +291,29 @@ def test_a_tick_s_time_holds_its_replans():
     assert episode.world.replan_seconds > 0, "D* Lite replanned in this case"
     assert len(episode.tick_seconds) == episode.world.tick
     assert sum(episode.tick_seconds) >= episode.world.replan_seconds
+
+
+def test_agents_go_round_grass_and_validate_refutes_a_nose_gear_on_it(tmp_path):
+    """A point agent's only cell is its reference point: it must go round a strip of grass (the
+    Dijkstra length on pavement, 4 + 2 sqrt 2, against 6 across); a record whose cell became
+    grass is refuted by the validator, which reads the terrain on its own."""
+    from mappohr import Footprint, GridMap, save_map, save_scenario
+    from mappohr.scenario import AgentSpec, Scenario
+
+    rows = [".......", ".SSSSS.", "......."]
+    grid = save_map(GridMap(np.zeros((3, 7), bool), grass=np.array([[c == "S" for c in r] for r in rows])),
+                    tmp_path / "strip.map")
+    case = Scenario("strip", load_map(grid), (AgentSpec((0, 1), (6, 1)),), Footprint.preset("point"), 0.0)
+    save_scenario(case, tmp_path / "strip.toml")
+    result = evaluate("dstar", load_cases(tmp_path / "strip.toml"))
+    result.write(tmp_path / "run")
+    record = json.loads((tmp_path / "run" / "trajectories.json").read_text())["cases"][0]
+    states = record["agents"][0]["states"]
+    assert record["success"] and all(rows[y][x] == "." for _, x, y, _ in states)
+    assert guide_paths(load_cases(tmp_path / "strip.toml")[0])[0].length == pytest.approx(4 + 2 * 2 ** 0.5)
+    assert not validate_case(record, tmp_path / "run").problems
+    _, x, y, _ = states[2]
+    rows[y] = rows[y][:x] + "S" + rows[y][x + 1:]
+    save_map(GridMap(np.zeros((3, 7), bool), grass=np.array([[c == "S" for c in r] for r in rows])), grid)
+    problems = validate_case(record, tmp_path / "run").problems
+    assert any("nose gear" in p and "stands on grass" in p for p in problems), problems

@@ -202,3 +202,18 @@ def test_pairwise_collisions_equal_the_single_test(footprint, d):
         expected = [[i != j and model.agents_collide(tuple(cells[i]), headings[i], tuple(cells[j]), headings[j])
                      for j in range(count)] for i in range(count)]
         assert model.collisions(cells, headings).tolist() == expected
+
+
+def test_on_grass_the_body_may_pass_but_not_the_reference_point():
+    """A one-cell pavement strip in a field of grass: the aircraft stands with its nose gear on
+    the strip and its wings over the grass; on grass, or with obstacles for grass, it cannot."""
+    grass = np.ones((15, 21), bool)
+    grass[7, :] = False  # the strip, row 7
+    aircraft = Footprint.preset("aircraft")
+    model = collision_model(GridMap(np.zeros_like(grass), grass=grass), aircraft, 1.0)
+    assert model.admissible(10, 7, 0) and model.admissible(10, 7, 4)
+    assert not model.admissible(10, 6, 0) and not model.admissible(10, 8, 0)
+    free = ~model.cspace[0]
+    assert not (free & grass).any()  # no placement anywhere has its reference on grass
+    walled = collision_model(GridMap(grass), aircraft, 1.0)  # the grass made obstacles
+    assert not (~walled.cspace).any()

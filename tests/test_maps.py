@@ -156,3 +156,36 @@ def test_a_map_too_large_is_refused_before_reading_it(tmp_path):
     (tmp_path / "huge.map").write_text("type octile\nheight 100000\nwidth 100000\nmap\n")
     with pytest.raises(InputError, match="more than the 16,777,216 cells allowed"):
         load_map(tmp_path / "huge.map")
+
+
+# --- Terrain: pavement, grass, obstacles ---------------------------------------------------
+
+TERRAIN = "type octile\nheight 2\nwidth 4\nmap\n.GS@\nSSTW\n"
+
+
+def test_grass_is_read_apart_from_pavement_and_obstacles():
+    grid = parse_map(TERRAIN)
+    assert grid.blocked.tolist() == [[False, False, False, True], [False, False, True, True]]
+    assert grid.grass.tolist() == [[False, False, True, False], [True, True, False, False]]
+    assert grid.pavement.tolist() == [[True, True, False, False], [False, False, False, False]]
+    assert grid.free_cells == 5  # pavement and grass: not obstacles
+
+
+@given(arrays(np.int8, st.tuples(st.integers(1, 12), st.integers(1, 12)), elements=st.integers(0, 2)))
+def test_round_trip_keeps_the_terrain(tmp_path_factory, terrain):
+    path = tmp_path_factory.mktemp("maps") / "m.map"
+    grid = GridMap(terrain == 2, grass=terrain == 1)
+    save_map(grid, path)
+    again = load_map(path)
+    assert np.array_equal(again.blocked, terrain == 2) and np.array_equal(again.grass, terrain == 1)
+    assert again == grid
+
+
+def test_a_map_without_grass_keeps_its_digest_and_grass_changes_it():
+    blocked = np.eye(4, dtype=bool)
+    plain = GridMap(blocked)
+    assert plain == GridMap(blocked, grass=np.zeros((4, 4), bool))
+    assert plain != GridMap(blocked, grass=np.fliplr(np.eye(4, dtype=bool)))
+    # the digest of the era before grass, written down: built-in suites and records name maps by it
+    import hashlib
+    assert plain.digest == hashlib.sha1(repr((4, 4)).encode() + np.packbits(blocked).tobytes()).hexdigest()

@@ -299,13 +299,18 @@ def offset_table(footprint_a: Footprint, footprint_b: Footprint, safety_distance
 def collision_model(grid, footprint: Footprint, safety_distance: float) -> CollisionModel:
     """The (cached) collision model of ``footprint`` with ``safety_distance`` on ``grid``.
 
-    ``grid`` is any hashable object with a ``blocked`` (H, W) bool array, such as a GridMap.
+    ``grid`` is any hashable object with a ``blocked`` (H, W) bool array, such as a GridMap,
+    and optionally a ``grass`` one: the body keeps the safety distance from every blocked cell,
+    and the reference cell (the nose gear) is never on grass (docs/model.md#terrain).
     """
     safety_distance = float(safety_distance)
     if not 0.0 <= safety_distance <= MAX_REACH:
         raise ValueError(f"the safety distance must be from 0 to {MAX_REACH} cells, got {safety_distance:g}")
     headings = range(8) if footprint.turns else [0]
+    grass = getattr(grid, "grass", None)
     layers = {h: dilate(grid.blocked, footprint.cells(h, safety_distance)) for h in headings}
+    if grass is not None:
+        layers = {h: layer | grass for h, layer in layers.items()}
     cspace = np.stack([layers[h if footprint.turns else 0] for h in range(8)])
     cspace.setflags(write=False)
     return CollisionModel(footprint, safety_distance, cspace, offset_table(footprint, footprint, safety_distance))

@@ -9,7 +9,8 @@ against the exact semantics (docs/model.md#collision-model), not the grid code:
   heading to its direction; Back reverses exactly against the heading and keeps it; Wait and
   Replan stay and keep the heading;
 - the map: at every state, and for a move at both ends and (diagonal) both corner cells at
-  the move's heading, the polygon is no closer than d to a blocked cell or the outside;
+  the move's heading, the polygon is no closer than d to an obstacle cell or the outside, and
+  at every state its reference cell (the nose gear) is not grass (docs/model.md#terrain);
 - agents: at the end of every tick every two polygons are no closer than d (no overlap at
   d = 0), and no two agents swap cells;
 - goals: an agent said to have reached its goal ends there; a claimed success needs all of
@@ -72,12 +73,17 @@ class CaseReport:
         self.faulty = True
 
 
-def read_blocked(path: Path) -> np.ndarray:
-    """The blocked mask of a MovingAI .map file (read here, independently)."""
+PAVEMENT, GRASS, OBSTACLE = 0, 1, 2
+
+
+def read_terrain(path: Path) -> np.ndarray:
+    """The terrain of a MovingAI .map file (read here, independently): (H, W) of PAVEMENT
+    (``.`` ``G``), GRASS (``S``) and OBSTACLE (``@ O T W``)."""
     lines = path.read_text(encoding="utf-8").splitlines()
     height, width = int(lines[1].split()[1]), int(lines[2].split()[1])
     rows = lines[4:4 + height]
-    return np.array([[c in "@OTW" for c in row[:width]] for row in rows], dtype=bool)
+    kind = {**dict.fromkeys("@OTW", OBSTACLE), "S": GRASS}
+    return np.array([[kind.get(c, PAVEMENT) for c in row[:width]] for row in rows], dtype=np.int8)
 
 
 def rotated(polygon: np.ndarray, heading: int, turns: bool) -> np.ndarray:
@@ -177,7 +183,8 @@ def resolve(reference: str, base: Path, is_map: bool = False) -> Path:
 
 def _check_case(case: dict, base: Path, report: CaseReport) -> None:
     bad = report.problems.append
-    blocked = read_blocked(resolve(case["map"], base, is_map=True))
+    terrain = read_terrain(resolve(case["map"], base, is_map=True))
+    blocked, grass = terrain == OBSTACLE, terrain == GRASS
     height, width = blocked.shape
     d = float(case["safety_distance"])
     agents = case["agents"]
@@ -208,6 +215,8 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
                 break
             if not g.clear_of_map((x, y), h):
                 bad(f"{who}: tick {t}: at ({x}, {y}) heading {NAMES[h]} it is closer than {d:g} to a blocked cell or the edge")
+            if grass[y, x]:
+                bad(f"{who}: tick {t}: its reference point (the nose gear) stands on grass at ({x}, {y})")
         for t in range(1, len(s)):
             action = a["actions"][t - 1] if t - 1 < len(a["actions"]) else None
             problem = _move_problem(g, s[t - 1], s[t], action)
@@ -225,7 +234,7 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
     _check_pairs(report, geometries, states, d)
     found = _metric_problems(case, agents, states) if all(len(s) for s in states) else []
     if case.get("scenario"):
-        found += _scenario_problems(case, resolve(case["scenario"], base), blocked)
+        found += _scenario_problems(case, resolve(case["scenario"], base), terrain)
     for problem in found:
         report.fault(problem)
 
@@ -287,14 +296,14 @@ def _metric_problems(case: dict, agents: list[dict], states: list[np.ndarray]) -
     return problems
 
 
-def _scenario_problems(case: dict, path: Path, blocked: np.ndarray) -> list[str]:
+def _scenario_problems(case: dict, path: Path, terrain: np.ndarray) -> list[str]:
     """The record against the scenario file it names (read here): map, d, connectivity, footprint, tasks."""
     if path.suffix != ".toml":
         return []  # a MovingAI .scen: its tasks are the file's first lines, checked by their starts
     scenario = tomllib.loads(path.read_text(encoding="utf-8"))
     problems = []
-    own_map = read_blocked(resolve(scenario["map"], path.parent, is_map=True))
-    if own_map.shape != blocked.shape or (own_map != blocked).any():
+    own_map = read_terrain(resolve(scenario["map"], path.parent, is_map=True))
+    if own_map.shape != terrain.shape or (own_map != terrain).any():
         problems.append(f"scenario {path.name}: its map is not the record's map")
     if float(scenario.get("safety_distance", 1.0)) != float(case["safety_distance"]):
         problems.append(f"scenario {path.name}: safety distance {scenario.get('safety_distance', 1.0)}, "

@@ -1,7 +1,18 @@
-"""Grid maps: the MovingAI ``.map`` format and the built-in maps.
+"""Grid maps: the MovingAI ``.map`` format, its terrain, and the built-in maps.
 
-A map is ``H`` rows by ``W`` columns of cells, free or blocked; cell ``(x, y)`` is column x,
-row y, origin top-left, y down (docs/model.md#conventions). ``GridMap.blocked[y, x]`` is True for a blocked cell.
+A map is ``H`` rows by ``W`` columns of cells; cell ``(x, y)`` is column x, row y, origin
+top-left, y down (docs/model.md#conventions). Each cell is one of three terrains
+(docs/model.md#terrain):
+
+- *pavement* (``.`` or ``G``): a footprint may stand anywhere on it;
+- *grass* (``S``): a footprint's body (a wing) may pass over it, its reference point (the nose
+  gear) may not: no placement has its reference cell on grass;
+- *obstacle* (``@ O T W``): no part of a footprint comes within the safety distance of it.
+
+``GridMap.blocked[y, x]`` is True for an obstacle, ``GridMap.grass[y, x]`` for grass. A map of
+pavement and obstacles only (every MovingAI benchmark map, every map before grass existed)
+means what it always meant: every free cell is pavement. MovingAI's own ``S`` (swamp) is
+passable there; here it is grass, where only the body may be.
 
 The format (MovingAI)::
 
@@ -9,9 +20,9 @@ The format (MovingAI)::
     height H
     width W
     map
-    <H rows of W characters: . G S free, @ O T W blocked>
+    <H rows of W characters: . G pavement, S grass, @ O T W obstacle>
 
-Writing uses ``.`` and ``@`` only, so a round trip keeps the blocked mask, not the letters
+Writing uses ``.``, ``S`` and ``@`` only, so a round trip keeps the terrain, not the letters
 (T for trees and so on): ``load_map(save_map(m, p)) == m``.
 
 Built-in maps are named, not pathed: ``load_map("airport")`` reads the package's copy of
@@ -31,12 +42,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .files import atomic_write_text
+from ..errors import InputError
+from ..files import atomic_write_text
 
-FREE_CHARS = frozenset(".GS")
+PAVEMENT_CHARS = frozenset(".G")
+GRASS_CHARS = frozenset("S")
 BLOCKED_CHARS = frozenset("@OTW")
-_FREE_CODES, _BLOCKED_CODES = (np.array(sorted(map(ord, chars)), dtype="<u4") for chars in (FREE_CHARS, BLOCKED_CHARS))
+_PAVEMENT_CODES, _GRASS_CODES, _BLOCKED_CODES = (np.array(sorted(map(ord, chars)), dtype="<u4")
+                                                 for chars in (PAVEMENT_CHARS, GRASS_CHARS, BLOCKED_CHARS))
 #: The real airports: built-in name -> source file (``../shared/data/airports`` in the project).
 AIRPORT_FILES = {"lax": "lax_342x222.map", "atl": "atl_342x222.map", "dfw": "dfw_342x222.map",
                  "atl-crop": "atl_crop_171x111.map"}
@@ -48,20 +61,30 @@ MAX_CELLS = 4096 * 4096
 
 @dataclass(frozen=True, eq=False)
 class GridMap:
-    """A grid of free and blocked cells; ``blocked`` has shape (height, width)."""
+    """A grid of pavement, grass and obstacle cells: ``blocked`` (obstacles) and ``grass`` have
+    shape (height, width); every other cell is pavement. ``grass`` defaults to none."""
 
     blocked: np.ndarray
     name: str = ""
     path: Path | None = None
+    grass: np.ndarray | None = None
     digest: str = field(init=False, repr=False)
 
     def __post_init__(self):
         blocked = np.array(self.blocked, dtype=bool)
         if blocked.ndim != 2 or blocked.size == 0:
             raise ValueError(f"a map needs a non-empty 2-D blocked mask, got shape {blocked.shape}")
-        blocked.setflags(write=False)  # shared by caches: nobody may change it in place
+        grass = np.zeros_like(blocked) if self.grass is None else np.array(self.grass, dtype=bool)
+        if grass.shape != blocked.shape:
+            raise ValueError(f"the grass mask has shape {grass.shape}, the map {blocked.shape}")
+        grass &= ~blocked
+        for mask in (blocked, grass):
+            mask.setflags(write=False)  # shared by caches: nobody may change it in place
         object.__setattr__(self, "blocked", blocked)
+        object.__setattr__(self, "grass", grass)
         key = hashlib.sha1(repr(blocked.shape).encode() + np.packbits(blocked).tobytes())
+        if grass.any():  # a map without grass keeps the digest it had before grass existed
+            key.update(b"grass" + np.packbits(grass).tobytes())
         object.__setattr__(self, "digest", key.hexdigest())
 
     @property
@@ -76,8 +99,13 @@ class GridMap:
 
     @property
     def free_cells(self) -> int:
-        """Number of free cells."""
+        """Number of cells that are not obstacles (pavement and grass)."""
         return int(self.blocked.size - self.blocked.sum())
+
+    @property
+    def pavement(self) -> np.ndarray:
+        """(H, W) bool: the cells a footprint's reference point may stand on."""
+        return ~self.blocked & ~self.grass
 
     def in_bounds(self, x: int, y: int) -> bool:
         """Whether (x, y) is a cell of the map."""
@@ -93,7 +121,8 @@ class GridMap:
 
     def to_text(self) -> str:
         """The map in MovingAI ``.map`` format."""
-        rows = ["".join("@" if b else "." for b in row) for row in self.blocked]
+        letters = np.where(self.blocked, "@", np.where(self.grass, "S", "."))
+        rows = ["".join(row) for row in letters]
         header = f"type octile\nheight {self.height}\nwidth {self.width}\nmap\n"
         return header + "\n".join(rows) + "\n"
 
@@ -126,13 +155,13 @@ def parse_map(text: str, source: str = "<map>", name: str = "", path: Path | Non
     # Every character at once, as its code point (a Python loop over 76,000 cells took 35 ms a map;
     # a suite of cases reads its map once a case).
     codes = np.frombuffer("".join(rows).encode("utf-32-le", "surrogatepass"), dtype="<u4").reshape(height, width)
-    blocked = np.isin(codes, _BLOCKED_CODES)
-    unknown = ~blocked & ~np.isin(codes, _FREE_CODES)
+    blocked, grass = np.isin(codes, _BLOCKED_CODES), np.isin(codes, _GRASS_CODES)
+    unknown = ~blocked & ~grass & ~np.isin(codes, _PAVEMENT_CODES)
     if unknown.any():
         y, x = (int(v) for v in np.argwhere(unknown)[0])  # the first in reading order
         raise InputError.one(source, f"row {y} (line {y + 5}), column {x}",
-                             f"unknown character {rows[y][x]!r} (free: . G S; blocked: @ O T W)")
-    return GridMap(blocked, name=name, path=path)
+                             f"unknown character {rows[y][x]!r} (pavement: . G; grass: S; obstacle: @ O T W)")
+    return GridMap(blocked, name=name, path=path, grass=grass)
 
 
 def _show(lines: list[str], number: int) -> str:
