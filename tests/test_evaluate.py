@@ -294,8 +294,8 @@ def test_a_tick_s_time_holds_its_replans():
 
 
 def test_agents_go_round_grass_and_validate_refutes_a_nose_gear_on_it(tmp_path):
-    """A point agent's only cell is its reference point: it must go round a strip of grass (the
-    Dijkstra length on pavement, 4 + 2 sqrt 2, against 6 across); a record whose cell became
+    """A point agent's only cell is its reference point: it must go round a strip of grass (8:
+    up, six along, down; no diagonal cuts a grass corner; 6 across); a record whose cell became
     grass is refuted by the validator, which reads the terrain on its own."""
     from mappohr import Footprint, GridMap, save_map, save_scenario
     from mappohr.scenario import AgentSpec, Scenario
@@ -310,7 +310,7 @@ def test_agents_go_round_grass_and_validate_refutes_a_nose_gear_on_it(tmp_path):
     record = json.loads((tmp_path / "run" / "trajectories.json").read_text())["cases"][0]
     states = record["agents"][0]["states"]
     assert record["success"] and all(rows[y][x] == "." for _, x, y, _ in states)
-    assert guide_paths(load_cases(tmp_path / "strip.toml")[0])[0].length == pytest.approx(4 + 2 * 2 ** 0.5)
+    assert guide_paths(load_cases(tmp_path / "strip.toml")[0])[0].length == 8
     assert not validate_case(record, tmp_path / "run").problems
     _, x, y, _ = states[2]
     rows[y] = rows[y][:x] + "S" + rows[y][x + 1:]
