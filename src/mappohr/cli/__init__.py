@@ -14,11 +14,11 @@ import sys
 from ..errors import InputError
 from ..scenario import builtin_suites, describe_suites
 from . import animate, benchmark, cases, check, clone, compare, demo, demonstrations, evaluate, export, plan, plot
-from . import plot_map, plot_training, train, validate, view
+from . import maps, plot_map, plot_training, train, validate, view
 from .command import Command, Parser, quiet_broken_pipe
 
 COMMANDS: tuple[Command, ...] = tuple(module.COMMAND for module in (
-    check, plan, cases, evaluate, benchmark, validate, demonstrations, clone, train, export, demo, compare, plot,
+    check, plan, cases, maps, evaluate, benchmark, validate, demonstrations, clone, train, export, demo, compare, plot,
     animate, view, plot_map, plot_training))
 
 DESCRIPTION = """\
