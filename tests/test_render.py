@@ -198,7 +198,7 @@ def test_every_agent_gets_its_own_colour_and_a_legend_row_or_a_count(tmp_path):
     for count, listed in ((40, True), (120, False)):
         shapes = plots.footprint_shapes([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]], False, 0.0)
         goals = np.array([[k % 60, k // 60] for k in range(count)])
-        stage = plots.Stage(grid.blocked, [shapes] * count, goals, "many")
+        stage = plots.Stage(plots.terrain(grid), [shapes] * count, goals, "many")
         assert len({p.get_facecolor() for p in stage.bodies}) == count
         snapshot = plots.Snapshot(1, np.column_stack([goals, np.zeros(count, int)]), [g[None] for g in goals],
                                   [np.repeat(g[None], 2, axis=0) for g in goals], ["arrived"] * count)

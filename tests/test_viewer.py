@@ -146,9 +146,9 @@ def test_states_polygons_and_zones_round_trip(run, page):
 def test_the_map_round_trips(run, page):
     _, data = page
     grid = data["maps"][data["cases"][0]["map"]]
-    runs = np.array(grid["runs"])
-    cells = np.repeat(np.arange(len(runs)) % 2, runs).astype(bool).reshape(grid["height"], grid["width"])
-    assert (cells == plots._blocked(cases_of(run)[0], run)).all()
+    cells = np.repeat(grid["kinds"], grid["runs"]).reshape(grid["height"], grid["width"])
+    assert (cells == plots._terrain(cases_of(run)[0], run)).all()
+    assert set(grid["kinds"]) == {0, 1} and len(data["colours"]) == 3  # pavement and obstacles, no grass
 
 
 @pytest.fixture(scope="module")
@@ -273,7 +273,7 @@ def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, w
             on_trail = trails and (t <= tick or flown[i].distance(point) <= 2)
             if trails and t > tick and on_trail:
                 continue  # where it will be, but its own trail passes near already
-            expected = a["colour"] if on_trail else data["free"]
+            expected = a["colour"] if on_trail else data["colours"][0]
             assert np.abs(colour_at(pixels, left, top, scale, px + 0.5, py + 0.5) - rgb(expected)).max() <= 2, \
                 f"agent {agent['id']}: ({px}, {py}) at tick {tick} is not {expected}"
             checked["colour" if on_trail else "free"] += 1
@@ -282,13 +282,15 @@ def test_the_browser_draws_each_agent_where_the_file_says(run, page, tmp_path, w
 
 @pytest.mark.slow
 def test_square_robots_without_safety_distance_on_a_map_of_their_own(tmp_path):
-    """Footprints that do not turn, no safety zone, a map file named relative to the record."""
+    """Footprints that do not turn, no safety zone, a map file named relative to the record,
+    with grass in its corner drawn in grass's colour."""
     from mappohr import Footprint, GridMap, save_map
     from mappohr.scenario import AgentSpec, Scenario
 
-    blocked = np.zeros((9, 20), bool)
+    blocked, grass = np.zeros((9, 20), bool), np.zeros((9, 20), bool)
     blocked[4, 3:17] = True
-    grid = load_map(save_map(GridMap(blocked, name="small"), tmp_path / "small.map"))
+    grass[:3, 8:12] = True  # the wide squares' bodies pass over it, their centres go round
+    grid = load_map(save_map(GridMap(blocked, name="small", grass=grass), tmp_path / "small.map"))
     case = Scenario("pass", grid, (AgentSpec((1, 1), (18, 7)), AgentSpec((18, 1), (1, 7))),
                     Footprint.preset("square-3"), 0.0, 8)
     evaluate("dstar", [case]).write(tmp_path)
@@ -304,7 +306,9 @@ def test_square_robots_without_safety_distance_on_a_map_of_their_own(tmp_path):
     pixels = np.asarray(Image.open(viewer.screenshot(html, tmp_path / "shot.png", tick, scale=10)).convert("RGB"))
     for a in shown["agents"]:
         assert (colour_at(pixels, left, top, scale, a["x"][tick] + 0.5, a["y"][tick] + 0.5) == rgb(a["colour"])).all()
-    assert (colour_at(pixels, left, top, scale, 10.5, 4.5) == rgb(viewer.embedded_data(html.read_text())["blocked"])).all()
+    colours = viewer.embedded_data(html.read_text())["colours"]
+    assert (colour_at(pixels, left, top, scale, 10.5, 4.5) == rgb(colours[1])).all()
+    assert (colour_at(pixels, left, top, scale, 9.5, 0.5) == rgb(colours[2])).all()
 
 
 @pytest.mark.slow
@@ -369,7 +373,7 @@ def test_the_browser_switches_to_a_new_guide_path_at_its_tick(run, tmp_path):
     html = viewer.write_viewer(tmp_path / "trajectories.json", case=0)
     hide, size = {"scale": 3, "trails": 0, "goals": 0}, (1100, 700)
     left, top, scale = transform(viewer.dump_dom(html, 5, 0, size, **hide))
-    free = rgb(viewer.embedded_data(html.read_text())["free"])
+    free = rgb(viewer.embedded_data(html.read_text())["colours"][0])
     away = [shapely.LineString(np.array(one["guide_path"]) + 0.5)]
     for tick in (5, 20):
         away += [shapely.Polygon(plots._placed(a, *a["states"][tick][1:])).buffer(case["safety_distance"])

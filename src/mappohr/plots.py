@@ -41,7 +41,9 @@ from .maps import BUILTIN_MAPS, load_map  # noqa: E402
 COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 MARKS = {"Wait": ("o", "waited"), "Back": ("v", "backed off"), "Replan": ("*", "replanned")}
 LEGEND_AGENTS = 16  # agents named one by one in a picture's legend
-MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.35, 0.35, 0.38]])
+#: Pavement, obstacle and grass: the rows :func:`terrain` indexes (docs/model.md#terrain).
+MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.35, 0.35, 0.38], [0.80, 0.90, 0.74]])
+FITS_COLOUR = (0.55, 0.70, 0.95)  # plot_map: where the footprint fits
 
 
 def save_figure(fig, out: str | os.PathLike) -> Path:
@@ -114,12 +116,18 @@ def pick_case(cases: list[dict], which: str | int) -> dict:
     raise ValueError(f"no case named {which!r}: the file has {', '.join(c['name'] for c in cases)}")
 
 
-def _blocked(case: dict, base: Path) -> np.ndarray:
-    """The record's map: a built-in name, or a path (relative ones to the trajectories file)."""
+def terrain(grid) -> np.ndarray:
+    """(H, W) int8 of a map: 0 pavement, 1 obstacle, 2 grass (the rows of MAP_COLOURS)."""
+    return grid.blocked.astype(np.int8) + 2 * grid.grass.astype(np.int8)
+
+
+def _terrain(case: dict, base: Path) -> np.ndarray:
+    """The record's map (a built-in name, or a path, relative ones to the trajectories file)
+    as :func:`terrain`."""
     if case["map"] in BUILTIN_MAPS:
-        return load_map(case["map"]).blocked
+        return terrain(load_map(case["map"]))
     path = Path(case["map"])
-    return load_map(path if path.is_absolute() else base / path).blocked
+    return terrain(load_map(path if path.is_absolute() else base / path))
 
 
 def _placed(agent: dict, x: int, y: int, heading: int) -> np.ndarray:
@@ -150,9 +158,10 @@ def _cell_ticks(ax, width: int, height: int) -> None:
         place(cells + 0.5, [str(c) for c in cells], fontsize=7)
 
 
-def _draw_map(ax, blocked: np.ndarray) -> None:
-    height, width = blocked.shape
-    ax.imshow(MAP_COLOURS[blocked.astype(int)], extent=(0, width, height, 0), interpolation="nearest")
+def _draw_map(ax, cells: np.ndarray) -> None:
+    """A map's :func:`terrain` (or a blocked mask), one square per cell."""
+    height, width = cells.shape
+    ax.imshow(MAP_COLOURS[np.asarray(cells, np.intp)], extent=(0, width, height, 0), interpolation="nearest")
     ax.set_xlim(0, width)
     ax.set_ylim(height, 0)
     ax.set_aspect("equal")
@@ -187,10 +196,10 @@ def _title(case: dict) -> str:
 
 def plot_case(case: dict, base: Path, out: str | os.PathLike, every: int = 15, dpi: int = 100) -> Path:
     """One case as a PNG (see the module docstring)."""
-    blocked = _blocked(case, base)
-    height, width = blocked.shape
+    cells = _terrain(case, base)
+    height, width = cells.shape
     fig, ax = plt.subplots(figsize=(max(6.0, width / 14), max(4.0, height / 14)), dpi=dpi)
-    _draw_map(ax, blocked)
+    _draw_map(ax, cells)
     named = len(case["agents"]) <= LEGEND_AGENTS  # beyond that the colours speak for themselves
     for agent, colour in zip(case["agents"], agent_colours(len(case["agents"]))):
         guide = np.array(agent["guide_path"], dtype=float) + 0.5
@@ -280,9 +289,9 @@ class Stage:
     right a legend with each agent's last action or status. Animations and ``env.render`` draw
     with it, so a frame looks the same from either."""
 
-    def __init__(self, blocked: np.ndarray, agents: Sequence[tuple[list, list]], goals: np.ndarray, title: str,
+    def __init__(self, cells: np.ndarray, agents: Sequence[tuple[list, list]], goals: np.ndarray, title: str,
                  dpi: int = 80):
-        height, width = blocked.shape
+        height, width = cells.shape
         count = len(agents)
         self.listed = count <= LEGEND_ROWS * LEGEND_COLUMNS
         columns = -(-count // LEGEND_ROWS) if self.listed else 1
@@ -292,7 +301,7 @@ class Stage:
         fig_w, fig_h = left + map_w + right + column * columns, top + max(map_h, 2.5) + bottom
         self.figure = plt.figure(figsize=(fig_w, fig_h), dpi=dpi)
         ax = self.axes = self.figure.add_axes((left / fig_w, 1 - (top + map_h) / fig_h, map_w / fig_w, map_h / fig_h))
-        _draw_map(ax, blocked)
+        _draw_map(ax, cells)
         ax.set_title(title, fontsize=8, loc="left")
         self.shapes = agents
         colours = agent_colours(count)
@@ -367,7 +376,7 @@ def case_stage(case: dict, base: Path, dpi: int = 80) -> Stage:
     d = case["safety_distance"]
     shapes = [footprint_shapes(a["polygon"], a["turns"], d) for a in case["agents"]]
     goals = np.array([a["goal"] for a in case["agents"]], dtype=np.int64).reshape(-1, 2)
-    return Stage(_blocked(case, base), shapes, goals, _title(case), dpi)
+    return Stage(_terrain(case, base), shapes, goals, _title(case), dpi)
 
 
 def case_snapshots(case: dict) -> tuple[int, Callable[[int], Snapshot]]:
@@ -447,8 +456,8 @@ def plot_map(grid, footprint, safety_distance: float, out: str | os.PathLike, dp
     model = collision_model(grid, footprint, safety_distance)
     fig, axes = plt.subplots(2, 4, figsize=(16, 16 * grid.height / grid.width / 2 + 1), dpi=dpi)
     for h, ax in enumerate(axes.ravel()):
-        image = np.where(grid.blocked[..., None], MAP_COLOURS[1], MAP_COLOURS[0])
-        image[~model.cspace[h]] = (0.55, 0.8, 0.55)
+        image = MAP_COLOURS[terrain(grid)]
+        image[~model.cspace[h]] = FITS_COLOUR
         ax.imshow(image, extent=(0, grid.width, grid.height, 0), interpolation="nearest")
         ax.set_title(f"heading {h} ({HEADING_NAMES[h]}): fits at {int((~model.cspace[h]).sum())} cells", fontsize=9)
         ax.set_xticks([])

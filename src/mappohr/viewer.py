@@ -51,7 +51,7 @@ import numpy as np
 from .files import atomic_write_text
 from .geometry import Footprint, collision_model
 from .maps import BUILTIN_MAPS, load_map
-from .plots import MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, pick_case
+from .plots import MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, pick_case, terrain
 
 #: The browsers :func:`screenshot` looks for on PATH, in this order.
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -81,10 +81,10 @@ def page_data(cases: list[dict], base: Path, title: str = "") -> dict:
         key = str(grid.path or grid.name)
         if key not in maps:
             maps[key] = len(grids)
-            grids.append(_map_data(grid.blocked))
+            grids.append(_map_data(terrain(grid)))
         shown.append(_case_data(case, grid, maps[key]))
     colours = [_hex(c) for c in MAP_COLOURS]
-    return {"title": title, "free": colours[0], "blocked": colours[1], "maps": grids, "cases": shown}
+    return {"title": title, "colours": colours, "maps": grids, "cases": shown}
 
 
 def page(data: dict) -> str:
@@ -232,16 +232,14 @@ def _grid(case: dict, base: Path):
     return load_map(path if path.is_absolute() else base / path)
 
 
-def _map_data(blocked: np.ndarray) -> dict:
-    """The map as run lengths over its cells row by row, alternately free and blocked
-    (free first, so the first run may be 0): small, and drawn without any image decoding."""
-    flat = blocked.ravel().astype(np.int8)
-    edges = np.flatnonzero(np.diff(flat)) + 1
-    bounds = np.concatenate([[0], edges, [len(flat)]])
-    runs = np.diff(bounds).tolist()
-    if flat[0]:
-        runs.insert(0, 0)
-    return {"width": int(blocked.shape[1]), "height": int(blocked.shape[0]), "runs": runs}
+def _map_data(cells: np.ndarray) -> dict:
+    """The map's terrain (plots.terrain) as runs over its cells row by row: each run's length
+    and terrain (an index into the page's colours). Small, and drawn without any image decoding."""
+    flat = cells.ravel()
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(flat)) + 1])
+    runs = np.diff(np.concatenate([starts, [len(flat)]]))
+    return {"width": int(cells.shape[1]), "height": int(cells.shape[0]), "runs": runs.tolist(),
+            "kinds": flat[starts].tolist()}
 
 
 def _hex(rgb) -> str:

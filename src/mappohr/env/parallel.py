@@ -195,7 +195,7 @@ class MappohrEnv(ParallelEnv):
             _window_backend()
         scenario, d = self.world.scenario, self.world.scenario.safety_distance
         shapes = plots.footprint_shapes(scenario.footprint.vertices, scenario.footprint.turns, d)
-        stage = plots.Stage(scenario.map.blocked, [shapes] * len(scenario.agents), self.world.goals,
+        stage = plots.Stage(plots.terrain(scenario.map), [shapes] * len(scenario.agents), self.world.goals,
                             f"{scenario.name}: {len(scenario.agents)} agents, {self.settings.mode} mode")
         if self.render_mode == "human":
             stage.figure.show()
