@@ -133,7 +133,9 @@ class _Features:
     pavement: list = field(default_factory=list)
     obstacles: list = field(default_factory=list)
     parking_lines: list[tuple[str, str, shapely.LineString]] = field(default_factory=list)  # (name, element, line)
-    points: dict[str, list[tuple[str, str, shapely.Point, dict]]] = field(default_factory=dict)
+    # gates, parking positions and holding positions drawn as points: (name, element, point, tags)
+    points: dict[str, list[tuple[str, str, shapely.Point, dict]]] = field(
+        default_factory=lambda: {"gates": [], "parking": [], "holding": []})
     dropped: list[str] = field(default_factory=list)
     widths: Counter = field(default_factory=Counter)
     kinds: Counter = field(default_factory=Counter)
@@ -224,7 +226,6 @@ def _metres(text: str | None) -> float | None:
 
 def _features(data: OsmData, projection: LocalProjection, taxiway_width: float) -> _Features:
     found = _Features()
-    found.points = {"gates": [], "parking": [], "holding": []}
 
     def line_of(w: int) -> shapely.LineString | None:
         nodes = data.ways[w]
