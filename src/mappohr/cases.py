@@ -42,11 +42,13 @@ from .errors import InputError
 from .files import replace_together
 from .geometry import DIRECTIONS, STEPS, Footprint, heading_of
 from .maps import GridMap
+from .maps.places import load_places, places_path
 from .planning import guide_paths, scenario_graph, start_heading
 from .planning.graph import MoveGraph, move_edges, shifted
-from .scenario import AgentSpec, Scenario
+from .scenario import AgentSpec, Scenario, standing_cell
 
 Cell = tuple[int, int]
+MOVEMENTS = ("departures", "arrivals")
 
 
 @dataclass(frozen=True)
@@ -172,9 +174,10 @@ class _Placement:
             self._regions[cell] = self.graph.blocked_by([(x, y, h) for h in range(8) if self.fits[h, y, x]])
         return self._regions[cell]
 
-    def free(self) -> np.ndarray:
-        """(H, W): cells where an endpoint may go, clear of the earlier ones at every fitting heading."""
-        return self.movable & ~(self.taken & self.fits).any(axis=0)
+    def free(self, allowed: np.ndarray | None = None) -> np.ndarray:
+        """(H, W): cells where an endpoint may go (movable, or ``allowed``), clear of the earlier
+        ones at every fitting heading."""
+        return (self.movable if allowed is None else allowed) & ~(self.taken & self.fits).any(axis=0)
 
     def path_around(self, start: Cell, goal: Cell, blocked: np.ndarray) -> np.ndarray | None:
         """A path (nodes y * W + x) from start to goal with ``blocked`` (8, H, W) as obstacles, or None."""
@@ -225,6 +228,53 @@ class _Placement:
         self.taken |= region | self.region(start)
 
 
+@dataclass
+class Movements:
+    """Where the agents of departures (a gate or stand to a runway entry) or arrivals (a runway
+    exit to a gate or stand) start and end: cells of the map's places at which the footprint
+    stands, each with its place's name (and a start's heading)."""
+
+    kind: str
+    starts: dict[Cell, tuple[str, int | None]]
+    goals: dict[Cell, str]
+    shape: tuple[int, int]
+
+    def _mask(self, cells) -> np.ndarray:
+        mask = np.zeros(self.shape, bool)
+        for x, y in cells:
+            mask[y, x] = True
+        return mask
+
+    @property
+    def start_mask(self) -> np.ndarray:
+        """(H, W): where a start may be."""
+        return self._mask(self.starts)
+
+    @property
+    def goal_mask(self) -> np.ndarray:
+        """(H, W): where a goal may be."""
+        return self._mask(self.goals)
+
+
+def movements_of(kind: str, places, model) -> Movements:
+    """Departures or arrivals among ``places`` (:class:`~mappohr.maps.places.Places`) for the
+    footprint of ``model``: every gate, stand and runway place at which it stands."""
+    if kind not in MOVEMENTS:
+        raise ValueError(f"movements are {' or '.join(MOVEMENTS)}, got {kind!r}")
+    stands, runway = {}, {}
+    for names, found in (((*places.names("gate"), *places.names("stand")), stands), (places.names("runway"), runway)):
+        for name in names:
+            try:
+                place = places.resolve(name)
+            except ValueError:
+                continue  # a name OSM gives twice: reachable by its element, not drawn here
+            cell = standing_cell(model, place)
+            if cell is not None:
+                found.setdefault(cell, (name, place.heading))
+    starts, goals = (stands, runway) if kind == "departures" else (runway, stands)
+    return Movements(kind, starts, {cell: name for cell, (name, _) in goals.items()}, model.cspace.shape[1:])
+
+
 def _movable(graph: MoveGraph) -> np.ndarray:
     """(H, W): cells with at least one move out and one move in: candidates for starts and goals."""
     edges = graph.static_edges
@@ -244,19 +294,20 @@ def _pick(rng: np.random.Generator, mask: np.ndarray) -> Cell | None:
 
 
 def _place_agent(placement: _Placement, rng: np.random.Generator, min_length: int, tries: int,
-                 well_formed: bool) -> str | None:
+                 well_formed: bool, movements: "Movements | None" = None) -> str | None:
     """Draw one agent's goal and start (up to ``tries`` goals); None when placed, else why not."""
     graph = placement.graph
     width = graph.shape[1]
     static = graph.static_edges.reshape(-1, 8)
     why = "no room left for another agent"
     for _ in range(tries):
-        free = placement.free()
+        free = placement.free(None if movements is None else movements.goal_mask)
         goal = _pick(rng, free)
         if goal is None:
             return "no room left for another agent"
         hops, _ = _breadth_first(static, width, goal[1] * width + goal[0], -1, True)
-        far = free & (hops.reshape(graph.shape) >= min_length - 1)  # a path of >= min_length cells
+        starts = free if movements is None else placement.free(movements.start_mask)
+        far = starts & (hops.reshape(graph.shape) >= min_length - 1)  # a path of >= min_length cells
         far &= ~(placement.region(goal) & placement.fits).any(axis=0)  # not on its own goal
         start = _pick(rng, far)
         if start is None:
@@ -271,10 +322,14 @@ def _place_agent(placement: _Placement, rng: np.random.Generator, min_length: in
 def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float | None, seed: int,
                    footprint: Footprint | None = None, safety_distance: float = 1.0, connectivity: int = 8,
                    min_length: int = 30, max_attempts: int | None = None, well_formed: bool = True,
-                   tries: int = 30, report: GenerationReport | None = None) -> list[Scenario]:
+                   tries: int = 30, report: GenerationReport | None = None, movements: str | None = None,
+                   cell_m: float | None = None) -> list[Scenario]:
     """``count`` scenarios of ``agents`` agents, reproducibly by seed; ``round(conflict_rate *
     count)`` of them conflict, or any number with ``conflict_rate=None`` (dense mode).
-    Raises :class:`InputError` saying what was made and why not more; ``report`` is filled in."""
+    ``movements`` ("departures" or "arrivals") draws starts and goals among the map's places
+    (its places file), written by their names; ``cell_m`` is written with an aircraft type's
+    footprint. Raises :class:`InputError` saying what was made and why not more; ``report`` is
+    filled in."""
     if conflict_rate is not None and not 0.0 <= conflict_rate <= 1.0:
         raise InputError.one("--conflict-rate", "", f"expected a fraction in [0, 1], got {conflict_rate}")
     if agents < 1 or count < 1:
@@ -290,6 +345,12 @@ def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float 
     movable, fits = _movable(graph), ~probe.collision.cspace
     if movable.sum() < 2 * agents:
         raise InputError.one(grid.path or grid.name, "map", "the footprint cannot move at enough cells for the agents")
+    places = None if movements is None else _places_of(grid)
+    chosen = None if movements is None else movements_of(movements, places, probe.collision)
+    if chosen is not None and min(len(chosen.starts), len(chosen.goals)) < agents:
+        raise InputError.one(places.path, "places", f"the footprint stands at {len(chosen.starts)} places a "
+                             f"{movements[:-1]} may start at and {len(chosen.goals)} it may end at: fewer than "
+                             f"{agents} agents need")
     digits = max(2, len(str(count - 1)))
     cases: list[Scenario] = []
     max_attempts = max_attempts or 20 * count
@@ -299,27 +360,41 @@ def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float 
         report.attempts += 1
         placement = _Placement(graph, movable, fits)
         for _ in range(agents):
-            why = _place_agent(placement, rng, min_length, tries, well_formed)
+            why = _place_agent(placement, rng, min_length, tries, well_formed, chosen)
             if why is not None:
                 report.failures[why] += 1
                 break
         report.best = max(report.best, len(placement.agents))
         if len(placement.agents) < agents:
             continue
-        specs = tuple(AgentSpec(s, g) for s, g in placement.agents)
+        specs = tuple(AgentSpec(s, g) if chosen is None else
+                      AgentSpec(s, g, chosen.starts[s][1], chosen.starts[s][0], chosen.goals[g])
+                      for s, g in placement.agents)
         candidate = Scenario("candidate", grid, specs, footprint, safety_distance, connectivity)
         guides = guide_paths(candidate)
+        if not all(g.found for g in guides):  # a start's heading or a place's pocket: no way out
+            report.failures["a start that cannot reach its goal"] += 1
+            continue
         if wanted is not None:
             conflicts = first_conflict(candidate, [g.path for g in guides]) is not None
             if wanted[conflicts] == 0:
                 report.failures[("conflicting" if conflicts else "conflict-free") + " case not wanted"] += 1
                 continue
             wanted[conflicts] -= 1
-        with_headings = tuple(AgentSpec(a.start, a.goal, start_heading(a, g.path)) for a, g in zip(specs, guides))
+        with_headings = tuple(AgentSpec(a.start, a.goal, start_heading(a, g.path), a.start_place, a.goal_place)
+                              for a, g in zip(specs, guides))
         cases.append(Scenario(f"case-{len(cases):0{digits}d}", grid, with_headings, footprint, safety_distance,
-                              connectivity))
+                              connectivity, cell_m=cell_m))
         report.made = len(cases)
     return cases
+
+
+def _places_of(grid: GridMap):
+    places = load_places(grid.path) if grid.path is not None else None
+    if places is None:
+        raise InputError.one(grid.path or grid.name, "map", f"departures and arrivals need the map's places: "
+                             f"{places_path(grid.path or grid.name).name} beside it (see mappohr map import)")
+    return places
 
 
 def _advice(report: GenerationReport, wanted: dict | None) -> str:

@@ -5,12 +5,13 @@ The TOML format (docs/model.md#file-formats)::
     name = "apron-crossing"          # optional, default: the file's stem
     map = "airport"                  # a built-in map name, or a path relative to this file
     connectivity = 8                 # 4 or 8, default 8
-    safety_distance = 1.0            # cells, default 1.0
-    footprint = "aircraft"           # a preset name, or a list of [x, y] vertices
+    safety_distance = 1.0            # cells, default 1.0 (an aircraft type: its clearance)
+    footprint = "aircraft"           # a preset name, an aircraft type ("A320"), or [x, y] vertices
+    cell_m = 5.0                     # metres per cell, for an aircraft type (default: the places file's)
     [[agents]]
-    start = [12, 20]                 # [x, y]
-    goal = [150, 90]
-    heading = 0                      # optional start heading 0..7
+    start = [12, 20]                 # [x, y], or a place of the map ("gate:B22")
+    goal = [150, 90]                 # or "runway:25R", "runway:25R@AA", "holding:...", "stand:..."
+    heading = 0                      # optional start heading 0..7 (a place gives its own)
 
 MovingAI ``.scen`` files are read too (:func:`load_movingai_scen`), with the agent count,
 footprint, safety distance and connectivity given by the caller; their map path is relative
@@ -24,6 +25,12 @@ An agent's start heading, when not given, is the direction of the first step of 
 path, which is not known when a file is loaded. So the checks here are made at every
 heading at which the footprint fits: two starts (or two goals) are rejected when they
 collide at any pair of such headings.
+
+A place (docs/model.md#places) is looked up in the map's places file (``NAME.places.json``
+beside it, as ``mappohr map import`` writes it): its cell and heading. An aircraft at a gate or
+stand stands where its footprint first fits going out from the place along its heading (a
+gate's node lies on the terminal's edge, the aircraft in front of it); at other places, at
+the place, or the first cell along its heading where it fits.
 """
 
 from __future__ import annotations
@@ -40,25 +47,32 @@ from typing import Iterable
 
 from .errors import InputError, problem
 from .files import atomic_write_text, finish_interrupted
-from .geometry import HEADING_NAMES, MAX_REACH, CollisionModel, Footprint, collision_model
+from .fleet import TYPES, aircraft_type
+from .geometry import DIRECTIONS, HEADING_NAMES, MAX_REACH, CollisionModel, Footprint, collision_model
 from .maps import BUILTIN_MAPS, GridMap, builtin_map_path, load_map
+from .maps.places import Place, load_places, places_path
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-TOP_KEYS = {"name", "map", "connectivity", "safety_distance", "footprint", "agents"}
+TOP_KEYS = {"name", "map", "connectivity", "safety_distance", "footprint", "cell_m", "agents"}
+#: How far out from a gate or stand (cells) an aircraft may stand before the place is refused.
+MAX_STAND_STEPS = 40
 AGENT_KEYS = {"start", "goal", "heading"}
 
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """One agent's task: start and goal cells (x, y), and an optional start heading."""
+    """One agent's task: start and goal cells (x, y), an optional start heading, and the
+    places they were named by (``"gate:B22"``; None: given as cells)."""
 
     start: tuple[int, int]
     goal: tuple[int, int]
     heading: int | None = None
+    start_place: str | None = None
+    goal_place: str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,6 +86,7 @@ class Scenario:
     safety_distance: float = 1.0
     connectivity: int = 8
     source: Path | None = None
+    cell_m: float | None = None  # metres per cell, where the footprint is an aircraft type
 
     @property
     def collision(self) -> CollisionModel:
@@ -104,11 +119,13 @@ class Scenario:
                  f"connectivity = {self.connectivity}", f"safety_distance = {float(self.safety_distance)!r}"]
         if self.footprint.name in ("aircraft", "point") or self.footprint.name.startswith("square-"):
             lines.append(f"footprint = {_toml_string(self.footprint.name)}")
+        elif self.footprint.name in TYPES and self.cell_m is not None:
+            lines += [f"footprint = {_toml_string(self.footprint.name)}", f"cell_m = {float(self.cell_m)!r}"]
         else:
             lines.append("footprint = [" + ", ".join(f"[{x!r}, {y!r}]" for x, y in self.footprint.vertices) + "]")
         for agent in self.agents:
-            lines += ["", "[[agents]]", f"start = [{agent.start[0]}, {agent.start[1]}]",
-                      f"goal = [{agent.goal[0]}, {agent.goal[1]}]"]
+            lines += ["", "[[agents]]", f"start = {_cell_or_place(agent.start, agent.start_place)}",
+                      f"goal = {_cell_or_place(agent.goal, agent.goal_place)}"]
             if agent.heading is not None:
                 lines.append(f"heading = {agent.heading}")
         return "\n".join(lines) + "\n"
@@ -121,6 +138,10 @@ class Scenario:
         if path is None:
             return str(self.map.path)
         return os.path.relpath(self.map.path, Path(path).resolve().parent)
+
+
+def _cell_or_place(cell: tuple[int, int], place: str | None) -> str:
+    return _toml_string(place) if place else f"[{cell[0]}, {cell[1]}]"
 
 
 def _toml_string(text: str) -> str:
@@ -180,26 +201,108 @@ def scenario_from_dict(data: dict, path: Path) -> Scenario:
     if connectivity not in (4, 8) or isinstance(connectivity, bool):
         bad("connectivity", f"expected 4 or 8, got {connectivity!r}")
 
-    safety_distance = data.get("safety_distance", 1.0)
+    places = load_places(grid.path) if grid is not None and grid.path is not None else None
+    cell_m = data.get("cell_m")
+    if cell_m is not None and (not _is_number(cell_m) or not 0.1 <= cell_m <= 100):
+        bad("cell_m", f"expected metres per cell from 0.1 to 100, got {cell_m!r}")
+        cell_m = None
+    footprint, clearance, cell_m = _footprint(data.get("footprint", "aircraft"), cell_m, places, bad)
+
+    safety_distance = data.get("safety_distance", 1.0 if clearance is None else clearance)
     if not _is_number(safety_distance) or not math.isfinite(safety_distance) or not 0 <= safety_distance <= MAX_REACH:
         bad("safety_distance", f"expected a number from 0 to {MAX_REACH} (cells), got {safety_distance!r}")
 
-    footprint = None
-    spec = data.get("footprint", "aircraft")
-    try:
-        footprint = Footprint.preset(spec) if isinstance(spec, str) else Footprint(spec, turns=True)
-    except ValueError as err:
-        bad("footprint", str(err))
-
-    agents = _agents(data.get("agents"), bad)
+    tasks = _agents(data.get("agents"), bad)
     geometry_known = grid is not None and footprint is not None and not any(
         f": {key}: " in p for p in problems for key in ("safety_distance", "agents"))
+    agents = []
     if geometry_known:  # placements can be checked even when another field is wrong
-        placed = Scenario(name, grid, tuple(agents), footprint, float(safety_distance), 8, path)
-        problems += placed.problems()
+        model = collision_model(grid, footprint, float(safety_distance))
+        before = len(problems)
+        agents = [_placed(i, task, model, places, grid, bad) for i, task in enumerate(tasks)]
+        if len(problems) == before:  # every place found: where they are can be checked
+            placed = Scenario(name, grid, tuple(agents), footprint, float(safety_distance), 8, path)
+            problems += placed.problems()
     if problems:
         raise InputError(problems)
-    return Scenario(name, grid, tuple(agents), footprint, float(safety_distance), connectivity, path)
+    return Scenario(name, grid, tuple(agents), footprint, float(safety_distance), connectivity, path, cell_m)
+
+
+def _footprint(spec, cell_m, places, bad) -> tuple[Footprint | None, float | None, float | None]:
+    """The footprint a scenario names, the clearance (cells) of an aircraft type, and the metres
+    per cell that scaled it (None but for a type)."""
+    if not isinstance(spec, str):
+        try:
+            return Footprint(spec, turns=True), None, cell_m
+        except ValueError as err:
+            bad("footprint", str(err))
+            return None, None, cell_m
+    try:
+        return Footprint.preset(spec), None, cell_m
+    except ValueError:
+        pass
+    try:
+        kind = aircraft_type(spec)
+    except ValueError:
+        bad("footprint", f"unknown footprint {spec!r}: expected a preset (aircraft, point, square-K with K odd), "
+            f"an aircraft type ({', '.join(TYPES)}) or a list of [x, y] vertices")
+        return None, None, cell_m
+    cell_m = cell_m if cell_m is not None else places.cell_m if places is not None else None
+    if cell_m is None:
+        bad("footprint", f"{spec} is an aircraft type: its size in cells needs the map's metres per cell: "
+            "give cell_m = M, or use a map with a places file beside it")
+        return None, None, None
+    try:
+        return kind.footprint(cell_m), kind.safety_distance(cell_m), float(cell_m)
+    except ValueError as err:  # too large for the cells: the footprint's own limit
+        bad("footprint", f"{spec} at {cell_m:g} m per cell: {err}")
+        return None, None, None
+
+
+def _placed(i: int, task: dict, model: CollisionModel, places, grid: GridMap, bad) -> AgentSpec:
+    """One agent's task with its places resolved to cells (and the start's heading)."""
+    cells, names, heading = {}, {}, task.get("heading")
+    for key in ("start", "goal"):
+        value = task[key]
+        if not isinstance(value, str):
+            cells[key] = value
+            continue
+        names[key] = value
+        where = f"agents[{i}].{key}"
+        if places is None:
+            bad(where, f"{value!r} names a place, but the map has no places file ({places_path(grid.path or grid.name).name} "
+                "beside it: see mappohr map import)")
+            cells[key] = (0, 0)
+            continue
+        try:
+            place = places.resolve(value)
+        except ValueError as err:
+            bad(where, str(err))
+            cells[key] = (0, 0)
+            continue
+        found = standing_cell(model, place)
+        if found is None:
+            bad(where, f"the footprint fits nowhere at {value} ({list(place.cell)}) or up to {MAX_STAND_STEPS} cells "
+                f"along its heading {HEADING_NAMES[place.heading] if place.heading is not None else ''}".rstrip())
+            found = place.cell
+        cells[key] = found
+        if key == "start" and heading is None and place.heading is not None:
+            heading = place.heading
+    return AgentSpec(cells["start"], cells["goal"], heading, names.get("start"), names.get("goal"))
+
+
+def standing_cell(model: CollisionModel, place: Place) -> tuple[int, int] | None:
+    """Where the footprint of ``model`` stands at a place: at its cell (at its heading, or any
+    heading), else the first cell out along its heading where it fits (None: nowhere within
+    MAX_STAND_STEPS)."""
+    if place.heading is None:
+        return place.cell if any(model.admissible(*place.cell, h) for h in range(8)) else None
+    dx, dy = DIRECTIONS[place.heading]
+    for step in range(MAX_STAND_STEPS + 1):
+        cell = (place.cell[0] + step * dx, place.cell[1] + step * dy)
+        if model.admissible(*cell, place.heading):
+            return cell
+    return None
 
 
 def _is_number(value) -> bool:
@@ -215,7 +318,8 @@ def _map_of(path: Path, ref: str) -> GridMap:
     return load_map(ref if ref in BUILTIN_MAPS else path.parent / ref)
 
 
-def _agents(entries, bad) -> list[AgentSpec]:
+def _agents(entries, bad) -> list[dict]:
+    """Each agent's start and goal (a cell, or a place's name) and heading, as written."""
     if entries is None:
         bad("agents", "missing: expected at least one [[agents]] table")
         return []
@@ -229,19 +333,22 @@ def _agents(entries, bad) -> list[AgentSpec]:
         where = f"agents[{i}]"
         for key in sorted(set(entry) - AGENT_KEYS):
             bad(f"{where}.{key}", f"unknown key (expected one of {', '.join(sorted(AGENT_KEYS))})")
-        cells = {}
+        task = {}
         for key in ("start", "goal"):
             value = entry.get(key)
-            if not _is_cell(value):
-                bad(f"{where}.{key}", "missing: expected [x, y]" if value is None else f"expected [x, y] whole numbers, got {value!r}")
+            if isinstance(value, str) and value:
+                task[key] = value
+            elif not _is_cell(value):
+                bad(f"{where}.{key}", "missing: expected [x, y] or a place (\"gate:B22\")" if value is None
+                    else f"expected [x, y] whole numbers or a place (\"gate:B22\"), got {value!r}")
             else:
-                cells[key] = (value[0], value[1])
+                task[key] = (value[0], value[1])
         heading = entry.get("heading")
         if heading is not None and (not isinstance(heading, int) or isinstance(heading, bool) or not 0 <= heading <= 7):
             bad(f"{where}.heading", f"expected a whole number 0..7 (0 = east, 2 = north), got {heading!r}")
             heading = None
-        if len(cells) == 2:
-            agents.append(AgentSpec(cells["start"], cells["goal"], heading))
+        if len(task) == 2:
+            agents.append({**task, "heading": heading})
     return agents
 
 
@@ -354,9 +461,10 @@ def test_suites() -> list[str]:
 
 
 def test_suite_holding(scenario: Scenario) -> str | None:
-    """The built-in test suite that holds a case with this map and these agents, or None:
-    a copy of a test case is caught wherever it lies."""
-    return _test_case_index().get((scenario.map.digest, scenario.agents))
+    """The built-in test suite that holds a case with this map and these starts and goals (cells,
+    or the places they name), or None: a copy of a test case is caught wherever it lies."""
+    tasks = tuple((a.start_place or a.start, a.goal_place or a.goal) for a in scenario.agents)
+    return _test_case_index().get((scenario.map.digest, tasks))
 
 
 @functools.cache
@@ -369,7 +477,8 @@ def _test_case_index() -> dict:
         for path in suite_files(name):
             data = tomllib.loads(path.read_text(encoding="utf-8"))
             grid = _map_of(path, data["map"])
-            index[(grid.digest, tuple(_agents(data["agents"], lambda *_: None)))] = name
+            tasks = tuple((t["start"], t["goal"]) for t in _agents(data["agents"], lambda *_: None))
+            index[(grid.digest, tasks)] = name  # as written: cells, or the places they name
     return index
 
 

@@ -21,7 +21,9 @@ against the exact semantics (docs/model.md#collision-model), not the grid code:
   bound otherwise, Total as their sum) must equal the recorded ones;
 - the scenario: where the record names its scenario file, the map, safety distance,
   connectivity, footprint, starts and goals are read from it (TOML, read here) and must be
-  the record's, so that a file whose goals or map were rewritten is caught.
+  the record's, so that a file whose goals or map were rewritten is caught (starts and goals
+  named by a place, and the footprint and default safety distance of an aircraft type, are
+  left to the grid code: resolving them needs its C-space).
 
 Distances within 1e-9 of d count as equal to d (no collision), as in docs/model.md#collision-model.
 """
@@ -305,14 +307,21 @@ def _scenario_problems(case: dict, path: Path, terrain: np.ndarray) -> list[str]
     own_map = read_terrain(resolve(scenario["map"], path.parent, is_map=True))
     if own_map.shape != terrain.shape or (own_map != terrain).any():
         problems.append(f"scenario {path.name}: its map is not the record's map")
-    if float(scenario.get("safety_distance", 1.0)) != float(case["safety_distance"]):
+    # An aircraft type's default is its clearance, which this witness does not derive: then only
+    # a distance the scenario writes down is compared.
+    typed = _footprint(scenario.get("footprint", "aircraft")) is None and "safety_distance" not in scenario
+    if not typed and float(scenario.get("safety_distance", 1.0)) != float(case["safety_distance"]):
         problems.append(f"scenario {path.name}: safety distance {scenario.get('safety_distance', 1.0)}, "
                         f"the record says {case['safety_distance']}")
     if int(scenario.get("connectivity", 8)) != int(case["connectivity"]):
         problems.append(f"scenario {path.name}: connectivity {scenario.get('connectivity', 8)}, "
                         f"the record says {case['connectivity']}")
-    tasks = [(list(t["start"]), list(t["goal"])) for t in scenario["agents"]]
-    if tasks != [(list(a["start"]), list(a["goal"])) for a in case["agents"]]:
+    # A start or goal the scenario names by a place ("gate:B22") is resolved by the places file
+    # and the footprint's C-space, which this witness does not rebuild: those are not compared.
+    def same(written, recorded) -> bool:
+        return isinstance(written, str) or list(written) == list(recorded)
+    if len(scenario["agents"]) != len(case["agents"]) or not all(
+            same(t["start"], a["start"]) and same(t["goal"], a["goal"]) for t, a in zip(scenario["agents"], case["agents"])):
         problems.append(f"scenario {path.name}: its starts and goals are not the record's")
     polygon = _footprint(scenario.get("footprint", "aircraft"))
     if polygon is not None and any(not np.allclose(polygon, np.array(a["polygon"], dtype=float)) for a in case["agents"]):

@@ -25,11 +25,21 @@ def generate_arguments(parser) -> None:
     parser.add_argument("--seed", type=SEED, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write case-NN.toml files to")
     parser.add_argument("--footprint", default="aircraft", metavar="NAME", help="default: aircraft")
-    parser.add_argument("--safety-distance", type=SAFETY_DISTANCE, default=1.0, metavar="D",
-                        help="cells, 0 to 64 (default 1.0)")
+    parser.add_argument("--safety-distance", type=SAFETY_DISTANCE, default=None, metavar="D",
+                        help="cells, 0 to 64 (default 1.0, or the --fleet type's clearance)")
     parser.add_argument("--connectivity", type=int, choices=(4, 8), default=8, help="default: 8")
     parser.add_argument("--min-length", type=bounded(int, 1, 100_000), default=30, metavar="L",
                         help="shortest guide path, cells (default 30)")
+    movements = parser.add_mutually_exclusive_group()
+    movements.add_argument("--departures", action="store_const", const="departures", dest="movements",
+                           help="each agent from a gate or stand to a runway entry (runway:END@TAXIWAY), "
+                                "named by their places (a map with a places file: see mappohr map import)")
+    movements.add_argument("--arrivals", action="store_const", const="arrivals", dest="movements",
+                           help="each agent from a runway exit to a gate or stand")
+    parser.add_argument("--fleet", metavar="TYPE[:N]", help="the agents' aircraft type (A320, B738, B77W, A388, "
+                        "E190), as large as the map's metres per cell make it, its clearance the safety distance "
+                        "unless --safety-distance is given; one type per case for now (A320 or A320:N with N "
+                        "the agents)")
 
 
 def generate(args) -> int:
@@ -42,14 +52,42 @@ def generate(args) -> int:
     out = output_folder(args.out)
     rate = None if args.dense else (0.9 if args.conflict_rate is None else args.conflict_rate)
     report = GenerationReport(args.count, args.agents)
-    scenarios = generate_cases(load_map(args.map), args.agents, args.count, rate, args.seed,
-                               footprint(args.footprint), args.safety_distance, args.connectivity, args.min_length,
-                               well_formed=args.well_formed, report=report)
+    grid = load_map(args.map)
+    shape, distance, cell_m = footprint(args.footprint), args.safety_distance, None
+    if args.fleet:
+        shape, clearance, cell_m = fleet_footprint(args.fleet, grid, args.agents)
+        distance = clearance if distance is None else distance
+    scenarios = generate_cases(grid, args.agents, args.count, rate, args.seed, shape,
+                               1.0 if distance is None else distance, args.connectivity, args.min_length,
+                               well_formed=args.well_formed, report=report, movements=args.movements, cell_m=cell_m)
     files = write_cases(scenarios, out)
     asked = "dense mode" if rate is None else f"asked {rate:.2f}"
     print(f"wrote {len(files)} cases to {out}: {report.describe()}; "
           f"measured conflict rate {conflict_rate(scenarios):.2f} ({asked})")
     return 0
+
+
+def fleet_footprint(spec: str, grid, agents: int):
+    """``--fleet TYPE[:N]``: the type's footprint and clearance (cells) at the map's metres per
+    cell (its places file's), and those metres."""
+    from ..fleet import aircraft_type
+    from ..maps.places import load_places, places_path
+
+    parts = [part.partition(":") for part in spec.split(",")]
+    if len(parts) > 1:
+        raise InputError.one("--fleet", spec, "one aircraft type per case for now (mixed fleets are not modelled yet)")
+    name, _, count = parts[0]
+    if count and (not count.isdigit() or int(count) != agents):
+        raise InputError.one("--fleet", spec, f"the count after the type must be the agents' ({agents}), got {count!r}")
+    try:
+        kind = aircraft_type(name)
+    except ValueError as err:
+        raise InputError.one("--fleet", spec, str(err)) from None
+    places = load_places(grid.path) if grid.path is not None else None
+    if places is None:
+        raise InputError.one("--fleet", spec, f"an aircraft type is sized by the map's metres per cell: "
+                             f"{places_path(grid.path or grid.name).name} beside the map gives them (see mappohr map import)")
+    return kind.footprint(places.cell_m), kind.safety_distance(places.cell_m), places.cell_m
 
 
 GENERATE = Command(
