@@ -179,3 +179,13 @@ def test_a_small_synthetic_airport_is_paved_where_its_taxiway_runs(tmp_path):
     assert grid.pavement.sum(axis=1).max() == pytest.approx(924 / CELL_M, abs=6)
     with pytest.raises(InputError):
         import_airport(tmp_path / "none.json")
+
+
+@pytest.mark.parametrize("name", ["lax", "atl", "dfw"])
+def test_the_built_in_true_scale_airports_are_what_the_import_makes(imported, name):
+    from mappohr.maps.places import load_places
+
+    shipped = load_map(f"{name}-5m")
+    assert shipped == imported[name].map
+    places = load_places(shipped.path)
+    assert places.cell_m == CELL_M and places.data["runways"] == imported[name].places["runways"]

@@ -102,7 +102,22 @@ def regenerate_data():
 def test_every_suite_at_scale_is_shipped():
     tool = regenerate_data()
     scale = {n for n in builtin_suites() if n not in ("airport-examples", "airport-train", "airport-test")}
-    assert scale == {tool.suite_name(m, n, t) for m, ns in tool.SCALE_SUITES.items() for n in ns for t in (0, 1)}
+    assert scale == {tool.suite_name(m, n, t) for m, ns in tool.SCALE_SUITES.items() for n in ns for t in (0, 1)} \
+        | set(tool.movement_suites())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["lax-5m-dep-16-train", "atl-5m-arr-8"])
+def test_movement_suites_are_what_the_generator_makes_and_run_between_places(name):
+    tool = regenerate_data()
+    shipped = load_cases(name)
+    assert [c.agents for c in shipped] == [c.agents for c in tool.movement_suite(*tool.movement_suites()[name])]
+    departures = "-dep-" in name
+    for case in shipped:
+        assert case.footprint.name == tool.MOVEMENT_FLEET and case.cell_m == 5.0
+        for agent in case.agents:
+            stand, runway = (agent.start_place, agent.goal_place)[::1 if departures else -1]
+            assert stand.split(":")[0] in ("gate", "stand") and runway.startswith("runway:")
 
 
 @pytest.mark.slow

@@ -498,3 +498,26 @@ def test_clicking_an_agent_shows_it_and_keys_step_and_play(run, page):
         assert b.js("document.querySelector('#summary h2').textContent") == f"Case {data['cases'][0]['name']}"
     finally:
         b.close()
+
+
+@pytest.mark.slow
+def test_a_true_scale_airport_shows_grass_buildings_and_the_names_of_its_gates_and_runways(tmp_path):
+    from mappohr import load_cases
+    from mappohr.maps.places import load_places
+
+    evaluate("pibt", load_cases("lax-5m-dep-8")[:1]).write(tmp_path)
+    html = viewer.write_viewer(tmp_path / "trajectories.json")
+    data = viewer.embedded_data(html.read_text())
+    grid = data["maps"][0]
+    places = load_places(load_map("lax-5m").path)
+    gate = next(p for p in places.data["gates"] if p["name"] == "21")
+    assert ["21", *gate["cell"]] in grid["places"] and ["24R", *places.resolve("runway:24R").cell] in grid["places"]
+    assert set(grid["kinds"]) == {0, 1, 2}  # pavement, obstacles and grass
+    browser()
+    size = (1800, 900)  # the whole map at one pixel per cell, beside the panel
+    left, top, scale = transform(viewer.dump_dom(html, 0, size=size, scale=1))
+    shots = [np.asarray(Image.open(viewer.screenshot(html, tmp_path / f"{on}.png", 0, size=size, scale=1, places=on))
+                        .convert("RGB")).astype(int) for on in (1, 0)]
+    x, y = int(left + scale * (gate["cell"][0] + 0.5)), int(top + scale * (gate["cell"][1] + 0.5))
+    label = (slice(y - 6, y + 6), slice(x - 10, x + 10))
+    assert np.abs(shots[0][label] - shots[1][label]).max() > 60  # the name is written there, and only with places

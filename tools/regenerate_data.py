@@ -1,14 +1,20 @@
 """Regenerate the package's built-in data from the seeded functions and sources that made it.
 
-    python tools/regenerate_data.py [--frozen] [--only SUITE ...]
+    python tools/regenerate_data.py [--frozen] [--maps] [--only SUITE ...]
 
 Writes:
 - the paper's airport map (:func:`mappohr.maps.make_airport`);
 - the real airports ``lax``, ``atl``, ``dfw``, ``atl-crop``, copied from
   ``../shared/data/airports`` (OpenStreetMap, ODbL; skipped with a message where it is absent);
+- the real airports at true scale ``lax-5m``, ``atl-5m``, ``dfw-5m`` and their places files,
+  imported from the OpenStreetMap extracts of ``../shared/data/airports/osm`` at 5 m per cell;
 - the suites at scale, ``<map>-<N>`` (test) and ``<map>-<N>-train``, 10 cases each, for the
   maps and agent counts of :data:`SCALE_SUITES`, with the seeds of :func:`scale_seed`:
-  aircraft, d = 1, well-formed, every case with conflicting guide paths (rate 1.0).
+  aircraft, d = 1, well-formed, every case with conflicting guide paths (rate 1.0);
+- the movement suites of the true-scale airports, ``<map>-dep-<N>`` and ``<map>-arr-<N>`` (and
+  ``-train``), 10 cases each of N departures (gate or stand to a runway entry) or arrivals
+  (runway exit to a gate or stand) of :data:`MOVEMENT_FLEET`, at its clearance, well-formed,
+  every case kept (dense), with the seeds of :func:`movement_seed`.
 
 ``airport-train`` (20 cases, seed 1) and ``airport-test`` (10 cases, seed 2), two aircraft
 each, conflict rate 0.9 as in the paper, were drawn by version 0.1's generator, which drew all
@@ -23,7 +29,10 @@ import sys
 from pathlib import Path
 
 from mappohr.cases import conflict_rate, generate_cases, write_cases
-from mappohr.maps import AIRPORT_FILES, builtin_map_path, load_map, make_airport, save_map
+from mappohr.fleet import aircraft_type
+from mappohr.maps import (AIRPORT_FILES, TRUE_SCALE_AIRPORTS, TRUE_SCALE_CELL_M, builtin_map_path, load_map,
+                          make_airport, save_map)
+from mappohr.maps.airports import import_airport
 from mappohr.scenario import builtin_suites
 
 SHARED_AIRPORTS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "airports"
@@ -35,6 +44,11 @@ SCALE_SUITES = {"airport": (4, 8, 16), "atl-crop": (4, 8, 16, 24, 32), "lax": (4
                 "dfw": (4, 8, 16, 24, 32, 48, 64), "atl": (4, 8, 16, 24, 32, 48)}
 SCALE_CASES = 10
 FROZEN_SUITES = {"airport-train": (20, 1), "airport-test": (10, 2)}
+#: The true-scale airports' movement suites: map -> agent counts, for departures and arrivals.
+MOVEMENT_SUITES = {name: (8, 16, 32) for name in TRUE_SCALE_AIRPORTS}
+MOVEMENT_KINDS = {"dep": "departures", "arr": "arrivals"}
+#: One type until scenarios hold mixed fleets.
+MOVEMENT_FLEET = "A320"
 
 
 def scale_seed(map_name: str, agents: int, train: bool) -> int:
@@ -45,6 +59,26 @@ def scale_seed(map_name: str, agents: int, train: bool) -> int:
 def scale_suite(map_name: str, agents: int, train: bool) -> list:
     """The cases of suite ``<map>-<N>`` (or ``-train``), as the package ships them."""
     return generate_cases(load_map(map_name), agents, SCALE_CASES, 1.0, seed=scale_seed(map_name, agents, train))
+
+
+def movement_seed(map_name: str, kind: str, agents: int, train: bool) -> int:
+    """The seed of one movement suite: distinct for every map, kind, agent count and split."""
+    return 20_000 + 1_000 * list(MOVEMENT_SUITES).index(map_name) + 500 * list(MOVEMENT_KINDS).index(kind) \
+        + 10 * agents + int(train)
+
+
+def movement_suite(map_name: str, kind: str, agents: int, train: bool) -> list:
+    """The cases of suite ``<map>-<kind>-<N>`` (or ``-train``), as the package ships them."""
+    aircraft = aircraft_type(MOVEMENT_FLEET)
+    return generate_cases(load_map(map_name), agents, SCALE_CASES, None, movement_seed(map_name, kind, agents, train),
+                          aircraft.footprint(TRUE_SCALE_CELL_M), aircraft.safety_distance(TRUE_SCALE_CELL_M),
+                          movements=MOVEMENT_KINDS[kind], cell_m=TRUE_SCALE_CELL_M)
+
+
+def movement_suites() -> dict[str, tuple]:
+    """Every movement suite's name -> its (map, kind, agents, train)."""
+    return {f"{m}-{k}-{n}" + ("-train" if t else ""): (m, k, n, t)
+            for m, counts in MOVEMENT_SUITES.items() for k in MOVEMENT_KINDS for n in counts for t in (False, True)}
 
 
 def suite_name(map_name: str, agents: int, train: bool) -> str:
@@ -61,15 +95,17 @@ def write_suite(folder: Path, cases: list) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frozen", action="store_true", help="list the frozen suites and exit")
-    parser.add_argument("--only", nargs="+", metavar="SUITE", help="write these suites at scale only, nothing else")
+    parser.add_argument("--only", nargs="+", metavar="SUITE", help="write these suites only, nothing else")
+    parser.add_argument("--maps", action="store_true", help="write the built-in maps only, no suite")
     args = parser.parse_args()
     if args.frozen:
         print("frozen:", ", ".join(f"{name} ({count} cases, seed {seed})" for name, (count, seed) in FROZEN_SUITES.items()))
         return
     scale = {suite_name(m, n, t): (m, n, t)
              for m, counts in SCALE_SUITES.items() for n in counts for t in (False, True)}
-    wanted = args.only or list(scale)
-    unknown = set(wanted) - set(scale)
+    movements = movement_suites()
+    wanted = args.only or [*scale, *movements]
+    unknown = set(wanted) - set(scale) - set(movements)
     if unknown:
         parser.error(f"not a suite at scale: {', '.join(sorted(unknown))}")
     if not args.only:
@@ -80,9 +116,18 @@ def main() -> None:
                 print(builtin_map_path(name))
             else:
                 print(f"{SHARED_AIRPORTS / source} is absent: {name} left as it is", file=sys.stderr)
+        for name, source in TRUE_SCALE_AIRPORTS.items():
+            if (SHARED_AIRPORTS / "osm" / source).is_file():
+                written = import_airport(SHARED_AIRPORTS / "osm" / source, TRUE_SCALE_CELL_M, name=name).write(
+                    builtin_map_path(name).parent)
+                print(*written, sep="\n")
+            else:
+                print(f"{SHARED_AIRPORTS / 'osm' / source} is absent: {name} left as it is", file=sys.stderr)
+    if args.maps:
+        return
     suites_folder = builtin_map_path("airport").parent.parent / "suites"
     for name in wanted:
-        write_suite(suites_folder / name, scale_suite(*scale[name]))
+        write_suite(suites_folder / name, scale_suite(*scale[name]) if name in scale else movement_suite(*movements[name]))
     print("suites:", ", ".join(builtin_suites()))
 
 if __name__ == "__main__":

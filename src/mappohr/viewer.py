@@ -51,6 +51,7 @@ import numpy as np
 from .files import atomic_write_text
 from .geometry import Footprint, collision_model
 from .maps import BUILTIN_MAPS, load_map
+from .maps.places import load_places
 from .plots import MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, pick_case, terrain
 
 #: The browsers :func:`screenshot` looks for on PATH, in this order.
@@ -81,7 +82,7 @@ def page_data(cases: list[dict], base: Path, title: str = "") -> dict:
         key = str(grid.path or grid.name)
         if key not in maps:
             maps[key] = len(grids)
-            grids.append(_map_data(terrain(grid)))
+            grids.append({**_map_data(terrain(grid)), "places": _place_names(grid)})
         shown.append(_case_data(case, grid, maps[key]))
     colours = [_hex(c) for c in MAP_COLOURS]
     return {"title": title, "colours": colours, "maps": grids, "cases": shown}
@@ -240,6 +241,16 @@ def _map_data(cells: np.ndarray) -> dict:
     runs = np.diff(np.concatenate([starts, [len(flat)]]))
     return {"width": int(cells.shape[1]), "height": int(cells.shape[0]), "runs": runs.tolist(),
             "kinds": flat[starts].tolist()}
+
+
+def _place_names(grid) -> list:
+    """[name, x, y] of the map's gates and runway ends (none without a places file)."""
+    places = load_places(grid.path) if grid.path is not None else None
+    if places is None:
+        return []
+    gates = [[p["name"], *p["cell"]] for p in places.data.get("gates", [])]
+    ends = [[e["name"], *e["cell"]] for r in places.data.get("runways", []) for e in r["ends"]]
+    return gates + ends
 
 
 def _hex(rgb) -> str:

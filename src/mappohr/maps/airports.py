@@ -164,7 +164,7 @@ def import_airport(path: str | os.PathLike, cell_m: float = 5.0, code: str = DEF
     grid = GridMap(obstacle, name=name or _stem(Path(path)), grass=~obstacle & ~kept)
     places = _places(features, frame, projection, grid)
     report = {
-        "source": source, "cell_m": cell_m, "code": code, "origin": [projection.lat0, projection.lon0],
+        "source": Path(source).name, "cell_m": cell_m, "code": code, "origin": [projection.lat0, projection.lon0],
         "size": [frame.width, frame.height],
         "cells": {"pavement": int(kept.sum()), "grass": int(grid.grass.sum()), "obstacle": int(obstacle.sum())},
         "largest_network": {"cells": int(sizes[largest - 1]), "share": round(float(sizes[largest - 1] / sizes.sum()), 4)},

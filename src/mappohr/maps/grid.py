@@ -28,8 +28,10 @@ Writing uses ``.``, ``S`` and ``@`` only, so a round trip keeps the terrain, not
 Built-in maps are named, not pathed: ``load_map("airport")`` reads the package's copy of
 the paper's scene, made once by :func:`make_airport` (``tools/regenerate_data.py``);
 ``lax``, ``atl``, ``dfw`` (342 x 222) and ``atl-crop`` (171 x 111, central Atlanta) are real
-airports rasterized from OpenStreetMap taxiways (map data (c) OpenStreetMap contributors,
-ODbL 1.0: see ``data/maps/AIRPORTS.md`` in the package).
+airports rasterized from OpenStreetMap taxiways; ``lax-5m``, ``atl-5m`` and ``dfw-5m`` the same
+airports at true scale, 5 m per cell, with pavement, grass and buildings and a places file
+each (map data (c) OpenStreetMap contributors, ODbL 1.0: see ``data/maps/AIRPORTS.md`` in the
+package).
 """
 
 from __future__ import annotations
@@ -53,7 +55,12 @@ _PAVEMENT_CODES, _GRASS_CODES, _BLOCKED_CODES = (np.array(sorted(map(ord, chars)
 #: The real airports: built-in name -> source file (``../shared/data/airports`` in the project).
 AIRPORT_FILES = {"lax": "lax_342x222.map", "atl": "atl_342x222.map", "dfw": "dfw_342x222.map",
                  "atl-crop": "atl_crop_171x111.map"}
-BUILTIN_MAPS = ("airport", *AIRPORT_FILES)
+#: The real airports at true scale: built-in name -> OpenStreetMap extract
+#: (``../shared/data/airports/osm``), imported at ``TRUE_SCALE_CELL_M`` metres per cell by
+#: :func:`mappohr.maps.airports.import_airport`, each with its places file.
+TRUE_SCALE_AIRPORTS = {"lax-5m": "lax.osm.json.gz", "atl-5m": "atl.osm.json.gz", "dfw-5m": "dfw.osm.json.gz"}
+TRUE_SCALE_CELL_M = 5.0
+BUILTIN_MAPS = ("airport", *AIRPORT_FILES, *TRUE_SCALE_AIRPORTS)
 #: The most cells a map may have: the C-space (8 layers), the move graph and the cost-to-go
 #: tables grow with it; 4096 x 4096 is four times the largest MovingAI benchmark map.
 MAX_CELLS = 4096 * 4096
