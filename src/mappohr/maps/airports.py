@@ -157,18 +157,15 @@ def import_airport(path: str | os.PathLike, cell_m: float = 5.0, code: str = DEF
     frame = _frame(source, pavement_shape, cell_m)
     obstacle = frame.raster(shapely.union_all(features.obstacles), grow=cell_m / 2)
     pavement = frame.raster(pavement_shape) & ~obstacle
-    labels, pieces = ndimage.label(pavement, structure=np.ones((3, 3), bool))
-    sizes = np.bincount(labels.ravel())[1:]
-    largest = int(np.argmax(sizes)) + 1
-    kept = labels == largest
+    kept, pieces = _largest_network(pavement)
     grid = GridMap(obstacle, name=name or _stem(Path(path)), grass=~obstacle & ~kept)
     places = _places(features, frame, projection, grid)
     report = {
         "source": Path(source).name, "cell_m": cell_m, "code": code, "origin": [projection.lat0, projection.lon0],
         "size": [frame.width, frame.height],
         "cells": {"pavement": int(kept.sum()), "grass": int(grid.grass.sum()), "obstacle": int(obstacle.sum())},
-        "largest_network": {"cells": int(sizes[largest - 1]), "share": round(float(sizes[largest - 1] / sizes.sum()), 4)},
-        "dropped": {"disconnected_pavement": {"pieces": int(pieces - 1), "cells": int(sizes.sum() - sizes[largest - 1])},
+        "largest_network": {"cells": int(kept.sum()), "share": round(float(kept.sum() / max(int(pavement.sum()), 1)), 4)},
+        "dropped": {"disconnected_pavement": {"pieces": pieces - 1, "cells": int(pavement.sum() - kept.sum())},
                     "features": features.dropped},
         "taxiway_widths": dict(features.widths),
         "features": dict(sorted(features.kinds.items())),
@@ -178,6 +175,14 @@ def import_airport(path: str | os.PathLike, cell_m: float = 5.0, code: str = DEF
         "attribution": ATTRIBUTION,
     }
     return Airport(grid, places, report)
+
+
+def _largest_network(pavement: np.ndarray) -> tuple[np.ndarray, int]:
+    """The largest 8-connected piece of pavement, and how many pieces there were."""
+    labels, pieces = ndimage.label(pavement, structure=np.ones((3, 3), bool))
+    if pieces == 0:
+        return pavement, 0
+    return labels == int(np.argmax(np.bincount(labels.ravel())[1:])) + 1, int(pieces)
 
 
 def _stem(path: Path) -> str:
