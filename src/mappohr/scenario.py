@@ -282,8 +282,9 @@ def _placed(i: int, task: dict, model: CollisionModel, places, grid: GridMap, ba
             continue
         found = standing_cell(model, place)
         if found is None:
-            bad(where, f"the footprint fits nowhere at {value} ({list(place.cell)}) or up to {MAX_STAND_STEPS} cells "
-                f"along its heading {HEADING_NAMES[place.heading] if place.heading is not None else ''}".rstrip())
+            along = "" if place.heading is None else \
+                f" or up to {MAX_STAND_STEPS} cells along its heading {HEADING_NAMES[place.heading]}"
+            bad(where, f"the footprint fits nowhere at {value} ({list(place.cell)}){along}")
             found = place.cell
         cells[key] = found
         if key == "start" and heading is None and place.heading is not None:
