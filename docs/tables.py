@@ -312,6 +312,10 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "report-shield-times": ("report-shield", per_map_times),
     "shield-24-32": ("shield-24-32", per_map_success),
     "shield-24-32-common": ("shield-24-32", per_map_common),
+    "true-scale-lax": ("true-scale-lax", success_and_total),
+    "true-scale-lax-times": ("true-scale-lax", thinking_times),
+    "true-scale-lax-paper": ("true-scale-lax-paper", success_and_total),
+    "true-scale-lax-paper-times": ("true-scale-lax-paper", thinking_times),
 }
 
 
