@@ -45,6 +45,7 @@ from ..errors import InputError
 from ..files import atomic_write_text
 from .grid import MAX_CELLS, GridMap
 from .osm import MAX_RADIUS_M, LocalProjection, OsmData, read_osm
+from .places import nearest_heading
 
 #: ICAO Annex 14 Vol. I (8th ed., 2018), 3.9.3: the width of a straight taxiway by the aerodrome
 #: reference code letter (metres; code D and E as for an outer main gear wheel span of 9 m and more).
@@ -366,12 +367,6 @@ def _frame(source: str, pavement, cell_m: float) -> _Frame:
     return _Frame(x0, y1, cell_m, width, height)
 
 
-def _heading(dx: float, dy: float) -> int:
-    """The nearest of the eight headings (0 east, 2 north, counter-clockwise as drawn) of a
-    direction given in metres east (dx) and north (dy)."""
-    return int(round(math.atan2(dy, dx) / (math.pi / 4))) % 8
-
-
 def _places(found: _Features, frame: _Frame, projection: LocalProjection, grid: GridMap) -> dict:
     tree = shapely.STRtree(found.lanes)
 
@@ -381,7 +376,7 @@ def _places(found: _Features, frame: _Frame, projection: LocalProjection, grid: 
     def towards_taxiway(point: shapely.Point) -> int:
         lane = nearest_lane(point)
         target = lane.interpolate(lane.project(point))
-        return _heading(target.x - point.x, target.y - point.y)
+        return nearest_heading(target.x - point.x, target.y - point.y)
 
     def place(name, element, point, **more) -> dict:
         lat, lon = _latlon(projection, point)
@@ -392,7 +387,7 @@ def _places(found: _Features, frame: _Frame, projection: LocalProjection, grid: 
     for name, element, line in found.parking_lines:
         ends = [shapely.Point(line.coords[0]), shapely.Point(line.coords[-1])]
         stand, lead = sorted(ends, key=lambda p: -nearest_lane(p).distance(p))  # the stand: the end away from the lanes
-        parking.append(place(name, element, stand, heading=_heading(lead.x - stand.x, lead.y - stand.y)))
+        parking.append(place(name, element, stand, heading=nearest_heading(lead.x - stand.x, lead.y - stand.y)))
     runways = [_runway(name, lines, found, frame, projection) for name, lines in sorted(found.runways.items())]
     holding = []
     for name, element, point, tags in found.points["holding"]:
@@ -407,9 +402,8 @@ def _places(found: _Features, frame: _Frame, projection: LocalProjection, grid: 
 
 
 def _latlon(projection: LocalProjection, point: shapely.Point) -> tuple[float, float]:
-    meridian, vertical = projection.radii
-    lat = projection.lat0 + math.degrees(point.y / meridian)
-    lon = projection.lon0 + math.degrees(point.x / (vertical * math.cos(math.radians(projection.lat0))))
+    """A place's latitude and longitude as the places file writes them (to 1 cm)."""
+    lat, lon = projection.inverse(point.x, point.y)
     return round(lat, 7), round(lon, 7)
 
 
@@ -441,6 +435,6 @@ def _runway(name: str, lines: list, found: _Features, frame: _Frame, projection:
                 seen.add(key)
                 junctions.append({"taxiway": ref, "cell": frame.cell(point)})
     return {"name": name, "width_m": found.runway_widths[name], "length_m": round(centreline.length, 1),
-            "ends": [{"name": n, "cell": frame.cell(shapely.Point(p)), "lat": _latlon(projection, shapely.Point(p))[0],
-                      "lon": _latlon(projection, shapely.Point(p))[1]} for n, p in zip(names, (a, b))],
+            "ends": [{"name": n, "cell": frame.cell(point), **dict(zip(("lat", "lon"), _latlon(projection, point)))}
+                     for n, point in zip(names, (shapely.Point(a), shapely.Point(b)))],
             "junctions": junctions, "_line": centreline}

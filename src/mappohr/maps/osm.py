@@ -142,3 +142,9 @@ class LocalProjection:
         north = np.radians(np.asarray(lat, float) - self.lat0) * meridian
         east = np.radians(np.asarray(lon, float) - self.lon0) * vertical * math.cos(math.radians(self.lat0))
         return east, north
+
+    def inverse(self, east: float, north: float) -> tuple[float, float]:
+        """(lat, lon) in degrees of a point ``east``, ``north`` metres from the origin."""
+        meridian, vertical = self.radii
+        return (self.lat0 + math.degrees(north / meridian),
+                self.lon0 + math.degrees(east / (vertical * math.cos(math.radians(self.lat0)))))

@@ -79,7 +79,8 @@ class Places:
                 continue
             end = ends[end_name]
             other = next(e for e in runway["ends"] if e is not end)
-            heading = _heading(end["cell"], other["cell"])
+            (ax, ay), (bx, by) = end["cell"], other["cell"]
+            heading = nearest_heading(bx - ax, ay - by)  # the map's y runs south
             if not taxiway:
                 return Place(text, tuple(end["cell"]), heading)
             meetings = [j for j in runway["junctions"] if j["taxiway"] == taxiway]
@@ -110,9 +111,10 @@ def _distinct(junctions: list[dict]) -> list[dict]:
     return out
 
 
-def _heading(a, b) -> int:
-    """The nearest of the eight headings from cell a towards cell b (y down: north is -y)."""
-    return int(round(math.atan2(a[1] - b[1], b[0] - a[0]) / (math.pi / 4))) % 8
+def nearest_heading(east: float, north: float) -> int:
+    """The nearest of the eight headings (0 east, 2 north, counter-clockwise as drawn) of a
+    direction ``east``, ``north`` (any unit)."""
+    return int(round(math.atan2(north, east) / (math.pi / 4))) % 8
 
 
 def _some(kind: str, names: list[str]) -> str:
