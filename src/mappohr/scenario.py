@@ -242,21 +242,31 @@ def _footprint(spec, cell_m, places, bad) -> tuple[Footprint | None, float | Non
     except ValueError:
         pass
     try:
-        kind = aircraft_type(spec)
+        aircraft_type(spec)
     except ValueError:
         bad("footprint", f"unknown footprint {spec!r}: expected a preset (aircraft, point, square-K with K odd), "
             f"an aircraft type ({', '.join(TYPES)}) or a list of [x, y] vertices")
         return None, None, cell_m
+    try:
+        return aircraft_footprint(spec, cell_m, places)
+    except ValueError as err:
+        bad("footprint", str(err))
+        return None, None, None
+
+
+def aircraft_footprint(name: str, cell_m: float | None, places) -> tuple[Footprint, float, float]:
+    """An aircraft type's footprint and clearance (cells) at ``cell_m`` metres per cell, else at
+    the places file's (``places``: :class:`~mappohr.maps.places.Places` or None), and those
+    metres; ValueError naming what is missing."""
+    kind = aircraft_type(name)
     cell_m = cell_m if cell_m is not None else places.cell_m if places is not None else None
     if cell_m is None:
-        bad("footprint", f"{spec} is an aircraft type: its size in cells needs the map's metres per cell: "
-            "give cell_m = M, or use a map with a places file beside it")
-        return None, None, None
+        raise ValueError(f"{name} is an aircraft type: its size in cells needs the map's metres per cell: "
+                         "give cell_m = M, or use a map with a places file beside it")
     try:
         return kind.footprint(cell_m), kind.safety_distance(cell_m), float(cell_m)
     except ValueError as err:  # too large for the cells: the footprint's own limit
-        bad("footprint", f"{spec} at {cell_m:g} m per cell: {err}")
-        return None, None, None
+        raise ValueError(f"{name} at {cell_m:g} m per cell: {err}") from None
 
 
 def _placed(i: int, task: dict, model: CollisionModel, places, grid: GridMap, bad) -> AgentSpec:

@@ -72,6 +72,7 @@ def fleet_footprint(spec: str, grid, agents: int):
     cell (its places file's), and those metres."""
     from ..fleet import aircraft_type
     from ..maps.places import load_places, places_path
+    from ..scenario import aircraft_footprint
 
     parts = [part.partition(":") for part in spec.split(",")]
     if len(parts) > 1:
@@ -80,14 +81,17 @@ def fleet_footprint(spec: str, grid, agents: int):
     if count and (not count.isdigit() or int(count) != agents):
         raise InputError.one("--fleet", spec, f"the count after the type must be the agents' ({agents}), got {count!r}")
     try:
-        kind = aircraft_type(name)
+        aircraft_type(name)
     except ValueError as err:
         raise InputError.one("--fleet", spec, str(err)) from None
     places = load_places(grid.path) if grid.path is not None else None
     if places is None:
         raise InputError.one("--fleet", spec, f"an aircraft type is sized by the map's metres per cell: "
                              f"{places_path(grid.path or grid.name).name} beside the map gives them (see mappohr map import)")
-    return kind.footprint(places.cell_m), kind.safety_distance(places.cell_m), places.cell_m
+    try:
+        return aircraft_footprint(name, None, places)
+    except ValueError as err:
+        raise InputError.one("--fleet", spec, str(err)) from None
 
 
 GENERATE = Command(
