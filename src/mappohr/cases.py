@@ -28,6 +28,7 @@ direction of the guide path's first step.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections import Counter
@@ -245,12 +246,13 @@ class Movements:
             mask[y, x] = True
         return mask
 
-    @property
+    # Cached: every draw of every agent of every attempt asks for them.
+    @functools.cached_property
     def start_mask(self) -> np.ndarray:
         """(H, W): where a start may be."""
         return self._mask(self.starts)
 
-    @property
+    @functools.cached_property
     def goal_mask(self) -> np.ndarray:
         """(H, W): where a goal may be."""
         return self._mask(self.goals)
