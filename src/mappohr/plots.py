@@ -121,13 +121,21 @@ def terrain(grid) -> np.ndarray:
     return grid.blocked.astype(np.int8) + 2 * grid.grass.astype(np.int8)
 
 
+def record_map(case: dict, base: Path):
+    """The map a record names: a built-in name, or a path (relative ones to the trajectories
+    file's folder ``base``)."""
+    where = case.get("map")
+    if not isinstance(where, str):
+        raise ValueError(f"case {case.get('name', '?')}: map must be a built-in name or a path, got {where!r:.40}")
+    if where in BUILTIN_MAPS:
+        return load_map(where)
+    path = Path(where)
+    return load_map(path if path.is_absolute() else base / path)
+
+
 def _terrain(case: dict, base: Path) -> np.ndarray:
-    """The record's map (a built-in name, or a path, relative ones to the trajectories file)
-    as :func:`terrain`."""
-    if case["map"] in BUILTIN_MAPS:
-        return terrain(load_map(case["map"]))
-    path = Path(case["map"])
-    return terrain(load_map(path if path.is_absolute() else base / path))
+    """The record's map as :func:`terrain`."""
+    return terrain(record_map(case, base))
 
 
 def _placed(agent: dict, x: int, y: int, heading: int) -> np.ndarray:

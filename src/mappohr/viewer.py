@@ -50,9 +50,8 @@ import numpy as np
 
 from .files import atomic_write_text
 from .geometry import Footprint, collision_model
-from .maps import BUILTIN_MAPS, load_map
 from .maps.places import load_places
-from .plots import MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, pick_case, terrain
+from .plots import MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, pick_case, record_map, terrain
 
 #: The browsers :func:`screenshot` looks for on PATH, in this order.
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -78,7 +77,7 @@ def page_data(cases: list[dict], base: Path, title: str = "") -> dict:
     grids = []
     shown = []
     for case in cases:
-        grid = _grid(case, base)
+        grid = record_map(case, base)
         key = str(grid.path or grid.name)
         if key not in maps:
             maps[key] = len(grids)
@@ -220,17 +219,6 @@ def _cell(value) -> bool:
 def _cells(value) -> bool:
     """A non-empty list of [x, y] cells."""
     return isinstance(value, list) and len(value) >= 1 and all(_cell(v) for v in value)
-
-
-def _grid(case: dict, base: Path):
-    """The record's map (a built-in name, or a path relative to the trajectories file)."""
-    where = case.get("map")
-    if not isinstance(where, str):
-        raise ValueError(f"case {case.get('name', '?')}: map must be a built-in name or a path, got {where!r:.40}")
-    if where in BUILTIN_MAPS:
-        return load_map(where)
-    path = Path(where)
-    return load_map(path if path.is_absolute() else base / path)
 
 
 def _map_data(cells: np.ndarray) -> dict:
