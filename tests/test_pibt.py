@@ -23,7 +23,7 @@ def corridor_chain(count: int, free_ahead: int):
     ties = np.zeros((count, len(headings) + 1))
     here = np.arange(count, dtype=np.int64) * 8  # node x at heading 0
     scratch = (np.full(width, -1, np.int64), np.full(width, -1, np.int64), np.full(count, -1, np.int64))
-    return (Grid(static, table, reach, width, 1, headings, False), dist, ties, here,
+    return (Grid(static, table, reach, width, 1, headings, False, np.zeros(count, np.int64)), dist, ties, here,
             np.full(count, UNDECIDED, np.int64), np.arange(count, dtype=np.int64), *scratch)
 
 

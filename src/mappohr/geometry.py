@@ -250,32 +250,28 @@ class CollisionModel:
     def collisions(self, cells: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """(N, N) bool: agents i and j (at ``cells[i]``, ``headings[i]``) collide by the grid
         test; the diagonal is False. One vectorized look-up for every pair."""
-        cells, headings = np.asarray(cells, np.int64).reshape(-1, 2), np.asarray(headings, np.int64)
-        m = self.reach
-        dx = cells[None, :, 0] - cells[:, None, 0]
-        dy = cells[None, :, 1] - cells[:, None, 1]
-        near = (np.abs(dx) <= m) & (np.abs(dy) <= m)
-        np.fill_diagonal(near, False)
-        i, j = np.nonzero(near)
-        out = np.zeros(near.shape, bool)
-        out[i, j] = self.offset_table[headings[i], headings[j], dy[i, j] + m, dx[i, j] + m]
-        return out
-
-    def collisions_with(self, cells: np.ndarray, headings: np.ndarray, cell: tuple[int, int], heading: int) -> np.ndarray:
-        """(K,) bool: whether an agent at ``cells[k]``, ``headings[k]`` collides with one at
-        ``cell``, ``heading`` (grid test), for every k at once."""
-        cells, headings = np.asarray(cells, np.int64).reshape(-1, 2), np.asarray(headings, np.int64)
-        m = self.reach
-        dx, dy = cells[:, 0] - cell[0], cells[:, 1] - cell[1]
-        near = (np.abs(dx) <= m) & (np.abs(dy) <= m)
-        out = np.zeros(len(cells), bool)
-        out[near] = self.offset_table[heading, headings[near], dy[near] + m, dx[near] + m]
-        return out
+        return pair_collisions(self.offset_table, cells, headings)
 
     def offsets(self, ha: int, hb: int) -> np.ndarray:
         """The (dx, dy) offsets ``p_b - p_a`` at which the agents collide, shape (k, 2)."""
         ys, xs = np.nonzero(self.offset_table[ha, hb])
         return np.stack([xs, ys], axis=1) - self.reach
+
+
+def pair_collisions(table: np.ndarray, cells: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """(N, N) bool: agents i and j (at ``cells[i]``, pose ``poses[i]``: a heading, or a
+    :func:`pose_table` pose) collide by ``table``; the diagonal is False. One vectorized
+    look-up for every pair within reach."""
+    cells, poses = np.asarray(cells, np.int64).reshape(-1, 2), np.asarray(poses, np.int64)
+    m = table.shape[-1] // 2
+    dx = cells[None, :, 0] - cells[:, None, 0]
+    dy = cells[None, :, 1] - cells[:, None, 1]
+    near = (np.abs(dx) <= m) & (np.abs(dy) <= m)
+    np.fill_diagonal(near, False)
+    i, j = np.nonzero(near)
+    out = np.zeros(near.shape, bool)
+    out[i, j] = table[poses[i], poses[j], dy[i, j] + m, dx[i, j] + m]
+    return out
 
 
 def offset_table(footprint_a: Footprint, footprint_b: Footprint, safety_distance: float) -> np.ndarray:
@@ -314,3 +310,25 @@ def collision_model(grid, footprint: Footprint, safety_distance: float) -> Colli
     cspace = np.stack([layers[h if footprint.turns else 0] for h in range(8)])
     cspace.setflags(write=False)
     return CollisionModel(footprint, safety_distance, cspace, offset_table(footprint, footprint, safety_distance))
+
+
+@functools.lru_cache(maxsize=32)
+def pose_table(kinds: tuple[tuple[Footprint, float], ...]) -> np.ndarray:
+    """How agents of several kinds (footprint, safety distance) collide, as one offset table over
+    *poses*, ``p = 8 * kind + heading`` (docs/model.md#mixed-fleets): ``table[pa, pb]`` holds the
+    offsets ``p_b - p_a`` at which the grid test finds a collision, at the pair's safety
+    distance, the larger of the two. Every pair's table is centred in the largest one's reach.
+    With one kind, poses are headings and this is that kind's :func:`offset_table`."""
+    if not kinds:
+        raise ValueError("a fleet needs at least one kind of agent")
+    parts = {(a, b): offset_table(kinds[a][0], kinds[b][0], max(kinds[a][1], kinds[b][1]))
+             for a in range(len(kinds)) for b in range(len(kinds))}
+    if len(kinds) == 1:
+        return parts[0, 0]
+    reach = max(part.shape[-1] // 2 for part in parts.values())
+    table = np.zeros((8 * len(kinds), 8 * len(kinds), 2 * reach + 1, 2 * reach + 1), dtype=bool)
+    for (a, b), part in parts.items():
+        lo, hi = reach - part.shape[-1] // 2, reach + part.shape[-1] // 2 + 1
+        table[8 * a:8 * a + 8, 8 * b:8 * b + 8, lo:hi, lo:hi] = part
+    table.setflags(write=False)
+    return table

@@ -100,8 +100,9 @@ class PibtController(Controller):
         height, width = graph.shape
         static, table, reach, headings = graph.compiled
         self.turns = graph.model.footprint.turns
-        self.grid = Grid(static, table, reach, width, height, headings, self.turns, self.pibt.cautious)
         self.goals = tuple(a.goal for a in scenario.agents)
+        self.grid = Grid(static, table, reach, width, height, headings, self.turns, np.zeros(len(self.goals), np.int64),
+                         self.pibt.cautious)
         self.dist = np.stack([cost_to_go(graph, g).ravel() for g in self.goals])  # cached per goal
         # Agents that can no longer move, obstacles for ever: who, where, the placements they
         # block, and whose cost-to-go goes round all of them.

@@ -55,14 +55,14 @@ def plan_group(problem: Problem, group: tuple[int, ...], constraints: Sequence[C
     ``deadline`` passes first."""
     pick = lambda values: tuple(values[i] for i in group)  # noqa: E731
     if len(group) == 1:
-        path, status, expansions = plan_timed(problem.graph, *pick(problem.starts), *pick(problem.headings),
-                                              *pick(problem.goals), *pick(constraints), problem.tick_limit, budget,
-                                              deadline)
+        path, status, expansions = plan_timed(problem.graph_of(group[0]), *pick(problem.starts),
+                                              *pick(problem.headings), *pick(problem.goals), *pick(constraints),
+                                              problem.tick_limit, budget, deadline)
         paths = [path]
     else:
-        paths, status, expansions = plan_pair(problem.graph, pick(problem.starts), pick(problem.headings),
-                                              pick(problem.goals), pick(constraints), problem.tick_limit, budget,
-                                              deadline)
+        paths, status, expansions = plan_pair([problem.graph_of(i) for i in group], pick(problem.starts),
+                                              pick(problem.headings), pick(problem.goals), pick(constraints),
+                                              problem.tick_limit, budget, deadline)
     if status in (Status.BUDGET, Status.TIMEOUT):
         raise OutOfBudget(expansions)
     return (paths if status == Status.SOLVED else None), expansions
@@ -84,10 +84,9 @@ class Conflict:
 
 def conflicts(graph: MoveGraph, paths: Sequence[TimedPath]) -> list[Conflict]:
     """Every conflicting (tick, pair), by tick then pair."""
-    model = graph.model
     horizon = max(p.arrival for p in paths) + 1
-    states = [np.array([p.state(t) for t in range(horizon)]) for p in paths]
-    reach, table = model.reach, model.offset_table
+    states = [np.array([p.state(t) for t in range(horizon)]) + (0, 0, 8 * p.kind) for p in paths]  # x, y, pose
+    reach, table = graph.reach, graph.pose_table
     found = []
     for i, j in itertools.combinations(range(len(paths)), 2):
         a, b = states[i], states[j]
@@ -181,7 +180,7 @@ def _search(problem: Problem, groups, started: float, deadline: Deadline, budget
             together[pair] += 1
             if together[pair] >= merge_after and (conflict.i,) in groups and (conflict.j,) in groups:
                 return pair
-            for constraints, replan in _split(problem.graph.model, node, conflict):
+            for constraints, replan in _split(problem, node, conflict):
                 paths = _replanned(problem, groups, node.paths, constraints, replan, budget, deadline, tally)
                 if paths is not None:
                     heapq.heappush(frontier, _node(next(counter), constraints, paths, problem.graph))
@@ -211,7 +210,7 @@ def _replanned(problem: Problem, groups, paths, constraints, agents, budget: int
     return paths
 
 
-def _split(model, node: _Node, conflict: Conflict):
+def _split(problem: Problem, node: _Node, conflict: Conflict):
     """The two children of a conflict: (constraints per agent, agents to replan) each."""
     t, i, j = conflict.t, conflict.i, conflict.j
     cons = node.constraints
@@ -224,14 +223,15 @@ def _split(model, node: _Node, conflict: Conflict):
         return
     resting = [a for a in (i, j) if t >= node.paths[a].arrival]
     if resting:
-        yield from _split_target(model, node, t, resting[0])
+        yield from _split_target(problem, node, t, resting[0])
         return
     state = (t, *node.paths[i].state(t))
     # i must be in its state at t: every other agent keeps clear of it then.
-    child = [replace(c, obstacles=c.obstacles + (state,)) for c in cons]
-    child[i] = replace(cons[i], required=cons[i].required + (state,))
     x, y, h = state[1:]
-    hit = tuple(b for b in range(len(cons)) if b != i and model.agents_collide((x, y), h, *_place(node.paths[b], t)))
+    graph = problem.graph_of(i)
+    child = [replace(c, obstacles=c.obstacles + ((t, x, y, graph.pose(h)),)) for c in cons]
+    child[i] = replace(cons[i], required=cons[i].required + (state,))
+    hit = tuple(b for b in range(len(cons)) if b != i and graph.collides((x, y), h, *_place(node.paths[b], t)))
     yield tuple(child), hit
     # i must not be in it.
     child = list(cons)
@@ -239,15 +239,16 @@ def _split(model, node: _Node, conflict: Conflict):
     yield tuple(child), (i,)
 
 
-def _split_target(model, node: _Node, t: int, a: int):
+def _split_target(problem: Problem, node: _Node, t: int, a: int):
     """Agent a rests at its goal during the conflict: either it rests there at that heading from
     t or earlier, and then it is an obstacle there for ever; or it does not (Li et al. 2020)."""
     cons = node.constraints
     x, y, h = node.paths[a].state(t)
-    child = [replace(c, resting=c.resting + ((t, x, y, h),)) for c in cons]
+    graph = problem.graph_of(a)
+    child = [replace(c, resting=c.resting + ((t, x, y, graph.pose(h)),)) for c in cons]
     child[a] = replace(cons[a], must_rest=cons[a].must_rest + ((t, h),))
     hit = tuple(b for b in range(len(cons)) if b != a and any(
-        model.agents_collide((x, y), h, *_place(node.paths[b], s))
+        graph.collides((x, y), h, *_place(node.paths[b], s))
         for s in range(t, max(t, node.paths[b].arrival) + 1)))
     yield tuple(child), hit
     child = list(cons)
@@ -255,9 +256,15 @@ def _split_target(model, node: _Node, t: int, a: int):
     yield tuple(child), (a,)
 
 
-def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
+def posed(path: TimedPath, t: int) -> tuple[int, int, int]:
+    """Where a path is at tick t, as the others see it: x, y and pose (:mod:`.graph`)."""
     x, y, h = path.state(t)
-    return (x, y), h
+    return x, y, 8 * path.kind + h
+
+
+def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
+    x, y, pose = posed(path, t)
+    return (x, y), pose
 
 
 #: :func:`prioritized`'s settings for a first plan fast with many large agents (lacam's first
@@ -320,7 +327,7 @@ def prioritized(problem: Problem, deadline: Deadline | float = 60.0, seed: int =
             if deadline.passed():
                 return Solution(Status.TIMEOUT, None, time.perf_counter() - started, expansions, attempt + 1)
             if low_level == "sipp":
-                planned, status, spent = plan_sipp(problem.graph, problem.starts[a], problem.headings[a],
+                planned, status, spent = plan_sipp(problem.graph_of(a), problem.starts[a], problem.headings[a],
                                                    problem.goals[a], reserve(problem.graph, paths.values()),
                                                    problem.tick_limit, budget, deadline, parks, exact)
                 if status in (Status.BUDGET, Status.TIMEOUT):
@@ -357,13 +364,13 @@ def _next_order(order: list[int], failed: int, reorder: str, tried: set, drawn) 
 
 
 def reservations(paths) -> Constraints:
-    """Constraints that keep an agent clear of ``paths``: their states tick by tick, their rest
-    at their goals from the arrival on, and the swaps with their moves."""
+    """Constraints that keep an agent clear of ``paths``: their states tick by tick (at their
+    poses), their rest at their goals from the arrival on, and the swaps with their moves."""
     obstacles, resting, moves = [], [], []
     for p in paths:
         for t in range(p.arrival):
-            obstacles.append((t, *p.state(t)))
-        resting.append((p.arrival, *p.state(p.arrival)))
+            obstacles.append((t, *posed(p, t)))
+        resting.append((p.arrival, *posed(p, p.arrival)))
         for t in range(1, p.arrival + 1):
             (ux, uy), (vx, vy) = p.cells[t - 1], p.cells[t]
             if (ux, uy) != (vx, vy):

@@ -10,6 +10,11 @@ Dynamic obstacles are other agents ``(x, y, heading)``: the footprint at heading
 at every cell where the grid test (both ways, the pairwise offset masks) finds a collision with
 one of them, and the same move rule applies to static and dynamic blocking together.
 
+A mixed fleet (docs/model.md#mixed-fleets) has one move graph per kind of agent
+(:func:`fleet_graphs`): each its own footprint's static moves, all reading the other agents
+through one pose table (:func:`~mappohr.geometry.pose_table`), where another agent's heading
+is its *pose*, ``8 * kind + heading``. With one kind, poses are headings.
+
 Two implementations of that rule, kept apart on purpose: :meth:`MoveGraph.edges` builds whole
 arrays with numpy (readable; the tests' oracle and the pictures use it), while the compiled
 searches call :func:`edge_valid`, which looks the other agents up lazily, edge by edge, in the
@@ -26,12 +31,12 @@ from typing import Iterable, Sequence
 import numba
 import numpy as np
 
-from ..geometry import DIRECTIONS, STEP_COST, STEPS, CollisionModel
+from ..geometry import DIRECTIONS, STEP_COST, STEPS, CollisionModel, pose_table
 
 SQRT2 = math.sqrt(2.0)
 
 Cell = tuple[int, int]
-Obstacle = tuple[int, int, int]  # another agent: x, y, heading
+Obstacle = tuple[int, int, int]  # another agent: x, y, pose (its heading, plus 8 * its kind in a mixed fleet)
 
 
 def move_headings(connectivity: int) -> tuple[int, ...]:
@@ -90,11 +95,40 @@ def edge_valid(static, table, reach, others, width, u, k):
 
 @dataclass(frozen=True, eq=False)
 class MoveGraph:
-    """The directed move graph of one collision model and connectivity (build with :func:`move_graph`)."""
+    """The directed move graph of one collision model and connectivity (build with
+    :func:`move_graph`, or :func:`fleet_graphs` for the kinds of a mixed fleet)."""
 
     model: CollisionModel
     connectivity: int
     static_edges: np.ndarray  # (H, W, 8) bool, read-only
+    kind: int = 0                     # its kind in a mixed fleet
+    fleet_table: np.ndarray | None = None   # the fleet's pose table; None: one kind
+
+    @property
+    def pose_table(self) -> np.ndarray:
+        """(P, P, 2r+1, 2r+1): how agents of every pose collide (one kind: the model's offset table)."""
+        return self.model.offset_table if self.fleet_table is None else self.fleet_table
+
+    @property
+    def table(self) -> np.ndarray:
+        """(8, P, 2r+1, 2r+1): the offsets at which this graph's footprint, at each heading,
+        collides with another agent at each pose."""
+        return self.pose_table[8 * self.kind:8 * self.kind + 8]
+
+    @property
+    def reach(self) -> int:
+        """r: no collision with another agent beyond this offset on either axis."""
+        return self.table.shape[-1] // 2
+
+    def pose(self, heading: int) -> int:
+        """An agent of this graph's kind at ``heading``, as the others see it."""
+        return 8 * self.kind + heading
+
+    def collides(self, cell: Cell, heading: int, other: Cell, pose: int) -> bool:
+        """Whether this footprint at ``cell``, ``heading`` collides with another agent at
+        ``other``, ``pose`` (grid test)."""
+        m, dx, dy = self.reach, other[0] - cell[0], other[1] - cell[1]
+        return max(abs(dx), abs(dy)) <= m and bool(self.table[heading, pose, dy + m, dx + m])
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -113,14 +147,26 @@ class MoveGraph:
             return float(dx + dy)
         return SQRT2 * min(dx, dy) + abs(dx - dy)
 
+    def collisions_with(self, cells: np.ndarray, poses: np.ndarray, cell: Cell, heading: int) -> np.ndarray:
+        """(K,) bool: whether another agent at ``cells[k]``, pose ``poses[k]`` collides with this
+        footprint at ``cell``, ``heading`` (grid test), for every k at once."""
+        cells, poses = np.asarray(cells, np.int64).reshape(-1, 2), np.asarray(poses, np.int64)
+        m = self.reach
+        dx, dy = cells[:, 0] - cell[0], cells[:, 1] - cell[1]
+        near = (np.abs(dx) <= m) & (np.abs(dy) <= m)
+        out = np.zeros(len(cells), bool)
+        out[near] = self.table[heading, poses[near], dy[near] + m, dx[near] + m]
+        return out
+
     def blocked_by(self, others: Iterable[Obstacle]) -> np.ndarray:
         """(8, H, W): where my footprint at each heading collides with one of the other agents."""
         height, width = self.shape
         blocked = np.zeros((8, height, width), dtype=bool)
-        for ox, oy, oh in others:
+        table, reach = self.table, self.reach
+        for ox, oy, pose in others:
             for h in range(8):
-                offsets = self.model.offsets(h, oh)  # p_other - p_me at which we collide
-                xs, ys = ox - offsets[:, 0], oy - offsets[:, 1]
+                dy, dx = np.nonzero(table[h, pose])  # p_other - p_me at which we collide, + reach
+                xs, ys = ox - dx + reach, oy - dy + reach
                 inside = (xs >= 0) & (xs < width) & (ys >= 0) & (ys < height)
                 blocked[h, ys[inside], xs[inside]] = True
         return blocked
@@ -137,8 +183,7 @@ class MoveGraph:
     def compiled(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
         """What the compiled searches read: the node-major static edges (node = y * W + x),
         the offset table and its reach, and the move headings."""
-        return (self.static_edges.reshape(-1, 8), self.model.offset_table, self.model.reach,
-                np.array(self.headings, dtype=np.int64))
+        return (self.static_edges.reshape(-1, 8), self.table, self.reach, np.array(self.headings, dtype=np.int64))
 
     def successors(self, cell: Cell, edges: np.ndarray | None = None) -> list[tuple[Cell, int, float]]:
         """The moves out of ``cell``: (next cell, heading, cost)."""
@@ -163,6 +208,32 @@ def move_graph(model: CollisionModel, connectivity: int) -> MoveGraph:
     edges = move_edges(~model.cspace, connectivity)
     edges.setflags(write=False)
     return MoveGraph(model, connectivity, edges)
+
+
+@functools.lru_cache(maxsize=8)
+def fleet_graphs(models: tuple[CollisionModel, ...], connectivity: int) -> tuple[MoveGraph, ...]:
+    """The (cached) move graphs of the kinds of a fleet, kind k of ``models[k]``: one kind is
+    :func:`move_graph`'s; several read each other through their pose table."""
+    if len(models) == 1:
+        return (move_graph(models[0], connectivity),)
+    if len({m.footprint.turns for m in models}) > 1:
+        raise ValueError("a mixed fleet's footprints must all turn with their heading, or none")
+    if len({m.cspace.shape for m in models}) > 1:
+        raise ValueError("a mixed fleet's collision models must be on one map")
+    table = pose_table(tuple((m.footprint, m.safety_distance) for m in models))
+    return tuple(MoveGraph(m, connectivity, move_graph(m, connectivity).static_edges, k, table)
+                 for k, m in enumerate(models))
+
+
+@functools.lru_cache(maxsize=8)
+def fleet_static(graphs: tuple[MoveGraph, ...]) -> np.ndarray:
+    """(V, 8K) the static moves of every kind side by side, kind k's in columns 8k to 8k + 7 (what
+    the searches of several agents read, :class:`.pibt.Grid`); one kind: its own, node-major."""
+    if len(graphs) == 1:
+        return graphs[0].compiled[0]
+    static = np.concatenate([g.compiled[0] for g in graphs], axis=1)
+    static.setflags(write=False)
+    return static
 
 
 @functools.cache

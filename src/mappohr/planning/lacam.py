@@ -68,8 +68,8 @@ import numpy as np
 
 from ..geometry import STEPS
 from . import sipp, spacetime
-from .cbs import QUICK, cbs, prioritized, reservations
-from .graph import cost_to_go, tiny_graph
+from .cbs import QUICK, cbs, posed, prioritized, reservations
+from .graph import cost_to_go, fleet_static, tiny_graph
 from .pibt import TIE_BREAK, UNDECIDED, Grid, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath, clock
 from .sipp import plan_sipp, reserve
@@ -115,12 +115,15 @@ class _Search:
         self.rng = np.random.default_rng(seed)
         height, width = graph.shape
         self.width, self.height, self.turns = width, height, graph.model.footprint.turns
-        self.static, self.table, self.reach, self.headings = graph.compiled
-        self.grid = Grid(self.static, self.table, self.reach, width, height, self.headings, self.turns, cautious)
+        _, _, self.reach, self.headings = graph.compiled
+        self.static = fleet_static(problem.graphs)  # (V, 8K): kind k's moves in columns 8k..8k+7
+        self.kind8 = np.concatenate([problem.kind8(self.group), np.array([8 * p.kind for p in around], np.int64)])
+        self.grid = Grid(self.static, graph.pose_table, self.reach, width, height, self.headings, self.turns,
+                         self.kind8, cautious)
         self.count, others = len(self.group), len(around)
         self.goals = np.array([problem.goals[i][1] * width + problem.goals[i][0] for i in self.group], np.int64)
         self.rows = np.arange(self.count)
-        dist = [cost_to_go(graph, problem.goals[i]).ravel() for i in self.group]
+        dist = [cost_to_go(problem.graph_of(i), problem.goals[i]).ravel() for i in self.group]
         self.dist = np.stack(dist + [np.zeros(height * width)] * others) if dist or others \
             else np.zeros((0, height * width))
         self.horizon = max((p.arrival for p in around), default=0)
@@ -186,7 +189,7 @@ class _Search:
         node = here >> 3
         out = [here]
         for d in self.headings.tolist():
-            if self.static[node, d]:
+            if self.static[node, self.kind8[i] + d]:
                 v = node + STEPS[d, 1] * self.width + STEPS[d, 0]
                 if np.isfinite(self.dist[i, v]):
                     out.append(v * 8 + (d if self.turns else 0))
@@ -293,7 +296,7 @@ class _Search:
             cells = np.stack([nodes[:arrival + 1, k] % width, nodes[:arrival + 1, k] // width], axis=1)
             headings = configs[:arrival + 1, k] & 7 if self.turns \
                 else headings_of_moves(cells, self.problem.headings[i])
-            out.append(TimedPath(cells, np.asarray(headings, np.int64), path_cost(cells)))
+            out.append(TimedPath(cells, np.asarray(headings, np.int64), path_cost(cells), self.problem.graph_of(i).kind))
         return out
 
 
@@ -436,7 +439,7 @@ def _cautious(problem: Problem, deadline: Deadline, seed: int, fixed, window: in
 def _plan_alone(problem: Problem, i: int, around, deadline: Deadline) -> tuple[TimedPath | None, Status, int]:
     """Agent i's cheapest path around the timed paths ``around`` (SIPP), None when there is none
     that arrives by the tick limit (SIPP binds the limit only within the others' paths)."""
-    graph = problem.graph
+    graph = problem.graph_of(i)
     path, status, spent = plan_sipp(graph, problem.starts[i], problem.headings[i], problem.goals[i],
                                     reserve(graph, list(around)), problem.tick_limit, deadline=deadline)
     if path is not None and path.arrival > problem.tick_limit:
@@ -469,7 +472,7 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
     other in a seeded random order (prioritized planning by SIPP). Returns the expansions spent
     and whether the plan is proved optimal (two free agents, their joint search finished);
     ``paths`` is improved in place."""
-    graph, spent, proved = problem.graph, 0, False
+    spent, proved = 0, False
 
     def delay(i: int) -> float:
         return paths[i].cost - problem.alone(i)
@@ -508,7 +511,7 @@ def _improve_by_neighbourhoods(problem: Problem, paths: dict[int, TimedPath], fr
                 # must swap around them can take it all, where the neighbourhoods below often
                 # settle it. Two agents alone get all of it: the pair search makes them optimal.
                 alone = len(free) == 2
-                planned, _, expansions = plan_pair(graph, [problem.starts[i] for i in pair],
+                planned, _, expansions = plan_pair([problem.graph_of(i) for i in pair], [problem.starts[i] for i in pair],
                                                    [problem.headings[i] for i in pair],
                                                    [problem.goals[i] for i in pair], [constraints, constraints],
                                                    problem.tick_limit, deadline=deadline.share(1.0 if alone else PAIR_SHARE))
@@ -602,7 +605,7 @@ class _Decomposition:
             if self.window is None:
                 path, status, spent = _plan_alone(self.problem, i, around.values(), self.deadline)
             else:  # a window: space-time A*, whose constraints say what holds up to the window's end
-                where = (self.problem.graph, self.problem.starts[i], self.problem.headings[i], self.problem.goals[i])
+                where = (self.problem.graph_of(i), self.problem.starts[i], self.problem.headings[i], self.problem.goals[i])
                 path, status, spent = plan_timed(*where, self.windowed(i, around), self.problem.tick_limit,
                                                  deadline=self.deadline)
             self.generated += spent
@@ -627,20 +630,20 @@ class _Decomposition:
         the window's end; clear for ever of those at rest by then (the environment keeps an
         arrived agent where it is); and no rest at its goal within the window when another's
         path, followed beyond it, passes there later."""
-        window, model = self.window, self.problem.graph.model
+        window, graph = self.window, self.problem.graph_of(i)
         goal = self.problem.goals[i]
         obstacles, resting, moves, no_rest = [], [], [], []
-        headings = range(8) if model.footprint.turns else (0,)
+        headings = range(8) if graph.model.footprint.turns else (0,)
         for j, p in around.items():
             end = min(p.arrival, window + 1)
-            obstacles += [(t, *p.state(t)) for t in range(end)]
+            obstacles += [(t, *posed(p, t)) for t in range(end)]
             moves += [(t, int(p.cells[t, 0]), int(p.cells[t, 1]), int(p.cells[t - 1, 0]), int(p.cells[t - 1, 1]))
                       for t in range(1, end) if (p.cells[t] != p.cells[t - 1]).any()]
             if j in self.fixed or (p.arrival <= window and tuple(p.cells[-1]) == self.problem.goals[j]):
-                resting.append((p.arrival, *p.state(p.arrival)))
+                resting.append((p.arrival, *posed(p, p.arrival)))
             elif p.arrival > window:
                 for h in headings:
-                    hits = np.flatnonzero(model.collisions_with(p.cells, p.headings, goal, h))
+                    hits = np.flatnonzero(graph.collisions_with(p.cells, p.poses(), goal, h))
                     if len(hits):  # clamped to the window's end: a later tick would stretch the search
                         no_rest.append((min(int(hits[-1]), window + 1), h))
         return Constraints(obstacles=tuple(obstacles), resting=tuple(resting), forbidden_moves=tuple(moves),
@@ -667,13 +670,12 @@ def first_conflict(graph, paths: Sequence[TimedPath], window: int | None = None,
     horizon = max(p.arrival for p in paths) + 1
     if window is not None:
         horizon = min(horizon, window + 1)
-    model = graph.model
-    reach, table = model.reach, model.offset_table
+    reach, table = graph.reach, graph.pose_table
     fixed = None if fixed is None else np.asarray(fixed, bool)
-    states = np.empty((horizon, len(paths), 3), np.int64)
+    states = np.empty((horizon, len(paths), 3), np.int64)  # x, y, pose
     for k, p in enumerate(paths):
         end = min(p.arrival + 1, horizon)
-        states[:end, k, :2], states[:end, k, 2] = p.cells[:end], p.headings[:end]
+        states[:end, k, :2], states[:end, k, 2] = p.cells[:end], p.poses()[:end]
         states[end:, k] = states[end - 1, k]
     for t in range(horizon):
         cells = states[t, :, :2]

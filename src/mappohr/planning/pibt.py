@@ -51,13 +51,15 @@ _TRYING, _MAKING_ROOM = 0, 1  # a frame chooses its agent's next candidate / pus
 class Grid(NamedTuple):
     """The moves and the collision model PIBT plays on (node = y * width + x)."""
 
-    static: np.ndarray    # (V, 8) bool: the move of that heading out of the node is valid
-    table: np.ndarray     # (8, 8, 2r+1, 2r+1) bool: headings a, b collide at offset (dx + r, dy + r)
+    static: np.ndarray    # (V, 8K) bool: the move of heading d out of the node is valid for kind k at 8k + d
+    table: np.ndarray     # (8K, 8K, 2r+1, 2r+1) bool: poses a, b collide at offset (dx + r, dy + r)
     reach: int            # r
     width: int
     height: int
     headings: np.ndarray  # the headings of the moves
     turns: bool           # the footprint turns with its heading (else every placement has heading 0)
+    kind8: np.ndarray     # (N,) 8 * each agent's kind (mixed fleets, docs/model.md#mixed-fleets): its pose
+    #                       at heading h is kind8 + h; one kind: all 0, poses are headings
     # Cautious: no agent may move into space that another occupies now, so that whoever does not
     # move as told (held, delayed) is run into by nobody. Nobody is then pushed: room is made
     # only by agents moving of their own accord, and taken a tick after it is made.
@@ -88,9 +90,10 @@ class _Pushes(NamedTuple):
 
 
 @numba.njit(cache=True)
-def _collides_with(occupancy, placements, table, reach, width, height, i, x, y, h):
+def _collides_with(occupancy, placements, table, kind8, reach, width, height, i, x, y, h):
     """Whether agent i at (x, y, h) collides with an agent of ``occupancy`` (its reference cell
-    -> agent) at that agent's placement in ``placements``."""
+    -> agent) at that agent's placement in ``placements`` (poses: ``kind8`` + heading)."""
+    h += kind8[i]
     for dy in range(-reach, reach + 1):
         oy = y + dy
         if oy < 0 or oy >= height:
@@ -100,22 +103,23 @@ def _collides_with(occupancy, placements, table, reach, width, height, i, x, y, 
             if ox < 0 or ox >= width:
                 continue
             o = occupancy[oy * width + ox]
-            if o >= 0 and o != i and table[h, placements[o] & 7, dy + reach, dx + reach]:
+            if o >= 0 and o != i and table[h, kind8[o] + (placements[o] & 7), dy + reach, dx + reach]:
                 return True
     return False
 
 
 @numba.njit(cache=True)
-def _candidates(static, headings, turns, width, dist_i, bias_i, here):
-    """An agent's candidate placements from ``here``: stay, or a valid move towards a cell from
-    which its goal can still be reached; the least distance to the goal plus bias first."""
+def _candidates(static, headings, turns, width, dist_i, bias_i, here, kind8):
+    """An agent's candidate placements from ``here``: stay, or a valid move (of its kind's,
+    ``static``'s columns from ``kind8``) towards a cell from which its goal can still be
+    reached; the least distance to the goal plus bias first."""
     node = here >> 3
     out = np.empty(headings.shape[0] + 1, np.int64)
     keys = np.empty(headings.shape[0] + 1, np.float64)
     out[0], keys[0], count = here, dist_i[node] + bias_i[0], 1
     for k in range(headings.shape[0]):
         d = headings[k]
-        if static[node, d]:
+        if static[node, kind8 + d]:
             v = node + STEPS[d, 1] * width + STEPS[d, 0]
             if not np.isfinite(dist_i[v]):
                 continue  # a cell from which the goal cannot be reached: never enter it
@@ -152,7 +156,7 @@ def _settle(roots, choose, grid, p, pushes, top):
                     c = candidates[depth, tried[depth]]
                     tried[depth] += 1
                     node = c >> 3
-                    if not _collides_with(occ_there, there, table, reach, width, height, a, node % width,
+                    if not _collides_with(occ_there, there, table, grid.kind8, reach, width, height, a, node % width,
                                           node // width, c & 7) and not _swaps(a, node, here, there, occ_here) \
                             and not _enters_occupied(grid, a, c, here, occ_here):
                         mark[depth], scan[depth] = top, 0
@@ -179,7 +183,8 @@ def _settle(roots, choose, grid, p, pushes, top):
                 if oy < 0 or oy >= height or ox < 0 or ox >= width:
                     continue
                 j = occ_here[oy * width + ox]
-                if j >= 0 and j != a and there[j] == UNDECIDED and table[h, here[j] & 7, dy + reach, dx + reach]:
+                if j >= 0 and j != a and there[j] == UNDECIDED and \
+                        table[grid.kind8[a] + h, grid.kind8[j] + (here[j] & 7), dy + reach, dx + reach]:
                     blocker = j
             if blocker >= 0:  # it chooses in turn, one frame up
                 depth += 1
@@ -195,7 +200,8 @@ def _settle(roots, choose, grid, p, pushes, top):
 @numba.njit(cache=True)
 def _enter(depth, a, grid, p, pushes):
     """Frame ``depth`` starts agent a's choice: its candidates, none tried yet. Returns ``_TRYING``."""
-    options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.bias[a], p.here[a])
+    options = _candidates(grid.static, grid.headings, grid.turns, grid.width, p.dist[a], p.bias[a], p.here[a],
+                          grid.kind8[a])
     for k in range(options.shape[0]):  # not a slice assignment, which compiles numba's shape-error formatting
         pushes.candidates[depth, k] = options[k]
     pushes.count[depth], pushes.tried[depth] = options.shape[0], 0
@@ -209,7 +215,7 @@ def _enters_occupied(grid, a, c, here, occ_here):
     if not grid.cautious or c == here[a]:
         return False
     node = c >> 3
-    return _collides_with(occ_here, here, grid.table, grid.reach, grid.width, grid.height, a, node % grid.width,
+    return _collides_with(occ_here, here, grid.table, grid.kind8, grid.reach, grid.width, grid.height, a, node % grid.width,
                           node // grid.width, c & 7)
 
 
@@ -248,7 +254,7 @@ def next_configuration(grid, dist, bias, here, there, order, occ_here, occ_there
         if c == UNDECIDED:
             continue
         fixed, node = True, c >> 3
-        if _collides_with(occ_there, there, grid.table, grid.reach, width, grid.height, i, node % width,
+        if _collides_with(occ_there, there, grid.table, grid.kind8, grid.reach, width, grid.height, i, node % width,
                           node // width, c & 7) or occ_there[node] >= 0 or _swaps(i, node, here, there, occ_here) \
                 or _enters_occupied(grid, i, c, here, occ_here):
             ok = False

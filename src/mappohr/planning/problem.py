@@ -127,6 +127,11 @@ class TimedPath:
     cells: np.ndarray     # (L, 2) x, y
     headings: np.ndarray  # (L,)
     cost: float           # Added + Waiting, plus the guide length (moves' length + idle ticks)
+    kind: int = 0         # the agent's kind in a mixed fleet (its graph's ``kind``)
+
+    def poses(self) -> np.ndarray:
+        """(L,) the states' poses, as other agents' searches read them (:mod:`.graph`)."""
+        return self.headings + 8 * self.kind
 
     @property
     def arrival(self) -> int:
@@ -147,22 +152,43 @@ class TimedPath:
 
 @dataclass(frozen=True)
 class Problem:
-    """The agents of one case: starts, start headings, goals, on one move graph."""
+    """The agents of one case: starts, start headings, goals, on one move graph. In a mixed
+    fleet (docs/model.md#mixed-fleets) ``fleet`` holds the graph of each kind
+    (:func:`.graph.fleet_graphs`) and ``kinds`` each agent's; ``graph`` is then the first
+    kind's, for what every kind shares (the map's shape, the connectivity)."""
 
     graph: MoveGraph
     starts: tuple[Cell, ...]
     headings: tuple[int, ...]
     goals: tuple[Cell, ...]
     tick_limit: int = 10_000
+    fleet: tuple[MoveGraph, ...] = ()  # one per kind; empty: every agent on ``graph``
+    kinds: tuple[int, ...] = ()        # each agent's kind, an index into ``fleet``
+
+    def graph_of(self, i: int) -> MoveGraph:
+        """The move graph of agent i's kind."""
+        return self.fleet[self.kinds[i]] if self.fleet else self.graph
+
+    @property
+    def graphs(self) -> tuple[MoveGraph, ...]:
+        """The graph of each kind (one kind: ``graph``)."""
+        return self.fleet or (self.graph,)
+
+    def kind8(self, agents=None) -> np.ndarray:
+        """(n,) 8 * the kind of each of ``agents`` (default: all), in that order: an agent's
+        pose at heading h is this + h (:mod:`.graph`)."""
+        agents = range(len(self.starts)) if agents is None else agents
+        return np.array([8 * self.graph_of(i).kind for i in agents], np.int64)
 
     def standing(self, i: int) -> TimedPath:
         """Agent i where it starts, for ever (an agent the planners keep fixed)."""
-        return TimedPath(np.array([self.starts[i]], np.int64), np.array([self.headings[i]], np.int64), 0.0)
+        return TimedPath(np.array([self.starts[i]], np.int64), np.array([self.headings[i]], np.int64), 0.0,
+                         self.graph_of(i).kind)
 
     def alone(self, i: int) -> float:
         """Agent i's cost alone: the static shortest distance from its start to its goal."""
         x, y = self.starts[i]
-        return float(cost_to_go(self.graph, self.goals[i])[y, x])
+        return float(cost_to_go(self.graph_of(i), self.goals[i])[y, x])
 
 
 @dataclass

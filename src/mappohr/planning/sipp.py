@@ -98,7 +98,7 @@ class Reserved(NamedTuple):
     ptr: np.ndarray     # (H*W + 1,): the states at node n are ptr[n]:ptr[n + 1]
     xs: np.ndarray      # x of each state (sorted by node)
     ticks: np.ndarray   # its tick (for a resting state: its arrival)
-    headings: np.ndarray  # its heading (0 for footprints that do not turn)
+    headings: np.ndarray  # its pose: heading (0 for footprints that do not turn) + 8 * kind (:mod:`.graph`)
     resting: np.ndarray   # bool: at rest from its tick on, for ever
     box: np.ndarray     # (H + 1, W + 1) summed-area table of the state counts per cell
     swaps: np.ndarray   # sorted keys (t * H*W + u) * 8 + k: the move out of node u along k is banned at tick t
@@ -115,7 +115,7 @@ def reserve(graph: MoveGraph, paths: Iterable[TimedPath]) -> Reserved:
     window = -1
     for p in paths:
         cells = np.asarray(p.cells, dtype=np.int64)
-        hs = np.asarray(p.headings, dtype=np.int64) if turns else np.zeros(len(cells), dtype=np.int64)
+        hs = (np.asarray(p.headings, dtype=np.int64) if turns else np.zeros(len(cells), dtype=np.int64)) + 8 * p.kind
         arrival = len(cells) - 1
         window = max(window, arrival)
         nodes.append(cells[:, 1] * width + cells[:, 0])
@@ -345,7 +345,7 @@ def plan_sipp(graph: MoveGraph, start, heading: int, goal, reserved: Reserved, t
     if status != Status.SOLVED:
         return None, Status(status), expansions
     path = timed_path(graph, nodes, hs, heading, 0.0)
-    return TimedPath(path.cells, path.headings, path_cost(path.cells)), Status.SOLVED, expansions
+    return TimedPath(path.cells, path.headings, path_cost(path.cells), graph.kind), Status.SOLVED, expansions
 
 
 @functools.cache

@@ -11,8 +11,9 @@ Constraints, all on one agent (:class:`Constraints`), name the tick ``t`` at who
 - ``forbidden``: (t, x, y, h) a state it may not be in;
 - ``forbidden_moves``: (t, ux, uy, vx, vy) a move it may not make in tick t (swaps);
 - ``required``: (t, x, y, h) a state it must be in (CBS's positive constraints);
-- ``obstacles``: (t, x, y, h) another agent it must not collide with (grid test, both ways);
-- ``resting``: (t, x, y, h) another agent at rest from tick t on, for ever;
+- ``obstacles``: (t, x, y, p) another agent it must not collide with (grid test, both ways),
+  at pose p (its heading, plus 8 times its kind in a mixed fleet: :mod:`.graph`);
+- ``resting``: (t, x, y, p) another agent at rest from tick t on, for ever;
 - ``no_rest`` / ``must_rest``: (t, h) it may not / must rest at its goal at heading h from a
   tick at or before t (CBS's target conflicts, Li et al. 2020).
 
@@ -42,7 +43,7 @@ from __future__ import annotations
 import functools
 import heapq
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numba
 import numpy as np
@@ -323,9 +324,11 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
 
 
 @numba.njit(cache=True)
-def _search_pair(static, table, reach, width, headings, turns, window, tick_limit, m1, m2, budget, stop_at):
+def _search_pair(static, table, static2, table2, kind2, reach, width, headings, turns, window, tick_limit, m1, m2,
+                 budget, stop_at):
     """Two agents at once (a CBS meta-agent): the cheapest pair of timed paths that do not
-    conflict with each other, each under its own constraints. The state is both agents' cells,
+    conflict with each other, each under its own constraints; the second on ``static2`` and
+    ``table2`` (its kind's), at poses ``kind2`` + heading for the first. The state is both agents' cells,
     headings and whether they rest; the tick is part of it inside the window only (after it
     nothing depends on time). Returns (status, nodes 1, headings 1, nodes 2, headings 2, cost,
     expansions); TIMEOUT once the clock passes ``stop_at`` (a Deadline's ``at``)."""
@@ -334,7 +337,7 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
     span = window + 2
     t0 = np.int64(0)  # tick 0 as a variable: a literal 0 would compile every callee again for it
     if not (_member_allows(m1, table, reach, width, m1.start, m1.h0, t0, window)
-            and _member_allows(m2, table, reach, width, m2.start, m2.h0, t0, window)):
+            and _member_allows(m2, table2, reach, width, m2.start, m2.h0, t0, window)):
         return Status.INFEASIBLE, empty, empty, empty, empty, 0.0, 0
     c1s, h1s, r1s, c2s, h2s, r2s = [m1.start], [m1.h0], [False], [m2.start], [m2.h0], [False]
     ts, gs, parents = [0], [0.0], [-1]
@@ -373,11 +376,11 @@ def _search_pair(static, table, reach, width, headings, turns, window, tick_limi
         if t + 1 > tick_limit:
             continue
         first = _options(m1, static, table, reach, width, headings, turns, c1, h1, t, window, r1)
-        second = _options(m2, static, table, reach, width, headings, turns, c2, h2, t, window, r2)
+        second = _options(m2, static2, table2, reach, width, headings, turns, c2, h2, t, window, r2)
         for v1, g1h, cost1, q1, to_go1 in first:
             x1, y1 = v1 % width, v1 // width
             for v2, g2h, cost2, q2, to_go2 in second:
-                if _collides(table, reach, g1h, x1, y1, v2 % width, v2 // width, g2h):
+                if _collides(table, reach, g1h, x1, y1, v2 % width, v2 // width, kind2 + g2h):
                     continue
                 if v1 == c2 and v2 == c1 and v1 != v2:
                     continue  # a swap
@@ -431,20 +434,21 @@ def _member(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints
     height, width = graph.shape
     turns = graph.model.footprint.turns
     canon = (lambda h: h) if turns else (lambda h: 0)
+    pose = (lambda p: p) if turns else (lambda p: p - p % 8)  # another agent's kind, its heading canonical
     node = lambda x, y: y * width + x  # noqa: E731
     forbid, forbid_ptr = _grouped(constraints.forbidden, window, lambda r: (node(r[1], r[2]), canon(r[3])))
     moves, moves_ptr = _grouped(constraints.forbidden_moves, window,
                                 lambda r: (node(r[1], r[2]), node(r[3], r[4])))
-    obstacles, ob_ptr = _grouped(constraints.obstacles, window, lambda r: (r[1], r[2], canon(r[3])))
+    obstacles, ob_ptr = _grouped(constraints.obstacles, window, lambda r: (r[1], r[2], pose(r[3])))
     required = np.full(window + 2, -1, dtype=np.int64)
     for t, x, y, h in constraints.required:
         state = node(x, y) * 8 + canon(h)
         if required[t] not in (-1, state):
             return None  # two required states at one tick
         required[t] = state
-    resting = np.array([(t, x, y, canon(h)) for t, x, y, h in constraints.resting], dtype=np.int64).reshape(-1, 4)
+    resting = np.array([(t, x, y, pose(p)) for t, x, y, p in constraints.resting], dtype=np.int64).reshape(-1, 4)
     h_static = completion_costs(graph, goal, ())
-    h_final = completion_costs(graph, goal, tuple(sorted({(x, y, canon(h)) for _, x, y, h in constraints.resting})))
+    h_final = completion_costs(graph, goal, tuple(sorted({(x, y, pose(p)) for _, x, y, p in constraints.resting})))
     return Member(forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
                   *_landmarks(graph, constraints.required, goal, window), *_rest_rules(constraints, canon, turns),
                   h_static, h_final, node(*start), canon(heading), node(*goal))
@@ -457,7 +461,7 @@ def timed_path(graph: MoveGraph, nodes, headings, heading: int, cost: float) -> 
     cells = np.stack([nodes % width, nodes // width], axis=1)
     if not graph.model.footprint.turns:
         headings = headings_of_moves(cells, heading)
-    return TimedPath(cells, np.asarray(headings, dtype=np.int64), float(cost))
+    return TimedPath(cells, np.asarray(headings, dtype=np.int64), float(cost), graph.kind)
 
 
 def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints: Constraints = Constraints(),
@@ -479,23 +483,26 @@ def plan_timed(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constrai
     return timed_path(graph, nodes, hs, heading, cost), Status.SOLVED, expansions
 
 
-def plan_pair(graph: MoveGraph, starts, headings, goals, constraints, tick_limit: int = 10_000,
+def plan_pair(graphs: MoveGraph | Sequence[MoveGraph], starts, headings, goals, constraints, tick_limit: int = 10_000,
               budget: int = 5_000_000, deadline: Deadline = NEVER) -> tuple[list[TimedPath] | None, Status, int]:
     """Two agents planned together, conflict-free with each other, each under its constraints:
-    (the two paths or None, status, expansions). Optimal for the sum of their costs. ``budget``
-    and ``deadline`` as in :func:`plan_timed`."""
+    (the two paths or None, status, expansions). Optimal for the sum of their costs. ``graphs``:
+    the graph of both, or of each (two kinds of a mixed fleet). ``budget`` and ``deadline`` as
+    in :func:`plan_timed`."""
+    graphs = (graphs, graphs) if isinstance(graphs, MoveGraph) else tuple(graphs)
     window = max(c.window() for c in constraints)
-    members = [_member(graph, s, h, g, c, window) for s, h, g, c in zip(starts, headings, goals, constraints)]
+    members = [_member(graph, s, h, g, c, window)
+               for graph, s, h, g, c in zip(graphs, starts, headings, goals, constraints)]
     if any(m is None for m in members):
         return None, Status.INFEASIBLE, 0
-    static, table, reach, moves = graph.compiled
+    (static, table, reach, moves), (static2, table2, _, _) = graphs[0].compiled, graphs[1].compiled
     status, n1, h1, n2, h2, cost, expansions = _search_pair(
-        static, table, reach, graph.shape[1], moves, graph.model.footprint.turns, window, tick_limit,
-        members[0], members[1], budget, float(deadline.at))
+        static, table, static2, table2, 8 * graphs[1].kind, reach, graphs[0].shape[1], moves,
+        graphs[0].model.footprint.turns, window, tick_limit, members[0], members[1], budget, float(deadline.at))
     if status != Status.SOLVED:
         return None, Status(status), expansions
-    paths = [timed_path(graph, n1, h1, headings[0], 0.0), timed_path(graph, n2, h2, headings[1], 0.0)]
-    paths = [TimedPath(p.cells, p.headings, path_cost(p.cells)) for p in paths]
+    paths = [timed_path(graphs[0], n1, h1, headings[0], 0.0), timed_path(graphs[1], n2, h2, headings[1], 0.0)]
+    paths = [TimedPath(p.cells, p.headings, path_cost(p.cells), p.kind) for p in paths]
     return paths, Status.SOLVED, expansions
 
 
