@@ -216,7 +216,6 @@ def agent_reason(world: World, i: int, solution=None) -> str:
 def trajectory(world: World, metrics: CaseMetrics) -> dict:
     """One case of ``trajectories.json`` (docs/model.md#file-formats)."""
     scenario = world.scenario
-    footprint = scenario.footprint
     return {
         "name": scenario.name,
         "map": str(scenario.map.path) if scenario.map.path else None,
@@ -229,8 +228,9 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
         "metrics": {k: v for k, v in metrics.row().items() if k not in ("case", "controller")},
         "agents": [{
             "id": i,
-            "polygon": [list(v) for v in footprint.vertices],
-            "turns": footprint.turns,
+            "polygon": [list(v) for v in scenario.kind_spec(spec)[0].vertices],
+            "turns": scenario.kind_spec(spec)[0].turns,
+            "safety_distance": scenario.kind_spec(spec)[1],
             "start": list(spec.start),
             "goal": list(spec.goal),
             "guide_path": [list(c) for c in world.data.guides[i]],

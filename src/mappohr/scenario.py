@@ -12,6 +12,11 @@ The TOML format (docs/model.md#file-formats)::
     start = [12, 20]                 # [x, y], or a place of the map ("gate:B22")
     goal = [150, 90]                 # or "runway:25R", "runway:25R@AA", "holding:...", "stand:..."
     heading = 0                      # optional start heading 0..7 (a place gives its own)
+    footprint = "B77W"               # optional: this agent's own, as above (a mixed fleet)
+
+A mixed fleet (docs/model.md#mixed-fleets): an agent's own footprint replaces the scenario's
+for it, with its aircraft type's clearance as its safety distance (another footprint: the
+scenario's ``safety_distance``); two agents keep the larger of their two apart.
 
 MovingAI ``.scen`` files are read too (:func:`load_movingai_scen`), with the agent count,
 footprint, safety distance and connectivity given by the caller; their map path is relative
@@ -45,10 +50,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Iterable
 
+import numpy as np
+
 from .errors import InputError, problem
 from .files import atomic_write_text, finish_interrupted
 from .fleet import TYPES, aircraft_type
-from .geometry import DIRECTIONS, HEADING_NAMES, MAX_REACH, CollisionModel, Footprint, collision_model
+from .geometry import DIRECTIONS, HEADING_NAMES, MAX_REACH, CollisionModel, Footprint, collision_model, pose_table
 from .maps import BUILTIN_MAPS, GridMap, builtin_map_path, load_map
 from .maps.places import Place, load_places, places_path
 
@@ -60,24 +67,28 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 TOP_KEYS = {"name", "map", "connectivity", "safety_distance", "footprint", "cell_m", "agents"}
 #: How far out from a gate or stand (cells) an aircraft may stand before the place is refused.
 MAX_STAND_STEPS = 40
-AGENT_KEYS = {"start", "goal", "heading"}
+AGENT_KEYS = {"start", "goal", "heading", "footprint"}
 
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """One agent's task: start and goal cells (x, y), an optional start heading, and the
-    places they were named by (``"gate:B22"``; None: given as cells)."""
+    """One agent's task: start and goal cells (x, y), an optional start heading, the places
+    they were named by (``"gate:B22"``; None: given as cells), and in a mixed fleet the agent's
+    own footprint and safety distance (None: the scenario's)."""
 
     start: tuple[int, int]
     goal: tuple[int, int]
     heading: int | None = None
     start_place: str | None = None
     goal_place: str | None = None
+    footprint: Footprint | None = None
+    safety_distance: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """One case: the map, the shared footprint and safety distance, and the agents' tasks."""
+    """One case: the map, the footprint and safety distance (each agent's, unless it has its
+    own: a mixed fleet), and the agents' tasks."""
 
     name: str
     map: GridMap
@@ -89,9 +100,41 @@ class Scenario:
     cell_m: float | None = None  # metres per cell, where the footprint is an aircraft type
 
     @property
+    def kinds(self) -> tuple[tuple[Footprint, float], ...]:
+        """The agents' distinct (footprint, safety distance), in the order they first appear:
+        one unless the fleet is mixed (kind k is the k-th)."""
+        return tuple(dict.fromkeys(map(self.kind_spec, self.agents))) or ((self.footprint, self.safety_distance),)
+
+    def kind_spec(self, agent: AgentSpec) -> tuple[Footprint, float]:
+        """An agent's footprint and safety distance."""
+        return (agent.footprint or self.footprint,
+                self.safety_distance if agent.safety_distance is None else agent.safety_distance)
+
+    @property
+    def agent_kinds(self) -> tuple[int, ...]:
+        """Each agent's kind, an index into :attr:`kinds`."""
+        index = {kind: k for k, kind in enumerate(self.kinds)}
+        return tuple(index[self.kind_spec(a)] for a in self.agents)
+
+    @property
+    def mixed(self) -> bool:
+        """Whether the agents are of more than one kind."""
+        return len(self.kinds) > 1
+
+    @property
+    def models(self) -> tuple[CollisionModel, ...]:
+        """The collision model of each kind on this map (cached)."""
+        return tuple(collision_model(self.map, footprint, d) for footprint, d in self.kinds)
+
+    @property
     def collision(self) -> CollisionModel:
-        """The collision model of this footprint and safety distance on this map (cached)."""
-        return collision_model(self.map, self.footprint, self.safety_distance)
+        """The collision model of the first kind: every agent's, unless the fleet is mixed (cached)."""
+        return self.models[0]
+
+    def pair_table(self) -> np.ndarray:
+        """How the agents collide, by pose (8 * kind + heading; one kind: heading):
+        :func:`~mappohr.geometry.pose_table`."""
+        return self.collision.offset_table if not self.mixed else pose_table(self.kinds)
 
     def problems(self) -> list[str]:
         """What is wrong with the agents' placements (empty when the scenario is valid)."""
@@ -117,17 +160,16 @@ class Scenario:
         """The scenario as TOML; the map as a built-in name or a path relative to ``path``'s folder."""
         lines = [f"name = {_toml_string(self.name)}", f"map = {_toml_string(self._map_reference(path))}",
                  f"connectivity = {self.connectivity}", f"safety_distance = {float(self.safety_distance)!r}"]
-        if self.footprint.name in ("aircraft", "point") or self.footprint.name.startswith("square-"):
-            lines.append(f"footprint = {_toml_string(self.footprint.name)}")
-        elif self.footprint.name in TYPES and self.cell_m is not None:
-            lines += [f"footprint = {_toml_string(self.footprint.name)}", f"cell_m = {float(self.cell_m)!r}"]
-        else:
-            lines.append("footprint = [" + ", ".join(f"[{x!r}, {y!r}]" for x, y in self.footprint.vertices) + "]")
+        lines.append(f"footprint = {_footprint_toml(self.footprint, self.cell_m)}")
+        if any(fp.name in TYPES for fp, _ in self.kinds) and self.cell_m is not None:
+            lines.append(f"cell_m = {float(self.cell_m)!r}")
         for agent in self.agents:
             lines += ["", "[[agents]]", f"start = {_cell_or_place(agent.start, agent.start_place)}",
                       f"goal = {_cell_or_place(agent.goal, agent.goal_place)}"]
             if agent.heading is not None:
                 lines.append(f"heading = {agent.heading}")
+            if agent.footprint is not None and agent.footprint != self.footprint:
+                lines.append(f"footprint = {_footprint_toml(agent.footprint, self.cell_m)}")
         return "\n".join(lines) + "\n"
 
     def _map_reference(self, path: Path | None) -> str:
@@ -138,6 +180,14 @@ class Scenario:
         if path is None:
             return str(self.map.path)
         return os.path.relpath(self.map.path, Path(path).resolve().parent)
+
+
+def _footprint_toml(footprint: Footprint, cell_m: float | None) -> str:
+    """A footprint as the file names it: a preset's or an aircraft type's name, else its vertices."""
+    if footprint.name in ("aircraft", "point") or footprint.name.startswith("square-") or \
+            (footprint.name in TYPES and cell_m is not None):
+        return _toml_string(footprint.name)
+    return "[" + ", ".join(f"[{x!r}, {y!r}]" for x, y in footprint.vertices) + "]"
 
 
 def _cell_or_place(cell: tuple[int, int], place: str | None) -> str:
@@ -213,13 +263,20 @@ def scenario_from_dict(data: dict, path: Path) -> Scenario:
         bad("safety_distance", f"expected a number from 0 to {MAX_REACH} (cells), got {safety_distance!r}")
 
     tasks = _agents(data.get("agents"), bad)
+    for i, task in enumerate(tasks):  # a mixed fleet: the agents' own footprints
+        if "footprint" in task:
+            own, own_clearance, _ = _footprint(task["footprint"], cell_m, places,
+                                               lambda _, message, i=i: bad(f"agents[{i}].footprint", message))
+            task["footprint"], task["safety_distance"] = own, own_clearance
     geometry_known = grid is not None and footprint is not None and not any(
-        f": {key}: " in p for p in problems for key in ("safety_distance", "agents"))
+        key in p for p in problems for key in (": safety_distance: ", ": agents: ", "].footprint: "))
     agents = []
     if geometry_known:  # placements can be checked even when another field is wrong
-        model = collision_model(grid, footprint, float(safety_distance))
         before = len(problems)
-        agents = [_placed(i, task, model, places, grid, bad) for i, task in enumerate(tasks)]
+        agents = [_placed(i, task, collision_model(grid, task.get("footprint") or footprint,
+                                                   float(safety_distance if task.get("safety_distance") is None
+                                                         else task["safety_distance"])), places, grid, bad)
+                  for i, task in enumerate(tasks)]
         if len(problems) == before:  # every place found: where they are can be checked
             placed = Scenario(name, grid, tuple(agents), footprint, float(safety_distance), 8, path)
             problems += placed.problems()
@@ -299,7 +356,8 @@ def _placed(i: int, task: dict, model: CollisionModel, places, grid: GridMap, ba
         cells[key] = found
         if key == "start" and heading is None and place.heading is not None:
             heading = place.heading
-    return AgentSpec(cells["start"], cells["goal"], heading, names.get("start"), names.get("goal"))
+    return AgentSpec(cells["start"], cells["goal"], heading, names.get("start"), names.get("goal"),
+                     task.get("footprint"), task.get("safety_distance"))
 
 
 def standing_cell(model: CollisionModel, place: Place) -> tuple[int, int] | None:
@@ -359,17 +417,19 @@ def _agents(entries, bad) -> list[dict]:
             bad(f"{where}.heading", f"expected a whole number 0..7 (0 = east, 2 = north), got {heading!r}")
             heading = None
         if len(task) == 2:
-            agents.append({**task, "heading": heading})
+            agents.append({**task, "heading": heading, **({"footprint": entry["footprint"]} if "footprint" in entry else {})})
     return agents
 
 
 def placement_problems(scenario: Scenario) -> list[str]:
     """Starts and goals on the map, where the footprint fits, and clear of each other."""
     source = scenario.source or scenario.name
-    grid, model = scenario.map, scenario.collision
+    grid, models, kinds = scenario.map, scenario.models, scenario.agent_kinds
+    table = scenario.pair_table()
     problems = []
     fitting: dict[tuple[int, str], list[int]] = {}
     for i, agent in enumerate(scenario.agents):
+        model = models[kinds[i]]
         for key, cell in (("start", agent.start), ("goal", agent.goal)):
             where = f"agents[{i}].{key}"
             if not grid.in_bounds(*cell):
@@ -385,24 +445,28 @@ def placement_problems(scenario: Scenario) -> list[str]:
         for i in range(len(scenario.agents)):
             for j in range(i + 1, len(scenario.agents)):
                 if (i, key) in fitting and (j, key) in fitting:
-                    clash = _clash(model, getattr(scenario.agents[i], key), fitting[i, key],
-                                   getattr(scenario.agents[j], key), fitting[j, key])
+                    clash = _clash(table, getattr(scenario.agents[i], key), 8 * kinds[i] if scenario.mixed else 0,
+                                   fitting[i, key], getattr(scenario.agents[j], key),
+                                   8 * kinds[j] if scenario.mixed else 0, fitting[j, key])
                     if clash:
+                        d = max(scenario.kinds[kinds[i]][1], scenario.kinds[kinds[j]][1])
                         problems.append(problem(source, f"agents[{i}].{key}, agents[{j}].{key}",
                                                 f"the two {key}s collide (at headings {clash[0]} and {clash[1]}, "
-                                                f"safety distance {scenario.safety_distance:g})"))
+                                                f"safety distance {d:g})"))
     if not scenario.agents:
         problems.append(problem(source, "agents", "expected at least one agent"))
     return problems
 
 
-def _clash(model: CollisionModel, a, headings_a, b, headings_b) -> tuple[int, int] | None:
-    """The first headings (in their order) at which agents at cells a and b collide, or None."""
-    if not model.within_reach(a, b):  # apart at every heading: one test, not 64
+def _clash(table: np.ndarray, a, kind8_a: int, headings_a, b, kind8_b: int, headings_b) -> tuple[int, int] | None:
+    """The first headings (in their order) at which agents at cells a and b, of kinds
+    ``kind8 / 8``, collide by the pose ``table``, or None."""
+    m, dx, dy = table.shape[-1] // 2, b[0] - a[0], b[1] - a[1]
+    if max(abs(dx), abs(dy)) > m:  # apart at every heading: one test, not 64
         return None
     for ha in headings_a:
         for hb in headings_b:
-            if model.agents_collide(a, ha, b, hb):
+            if table[kind8_a + ha, kind8_b + hb, dy + m, dx + m]:
                 return ha, hb
     return None
 

@@ -12,7 +12,8 @@ against the exact semantics (docs/model.md#collision-model), not the grid code:
   the move's heading, the polygon is no closer than d to an obstacle cell or the outside, and
   at every state its reference cell (the nose gear) is not grass (docs/model.md#terrain);
 - agents: at the end of every tick every two polygons are no closer than d (no overlap at
-  d = 0), and no two agents swap cells;
+  d = 0), and no two agents swap cells; in a mixed fleet each agent has its own polygon and d
+  (``agents[i].polygon``, ``agents[i].safety_distance``), and a pair keeps the larger d;
 - goals: an agent said to have reached its goal ends there; a claimed success needs all of
   that, for every agent, with no collision;
 - the file itself: at least one agent, d >= 0, whole-number states, no more ticks than the
@@ -198,7 +199,10 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
     raw = [np.array(a["states"], dtype=float).reshape(-1, 4) for a in agents]
     if any((r != np.round(r)).any() for r in raw):
         return report.fault("states must be whole numbers [t, x, y, heading]")
-    geometries = [Geometry(blocked, a["polygon"], bool(a["turns"]), d) for a in agents]
+    own = [float(a.get("safety_distance", d)) for a in agents]  # a mixed fleet: each agent's own d
+    if not all(math.isfinite(x) and x >= 0 for x in own):
+        return report.fault("an agent's safety distance is not a finite number >= 0")
+    geometries = [Geometry(blocked, a["polygon"], bool(a["turns"]), x) for a, x in zip(agents, own)]
     states = [r.astype(np.int64) for r in raw]
     for a, g, s in zip(agents, geometries, states):
         who = f"agent {a['id']}"
@@ -216,7 +220,7 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
                 bad(f"{who}: tick {t}: ({x}, {y}) heading {h} is off the map or not a heading")
                 break
             if not g.clear_of_map((x, y), h):
-                bad(f"{who}: tick {t}: at ({x}, {y}) heading {NAMES[h]} it is closer than {d:g} to a blocked cell or the edge")
+                bad(f"{who}: tick {t}: at ({x}, {y}) heading {NAMES[h]} it is closer than {g.d:g} to a blocked cell or the edge")
             if grass[y, x]:
                 bad(f"{who}: tick {t}: its reference point (the nose gear) stands on grass at ({x}, {y})")
         for t in range(1, len(s)):
@@ -233,7 +237,7 @@ def _check_case(case: dict, base: Path, report: CaseReport) -> None:
         guide = _guide_problem(g, a)
         if guide:
             report.fault(f"{who}: guide path: {guide}")
-    _check_pairs(report, geometries, states, d)
+    _check_pairs(report, geometries, states)
     found = _metric_problems(case, agents, states) if all(len(s) for s in states) else []
     if case.get("scenario"):
         found += _scenario_problems(case, resolve(case["scenario"], base), terrain)
@@ -323,8 +327,10 @@ def _scenario_problems(case: dict, path: Path, terrain: np.ndarray) -> list[str]
     if len(scenario["agents"]) != len(case["agents"]) or not all(
             same(t["start"], a["start"]) and same(t["goal"], a["goal"]) for t, a in zip(scenario["agents"], case["agents"])):
         problems.append(f"scenario {path.name}: its starts and goals are not the record's")
-    polygon = _footprint(scenario.get("footprint", "aircraft"))
-    if polygon is not None and any(not np.allclose(polygon, np.array(a["polygon"], dtype=float)) for a in case["agents"]):
+    default = scenario.get("footprint", "aircraft")
+    written = [_footprint(t.get("footprint", default)) for t in scenario["agents"]]  # a mixed fleet: each its own
+    if any(p is not None and (p.shape != np.shape(a["polygon"]) or not np.allclose(p, np.array(a["polygon"], dtype=float)))
+           for p, a in zip(written, case["agents"])):
         problems.append(f"scenario {path.name}: its footprint is not the record's polygon")
     return problems
 
@@ -372,8 +378,9 @@ def _move_problem(g: Geometry, before, after, action) -> str | None:
     return None
 
 
-def _check_pairs(report: CaseReport, geometries, states, d: float) -> None:
-    """Every two agents at the end of every tick: closer than d, or swapped cells.
+def _check_pairs(report: CaseReport, geometries, states) -> None:
+    """Every two agents at the end of every tick: closer than d (the larger of their two), or
+    swapped cells.
 
     A coarse pre-filter first: the distance between two placed polygons is at least that of
     their bounding boxes, so the exact (shapely) test runs only for the pairs whose boxes are
@@ -384,6 +391,8 @@ def _check_pairs(report: CaseReport, geometries, states, d: float) -> None:
     if count < 2 or horizon == 0:
         return
     first, second = np.triu_indices(count, 1)  # every pair i < j, i first
+    own = np.array([g.d for g in geometries])
+    pair_d = np.maximum(own[first], own[second])
     events = []  # (tick, pair, kind): kind 0 too close at the end of tick, 1 swap into tick
     for start in range(0, horizon, PAIR_CHUNK):
         ticks = np.arange(start, min(horizon, start + PAIR_CHUNK))
@@ -392,12 +401,12 @@ def _check_pairs(report: CaseReport, geometries, states, d: float) -> None:
         a, b = boxes[:, first], boxes[:, second]  # (T, P, 4): x0, y0, x1, y1
         gap_x = np.maximum(0.0, np.maximum(a[..., 0] - b[..., 2], b[..., 0] - a[..., 2]))
         gap_y = np.maximum(0.0, np.maximum(a[..., 1] - b[..., 3], b[..., 1] - a[..., 3]))
-        t, pair = np.nonzero(np.hypot(gap_x, gap_y) < d + BOX_SLACK)
+        t, pair = np.nonzero(np.hypot(gap_x, gap_y) < pair_d + BOX_SLACK)
         if len(t):
             i, j = first[pair], second[pair]
             shapes_a = [geometries[m].placed(at[k, m, 1:3], at[k, m, 3]) for k, m in zip(t.tolist(), i.tolist())]
             shapes_b = [geometries[m].placed(at[k, m, 1:3], at[k, m, 3]) for k, m in zip(t.tolist(), j.tolist())]
-            close = too_close_many(np.array(shapes_a, dtype=object), np.array(shapes_b, dtype=object), d)
+            close = too_close_many(np.array(shapes_a, dtype=object), np.array(shapes_b, dtype=object), pair_d[pair])
             events += [(ticks[k], p, 0) for k, p in zip(t[close].tolist(), pair[close].tolist())]
         previous = np.stack([s[np.minimum(np.maximum(ticks - 1, 0), len(s) - 1)] for s in states], axis=1)
         cells, before = at[..., 1:3], previous[..., 1:3]
@@ -407,16 +416,20 @@ def _check_pairs(report: CaseReport, geometries, states, d: float) -> None:
     for tick, pair, kind in sorted(events):
         i, j = int(first[pair]), int(second[pair])
         if kind == 0:
-            report.problems.append(f"tick {tick}: agents {i} and {j} are closer than {d:g}")
+            report.problems.append(f"tick {tick}: agents {i} and {j} are closer than {pair_d[pair]:g}")
         else:
             report.problems.append(f"tick {tick - 1} -> {tick}: agents {i} and {j} swap cells")
 
 
-def too_close_many(a: np.ndarray, b: np.ndarray, d: float) -> np.ndarray:
-    """:meth:`Geometry.too_close` of arrays of geometries, elementwise, in one shapely call."""
-    if d > 0:
-        return shapely.distance(a, b) < d - TOLERANCE
-    return shapely.area(shapely.intersection(a, b)) > TOLERANCE
+def too_close_many(a: np.ndarray, b: np.ndarray, d) -> np.ndarray:
+    """:meth:`Geometry.too_close` of arrays of geometries and their distances d (one, or one
+    per pair), elementwise, in vectorized shapely calls."""
+    d = np.broadcast_to(np.asarray(d, dtype=float), a.shape)
+    out = np.zeros(a.shape, bool)
+    apart = d > 0
+    out[apart] = shapely.distance(a[apart], b[apart]) < d[apart] - TOLERANCE
+    out[~apart] = shapely.area(shapely.intersection(a[~apart], b[~apart])) > TOLERANCE
+    return out
 
 
 def validate_file(path: str | Path) -> list[CaseReport]:

@@ -14,8 +14,8 @@ with a failure's cost, never a plan that was not proved conflict-free.
 from __future__ import annotations
 
 from ..env.actions import MOVE, WAIT
-from ..planning import scenario_graph
-from ..planning.problem import Planner, Problem, Solution, Status
+from ..planning import scenario_problem
+from ..planning.problem import Planner, Solution, Status
 from .base import Controller
 
 
@@ -30,8 +30,8 @@ class OfflineController(Controller):
         """Solve the case; on success, every agent's guide path becomes its plan's cells."""
         view = env.view()
         agents = view.scenario.agents
-        problem = Problem(scenario_graph(view.scenario), tuple(a.start for a in agents), view.start_headings,
-                          tuple(a.goal for a in agents), view.tick_limit)
+        problem = scenario_problem(view.scenario, [a.start for a in agents], view.start_headings,
+                                   [a.goal for a in agents], view.tick_limit)
         self.solution = self.solve(problem, self.time_limit, seed)
         if self.solution.status == Status.SOLVED:
             env.set_guides([p.moves() for p in self.solution.paths])

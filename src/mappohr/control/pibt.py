@@ -38,12 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import HEADING_OF_STEP, STEP_COST
-from ..planning import scenario_graph
-from ..planning.graph import cost_to_go, distances_to, move_headings
+from ..planning import scenario_graphs, scenario_problem
+from ..planning.graph import cost_to_go, distances_to, fleet_static, move_headings
 from ..planning.cbs import QUICK, prioritized
 from ..planning.lacam import lacam, load_compiled_code
 from ..planning.pibt import TIE_BREAK, UNDECIDED, Grid, head_on, next_configuration, route_meets, ways_ahead
-from ..planning.problem import COST_TOLERANCE, Problem, Status
+from ..planning.problem import COST_TOLERANCE, Status
 from .base import Controller
 
 TIE = 1e-3  # the weight of the seeded draw in a starting priority: it only breaks ties of distance
@@ -96,22 +96,23 @@ class PibtController(Controller):
         load_compiled_code()  # PIBT and the plannings' searches, before the first tick's clock
         view = env.view()
         scenario = view.scenario
-        self.graph = graph = scenario_graph(scenario)
-        height, width = graph.shape
-        static, table, reach, headings = graph.compiled
-        self.turns = graph.model.footprint.turns
+        self.graphs = graphs = scenario_graphs(scenario)  # one per kind (a mixed fleet: several)
+        self.kinds = np.array(scenario.agent_kinds, np.int64)
+        height, width = graphs[0].shape
+        _, _, reach, headings = graphs[0].compiled
+        self.turns = graphs[0].model.footprint.turns
         self.goals = tuple(a.goal for a in scenario.agents)
-        self.grid = Grid(static, table, reach, width, height, headings, self.turns, np.zeros(len(self.goals), np.int64),
-                         self.pibt.cautious)
-        self.dist = np.stack([cost_to_go(graph, g).ravel() for g in self.goals])  # cached per goal
-        # Agents that can no longer move, obstacles for ever: who, where, the placements they
-        # block, and whose cost-to-go goes round all of them.
+        self.grid = Grid(fleet_static(graphs), graphs[0].pose_table, reach, width, height, headings, self.turns,
+                         8 * self.kinds, self.pibt.cautious)
+        self.dist = np.stack([cost_to_go(graphs[k], g).ravel() for k, g in zip(self.kinds, self.goals)])  # cached per goal
+        # Agents that can no longer move, obstacles for ever: who, where (x, y, pose), the
+        # placements of each kind they block, and whose cost-to-go goes round all of them.
         self.parked = np.zeros(len(self.goals), bool)
         self.parked_at: tuple = ()
-        self.parked_blocked = np.zeros((8, height * width), bool)
+        self.parked_blocked = np.zeros((len(graphs), 8, height * width), bool)
         self.round_parked = np.zeros(len(self.goals), bool)
-        self.moves_around: dict = {}   # obstacles -> the valid moves around them
-        self.around_parked: dict = {}  # (goal, obstacles) -> cost-to-go around them
+        self.moves_around: dict = {}   # (kind, obstacles) -> the valid moves around them
+        self.around_parked: dict = {}  # (kind, goal, obstacles) -> cost-to-go around them
         self.goal_nodes = np.array([y * width + x for x, y in self.goals], np.int64)
         count = len(self.goals)
         self.rng = np.random.default_rng(seed or 0)
@@ -176,30 +177,35 @@ class PibtController(Controller):
         if new.any():
             self.parked |= new
             self.parked_at = self._obstacles(view, self.parked)
-            self.parked_blocked |= self.graph.blocked_by(self._obstacles(view, new)).reshape(8, -1)
+            for k, graph in enumerate(self.graphs):
+                self.parked_blocked[k] |= graph.blocked_by(self._obstacles(view, new)).reshape(8, -1)
             self.round_parked[:] = False
         if not reroute:
             return
         g = self.grid
         for j in np.flatnonzero(view.active & ~self.round_parked).tolist():
-            if route_meets(self.dist[j], g.static, g.headings, g.width, nodes[j], self.parked_blocked):
-                self.dist[j] = self._around(self.goals[j], self.parked_at)
+            if route_meets(self.dist[j], g.static, g.headings, g.width, nodes[j], self.parked_blocked[self.kinds[j]],
+                           g.kind8[j]):
+                self.dist[j] = self._around(j, self.parked_at)
                 self.round_parked[j] = True
                 self.closest[j] = self.dist[j, nodes[j]]  # progress is measured on the new way
 
-    def _around(self, goal, obstacles) -> np.ndarray:
-        """The cost-to-go of ``goal`` around ``obstacles``; both it and the moves around them are
-        computed once (a held agent asks again every tick)."""
-        key = (goal, obstacles)
+    def _around(self, j: int, obstacles) -> np.ndarray:
+        """Agent j's cost-to-go around ``obstacles``; both it and the moves of its kind around
+        them are computed once (a held agent asks again every tick)."""
+        kind, goal = int(self.kinds[j]), self.goals[j]
+        key = (kind, goal, obstacles)
         if key not in self.around_parked:
-            if obstacles not in self.moves_around:
-                self.moves_around[obstacles] = self.graph.edges(obstacles)
-            self.around_parked[key] = distances_to(self.graph, self.moves_around[obstacles], goal).ravel()
+            graph = self.graphs[kind]
+            if (kind, obstacles) not in self.moves_around:
+                self.moves_around[kind, obstacles] = graph.edges(obstacles)
+            self.around_parked[key] = distances_to(graph, self.moves_around[kind, obstacles], goal).ravel()
         return self.around_parked[key]
 
-    @staticmethod
-    def _obstacles(view, which) -> tuple:
-        return tuple((x, y, h) for (x, y), h in zip(view.cells[which].tolist(), view.headings[which].tolist()))
+    def _obstacles(self, view, which) -> tuple:
+        """The agents of ``which`` as obstacles: x, y and pose."""
+        poses = view.headings + self.grid.kind8
+        return tuple((x, y, p) for (x, y), p in zip(view.cells[which].tolist(), poses[which].tolist()))
 
     def _track_progress(self, view, nodes) -> None:
         """Ticks since some agent still moving came closer to its goal than ever before; none
@@ -250,16 +256,18 @@ class PibtController(Controller):
         for i in np.flatnonzero(near).tolist():
             step = HEADING_OF_STEP[self.goal_nodes[i] % width - nodes[i] % width + 1,
                                    self.goal_nodes[i] // width - nodes[i] // width + 1]
-            if step < 0 or not static[nodes[i], step]:
+            kind8 = self.grid.kind8
+            if step < 0 or not static[nodes[i], kind8[i] + step]:
                 continue
-            parking = (*self.goals[i], int(step))
-            blocked = self.graph.blocked_by([parking]).reshape(8, -1)
+            parking = (*self.goals[i], int(kind8[i] + step))
+            blocked = [graph.blocked_by([parking]).reshape(8, -1) for graph in self.graphs]
             others = [j for j in np.flatnonzero(view.active).tolist() if j != i and
-                      route_meets(self.dist[j], static, self.grid.headings, width, nodes[j], blocked)]
+                      route_meets(self.dist[j], static, self.grid.headings, width, nodes[j], blocked[self.kinds[j]],
+                                  kind8[j])]
             if not others:
                 continue
             obstacles = self.parked_at + (parking,)
-            if any(not np.isfinite(self._around(self.goals[j], obstacles)[nodes[j]]) for j in others):
+            if any(not np.isfinite(self._around(j, obstacles)[nodes[j]]) for j in others):
                 held.append(i)
         return held
 
@@ -273,8 +281,8 @@ class PibtController(Controller):
         within ``foresight`` ticks (an agent planned with others already counts as such)."""
         g = self.grid
         way, heading = ways_ahead(self.dist, g.static, g.headings, g.width, nodes, view.headings, view.active,
-                                  self.pibt.foresight)
-        pairs = head_on(way, heading, g.table, g.reach, g.width, g.height, self.turns, self.occ_here)
+                                  self.pibt.foresight, g.kind8)
+        pairs = head_on(way, heading, g.table, g.reach, g.width, g.height, self.turns, self.occ_here, g.kind8)
         meeting = np.zeros(len(nodes), bool)
         meeting[pairs.ravel()] = True
         return meeting
@@ -288,8 +296,8 @@ class PibtController(Controller):
         group = group & view.active
         if view.tick < self.next_planning or not group.any():
             return
-        problem = Problem(self.graph, tuple(map(tuple, view.cells.tolist())), tuple(view.headings.tolist()),
-                          self.goals, max(1, view.tick_limit - view.tick))
+        problem = scenario_problem(view.scenario, view.cells.tolist(), view.headings.tolist(), self.goals,
+                                   max(1, view.tick_limit - view.tick))
         seed = int(self.rng.integers(2**31))
         if self.pibt.planner == "pp":
             solution = prioritized(problem, self.pibt.plan_time_limit, seed, fixed=~group, **PP_SETTINGS)

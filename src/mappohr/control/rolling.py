@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 from ..env.actions import MOVE, WAIT
 from ..geometry import STEP_COST, STEPS
-from ..planning import scenario_graph
+from ..planning import agent_graphs, scenario_problem
 from ..planning.graph import cost_to_go
 from ..planning.lacam import lacam
-from ..planning.problem import COST_TOLERANCE, Problem, Status
+from ..planning.problem import COST_TOLERANCE, Status
 from .base import Controller
 
 
@@ -89,15 +89,15 @@ class RollingHorizonController(Controller):
         once a window's length of ticks, so that a hard case does not cost 10 s every tick)."""
         horizon, tick = self.horizon, view.tick
         scenario = view.scenario
-        graph = scenario_graph(scenario)
+        graphs = agent_graphs(scenario)
         goals = tuple(a.goal for a in scenario.agents)
-        problem = Problem(graph, tuple(map(tuple, view.cells.tolist())), tuple(view.headings.tolist()), goals,
-                          max(1, view.tick_limit - tick))
+        problem = scenario_problem(scenario, view.cells.tolist(), view.headings.tolist(), goals,
+                                   max(1, view.tick_limit - tick))
         seed, fixed = self.seed + tick, ~view.active
         self.next_plan = tick + horizon.replan_every
         solution = lacam(problem, horizon.time_limit, seed, fixed=fixed, window=horizon.window, anytime=False)
-        if tick >= self.next_escalation and (solution.status != Status.SOLVED or not _progress(graph, goals, view,
-                                                                                        solution.paths)):
+        if tick >= self.next_escalation and (solution.status != Status.SOLVED or not _progress(graphs, goals, view,
+                                                                                         solution.paths)):
             whole = lacam(problem, horizon.escalation_time_limit, seed, fixed=fixed, anytime=False)
             self.next_escalation = tick + horizon.window
             self.report["whole_way_tried"] += 1
@@ -109,12 +109,13 @@ class RollingHorizonController(Controller):
         self.planned_at = tick
         if self.plan:
             env.set_guides([_guide(graph, path, goal) if active else None
-                            for path, goal, active in zip(self.plan, goals, view.active.tolist())])
+                            for graph, path, goal, active in zip(graphs, self.plan, goals, view.active.tolist())])
 
 
-def _progress(graph, goals, view, paths) -> bool:
-    """Whether the plan brings some agent that can still move closer to its goal."""
-    for (x, y), goal, path, active in zip(view.cells.tolist(), goals, paths, view.active.tolist()):
+def _progress(graphs, goals, view, paths) -> bool:
+    """Whether the plan brings some agent that can still move closer to its goal (``graphs``:
+    each agent's)."""
+    for (x, y), graph, goal, path, active in zip(view.cells.tolist(), graphs, goals, paths, view.active.tolist()):
         dist = cost_to_go(graph, goal)
         ex, ey = path.cells[-1]
         if active and dist[ey, ex] < dist[y, x] - COST_TOLERANCE:

@@ -220,7 +220,8 @@ def _observe(world, blocks, slots, out):
                 out[i, path_start + m] = _cost_ratio_at(fields, initial, i, x + (m + 1) * STEPS[h, 0],
                                                         y + (m + 1) * STEPS[h, 1], clip)
             if blocks.moves >= 0:
-                _move_worth(fields[i], tables.static_edges, tables.grid_headings, x, y, out[i, blocks.moves:])
+                _move_worth(fields[i], tables.static_edges, tables.grid_headings, tables.kind8[i], x, y,
+                            out[i, blocks.moves:])
         for m in range(2 * lookahead):
             out[i, updown_start + m] = updown[i, m]
     if slots > 0:
@@ -275,7 +276,7 @@ def _neighbour_features(world, blocks, slots, lookahead, out):
 def _guides_cross(i, j, k, guides, lookahead, tables):
     """Whether one of i's next ``lookahead`` guide nodes collides with one of j's."""
     path_len, path_cells, path_headings = guides.length, guides.cells, guides.headings
-    table, reach = tables.table, tables.reach
+    table, reach, mine, theirs = tables.table, tables.reach, tables.kind8[i], tables.kind8[j]
     # The boxes of the two stretches first: apart by more than the reach, no pair can collide
     # (most pairs: the pairwise test below is lookahead^2 lookups).
     if _apart(_box(path_cells[i], k[i] + 1, min(k[i] + lookahead + 1, path_len[i])),
@@ -284,7 +285,8 @@ def _guides_cross(i, j, k, guides, lookahead, tables):
     for a in range(k[i] + 1, min(k[i] + lookahead + 1, path_len[i])):
         ax, ay, ah = path_cells[i, a, 0], path_cells[i, a, 1], path_headings[i, a]
         for b in range(k[j] + 1, min(k[j] + lookahead + 1, path_len[j])):
-            if hit(table, reach, ah, path_headings[j, b], path_cells[j, b, 0] - ax, path_cells[j, b, 1] - ay):
+            if hit(table, reach, mine + ah, theirs + path_headings[j, b], path_cells[j, b, 0] - ax,
+                   path_cells[j, b, 1] - ay):
                 return True
     return False
 
@@ -312,25 +314,27 @@ def _collision_possible(i, j, guided, agents, risks, tables):
     cells, headings, active, nxt, has_next = agents.cells, agents.headings, agents.active, risks.next_nodes, \
         risks.has_next
     static_edges, grid_headings, table, reach = tables.static_edges, tables.grid_headings, tables.table, tables.reach
+    mine, theirs = tables.kind8[i], tables.kind8[j]
     if guided:
         ax, ay, ah = (nxt[i, 0], nxt[i, 1], nxt[i, 2]) if has_next[i] else (cells[i, 0], cells[i, 1], headings[i])
         bx, by, bh = (nxt[j, 0], nxt[j, 1], nxt[j, 2]) if has_next[j] else (cells[j, 0], cells[j, 1], headings[j])
-        return hit(table, reach, ah, bh, bx - ax, by - ay)
+        return hit(table, reach, mine + ah, theirs + bh, bx - ax, by - ay)
     if not active[i]:
         return False
     x, y = cells[i, 0], cells[i, 1]
     dx, dy = cells[j, 0] - x, cells[j, 1] - y
-    if hit(table, reach, headings[i], headings[j], dx, dy):
+    if hit(table, reach, mine + headings[i], theirs + headings[j], dx, dy):
         return True
     for m in range(grid_headings.shape[0]):
         h = grid_headings[m]
-        if static_edges[y, x, h] and hit(table, reach, h, headings[j], dx - STEPS[h, 0], dy - STEPS[h, 1]):
+        if static_edges[y, x, mine + h] and hit(table, reach, mine + h, theirs + headings[j], dx - STEPS[h, 0],
+                                                dy - STEPS[h, 1]):
             return True
     return False
 
 
 @numba.njit(cache=True, inline="always")
-def _move_worth(field, static_edges, grid_headings, x, y, out):
+def _move_worth(field, static_edges, grid_headings, kind8, x, y, out):
     """``o_c`` of one agent at (x, y), into ``out[:len(grid_headings)]``: each move's change of
     the cost-to-go ``field`` over its length (-1 straight down it), 1 where the move is not on
     the pavement or either end has no way to the goal."""
@@ -338,7 +342,7 @@ def _move_worth(field, static_edges, grid_headings, x, y, out):
     for m in range(grid_headings.shape[0]):
         h = grid_headings[m]
         out[m] = 1.0
-        if static_edges[y, x, h] and np.isfinite(here):
+        if static_edges[y, x, kind8 + h] and np.isfinite(here):
             there = field[y + STEPS[h, 1], x + STEPS[h, 0]]
             if np.isfinite(there):
                 out[m] = min(1.0, max(-1.0, (there - here) / STEP_COST[h]))

@@ -79,7 +79,7 @@ def _probe_all(tables, pos, head, probes, counts, back, has_back, risks):
     A coarse pre-filter first: only the agents within ``reach`` (+ 1 for a next node) of the box
     around i's probes can meet them, so the exact look-ups run for those alone.
     """
-    table, reach, cspace = tables.table, tables.reach, tables.cspace
+    table, reach, cspace, kind8 = tables.table, tables.reach, tables.cspace, tables.kind8
     nxt, has_next, at_cell, at_next = risks.next_nodes, risks.has_next, risks.at_cell, risks.at_next
     guide_risk, updown, back_risk = risks.guide_risk, risks.updown, risks.back_risk
     count, lookahead = pos.shape[0], probes.shape[1]
@@ -91,7 +91,7 @@ def _probe_all(tables, pos, head, probes, counts, back, has_back, risks):
             at_cell[i, j], at_next[i, j] = np.uint64(0), np.uint64(0)
         if counts[i] > 0:
             _guide_probes(tables, i, pos, head, probes, counts[i], near, risks)
-        x, y, h = pos[i, 0], pos[i, 1], head[i]
+        x, y, h = pos[i, 0], pos[i, 1], kind8[i] + head[i]  # h: its pose
         found = _near_box(pos, i, x, x, y - lookahead, y + lookahead, reach, near)
         for k in range(lookahead):
             for side in range(2):
@@ -101,14 +101,14 @@ def _probe_all(tables, pos, head, probes, counts, back, has_back, risks):
                     if blocked:
                         break
                     j = near[m]
-                    blocked = hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - cy)
+                    blocked = hit(table, reach, h, kind8[j] + head[j], pos[j, 0] - x, pos[j, 1] - cy)
                 updown[i, side * lookahead + k] = blocked
         back_risk[i] = False
         if has_back[i]:
             bx, by = back[i, 0], back[i, 1]
             for j in range(count):
-                if j != i and (hit(table, reach, h, head[j], pos[j, 0] - bx, pos[j, 1] - by) or (
-                        has_next[j] and hit(table, reach, h, nxt[j, 2], nxt[j, 0] - bx, nxt[j, 1] - by))):
+                if j != i and (hit(table, reach, h, kind8[j] + head[j], pos[j, 0] - bx, pos[j, 1] - by) or (
+                        has_next[j] and hit(table, reach, h, kind8[j] + nxt[j, 2], nxt[j, 0] - bx, nxt[j, 1] - by))):
                     back_risk[i] = True
 
 
@@ -127,7 +127,7 @@ def _near_box(pos, i, x0, x1, y0, y1, margin, near):
 @numba.njit(cache=True)
 def _guide_probes(tables, i, pos, head, probes, count, near, risks):
     """The guide-node part of :func:`_probe_all` for agent i (``count`` probes)."""
-    table, reach = tables.table, tables.reach
+    table, reach, kind8 = tables.table, tables.reach, tables.kind8
     nxt, has_next, guide_risk = risks.next_nodes, risks.has_next, risks.guide_risk
     x0, x1, y0, y1 = probes[i, 0, 0], probes[i, 0, 0], probes[i, 0, 1], probes[i, 0, 1]
     for k in range(1, count):
@@ -138,12 +138,12 @@ def _guide_probes(tables, i, pos, head, probes, count, near, risks):
         j = near[m]
         cell_bits, next_bits = np.uint64(0), np.uint64(0)
         for k in range(count):
-            x, y, h = probes[i, k, 0], probes[i, k, 1], probes[i, k, 2]
+            x, y, h = probes[i, k, 0], probes[i, k, 1], kind8[i] + probes[i, k, 2]
             bit = np.uint64(1) << np.uint64(k)
-            if hit(table, reach, h, head[j], pos[j, 0] - x, pos[j, 1] - y):
+            if hit(table, reach, h, kind8[j] + head[j], pos[j, 0] - x, pos[j, 1] - y):
                 cell_bits |= bit
                 guide_risk[i, k] = True
-            if has_next[j] and hit(table, reach, h, nxt[j, 2], nxt[j, 0] - x, nxt[j, 1] - y):
+            if has_next[j] and hit(table, reach, h, kind8[j] + nxt[j, 2], nxt[j, 0] - x, nxt[j, 1] - y):
                 next_bits |= bit
                 guide_risk[i, k] = True
         risks.at_cell[i, j], risks.at_next[i, j] = cell_bits, next_bits

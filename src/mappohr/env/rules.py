@@ -47,7 +47,8 @@ def _masks(world, out):
     replanned_alone, last_action = agents.replanned_alone, agents.last_action
     history_cells, history_len, path_len, path_cumulative = history.cells, history.length, guides.length, \
         guides.cumulative
-    static_edges, grid_headings, cost_stack = tables.static_edges, tables.grid_headings, tables.costs
+    static_edges, grid_headings, cost_stack, kind8 = tables.static_edges, tables.grid_headings, tables.costs, \
+        tables.kind8
     back_risk, guide_risk = world.risks.back_risk, world.risks.guide_risk
     count, n_actions = out.shape
     arrived_total, active_total, active_waited = 0, 0, 0
@@ -63,7 +64,7 @@ def _masks(world, out):
             out[i, n_actions - 1] = 1
             if active:
                 for m in range(n_actions - 1):
-                    out[i, m] = static_edges[y, x, grid_headings[m]]
+                    out[i, m] = static_edges[y, x, kind8[i] + grid_headings[m]]
             continue
         out[i, WAIT] = 1
         if not active:
@@ -73,7 +74,7 @@ def _masks(world, out):
         out[i, MOVE] = k[i] + 1 < path_len[i]
         if history_len[i] > 0 and not back_risk[i]:
             tx, ty = history_cells[i, history_len[i] - 1, 0], history_cells[i, history_len[i] - 1, 1]
-            out[i, BACK] = tx - x == -STEPS[h, 0] and ty - y == -STEPS[h, 1] and static_edges[ty, tx, h]
+            out[i, BACK] = tx - x == -STEPS[h, 0] and ty - y == -STEPS[h, 1] and static_edges[ty, tx, kind8[i] + h]
         out[i, REPLAN] = 1
         if not rule_mask:
             continue

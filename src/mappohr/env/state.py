@@ -41,10 +41,13 @@ class Tables(NamedTuple):
     """The case's look-up tables, never changed by a tick: the collision model, the moves of the
     map and each agent's static cost-to-go."""
 
-    table: np.ndarray          # (8, 8, 2r+1, 2r+1) bool: headings a, b collide at offset (dx + r, dy + r)
+    # A mixed fleet (docs/model.md#mixed-fleets): agent i's pose at heading h is kind8[i] + h,
+    # the index of the three tables below; one kind: kind8 is all 0 and poses are headings.
+    table: np.ndarray          # (8K, 8K, 2r+1, 2r+1) bool: poses a, b collide at offset (dx + r, dy + r)
     reach: int                 # r: no collision beyond this offset on either axis
-    cspace: np.ndarray         # (8, H, W) bool: the footprint at that heading at (x, y) meets the map
-    static_edges: np.ndarray   # (H, W, 8) bool: the move of that heading out of (x, y) is valid
+    cspace: np.ndarray         # (8K, H, W) bool: the footprint at that pose at (x, y) meets the map
+    static_edges: np.ndarray   # (H, W, 8K) bool: the move of that pose's heading out of (x, y) is valid
+    kind8: np.ndarray          # (N,) 8 * each agent's kind
     grid_headings: np.ndarray  # grid mode: the heading of each move action
     costs: np.ndarray          # (N, H, W): each agent's static cost-to-go, inf where it cannot go home
     start_costs: np.ndarray    # (N,): the cost-to-go from each start

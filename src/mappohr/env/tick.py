@@ -217,7 +217,7 @@ def _collisions(tables, pos, head, previous, collided, collided_now):
     """``collided_now[i]``: agent i collides for the first time at the end of the tick with
     another agent (grid test at their cells and headings) or swapped cells with one; it is then
     flagged ``collided``."""
-    table, reach = tables.table, tables.reach
+    table, reach, kind8 = tables.table, tables.reach, tables.kind8
     count = pos.shape[0]
     for i in range(count):
         collided_now[i] = False
@@ -227,7 +227,7 @@ def _collisions(tables, pos, head, previous, collided, collided_now):
             swap = pos[i, 0] == previous[j, 0] and pos[i, 1] == previous[j, 1] and \
                 pos[j, 0] == previous[i, 0] and pos[j, 1] == previous[i, 1] and not (dx == 0 and dy == 0)
             if swap or (-reach <= dx <= reach and -reach <= dy <= reach and
-                        table[head[i], head[j], dy + reach, dx + reach]):
+                        table[kind8[i] + head[i], kind8[j] + head[j], dy + reach, dx + reach]):
                 collided_now[i] = collided_now[j] = True
     for i in range(count):
         collided_now[i] = collided_now[i] and not collided[i]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import HEADING_NAMES, HEADING_OF_STEP
-from ..planning import DStarLite, guide_paths, scenario_graph, start_heading
+from ..planning import DStarLite, agent_graphs, guide_paths, scenario_graph, scenario_graphs, start_heading
 from ..planning.graph import cost_to_go
 from ..planning.problem import COST_TOLERANCE, Status
 from ..scenario import Scenario
@@ -90,14 +90,13 @@ def case_data(scenario: Scenario, tick_limit: int | None = None) -> CaseData:
     missing = [i for i, r in enumerate(results) if not r.found]
     if missing:
         raise ValueError(f"{scenario.name}: agents {missing} cannot reach their goals on the static map")
-    graph = scenario_graph(scenario)
     guides = tuple(r.path for r in results)
     lengths = tuple(r.length for r in results)
     limit = tick_limit if tick_limit is not None else int(math.ceil(3 * max(lengths) + 100))
     return CaseData(
         scenario, guides, lengths,
         tuple(start_heading(a, p) for a, p in zip(scenario.agents, guides)),
-        tuple(cost_to_go(graph, a.goal) for a in scenario.agents), limit)
+        tuple(cost_to_go(graph, a.goal) for graph, a in zip(agent_graphs(scenario), scenario.agents)), limit)
 
 
 def path_arrays(cells) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -234,8 +233,10 @@ class World:
     def __init__(self, data: CaseData, settings: EnvSettings):
         self.data, self.settings = data, settings
         self.scenario = data.scenario
-        self.model = self.scenario.collision
+        self.model = self.scenario.collision  # the first kind's; a mixed fleet's: scenario.models
         self.graph = scenario_graph(self.scenario)
+        self.agent_graphs = agent_graphs(self.scenario)
+        kinds = scenario_graphs(self.scenario)
         self.grid_moves = range(8) if self.scenario.connectivity == 8 else (0, 2, 4, 6)
         self.n_actions = 4 if settings.mode == "guided" else len(self.grid_moves) + 1
         self.guided = settings.mode == "guided"
@@ -248,8 +249,10 @@ class World:
             paper_rewards=reward.preset == "paper", collision_reward=float(reward.collision),
             arrival_reward=float(reward.arrival))
         self.tables = Tables(
-            table=self.model.offset_table, reach=int(self.model.reach), cspace=self.model.cspace,
-            static_edges=self.graph.static_edges, grid_headings=np.array(self.grid_moves, np.int64),
+            table=self.graph.pose_table, reach=int(self.graph.reach),
+            cspace=_side_by_side([g.model.cspace for g in kinds], axis=0),
+            static_edges=_side_by_side([g.static_edges for g in kinds], axis=2),
+            kind8=8 * np.array(self.scenario.agent_kinds, np.int64), grid_headings=np.array(self.grid_moves, np.int64),
             costs=data.cost_stack, start_costs=data.start_costs, guide_lengths=data.guide_length_array,
             width=int(self.scenario.map.width), height=int(self.scenario.map.height))
         self.reset()
@@ -472,13 +475,13 @@ class World:
     def replan(self, i: int) -> None:
         """D* Lite from the current cell, the other agents at their cells as obstacles."""
         agent = self.agents[i]
-        others = [(x, y, h) for j, (x, y, h) in enumerate(np.column_stack([self.cells, self.headings]).tolist())
-                  if j != i]
+        poses = self.headings + self.tables.kind8
+        others = [(x, y, p) for j, (x, y, p) in enumerate(np.column_stack([self.cells, poses]).tolist()) if j != i]
         budget = self.settings.replan_budget
         chunk = REPLAN_CHUNK if budget is None else min(budget, REPLAN_CHUNK)
         planner = self.planners[i]
         if planner is None:
-            planner = self.planners[i] = DStarLite(self.graph, agent.cell, agent.goal, others, budget=chunk)
+            planner = self.planners[i] = DStarLite(self.agent_graphs[i], agent.cell, agent.goal, others, budget=chunk)
             result = planner.plan()
         else:
             planner.budget = chunk
@@ -509,6 +512,11 @@ class World:
         if self.tick >= self.data.tick_limit or not active:
             return False, True
         return False, False
+
+
+def _side_by_side(arrays: list[np.ndarray], axis: int) -> np.ndarray:
+    """Each kind's table along ``axis``, kind k's at 8k to 8k + 7 (one kind: its own, not copied)."""
+    return arrays[0] if len(arrays) == 1 else np.concatenate(arrays, axis=axis)
 
 
 def _named(actions: list[int], names: tuple[str, ...], arrival_tick: int) -> list[str]:

@@ -5,10 +5,10 @@ they share."""
 from .astar import astar
 from .dstar_lite import DStarLite
 from .graph import MoveGraph, move_graph
-from .guides import guide_paths, plan_guide, scenario_graph, start_heading
+from .guides import agent_graphs, guide_paths, plan_guide, scenario_graph, scenario_graphs, scenario_problem, start_heading
 from .problem import Deadline, PlanResult, Problem, Solution, Status
 
 __all__ = [
-    "DStarLite", "Deadline", "MoveGraph", "PlanResult", "Problem", "Solution", "Status", "astar", "guide_paths",
-    "move_graph", "plan_guide", "scenario_graph", "start_heading",
+    "DStarLite", "Deadline", "MoveGraph", "PlanResult", "Problem", "Solution", "Status", "agent_graphs", "astar",
+    "guide_paths", "move_graph", "plan_guide", "scenario_graph", "scenario_graphs", "scenario_problem", "start_heading",
 ]

@@ -9,15 +9,35 @@ from ..geometry import heading_of
 from ..scenario import AgentSpec, Scenario
 from .astar import astar
 from .dstar_lite import DStarLite
-from .graph import MoveGraph, move_graph
-from .problem import PlanResult
+from .graph import MoveGraph, fleet_graphs
+from .problem import PlanResult, Problem
 
 PLANNERS = ("astar", "dstar")
 
 
 def scenario_graph(scenario: Scenario) -> MoveGraph:
-    """The (cached) move graph of a scenario's footprint, safety distance and connectivity."""
-    return move_graph(scenario.collision, scenario.connectivity)
+    """The (cached) move graph of a scenario's footprint, safety distance and connectivity (in
+    a mixed fleet, the first kind's: :func:`scenario_graphs` has each kind's)."""
+    return scenario_graphs(scenario)[0]
+
+
+def scenario_graphs(scenario: Scenario) -> tuple[MoveGraph, ...]:
+    """The (cached) move graph of each kind of agent of a scenario (docs/model.md#mixed-fleets)."""
+    return fleet_graphs(scenario.models, scenario.connectivity)
+
+
+def agent_graphs(scenario: Scenario) -> list[MoveGraph]:
+    """Each agent's move graph: its kind's."""
+    graphs = scenario_graphs(scenario)
+    return [graphs[k] for k in scenario.agent_kinds]
+
+
+def scenario_problem(scenario: Scenario, starts, headings, goals, tick_limit: int = 10_000) -> Problem:
+    """A planning problem of the scenario's agents at ``starts`` (cells), ``headings``, going to
+    ``goals``, each on its kind's graph."""
+    graphs = scenario_graphs(scenario)
+    fleet = dict(fleet=graphs, kinds=scenario.agent_kinds) if scenario.mixed else {}
+    return Problem(graphs[0], tuple(map(tuple, starts)), tuple(headings), tuple(map(tuple, goals)), tick_limit, **fleet)
 
 
 def plan_guide(graph: MoveGraph, agent: AgentSpec, planner: str = "astar", budget: int | None = None) -> PlanResult:
@@ -31,8 +51,7 @@ def plan_guide(graph: MoveGraph, agent: AgentSpec, planner: str = "astar", budge
 
 def guide_paths(scenario: Scenario, planner: str = "astar", budget: int | None = None) -> list[PlanResult]:
     """Every agent's guide path, planned one agent at a time on the static map."""
-    graph = scenario_graph(scenario)
-    return [plan_guide(graph, agent, planner, budget) for agent in scenario.agents]
+    return [plan_guide(graph, agent, planner, budget) for graph, agent in zip(agent_graphs(scenario), scenario.agents)]
 
 
 def unreachable_goals(scenario: Scenario) -> list[str]:

@@ -279,28 +279,30 @@ def next_configuration(grid, dist, bias, here, there, order, occ_here, occ_there
 
 
 @numba.njit(cache=True)
-def _downhill(dist, static, headings, width, node):
+def _downhill(dist, static, headings, width, node, kind8):
     """The first move out of ``node``, in heading order, along a shortest way down ``dist`` (one
-    agent's cost-to-go, node-major); -1 at the goal, where there is no way, or where ``dist``
-    is not a distance field of these moves."""
+    agent's cost-to-go, node-major; its moves ``static``'s columns from ``kind8``, as in
+    :class:`Grid`); -1 at the goal, where there is no way, or where ``dist`` is not a distance
+    field of these moves."""
     if not np.isfinite(dist[node]) or dist[node] <= 0.0:
         return -1
     for k in range(headings.shape[0]):
         d = headings[k]
-        if static[node, d] and abs(dist[node] - STEP_COST[d] - dist[node + STEPS[d, 1] * width + STEPS[d, 0]]) \
+        if static[node, kind8 + d] and abs(dist[node] - STEP_COST[d] - dist[node + STEPS[d, 1] * width + STEPS[d, 0]]) \
                 < COST_TOLERANCE:
             return d
     return -1
 
 
 @numba.njit(cache=True)
-def route_meets(dist, static, headings, width, node, blocked):
+def route_meets(dist, static, headings, width, node, blocked, kind8):
     """Whether the way straight down ``dist`` (:func:`_downhill` at every step) from ``node`` to
     its goal passes a placement that ``blocked`` (8, V: my footprint at that heading and node
     meets an obstacle) marks: the test of whether an aircraft parked somewhere lies on
-    another's way. False where there is no way at all."""
+    another's way (``kind8``: the agent's kind, as in :class:`Grid`). False where there is no
+    way at all."""
     for _ in range(dist.shape[0]):
-        step = _downhill(dist, static, headings, width, node)
+        step = _downhill(dist, static, headings, width, node, kind8)
         if step < 0:
             return False
         node += STEPS[step, 1] * width + STEPS[step, 0]
@@ -310,10 +312,11 @@ def route_meets(dist, static, headings, width, node, blocked):
 
 
 @numba.njit(cache=True)
-def ways_ahead(dist, static, headings, width, nodes, moving_headings, moving, steps):
+def ways_ahead(dist, static, headings, width, nodes, moving_headings, moving, steps, kind8):
     """(N, steps + 1) nodes and headings: each moving agent's way straight down its cost-to-go
-    (``dist``, one row per agent) for ``steps`` ticks, as :func:`route_meets` walks it; an agent
-    that is not moving, or has arrived, rests where it is (heading -1 while it rests)."""
+    (``dist``, one row per agent; ``kind8`` each one's kind, as in :class:`Grid`) for ``steps``
+    ticks, as :func:`route_meets` walks it; an agent that is not moving, or has arrived, rests
+    where it is (heading -1 while it rests)."""
     count = nodes.shape[0]
     way = np.empty((count, steps + 1), np.int64)
     heading = np.full((count, steps + 1), -1, np.int64)
@@ -321,7 +324,7 @@ def ways_ahead(dist, static, headings, width, nodes, moving_headings, moving, st
         node = nodes[i]
         way[i, 0], heading[i, 0] = node, moving_headings[i] if moving[i] else -1
         for t in range(1, steps + 1):
-            step = _downhill(dist[i], static, headings, width, node) if moving[i] else -1
+            step = _downhill(dist[i], static, headings, width, node, kind8[i]) if moving[i] else -1
             if step >= 0:
                 node += STEPS[step, 1] * width + STEPS[step, 0]
             way[i, t], heading[i, t] = node, step
@@ -329,11 +332,12 @@ def ways_ahead(dist, static, headings, width, nodes, moving_headings, moving, st
 
 
 @numba.njit(cache=True)
-def head_on(way, heading, table, reach, width, height, turns, occupancy):
+def head_on(way, heading, table, reach, width, height, turns, occupancy, kind8):
     """(k, 2) pairs i < j whose ways ahead (:func:`ways_ahead`) collide at some tick while both
     move and head apart by 135 degrees or more: two aircraft about to meet nose to nose, which
-    in a one-lane taxiway neither can get out of. ``occupancy`` (one entry per node) is
-    scratch, all -1 on entry and on return."""
+    in a one-lane taxiway neither can get out of (``table`` by pose, ``kind8`` each agent's kind,
+    as in :class:`Grid`). ``occupancy`` (one entry per node) is scratch, all -1 on entry and on
+    return."""
     count, ticks = way.shape
     found = np.zeros((count, count), np.bool_)
     for t in range(ticks):
@@ -356,8 +360,8 @@ def head_on(way, heading, table, reach, width, height, turns, occupancy):
                     if j < 0 or j == i or heading[j, t] < 0:
                         continue
                     apart = (hi - heading[j, t]) % 8
-                    if 3 <= apart <= 5 and table[hi if turns else 0, heading[j, t] if turns else 0,
-                                                 dy + reach, dx + reach]:
+                    if 3 <= apart <= 5 and table[kind8[i] + (hi if turns else 0),
+                                                 kind8[j] + (heading[j, t] if turns else 0), dy + reach, dx + reach]:
                         found[min(i, j), max(i, j)] = True
         for i in range(count):
             occupancy[way[i, t]] = -1
