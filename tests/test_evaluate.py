@@ -176,7 +176,7 @@ def test_validate_finds_swaps():
     geometry = Geometry(np.zeros((3, 3), bool), [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]], False, 0.0)
     report = CaseReport("swap", True)
     _check_pairs(report, [geometry, geometry], [np.array([[0, 0, 1, 0], [1, 1, 1, 0]]),
-                                                np.array([[0, 1, 1, 4], [1, 0, 1, 4]])], 0.0)
+                                                np.array([[0, 1, 1, 4], [1, 0, 1, 4]])])
     assert any("swap" in p for p in report.problems)
 
 

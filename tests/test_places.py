@@ -132,9 +132,10 @@ def test_departures_and_arrivals_run_between_gates_and_runways_and_repeat_by_see
         assert len({a.goal for a in case.agents}) == len(case.agents)
 
 
-def test_a_mixed_fleet_or_an_unknown_type_is_refused_in_one_line(lax, tmp_path, capsys):
-    for fleet, message in (("A320:3,B77W:3", "one aircraft type per case"), ("B747", "unknown aircraft type"),
-                           ("A320:5", "the count after the type must be the agents' (6)")):
+def test_an_unknown_type_or_a_mix_that_misses_the_agents_is_refused_in_one_line(lax, tmp_path, capsys):
+    for fleet, message in (("A320:3,B747:3", "unknown aircraft type"), ("B747", "unknown aircraft type"),
+                           ("A320:5", "the counts add up to 5, not to the agents (6)"),
+                           ("A320:4,B77W", "expected TYPE:N with N a whole number of agents")):
         assert main(["cases", "generate", "--map", str(lax / "lax.map"), "--agents", "6", "--count", "1",
                      "--departures", "--fleet", fleet, "--out", str(tmp_path)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
@@ -153,3 +154,27 @@ def test_lacam_solves_departures_at_true_scale_and_the_validator_confirms(lax, t
     reports = validate_file(tmp_path / "run" / "trajectories.json")
     assert all(r.claimed_success and not r.refuted for r in reports)
     assert np.isclose(load_cases(tmp_path / "cases")[0].safety_distance, 7.5 / 5)
+
+
+@pytest.mark.slow
+def test_a_mixed_fleet_departs_each_aircraft_at_its_own_size_and_lacam_plans_it(lax, tmp_path):
+    from mappohr.evaluate import evaluate
+    from mappohr.validate import validate_file
+
+    assert main(["cases", "generate", "--map", str(lax / "lax.map"), "--agents", "4", "--count", "2", "--dense",
+                 "--departures", "--fleet", "A320:2,A388:2", "--seed", "5", "--out", str(tmp_path / "cases")]) == 0
+    cases = load_cases(tmp_path / "cases")
+    for case in cases:
+        names = [case.kind_spec(a)[0].name for a in case.agents]
+        assert names == ["A320", "A320", "A388", "A388"] and case.mixed
+        a320, a388 = (aircraft_type(n) for n in ("A320", "A388"))
+        distances = [case.kind_spec(a)[1] for a in case.agents]
+        assert np.allclose(distances, [a320.safety_distance(5.0)] * 2 + [a388.safety_distance(5.0)] * 2)
+        for agent, model in zip(case.agents, (case.models[k] for k in case.agent_kinds)):
+            assert model.admissible(*agent.start, agent.heading)  # where its own type stands
+    result = evaluate("lacam", cases, time_limit=30)
+    result.write(tmp_path / "run")
+    reports = validate_file(tmp_path / "run" / "trajectories.json")
+    assert all(r.claimed_success and not r.refuted for r in reports), [r.problems for r in reports]
+    recorded = json.loads((tmp_path / "run" / "trajectories.json").read_text())["cases"][0]["agents"]
+    assert recorded[0]["polygon"] != recorded[2]["polygon"] and recorded[2]["safety_distance"] > recorded[0]["safety_distance"]

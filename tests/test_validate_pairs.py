@@ -19,18 +19,23 @@ def placed(polygon, turns, cell, heading):
 
 
 def plain_pairs(polygons, turns, states, d):
-    """Every tick, every pair i < j: closer than d (overlap at d = 0), then a swap."""
+    """Every tick, every pair i < j: closer than d (overlap at d = 0), then a swap. ``turns``
+    and ``d``: one for all, or each agent's (a mixed fleet; a pair keeps the larger d)."""
+    own = list(d) if isinstance(d, (list, tuple)) else [d] * len(states)
+    turning = list(turns) if isinstance(turns, (list, tuple)) else [turns] * len(states)
     problems = []
     horizon = max(len(s) for s in states)
     for t in range(horizon):
         at = [s[min(t, len(s) - 1)] for s in states]
         for i in range(len(states)):
             for j in range(i + 1, len(states)):
-                a = placed(polygons[i], turns, at[i][1:3], at[i][3])
-                b = placed(polygons[j], turns, at[j][1:3], at[j][3])
-                close = shapely.distance(a, b) < d - TOLERANCE if d > 0 else shapely.area(shapely.intersection(a, b)) > TOLERANCE
+                a = placed(polygons[i], turning[i], at[i][1:3], at[i][3])
+                b = placed(polygons[j], turning[j], at[j][1:3], at[j][3])
+                pair = max(own[i], own[j])
+                close = shapely.distance(a, b) < pair - TOLERANCE if pair > 0 else \
+                    shapely.area(shapely.intersection(a, b)) > TOLERANCE
                 if close:
-                    problems.append(f"tick {t}: agents {i} and {j} are closer than {d:g}")
+                    problems.append(f"tick {t}: agents {i} and {j} are closer than {pair:g}")
                 if t > 0:
                     pa, pb = states[i][min(t - 1, len(states[i]) - 1)], states[j][min(t - 1, len(states[j]) - 1)]
                     if tuple(at[i][1:3]) == tuple(pb[1:3]) and tuple(at[j][1:3]) == tuple(pa[1:3]) and \
@@ -66,8 +71,21 @@ def test_pair_problems_are_those_of_the_plain_loop(seed, agents, ticks, shape):
     states = random_walks(rng, agents, ticks, size)
     geometries = [Geometry(np.zeros((size, size), bool), polygon, turns, d) for _ in range(agents)]
     report = CaseReport("random", True)
-    _check_pairs(report, geometries, states, d)
+    _check_pairs(report, geometries, states)
     assert report.problems == plain_pairs([polygon] * agents, turns, states, d)
+
+
+@settings(max_examples=25)
+@given(seed=st.integers(0, 100_000), agents=st.integers(2, 6), ticks=st.integers(1, 20),
+       distances=st.lists(st.sampled_from([0.0, 0.5, 1.0, 2.0]), min_size=6, max_size=6))
+def test_a_mixed_fleet_keeps_each_pair_the_larger_of_its_two_distances(seed, agents, ticks, distances):
+    rng = np.random.default_rng(seed)
+    states = random_walks(rng, agents, ticks, 8)
+    polygons = [SQUARE if k % 2 else AIRCRAFT for k in range(agents)]
+    geometries = [Geometry(np.zeros((8, 8), bool), p, p is AIRCRAFT, x) for p, x in zip(polygons, distances)]
+    report = CaseReport("mixed", True)
+    _check_pairs(report, geometries, states)
+    assert report.problems == plain_pairs(polygons, [p is AIRCRAFT for p in polygons], states, distances[:agents])
 
 
 @pytest.mark.slow
@@ -81,5 +99,5 @@ def test_the_random_walks_meet_swap_and_touch():
     touching = [np.array([[0, 0, 0, 0]]), np.array([[0, 1, 0, 0]])]  # squares side by side, distance 0
     assert plain_pairs([SQUARE] * 2, False, touching, 0.0) == []
     report = CaseReport("touching", True)
-    _check_pairs(report, [Geometry(np.zeros((3, 3), bool), SQUARE, False, 0.0)] * 2, touching, 0.0)
+    _check_pairs(report, [Geometry(np.zeros((3, 3), bool), SQUARE, False, 0.0)] * 2, touching)
     assert report.problems == [] and seen == {"swap", "close"}

@@ -14,7 +14,9 @@ Writes:
 - the movement suites of the true-scale airports, ``<map>-dep-<N>`` and ``<map>-arr-<N>`` (and
   ``-train``), 10 cases each of N departures (gate or stand to a runway entry) or arrivals
   (runway exit to a gate or stand) of :data:`MOVEMENT_FLEET`, at its clearance, well-formed,
-  every case kept (dense), with the seeds of :func:`movement_seed`.
+  every case kept (dense), with the seeds of :func:`movement_seed`; and the mixed-fleet
+  departure suites ``<map>-mix-<N>`` (and ``-train``) of :data:`MIXED_SUITES`, the fleet of
+  :data:`MIXED_FLEET`.
 
 ``airport-train`` (20 cases, seed 1) and ``airport-test`` (10 cases, seed 2), two aircraft
 each, conflict rate 0.9 as in the paper, were drawn by version 0.1's generator, which drew all
@@ -47,8 +49,11 @@ FROZEN_SUITES = {"airport-train": (20, 1), "airport-test": (10, 2)}
 #: The true-scale airports' movement suites: map -> agent counts, for departures and arrivals.
 MOVEMENT_SUITES = {name: (8, 16, 32) for name in TRUE_SCALE_AIRPORTS}
 MOVEMENT_KINDS = {"dep": "departures", "arr": "arrivals"}
-#: One type until scenarios hold mixed fleets.
 MOVEMENT_FLEET = "A320"
+#: The mixed-fleet departure suites: map -> agent counts, and the mix of each count, the type
+#: and how many (narrow bodies most, as at LAX: 3 in 4 A320s, the rest wide bodies).
+MIXED_SUITES = {"lax-5m": (32,)}
+MIXED_FLEET = {32: (("A320", 24), ("B77W", 6), ("A388", 2))}
 
 
 def scale_seed(map_name: str, agents: int, train: bool) -> int:
@@ -63,22 +68,30 @@ def scale_suite(map_name: str, agents: int, train: bool) -> list:
 
 def movement_seed(map_name: str, kind: str, agents: int, train: bool) -> int:
     """The seed of one movement suite: distinct for every map, kind, agent count and split."""
+    if kind == "mix":
+        return 30_000 + 1_000 * list(MOVEMENT_SUITES).index(map_name) + 10 * agents + int(train)
     return 20_000 + 1_000 * list(MOVEMENT_SUITES).index(map_name) + 500 * list(MOVEMENT_KINDS).index(kind) \
         + 10 * agents + int(train)
 
 
 def movement_suite(map_name: str, kind: str, agents: int, train: bool) -> list:
-    """The cases of suite ``<map>-<kind>-<N>`` (or ``-train``), as the package ships them."""
-    aircraft = aircraft_type(MOVEMENT_FLEET)
+    """The cases of suite ``<map>-<kind>-<N>`` (or ``-train``), as the package ships them:
+    ``kind`` "dep", "arr", or "mix" (departures of :data:`MIXED_FLEET`)."""
+    mix = MIXED_FLEET[agents] if kind == "mix" else ((MOVEMENT_FLEET, agents),)
+    fleet = [(aircraft_type(name).footprint(TRUE_SCALE_CELL_M), aircraft_type(name).safety_distance(TRUE_SCALE_CELL_M))
+             for name, count in mix for _ in range(count)]
     return generate_cases(load_map(map_name), agents, SCALE_CASES, None, movement_seed(map_name, kind, agents, train),
-                          aircraft.footprint(TRUE_SCALE_CELL_M), aircraft.safety_distance(TRUE_SCALE_CELL_M),
-                          movements=MOVEMENT_KINDS[kind], cell_m=TRUE_SCALE_CELL_M)
+                          *fleet[0], movements=MOVEMENT_KINDS.get(kind, "departures"), cell_m=TRUE_SCALE_CELL_M,
+                          fleet=fleet if len(mix) > 1 else None)
 
 
 def movement_suites() -> dict[str, tuple]:
     """Every movement suite's name -> its (map, kind, agents, train)."""
-    return {f"{m}-{k}-{n}" + ("-train" if t else ""): (m, k, n, t)
-            for m, counts in MOVEMENT_SUITES.items() for k in MOVEMENT_KINDS for n in counts for t in (False, True)}
+    single = {f"{m}-{k}-{n}" + ("-train" if t else ""): (m, k, n, t)
+              for m, counts in MOVEMENT_SUITES.items() for k in MOVEMENT_KINDS for n in counts for t in (False, True)}
+    mixed = {f"{m}-mix-{n}" + ("-train" if t else ""): (m, "mix", n, t)
+             for m, counts in MIXED_SUITES.items() for n in counts for t in (False, True)}
+    return {**single, **mixed}
 
 
 def suite_name(map_name: str, agents: int, train: bool) -> str:

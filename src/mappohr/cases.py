@@ -24,6 +24,12 @@ within ``tries`` draws ends the attempt. With many agents almost every case conf
 ``conflict_rate=None`` (dense mode) keeps every case; otherwise a case is kept only while its
 kind (conflicting or not) is still wanted. The start heading is written into each file: the
 direction of the guide path's first step.
+
+A mixed fleet (``fleet``: each agent's footprint and safety distance) is placed as if every
+agent were of its largest kind (the most cells at heading 0 with its distance), which leaves
+room for the smaller ones; each case is then checked with every agent's own kind (where it
+stands at its places, its guide path, the placement checks), and an attempt that fails them is
+drawn again.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import functools
 import math
 import os
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -41,7 +47,7 @@ import numpy as np
 
 from .errors import InputError
 from .files import replace_together
-from .geometry import DIRECTIONS, STEPS, Footprint, heading_of
+from .geometry import DIRECTIONS, STEPS, Footprint, collision_model, heading_of, pair_collisions
 from .maps import GridMap
 from .maps.places import load_places, places_path
 from .planning import guide_paths, scenario_graph, start_heading
@@ -75,14 +81,15 @@ def follow(path: Sequence[Cell], heading: int, tick: int) -> tuple[Cell, int]:
 def first_conflict(scenario: Scenario, paths: Sequence[Sequence[Cell]]) -> Conflict | None:
     """The first conflict when every agent follows its path one cell per tick, or None.
     Ties within a tick go to the first pair (i, j) in order, a collision before a swap."""
-    model = scenario.collision
+    table = scenario.pair_table()
+    kind8 = 8 * np.array(scenario.agent_kinds if scenario.mixed else [0] * len(paths), np.int64)
     headings = [start_heading(agent, path) for agent, path in zip(scenario.agents, paths)]
     upper = np.triu(np.ones((len(paths), len(paths)), bool), k=1)
     previous = None
     for tick in range(max(len(p) for p in paths)):
         now = [follow(p, h, tick) for p, h in zip(paths, headings)]
         cells = np.array([c for c, _ in now])
-        collide = model.collisions(cells, np.array([h for _, h in now])) & upper
+        collide = pair_collisions(table, cells, kind8 + np.array([h for _, h in now])) & upper
         swap = np.zeros_like(collide)
         if previous is not None:  # i is where j was and j where i was, and they moved
             swap = ((cells[:, None] == previous[None, :]).all(-1) & (previous[:, None] == cells[None, :]).all(-1)
@@ -325,24 +332,33 @@ def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float 
                    footprint: Footprint | None = None, safety_distance: float = 1.0, connectivity: int = 8,
                    min_length: int = 30, max_attempts: int | None = None, well_formed: bool = True,
                    tries: int = 30, report: GenerationReport | None = None, movements: str | None = None,
-                   cell_m: float | None = None) -> list[Scenario]:
+                   cell_m: float | None = None, fleet: Sequence[tuple[Footprint, float]] | None = None
+                   ) -> list[Scenario]:
     """``count`` scenarios of ``agents`` agents, reproducibly by seed; ``round(conflict_rate *
     count)`` of them conflict, or any number with ``conflict_rate=None`` (dense mode).
     ``movements`` ("departures" or "arrivals") draws starts and goals among the map's places
     (its places file), written by their names; ``cell_m`` is written with an aircraft type's
-    footprint. Raises :class:`InputError` saying what was made and why not more; ``report`` is
-    filled in."""
+    footprint. ``fleet``: a mixed fleet, each agent's footprint and safety distance (the
+    module docstring; ``footprint`` and ``safety_distance`` are then the scenarios' default,
+    the first agent's). Raises :class:`InputError` saying what was made and why not more;
+    ``report`` is filled in."""
     if conflict_rate is not None and not 0.0 <= conflict_rate <= 1.0:
         raise InputError.one("--conflict-rate", "", f"expected a fraction in [0, 1], got {conflict_rate}")
     if agents < 1 or count < 1:
         raise InputError.one("--agents/--count", "", "expected at least one agent and one case")
     footprint = footprint or Footprint.preset("aircraft")
+    if fleet is not None:
+        if len(fleet) != agents:
+            raise InputError.one("--fleet", "", f"expected one type per agent ({agents}), got {len(fleet)}")
+        footprint, safety_distance = fleet[0]
+    placed_as = (footprint, safety_distance) if fleet is None else \
+        max(fleet, key=lambda kind: len(kind[0].cells(0, kind[1])))  # the largest kind, for the placement
     report = report if report is not None else GenerationReport(count, agents)
     report.wanted, report.agents = count, agents
     rng = np.random.default_rng(seed)
     wanted = None if conflict_rate is None else {True: round(conflict_rate * count),
                                                  False: count - round(conflict_rate * count)}
-    probe = Scenario("probe", grid, (AgentSpec((0, 0), (0, 0)),), footprint, safety_distance, connectivity)
+    probe = Scenario("probe", grid, (AgentSpec((0, 0), (0, 0)),), *placed_as, connectivity)
     graph = scenario_graph(probe)
     movable, fits = _movable(graph), ~probe.collision.cspace
     if movable.sum() < 2 * agents:
@@ -373,6 +389,12 @@ def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float 
                       AgentSpec(s, g, chosen.starts[s][1], chosen.starts[s][0], chosen.goals[g])
                       for s, g in placement.agents)
         candidate = Scenario("candidate", grid, specs, footprint, safety_distance, connectivity)
+        if fleet is not None:
+            candidate = _with_own_kinds(candidate, fleet, places)
+            if candidate is None or candidate.problems():
+                report.failures["a mixed fleet's own types do not fit where the largest was placed"] += 1
+                continue
+        specs = candidate.agents
         guides = guide_paths(candidate)
         if not all(g.found for g in guides):  # a start's heading or a place's pocket: no way out
             report.failures["a start that cannot reach its goal"] += 1
@@ -383,12 +405,29 @@ def generate_cases(grid: GridMap, agents: int, count: int, conflict_rate: float 
                 report.failures[("conflicting" if conflicts else "conflict-free") + " case not wanted"] += 1
                 continue
             wanted[conflicts] -= 1
-        with_headings = tuple(AgentSpec(a.start, a.goal, start_heading(a, g.path), a.start_place, a.goal_place)
-                              for a, g in zip(specs, guides))
+        with_headings = tuple(replace(a, heading=start_heading(a, g.path)) for a, g in zip(specs, guides))
         cases.append(Scenario(f"case-{len(cases):0{digits}d}", grid, with_headings, footprint, safety_distance,
                               connectivity, cell_m=cell_m))
         report.made = len(cases)
     return cases
+
+
+def _with_own_kinds(scenario: Scenario, fleet, places) -> Scenario | None:
+    """The agents of ``scenario`` (placed as the largest kind) each of its own kind of
+    ``fleet``, standing where its own footprint stands at its places (None: one fits nowhere)."""
+    agents = []
+    for agent, (footprint, d) in zip(scenario.agents, fleet):
+        own = replace(agent, footprint=None if (footprint, d) == fleet[0] else footprint,
+                      safety_distance=None if (footprint, d) == fleet[0] else d)
+        if agent.start_place or agent.goal_place:
+            model = collision_model(scenario.map, footprint, d)
+            start = standing_cell(model, places.resolve(agent.start_place)) if agent.start_place else agent.start
+            goal = standing_cell(model, places.resolve(agent.goal_place)) if agent.goal_place else agent.goal
+            if start is None or goal is None:
+                return None
+            own = replace(own, start=start, goal=goal)
+        agents.append(own)
+    return replace(scenario, agents=tuple(agents))
 
 
 def _places_of(grid: GridMap):

@@ -268,6 +268,10 @@ def scenario_from_dict(data: dict, path: Path) -> Scenario:
             own, own_clearance, _ = _footprint(task["footprint"], cell_m, places,
                                                lambda _, message, i=i: bad(f"agents[{i}].footprint", message))
             task["footprint"], task["safety_distance"] = own, own_clearance
+            if own is not None and footprint is not None and own.turns != footprint.turns:
+                bad(f"agents[{i}].footprint", f"{own.describe()} {'turns' if own.turns else 'does not turn'} with "
+                    f"its heading and the scenario's {footprint.describe()} {'does' if footprint.turns else 'does not'}: "
+                    "a mixed fleet's footprints must all turn, or none")
     geometry_known = grid is not None and footprint is not None and not any(
         key in p for p in problems for key in (": safety_distance: ", ": agents: ", "].footprint: "))
     agents = []

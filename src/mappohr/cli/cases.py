@@ -36,10 +36,11 @@ def generate_arguments(parser) -> None:
                                 "named by their places (a map with a places file: see mappohr map import)")
     movements.add_argument("--arrivals", action="store_const", const="arrivals", dest="movements",
                            help="each agent from a runway exit to a gate or stand")
-    parser.add_argument("--fleet", metavar="TYPE[:N]", help="the agents' aircraft type (A320, B738, B77W, A388, "
-                        "E190), as large as the map's metres per cell make it, its clearance the safety distance "
-                        "unless --safety-distance is given; one type per case for now (A320 or A320:N with N "
-                        "the agents)")
+    parser.add_argument("--fleet", metavar="TYPE[:N],...", help="the agents' aircraft types (A320, B738, B77W, A388, "
+                        "E190), as large as the map's metres per cell make them, each one's clearance its safety "
+                        "distance unless --safety-distance is given: one type (A320), or a mix whose counts add "
+                        "up to the agents (A320:6,B77W:2: the first 6 agents of every case A320s, the next 2 "
+                        "B777-300ERs)")
 
 
 def generate(args) -> int:
@@ -53,13 +54,16 @@ def generate(args) -> int:
     rate = None if args.dense else (0.9 if args.conflict_rate is None else args.conflict_rate)
     report = GenerationReport(args.count, args.agents)
     grid = load_map(args.map)
-    shape, distance, cell_m = footprint(args.footprint), args.safety_distance, None
+    shape, distance, cell_m, fleet = footprint(args.footprint), args.safety_distance, None, None
     if args.fleet:
-        shape, clearance, cell_m = fleet_footprint(args.fleet, grid, args.agents)
-        distance = clearance if distance is None else distance
+        fleet, cell_m = fleet_kinds(args.fleet, grid, args.agents)
+        if distance is not None:
+            fleet = [(shape, distance) for shape, _ in fleet]
+        (shape, distance), fleet = fleet[0], fleet if len(set(fleet)) > 1 else None
     scenarios = generate_cases(grid, args.agents, args.count, rate, args.seed, shape,
                                1.0 if distance is None else distance, args.connectivity, args.min_length,
-                               well_formed=args.well_formed, report=report, movements=args.movements, cell_m=cell_m)
+                               well_formed=args.well_formed, report=report, movements=args.movements, cell_m=cell_m,
+                               fleet=fleet)
     files = write_cases(scenarios, out)
     asked = "dense mode" if rate is None else f"asked {rate:.2f}"
     print(f"wrote {len(files)} cases to {out}: {report.describe()}; "
@@ -67,31 +71,36 @@ def generate(args) -> int:
     return 0
 
 
-def fleet_footprint(spec: str, grid, agents: int):
-    """``--fleet TYPE[:N]``: the type's footprint and clearance (cells) at the map's metres per
-    cell (its places file's), and those metres."""
+def fleet_kinds(spec: str, grid, agents: int):
+    """``--fleet TYPE[:N],...``: each agent's footprint and clearance (cells) at the map's metres
+    per cell (its places file's), in the order written, and those metres."""
     from ..fleet import aircraft_type
     from ..maps.places import load_places, places_path
     from ..scenario import aircraft_footprint
 
     parts = [part.partition(":") for part in spec.split(",")]
-    if len(parts) > 1:
-        raise InputError.one("--fleet", spec, "one aircraft type per case for now (mixed fleets are not modelled yet)")
-    name, _, count = parts[0]
-    if count and (not count.isdigit() or int(count) != agents):
-        raise InputError.one("--fleet", spec, f"the count after the type must be the agents' ({agents}), got {count!r}")
-    try:
-        aircraft_type(name)
-    except ValueError as err:
-        raise InputError.one("--fleet", spec, str(err)) from None
+    if len(parts) == 1 and not parts[0][2]:
+        parts = [(parts[0][0], ":", str(agents))]  # one type: every agent
+    for name, _, count in parts:
+        if not count.isdigit() or int(count) < 1:
+            raise InputError.one("--fleet", spec, f"expected TYPE:N with N a whole number of agents, got {name}:{count}")
+        try:
+            aircraft_type(name)
+        except ValueError as err:
+            raise InputError.one("--fleet", spec, str(err)) from None
+    if sum(int(count) for _, _, count in parts) != agents:
+        raise InputError.one("--fleet", spec, f"the counts add up to {sum(int(c) for _, _, c in parts)}, "
+                             f"not to the agents ({agents})")
     places = load_places(grid.path) if grid.path is not None else None
     if places is None:
         raise InputError.one("--fleet", spec, f"an aircraft type is sized by the map's metres per cell: "
                              f"{places_path(grid.path or grid.name).name} beside the map gives them (see mappohr map import)")
     try:
-        return aircraft_footprint(name, None, places)
+        sized = {name: aircraft_footprint(name, None, places) for name, _, _ in parts}
     except ValueError as err:
         raise InputError.one("--fleet", spec, str(err)) from None
+    fleet = [sized[name][:2] for name, _, count in parts for _ in range(int(count))]
+    return fleet, sized[parts[0][0]][2]
 
 
 GENERATE = Command(

@@ -77,7 +77,7 @@ class Constraints:
 
 class Member(NamedTuple):
     """One agent of a search, its constraints as the arrays the compiled searches read (by
-    name: a record, so that no two of its 21 arrays can be swapped unseen)."""
+    name: a record, so that no two of its 24 fields can be swapped unseen)."""
 
     forbid: np.ndarray           # (F, 2) node, heading of the forbidden states, grouped by tick ...
     forbid_ptr: np.ndarray       # ... tick t's are forbid[forbid_ptr[t]:forbid_ptr[t + 1]]
@@ -100,6 +100,9 @@ class Member(NamedTuple):
     start: int                   # node
     h0: int                      # start heading
     goal: int                    # node
+    static: np.ndarray           # (H*W, 8) its kind's moves (the pair search's agents may be of two kinds)
+    table: np.ndarray            # (8, P, 2r+1, 2r+1) its kind's collisions with every pose
+    kind8: int                   # 8 * its kind: its pose is kind8 + heading
 
 
 @numba.njit(cache=True, inline="always")
@@ -232,7 +235,7 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
     # Unpacked once: reading the tuple inside the loop is twice as slow.
     (forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting, landmarks, landmark_next,
      landmark_dist, landmark_rest, no_rest, deadline, deadline_heading, rest_after, h_static, h_final,
-     start, h0, goal) = m
+     start, h0, goal, _, _, _) = m
     t0 = np.int64(0)  # tick 0 as a variable: a literal 0 would compile every callee again for it
     if not _member_allows(m, table, reach, width, start, h0, t0, window):
         return Status.INFEASIBLE, empty, empty, 0.0, 0
@@ -324,20 +327,18 @@ def _search(static, table, reach, width, headings, turns, window, tick_limit, m,
 
 
 @numba.njit(cache=True)
-def _search_pair(static, table, static2, table2, kind2, reach, width, headings, turns, window, tick_limit, m1, m2,
-                 budget, stop_at):
+def _search_pair(reach, width, headings, turns, window, tick_limit, m1, m2, budget, stop_at):
     """Two agents at once (a CBS meta-agent): the cheapest pair of timed paths that do not
-    conflict with each other, each under its own constraints; the second on ``static2`` and
-    ``table2`` (its kind's), at poses ``kind2`` + heading for the first. The state is both agents' cells,
+    conflict with each other, each under its own constraints and on its own kind's moves. The state is both agents' cells,
     headings and whether they rest; the tick is part of it inside the window only (after it
     nothing depends on time). Returns (status, nodes 1, headings 1, nodes 2, headings 2, cost,
     expansions); TIMEOUT once the clock passes ``stop_at`` (a Deadline's ``at``)."""
     empty = np.zeros(0, dtype=np.int64)
-    size = static.shape[0] * 16
+    size = m1.static.shape[0] * 16
     span = window + 2
     t0 = np.int64(0)  # tick 0 as a variable: a literal 0 would compile every callee again for it
-    if not (_member_allows(m1, table, reach, width, m1.start, m1.h0, t0, window)
-            and _member_allows(m2, table2, reach, width, m2.start, m2.h0, t0, window)):
+    if not (_member_allows(m1, m1.table, reach, width, m1.start, m1.h0, t0, window)
+            and _member_allows(m2, m2.table, reach, width, m2.start, m2.h0, t0, window)):
         return Status.INFEASIBLE, empty, empty, empty, empty, 0.0, 0
     c1s, h1s, r1s, c2s, h2s, r2s = [m1.start], [m1.h0], [False], [m2.start], [m2.h0], [False]
     ts, gs, parents = [0], [0.0], [-1]
@@ -375,12 +376,12 @@ def _search_pair(static, table, static2, table2, kind2, reach, width, headings, 
             return Status.TIMEOUT, empty, empty, empty, empty, 0.0, expansions
         if t + 1 > tick_limit:
             continue
-        first = _options(m1, static, table, reach, width, headings, turns, c1, h1, t, window, r1)
-        second = _options(m2, static2, table2, reach, width, headings, turns, c2, h2, t, window, r2)
+        first = _options(m1, m1.static, m1.table, reach, width, headings, turns, c1, h1, t, window, r1)
+        second = _options(m2, m2.static, m2.table, reach, width, headings, turns, c2, h2, t, window, r2)
         for v1, g1h, cost1, q1, to_go1 in first:
             x1, y1 = v1 % width, v1 // width
             for v2, g2h, cost2, q2, to_go2 in second:
-                if _collides(table, reach, g1h, x1, y1, v2 % width, v2 // width, kind2 + g2h):
+                if _collides(m1.table, reach, g1h, x1, y1, v2 % width, v2 // width, m2.kind8 + g2h):
                     continue
                 if v1 == c2 and v2 == c1 and v1 != v2:
                     continue  # a swap
@@ -449,9 +450,10 @@ def _member(graph: MoveGraph, start: Cell, heading: int, goal: Cell, constraints
     resting = np.array([(t, x, y, pose(p)) for t, x, y, p in constraints.resting], dtype=np.int64).reshape(-1, 4)
     h_static = completion_costs(graph, goal, ())
     h_final = completion_costs(graph, goal, tuple(sorted({(x, y, pose(p)) for _, x, y, p in constraints.resting})))
+    static, table, _, _ = graph.compiled
     return Member(forbid, forbid_ptr, moves, moves_ptr, required, obstacles, ob_ptr, resting,
                   *_landmarks(graph, constraints.required, goal, window), *_rest_rules(constraints, canon, turns),
-                  h_static, h_final, node(*start), canon(heading), node(*goal))
+                  h_static, h_final, node(*start), canon(heading), node(*goal), static, table, 8 * graph.kind)
 
 
 def timed_path(graph: MoveGraph, nodes, headings, heading: int, cost: float) -> TimedPath:
@@ -495,10 +497,10 @@ def plan_pair(graphs: MoveGraph | Sequence[MoveGraph], starts, headings, goals, 
                for graph, s, h, g, c in zip(graphs, starts, headings, goals, constraints)]
     if any(m is None for m in members):
         return None, Status.INFEASIBLE, 0
-    (static, table, reach, moves), (static2, table2, _, _) = graphs[0].compiled, graphs[1].compiled
+    _, _, reach, moves = graphs[0].compiled
     status, n1, h1, n2, h2, cost, expansions = _search_pair(
-        static, table, static2, table2, 8 * graphs[1].kind, reach, graphs[0].shape[1], moves,
-        graphs[0].model.footprint.turns, window, tick_limit, members[0], members[1], budget, float(deadline.at))
+        reach, graphs[0].shape[1], moves, graphs[0].model.footprint.turns, window, tick_limit, members[0], members[1],
+        budget, float(deadline.at))
     if status != Status.SOLVED:
         return None, Status(status), expansions
     paths = [timed_path(graphs[0], n1, h1, headings[0], 0.0), timed_path(graphs[1], n2, h2, headings[1], 0.0)]
