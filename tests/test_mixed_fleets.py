@@ -172,18 +172,48 @@ def test_two_starts_of_different_types_collide_at_the_larger_distance():
     assert far.problems() == []
 
 
+def three_kinds(folder):
+    """An open map at 5 m per cell and three aircraft types, each at its own size and clearance:
+    an A320 (0.9 cells), an A380 (1.5) and an E190 (0.9)."""
+    (folder / "m.map").write_text("type octile\nheight 44\nwidth 90\nmap\n" + ("." * 90 + "\n") * 44)
+    (folder / "s.toml").write_text(
+        'map = "m.map"\nfootprint = "A320"\ncell_m = 5.0\n'
+        '[[agents]]\nstart = [10, 10]\ngoal = [78, 33]\n'
+        '[[agents]]\nstart = [60, 24]\ngoal = [12, 32]\nfootprint = "A388"\n'
+        '[[agents]]\nstart = [40, 8]\ngoal = [80, 12]\nfootprint = "E190"\n')
+    return load_scenario(folder / "s.toml")
+
+
 @pytest.mark.parametrize("controller", ["pibt", "dstar", "pp", "rhcr", "mappo-n-shield"])
 def test_controllers_play_a_mixed_fleet_and_the_validator_confirms(controller, tmp_path):
     from mappohr.evaluate import evaluate
     from mappohr.validate import validate_file
 
-    (tmp_path / "m.map").write_text("type octile\nheight 20\nwidth 34\nmap\n" + ("." * 34 + "\n") * 20)
-    (tmp_path / "s.toml").write_text(
-        'map = "m.map"\nfootprint = "aircraft"\n'
-        '[[agents]]\nstart = [5, 5]\ngoal = [27, 14]\n'
-        '[[agents]]\nstart = [28, 5]\ngoal = [5, 14]\nfootprint = [[1.5, 0], [-1.5, 1.5], [-1.5, -1.5]]\n'
-        '[[agents]]\nstart = [16, 10]\ngoal = [31, 2]\nfootprint = [[0.5, 0], [-0.5, 0.5], [-0.5, -0.5]]\n')
-    result = evaluate(controller, [load_scenario(tmp_path / "s.toml")], time_limit=10 if controller == "pp" else None)
+    result = evaluate(controller, [three_kinds(tmp_path)], time_limit=10 if controller == "pp" else None)
     result.write(tmp_path / "run")
     (report,) = validate_file(tmp_path / "run" / "trajectories.json")
     assert result.rows[0].success and report.claimed_success and not report.problems, report.problems
+
+
+def test_the_record_and_the_viewer_draw_each_agent_at_its_own_size(tmp_path):
+    import json
+
+    import shapely
+
+    from mappohr import plots, viewer
+    from mappohr.cli import main
+    from mappohr.evaluate import evaluate
+
+    evaluate("pibt", [three_kinds(tmp_path)]).write(tmp_path / "run")
+    case = json.loads((tmp_path / "run" / "trajectories.json").read_text())["cases"][0]
+    assert [a["safety_distance"] for a in case["agents"]] == [0.9, 1.5, 0.9]
+    assert main(["view", str(tmp_path / "run" / "trajectories.json")]) == 0
+    shown = viewer.embedded_data((tmp_path / "run" / "view.html").read_text(encoding="utf-8"))["cases"][0]["agents"]
+    areas = []
+    for agent, a in zip(case["agents"], shown):
+        _, x, y, h = agent["states"][0]
+        zone = shapely.Polygon(np.array(a["zone"][h]) + (x + 0.5, y + 0.5))
+        exact = shapely.Polygon(plots._placed(agent, x, y, h)).buffer(agent["safety_distance"])
+        assert zone.symmetric_difference(exact).area < 0.02 * exact.area
+        areas.append(zone.area)
+    assert areas[1] > areas[0] > areas[2]  # the A380's zone, the A320's, the E190's

@@ -82,7 +82,7 @@ def first_conflict(scenario: Scenario, paths: Sequence[Sequence[Cell]]) -> Confl
     """The first conflict when every agent follows its path one cell per tick, or None.
     Ties within a tick go to the first pair (i, j) in order, a collision before a swap."""
     table = scenario.pair_table()
-    kind8 = 8 * np.array(scenario.agent_kinds if scenario.mixed else [0] * len(paths), np.int64)
+    kind8 = 8 * np.array(scenario.agent_kinds, np.int64)
     headings = [start_heading(agent, path) for agent, path in zip(scenario.agents, paths)]
     upper = np.triu(np.ones((len(paths), len(paths)), bool), k=1)
     previous = None

@@ -228,13 +228,12 @@ def plot_case(case: dict, base: Path, out: str | os.PathLike, every: int = 15, d
         gx, gy = agent["goal"]
         ax.plot(gx + 0.5, gy + 0.5, "X", color=colour, ms=9, mec="black")
     closest = _closest(case)
-    d = case["safety_distance"]
-    if closest is not None and d > 0:
+    if closest is not None and max(own_distance(case, a) for a in case["agents"]) > 0:
         t, i, j, distance = closest
         for k in (i, j):
             a = case["agents"][k]
             _, x, y, h = a["states"][min(t, len(a["states"]) - 1)]
-            zone = shapely.Polygon(_placed(a, x, y, h)).buffer(d)
+            zone = shapely.Polygon(_placed(a, x, y, h)).buffer(own_distance(case, a))
             ax.add_patch(PolygonPatch(np.array(zone.exterior.coords), closed=True, fill=False, ec="black", ls=":", lw=1.2))
         ax.plot([], [], ":", color="black", label=f"safety zone at the closest approach (tick {t}, {distance:.2f} apart)")
     for action, (marker, text) in MARKS.items():
@@ -254,6 +253,11 @@ def plot_trajectories(path: str | os.PathLike, out: str | os.PathLike, which: st
     chosen = [pick_case(cases, which)] if which is not None else cases
     return [plot_case(case, base, Path(out) / f"{case['name']}.png")
             for case in tqdm(chosen, desc="pictures", unit="case", disable=not progress, leave=False)]
+
+
+def own_distance(case: dict, agent: dict) -> float:
+    """An agent's safety distance in a trajectories case: its own (a mixed fleet), else the case's."""
+    return float(agent.get("safety_distance", case["safety_distance"]))
 
 
 def footprint_shapes(polygon, turns: bool, safety_distance: float,
@@ -381,8 +385,7 @@ class Stage:
 
 def case_stage(case: dict, base: Path, dpi: int = 80) -> Stage:
     """The :class:`Stage` of a trajectories case (controller, case and metrics in the title)."""
-    d = case["safety_distance"]
-    shapes = [footprint_shapes(a["polygon"], a["turns"], d) for a in case["agents"]]
+    shapes = [footprint_shapes(a["polygon"], a["turns"], own_distance(case, a)) for a in case["agents"]]
     goals = np.array([a["goal"] for a in case["agents"]], dtype=np.int64).reshape(-1, 2)
     return Stage(_terrain(case, base), shapes, goals, _title(case), dpi)
 

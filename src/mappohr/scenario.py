@@ -151,9 +151,15 @@ class Scenario:
             f"raster {len(self.footprint.cells(0, self.safety_distance))} cells at safety distance {self.safety_distance:g}",
             f"  the footprint fits at (cells per heading): {fits}",
         ]
+        if self.mixed:
+            for k, ((footprint, d), model) in enumerate(zip(self.kinds, self.models)):
+                lines.append(f"  kind {k}: {footprint.describe()} at safety distance {d:g}, fits at "
+                             f"{int((~model.cspace[0]).sum())} cells at heading E")
+        kinds = self.agent_kinds
         for i, agent in enumerate(self.agents):
             heading = "" if agent.heading is None else f" heading {HEADING_NAMES[agent.heading]}"
-            lines.append(f"  agent {i}: start {agent.start}{heading} -> goal {agent.goal}")
+            kind = f" (kind {kinds[i]})" if self.mixed else ""
+            lines.append(f"  agent {i}{kind}: start {agent.start}{heading} -> goal {agent.goal}")
         return lines
 
     def to_toml(self, path: Path | None = None) -> str:
@@ -277,10 +283,10 @@ def scenario_from_dict(data: dict, path: Path) -> Scenario:
     agents = []
     if geometry_known:  # placements can be checked even when another field is wrong
         before = len(problems)
-        agents = [_placed(i, task, collision_model(grid, task.get("footprint") or footprint,
-                                                   float(safety_distance if task.get("safety_distance") is None
-                                                         else task["safety_distance"])), places, grid, bad)
-                  for i, task in enumerate(tasks)]
+        for i, task in enumerate(tasks):
+            own_d = safety_distance if task.get("safety_distance") is None else task["safety_distance"]
+            model = collision_model(grid, task.get("footprint") or footprint, float(own_d))
+            agents.append(_placed(i, task, model, places, grid, bad))
         if len(problems) == before:  # every place found: where they are can be checked
             placed = Scenario(name, grid, tuple(agents), footprint, float(safety_distance), 8, path)
             problems += placed.problems()
@@ -420,8 +426,10 @@ def _agents(entries, bad) -> list[dict]:
         if heading is not None and (not isinstance(heading, int) or isinstance(heading, bool) or not 0 <= heading <= 7):
             bad(f"{where}.heading", f"expected a whole number 0..7 (0 = east, 2 = north), got {heading!r}")
             heading = None
-        if len(task) == 2:
-            agents.append({**task, "heading": heading, **({"footprint": entry["footprint"]} if "footprint" in entry else {})})
+        if "footprint" in entry:
+            task["footprint"] = entry["footprint"]  # resolved with the scenario's footprint and metres
+        if "start" in task and "goal" in task:
+            agents.append({**task, "heading": heading})
     return agents
 
 
@@ -449,9 +457,8 @@ def placement_problems(scenario: Scenario) -> list[str]:
         for i in range(len(scenario.agents)):
             for j in range(i + 1, len(scenario.agents)):
                 if (i, key) in fitting and (j, key) in fitting:
-                    clash = _clash(table, getattr(scenario.agents[i], key), 8 * kinds[i] if scenario.mixed else 0,
-                                   fitting[i, key], getattr(scenario.agents[j], key),
-                                   8 * kinds[j] if scenario.mixed else 0, fitting[j, key])
+                    clash = _clash(table, getattr(scenario.agents[i], key), 8 * kinds[i], fitting[i, key],
+                                   getattr(scenario.agents[j], key), 8 * kinds[j], fitting[j, key])
                     if clash:
                         d = max(scenario.kinds[kinds[i]][1], scenario.kinds[kinds[j]][1])
                         problems.append(problem(source, f"agents[{i}].{key}, agents[{j}].{key}",

@@ -51,7 +51,8 @@ import numpy as np
 from .files import atomic_write_text
 from .geometry import Footprint, collision_model
 from .maps.places import load_places
-from .plots import MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, pick_case, record_map, terrain
+from .plots import (MAP_COLOURS, agent_colours, drawable, footprint_shapes, load_trajectories, own_distance, pick_case,
+                    record_map, terrain)
 
 #: The browsers :func:`screenshot` looks for on PATH, in this order.
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -111,13 +112,13 @@ def _case_data(case: dict, grid, map_index: int) -> dict:
     agents = case["agents"]
     horizon = max(len(a["states"]) for a in agents)  # an agent whose states end stays where it was
     d = float(case["safety_distance"])
-    graphs = {}  # one move graph per footprint (usually one per case), for the distances left
+    graphs = {}  # one move graph per footprint and distance (one per kind of a mixed fleet), for the distances left
     shown = []
     for agent, colour in zip(agents, agent_colours(len(agents))):
-        footprint = Footprint([tuple(v) for v in agent["polygon"]], turns=agent["turns"])
-        if footprint not in graphs:
-            graphs[footprint] = _move_graph(grid, footprint, d, int(case.get("connectivity", 8)))
-        shown.append(_agent_data(agent, colour, horizon, d, graphs[footprint], case.get("tick_limit")))
+        kind = (Footprint([tuple(v) for v in agent["polygon"]], turns=agent["turns"]), own_distance(case, agent))
+        if kind not in graphs:
+            graphs[kind] = _move_graph(grid, *kind, int(case.get("connectivity", 8)))
+        shown.append(_agent_data(agent, colour, horizon, kind[1], graphs[kind], case.get("tick_limit")))
     return {"name": case.get("name", "?"), "controller": case.get("controller"), "map": map_index,
             "safety_distance": d, "ticks": horizon, "success": case.get("success"),
             "metrics": case.get("metrics", {}), "agents": shown}

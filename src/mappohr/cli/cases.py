@@ -59,7 +59,7 @@ def generate(args) -> int:
         fleet, cell_m = fleet_kinds(args.fleet, grid, args.agents)
         if distance is not None:
             fleet = [(shape, distance) for shape, _ in fleet]
-        (shape, distance), fleet = fleet[0], fleet if len(set(fleet)) > 1 else None
+        (shape, distance), fleet = fleet[0], fleet if len(set(fleet)) > 1 else None  # one type: not a mixed fleet
     scenarios = generate_cases(grid, args.agents, args.count, rate, args.seed, shape,
                                1.0 if distance is None else distance, args.connectivity, args.min_length,
                                well_formed=args.well_formed, report=report, movements=args.movements, cell_m=cell_m,

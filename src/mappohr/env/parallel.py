@@ -193,9 +193,9 @@ class MappohrEnv(ParallelEnv):
         self.close()
         if self.render_mode == "human":
             _window_backend()
-        scenario, d = self.world.scenario, self.world.scenario.safety_distance
-        shapes = plots.footprint_shapes(scenario.footprint.vertices, scenario.footprint.turns, d)
-        stage = plots.Stage(plots.terrain(scenario.map), [shapes] * len(scenario.agents), self.world.goals,
+        scenario = self.world.scenario
+        kinds = [plots.footprint_shapes(footprint.vertices, footprint.turns, d) for footprint, d in scenario.kinds]
+        stage = plots.Stage(plots.terrain(scenario.map), [kinds[k] for k in scenario.agent_kinds], self.world.goals,
                             f"{scenario.name}: {len(scenario.agents)} agents, {self.settings.mode} mode")
         if self.render_mode == "human":
             stage.figure.show()
