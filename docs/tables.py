@@ -316,6 +316,8 @@ TABLES: dict[str, tuple[str, Callable[[dict], list[str]]]] = {
     "true-scale-lax-times": ("true-scale-lax", thinking_times),
     "true-scale-lax-paper": ("true-scale-lax-paper", success_and_total),
     "true-scale-lax-paper-times": ("true-scale-lax-paper", thinking_times),
+    "true-scale-more": ("true-scale-more", per_map_success),
+    "true-scale-more-times": ("true-scale-more", per_map_times),
     "mixed-lax": ("mixed-lax", success_and_total),
     "mixed-lax-times": ("mixed-lax", thinking_times),
 }
