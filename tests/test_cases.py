@@ -107,14 +107,16 @@ def test_every_suite_at_scale_is_shipped():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["lax-5m-dep-16-train", "atl-5m-arr-8"])
+@pytest.mark.parametrize("name", ["lax-5m-dep-16-train", "atl-5m-arr-8", "lax-5m-mix-32"])
 def test_movement_suites_are_what_the_generator_makes_and_run_between_places(name):
     tool = regenerate_data()
     shipped = load_cases(name)
     assert [c.agents for c in shipped] == [c.agents for c in tool.movement_suite(*tool.movement_suites()[name])]
-    departures = "-dep-" in name
+    departures = "-arr-" not in name
+    mix = [kind for kind, count in tool.MIXED_FLEET[32] for _ in range(count)] if "-mix-" in name else None
     for case in shipped:
         assert case.footprint.name == tool.MOVEMENT_FLEET and case.cell_m == 5.0
+        assert [case.kind_spec(a)[0].name for a in case.agents] == (mix or [tool.MOVEMENT_FLEET] * len(case.agents))
         for agent in case.agents:
             stand, runway = (agent.start_place, agent.goal_place)[::1 if departures else -1]
             assert stand.split(":")[0] in ("gate", "stand") and runway.startswith("runway:")
