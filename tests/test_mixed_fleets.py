@@ -54,7 +54,6 @@ def mixed_problem(rng, grid, kinds, count):
     models = tuple(collision_model(grid, fp, d) for fp, d in kinds)
     graphs = fleet_graphs(models, 8)
     own = [i % len(kinds) for i in range(count)]
-    table, m = graphs[0].pose_table, graphs[0].reach
     for _ in range(200):
         ends = []
         for which in range(2):
@@ -66,15 +65,10 @@ def mixed_problem(rng, grid, kinds, count):
                 y, x = fits[rng.integers(len(fits))]
                 placed.append((int(x), int(y)))
             ends.append(placed)
-        if all(not _meet(table, m, 8 * own[i], a[i], 8 * own[j], a[j])
+        if all(not graphs[own[i]].collides(a[i], 0, a[j], 8 * own[j])
                for a in ends for i, j in itertools.combinations(range(count), 2)):
             return Problem(graphs[0], tuple(ends[0]), (0,) * count, tuple(ends[1]), 200, graphs, tuple(own))
     return None
-
-
-def _meet(table, m, pa, a, pb, b):
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    return max(abs(dx), abs(dy)) <= m and bool(table[pa, pb, dy + m, dx + m])
 
 
 def check_plan(problem, kinds, paths):

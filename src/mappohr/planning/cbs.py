@@ -85,7 +85,7 @@ class Conflict:
 def conflicts(graph: MoveGraph, paths: Sequence[TimedPath]) -> list[Conflict]:
     """Every conflicting (tick, pair), by tick then pair."""
     horizon = max(p.arrival for p in paths) + 1
-    states = [np.array([p.state(t) for t in range(horizon)]) + (0, 0, 8 * p.kind) for p in paths]  # x, y, pose
+    states = [np.array([p.posed(t) for t in range(horizon)]) for p in paths]  # x, y, pose
     reach, table = graph.reach, graph.pose_table
     found = []
     for i, j in itertools.combinations(range(len(paths)), 2):
@@ -229,7 +229,7 @@ def _split(problem: Problem, node: _Node, conflict: Conflict):
     # i must be in its state at t: every other agent keeps clear of it then.
     x, y, h = state[1:]
     graph = problem.graph_of(i)
-    child = [replace(c, obstacles=c.obstacles + ((t, x, y, graph.pose(h)),)) for c in cons]
+    child = [replace(c, obstacles=c.obstacles + ((t, *node.paths[i].posed(t)),)) for c in cons]
     child[i] = replace(cons[i], required=cons[i].required + (state,))
     hit = tuple(b for b in range(len(cons)) if b != i and graph.collides((x, y), h, *_place(node.paths[b], t)))
     yield tuple(child), hit
@@ -245,7 +245,7 @@ def _split_target(problem: Problem, node: _Node, t: int, a: int):
     cons = node.constraints
     x, y, h = node.paths[a].state(t)
     graph = problem.graph_of(a)
-    child = [replace(c, resting=c.resting + ((t, x, y, graph.pose(h)),)) for c in cons]
+    child = [replace(c, resting=c.resting + ((t, *node.paths[a].posed(t)),)) for c in cons]
     child[a] = replace(cons[a], must_rest=cons[a].must_rest + ((t, h),))
     hit = tuple(b for b in range(len(cons)) if b != a and any(
         graph.collides((x, y), h, *_place(node.paths[b], s))
@@ -256,14 +256,8 @@ def _split_target(problem: Problem, node: _Node, t: int, a: int):
     yield tuple(child), (a,)
 
 
-def posed(path: TimedPath, t: int) -> tuple[int, int, int]:
-    """Where a path is at tick t, as the others see it: x, y and pose (:mod:`.graph`)."""
-    x, y, h = path.state(t)
-    return x, y, 8 * path.kind + h
-
-
 def _place(path: TimedPath, t: int) -> tuple[Cell, int]:
-    x, y, pose = posed(path, t)
+    x, y, pose = path.posed(t)
     return (x, y), pose
 
 
@@ -369,8 +363,8 @@ def reservations(paths) -> Constraints:
     obstacles, resting, moves = [], [], []
     for p in paths:
         for t in range(p.arrival):
-            obstacles.append((t, *posed(p, t)))
-        resting.append((p.arrival, *posed(p, p.arrival)))
+            obstacles.append((t, *p.posed(t)))
+        resting.append((p.arrival, *p.posed(p.arrival)))
         for t in range(1, p.arrival + 1):
             (ux, uy), (vx, vy) = p.cells[t - 1], p.cells[t]
             if (ux, uy) != (vx, vy):

@@ -120,10 +120,6 @@ class MoveGraph:
         """r: no collision with another agent beyond this offset on either axis."""
         return self.table.shape[-1] // 2
 
-    def pose(self, heading: int) -> int:
-        """An agent of this graph's kind at ``heading``, as the others see it."""
-        return 8 * self.kind + heading
-
     def collides(self, cell: Cell, heading: int, other: Cell, pose: int) -> bool:
         """Whether this footprint at ``cell``, ``heading`` collides with another agent at
         ``other``, ``pose`` (grid test)."""

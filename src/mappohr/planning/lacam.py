@@ -68,7 +68,7 @@ import numpy as np
 
 from ..geometry import STEPS
 from . import sipp, spacetime
-from .cbs import QUICK, cbs, posed, prioritized, reservations
+from .cbs import QUICK, cbs, prioritized, reservations
 from .graph import cost_to_go, fleet_static, tiny_graph
 from .pibt import TIE_BREAK, UNDECIDED, Grid, next_configuration
 from .problem import COST_TOLERANCE, Deadline, Problem, Solution, Status, TimedPath, clock
@@ -636,11 +636,11 @@ class _Decomposition:
         headings = range(8) if graph.model.footprint.turns else (0,)
         for j, p in around.items():
             end = min(p.arrival, window + 1)
-            obstacles += [(t, *posed(p, t)) for t in range(end)]
+            obstacles += [(t, *p.posed(t)) for t in range(end)]
             moves += [(t, int(p.cells[t, 0]), int(p.cells[t, 1]), int(p.cells[t - 1, 0]), int(p.cells[t - 1, 1]))
                       for t in range(1, end) if (p.cells[t] != p.cells[t - 1]).any()]
             if j in self.fixed or (p.arrival <= window and tuple(p.cells[-1]) == self.problem.goals[j]):
-                resting.append((p.arrival, *posed(p, p.arrival)))
+                resting.append((p.arrival, *p.posed(p.arrival)))
             elif p.arrival > window:
                 for h in headings:
                     hits = np.flatnonzero(graph.collisions_with(p.cells, p.poses(), goal, h))

@@ -133,6 +133,11 @@ class TimedPath:
         """(L,) the states' poses, as other agents' searches read them (:mod:`.graph`)."""
         return self.headings + 8 * self.kind
 
+    def posed(self, t: int) -> tuple[int, int, int]:
+        """(x, y, pose) at the end of tick t, as other agents' searches read it (at rest after the arrival)."""
+        x, y, h = self.state(t)
+        return x, y, 8 * self.kind + h
+
     @property
     def arrival(self) -> int:
         """The tick of the final arrival."""

@@ -115,7 +115,7 @@ def reserve(graph: MoveGraph, paths: Iterable[TimedPath]) -> Reserved:
     window = -1
     for p in paths:
         cells = np.asarray(p.cells, dtype=np.int64)
-        hs = (np.asarray(p.headings, dtype=np.int64) if turns else np.zeros(len(cells), dtype=np.int64)) + 8 * p.kind
+        hs = np.asarray(p.poses(), dtype=np.int64) if turns else np.full(len(cells), 8 * p.kind, dtype=np.int64)
         arrival = len(cells) - 1
         window = max(window, arrival)
         nodes.append(cells[:, 1] * width + cells[:, 0])
