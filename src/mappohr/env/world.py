@@ -32,7 +32,7 @@ import numpy as np
 
 from ..geometry import HEADING_NAMES, HEADING_OF_STEP
 from ..planning import DStarLite, agent_graphs, guide_paths, scenario_graph, scenario_graphs, start_heading
-from ..planning.graph import cost_to_go
+from ..planning.graph import cost_to_go, fleet_static
 from ..planning.problem import COST_TOLERANCE, Status
 from ..scenario import Scenario
 from .actions import BACK, GUIDED_ACTIONS, MOVE, REPLAN, WAIT  # noqa: F401 (re-exported)
@@ -250,8 +250,8 @@ class World:
             arrival_reward=float(reward.arrival))
         self.tables = Tables(
             table=self.graph.pose_table, reach=int(self.graph.reach),
-            cspace=_side_by_side([g.model.cspace for g in kinds], axis=0),
-            static_edges=_side_by_side([g.static_edges for g in kinds], axis=2),
+            cspace=kinds[0].model.cspace if len(kinds) == 1 else np.concatenate([g.model.cspace for g in kinds]),
+            static_edges=fleet_static(kinds).reshape(*self.graph.shape, -1),  # (H, W, 8K), as the searches share it
             kind8=8 * np.array(self.scenario.agent_kinds, np.int64), grid_headings=np.array(self.grid_moves, np.int64),
             costs=data.cost_stack, start_costs=data.start_costs, guide_lengths=data.guide_length_array,
             width=int(self.scenario.map.width), height=int(self.scenario.map.height))
@@ -512,11 +512,6 @@ class World:
         if self.tick >= self.data.tick_limit or not active:
             return False, True
         return False, False
-
-
-def _side_by_side(arrays: list[np.ndarray], axis: int) -> np.ndarray:
-    """Each kind's table along ``axis``, kind k's at 8k to 8k + 7 (one kind: its own, not copied)."""
-    return arrays[0] if len(arrays) == 1 else np.concatenate(arrays, axis=axis)
 
 
 def _named(actions: list[int], names: tuple[str, ...], arrival_tick: int) -> list[str]:
