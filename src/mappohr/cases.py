@@ -417,8 +417,8 @@ def _with_own_kinds(scenario: Scenario, fleet, places) -> Scenario | None:
     ``fleet``, standing where its own footprint stands at its places (None: one fits nowhere)."""
     agents = []
     for agent, (footprint, d) in zip(scenario.agents, fleet):
-        own = replace(agent, footprint=None if (footprint, d) == fleet[0] else footprint,
-                      safety_distance=None if (footprint, d) == fleet[0] else d)
+        default = (footprint, d) == fleet[0]  # the scenario's own footprint: not written per agent
+        own = replace(agent, footprint=None if default else footprint, safety_distance=None if default else d)
         if agent.start_place or agent.goal_place:
             model = collision_model(scenario.map, footprint, d)
             start = standing_cell(model, places.resolve(agent.start_place)) if agent.start_place else agent.start

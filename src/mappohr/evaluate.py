@@ -228,9 +228,9 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
         "metrics": {k: v for k, v in metrics.row().items() if k not in ("case", "controller")},
         "agents": [{
             "id": i,
-            "polygon": [list(v) for v in scenario.kind_spec(spec)[0].vertices],
-            "turns": scenario.kind_spec(spec)[0].turns,
-            "safety_distance": scenario.kind_spec(spec)[1],
+            "polygon": [list(v) for v in footprint.vertices],
+            "turns": footprint.turns,
+            "safety_distance": d,
             "start": list(spec.start),
             "goal": list(spec.goal),
             "guide_path": [list(c) for c in world.data.guides[i]],
@@ -244,7 +244,8 @@ def trajectory(world: World, metrics: CaseMetrics) -> dict:
             "stopped_tick": int(world.stop_tick[i]) if world.stop_tick[i] >= 0 else None,
             "replans": record.replans,
             "replan_budget_hits": record.budget_hits,
-        } for i, (spec, agent, record) in enumerate(zip(scenario.agents, world.agents, world.records))],
+        } for i, (spec, (footprint, d), agent, record) in enumerate(zip(
+            scenario.agents, map(scenario.kind_spec, scenario.agents), world.agents, world.records))],
     }
 
 
