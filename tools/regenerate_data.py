@@ -31,11 +31,10 @@ import sys
 from pathlib import Path
 
 from mappohr.cases import conflict_rate, generate_cases, write_cases
-from mappohr.fleet import aircraft_type
 from mappohr.maps import (AIRPORT_FILES, TRUE_SCALE_AIRPORTS, TRUE_SCALE_CELL_M, builtin_map_path, load_map,
                           make_airport, save_map)
 from mappohr.maps.airports import import_airport
-from mappohr.scenario import builtin_suites
+from mappohr.scenario import aircraft_footprint, builtin_suites
 
 SHARED_AIRPORTS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "airports"
 
@@ -78,8 +77,8 @@ def movement_suite(map_name: str, kind: str, agents: int, train: bool) -> list:
     """The cases of suite ``<map>-<kind>-<N>`` (or ``-train``), as the package ships them:
     ``kind`` "dep", "arr", or "mix" (departures of :data:`MIXED_FLEET`)."""
     mix = MIXED_FLEET[agents] if kind == "mix" else ((MOVEMENT_FLEET, agents),)
-    fleet = [(aircraft_type(name).footprint(TRUE_SCALE_CELL_M), aircraft_type(name).safety_distance(TRUE_SCALE_CELL_M))
-             for name, count in mix for _ in range(count)]
+    sized = {name: aircraft_footprint(name, TRUE_SCALE_CELL_M, None)[:2] for name, _ in mix}  # each type once
+    fleet = [sized[name] for name, count in mix for _ in range(count)]
     return generate_cases(load_map(map_name), agents, SCALE_CASES, None, movement_seed(map_name, kind, agents, train),
                           *fleet[0], movements=MOVEMENT_KINDS.get(kind, "departures"), cell_m=TRUE_SCALE_CELL_M,
                           fleet=fleet if len(mix) > 1 else None)
